@@ -1,0 +1,1 @@
+"""Generic pseudo-arclength continuation (knows nothing of bipeds)."""

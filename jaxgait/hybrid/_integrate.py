@@ -1,0 +1,249 @@
+"""Phase-by-phase integration with precisely located, exactly differentiable events.
+
+A *phase* is a vector field ``f(x, args)`` with guard functions ``g(x, args) -> (k,)``; the
+phase ends when a guard crosses zero in its direction.  The layer steps a fixed-step explicit
+Runge–Kutta method, and when a guard changes sign inside a step it solves for the sub-step
+``σ ∈ (0, h]`` at which ``g(Φ_σ(x_k)) = 0`` (``Φ_σ`` = one RK step of size σ) by a bracketed
+Newton iteration.  The converged σ is then passed through one implicit-function-theorem
+correction,
+
+    σ* = σ̄ − G(σ̄, x_k, args) / ∂_σ G(σ̄),      G(σ, x, a) = g(Φ_σ(x, a), a),
+
+with σ̄ and ∂_σG held constant (``stop_gradient``), so that forward-mode derivatives of the event
+time and of the event state ``Φ_σ*(x_k)`` are exact derivatives of the discrete map — the
+event-time sensitivity ``dσ* = −(G_x dx + G_a da)/G_σ`` is included automatically.
+
+Everything is pure JAX: it works under ``jit``, ``vmap`` and ``jax.jacfwd`` (forward mode; the
+loops are ``lax.while_loop`` so reverse mode is not supported).
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from .._status import Status
+from ._tableau import RK4, TABLEAUS, Tableau, rk_step
+
+
+@dataclasses.dataclass(frozen=True)
+class Phase:
+    """One continuous phase of a hybrid system.
+
+    **Arguments:**
+
+    - ``vector_field``: ``(x, args) -> ẋ``, autonomous.
+    - ``guards``: ``(x, args) -> g`` with ``g`` of shape ``(k,)``; guard ``i`` fires when
+      ``directions[i] * g_i`` passes from negative to non-negative (``-1``: downward zero
+      crossing, ``+1``: upward, ``0``: either).  A guard that *starts* at zero therefore does not
+      fire at once — it must first move to the "before" side.
+    - ``directions``: tuple of ``k`` ints.
+    - ``name``: for messages and plots.
+    """
+
+    vector_field: Callable
+    guards: Callable
+    directions: tuple[int, ...]
+    name: str = "phase"
+
+
+@dataclasses.dataclass(frozen=True)
+class PhaseOptions:
+    """Numerical options of one phase integration (static: changing them recompiles).
+
+    ``dt`` is the fixed RK step; ``max_time`` caps the phase duration (a lane that reaches it
+    reports :attr:`Status.NO_EVENT`); ``tableau`` is a name from :data:`TABLEAUS` or a
+    :class:`Tableau`; ``event_iterations`` bracketed-Newton iterations locate the event.
+    """
+
+    dt: float = 0.01
+    max_time: float = 6.0
+    tableau: str | Tableau = "rk4"
+    event_iterations: int = 8
+
+    def __post_init__(self):
+        if not (self.dt > 0):
+            raise ValueError(f"dt must be > 0, got {self.dt}")
+        if not (self.max_time > self.dt):
+            raise ValueError(f"max_time must exceed dt, got max_time={self.max_time}, dt={self.dt}")
+        if isinstance(self.tableau, str) and self.tableau not in TABLEAUS:
+            raise ValueError(f"tableau must be one of {sorted(TABLEAUS)}, got {self.tableau!r}")
+        if self.event_iterations < 1:
+            raise ValueError("event_iterations must be >= 1")
+
+    @property
+    def rk(self) -> Tableau:
+        return TABLEAUS[self.tableau] if isinstance(self.tableau, str) else self.tableau
+
+    @property
+    def max_steps(self) -> int:
+        return int(-(-self.max_time // self.dt))
+
+
+class PhaseSolution(eqx.Module):
+    """Result of :func:`integrate_phase`.
+
+    - ``x``: state at the event (or where integration stopped);
+    - ``t``: phase duration up to the event;
+    - ``event``: index of the guard that fired (``-1`` if none);
+    - ``status``: :class:`Status` code (``OK`` if a guard fired);
+    - ``num_steps``: full RK steps taken.
+    """
+
+    x: jax.Array
+    t: jax.Array
+    event: jax.Array
+    status: jax.Array
+    num_steps: jax.Array
+
+
+class PhaseTrajectory(eqx.Module):
+    """States at every fixed step of a phase (``NaN`` padded past the event), plus the event."""
+
+    ts: jax.Array
+    xs: jax.Array
+    solution: PhaseSolution
+
+
+def _crossed(g_prev, g_new, directions):
+    d = jnp.asarray(directions, dtype=g_prev.dtype)
+    up = (g_prev < 0) & (g_new >= 0)
+    down = (g_prev > 0) & (g_new <= 0)
+    return jnp.where(d > 0, up, jnp.where(d < 0, down, up | down))
+
+
+def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations):
+    """Bracketed Newton for ``σ ∈ [0, h]`` with ``g_i(Φ_σ(x_k)) = 0``; values only."""
+
+    def G(s):
+        return phase.guards(rk_step(phase.vector_field, rk, x_k, args, s), args)[i]
+
+    # bracket [lo, hi] with sign(G(lo)) = sign(g0), sign(G(hi)) = sign(g1)
+    denom = g0 - g1
+    s0 = jnp.where(denom != 0, h * g0 / jnp.where(denom != 0, denom, 1.0), 0.5 * h)
+    s0 = jnp.clip(s0, 0.0, h)
+
+    def body(_, carry):
+        s, lo, hi = carry
+        val, dval = jax.jvp(G, (s,), (jnp.ones_like(s),))
+        same_as_lo = jnp.sign(val) == jnp.sign(g0)
+        lo = jnp.where(same_as_lo, s, lo)
+        hi = jnp.where(same_as_lo, hi, s)
+        step = jnp.where(dval != 0, val / jnp.where(dval != 0, dval, 1.0), 0.0)
+        s_new = s - step
+        bad = (s_new <= lo) | (s_new >= hi) | ~jnp.isfinite(s_new) | (dval == 0)
+        s_new = jnp.where(bad & (val != 0), 0.5 * (lo + hi), jnp.where(val == 0, s, s_new))
+        return s_new, lo, hi
+
+    s, _, _ = lax.fori_loop(0, iterations, body, (s0, jnp.zeros_like(h), h))
+    return s
+
+
+def _ift_time(phase, rk, x_k, args, s_bar, i):
+    """σ* with exact forward-mode tangent (one implicit-function-theorem correction)."""
+    s_bar = lax.stop_gradient(s_bar)
+
+    def G(s, x, a):
+        return phase.guards(rk_step(phase.vector_field, rk, x, a, s), a)[i]
+
+    dG_ds = jax.jvp(lambda s: G(s, lax.stop_gradient(x_k), lax.stop_gradient(args)),
+                    (s_bar,), (jnp.ones_like(s_bar),))[1]
+    dG_ds = lax.stop_gradient(dG_ds)
+    safe = jnp.where(dG_ds != 0, dG_ds, 1.0)
+    return s_bar - G(s_bar, x_k, args) / safe
+
+
+def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions(), *,
+                    record: bool = False):
+    """Integrate one phase from ``x0`` until its first guard event.
+
+    **Arguments:** ``phase`` (:class:`Phase`), ``x0`` state array, ``args`` any pytree passed
+    to the vector field and guards, ``options`` (:class:`PhaseOptions`), ``record`` to also
+    return every step (for plots; returns a :class:`PhaseTrajectory`).
+
+    **Returns:** :class:`PhaseSolution` with the event state, the duration (exactly
+    differentiable, event-time sensitivity included), the guard index and a status:
+    ``OK`` when a guard fired, ``NO_EVENT`` when ``max_time`` was reached, ``NONFINITE`` when the
+    state or a guard became non-finite.
+
+    Under ``vmap`` the loop runs until the slowest lane finishes; finished lanes are frozen.
+    """
+    rk = options.rk
+    h = jnp.asarray(options.dt, dtype=jnp.result_type(x0, float))
+    max_steps = options.max_steps
+    directions = phase.directions
+    g_init = phase.guards(x0, args)
+    if g_init.ndim != 1 or g_init.shape[0] != len(directions):
+        raise ValueError(
+            f"phase {phase.name!r}: guards must return shape ({len(directions)},), "
+            f"got {g_init.shape}")
+
+    def cond(carry):
+        k, x, g, done, *_ = carry
+        return (~done) & (k < max_steps)
+
+    def body(carry):
+        k, x, g, done, fired_mask, g_next, *rec = carry
+        x_new = rk_step(phase.vector_field, rk, x, args, h)
+        g_new = phase.guards(x_new, args)
+        crossed = _crossed(g, g_new, directions)
+        finite = jnp.all(jnp.isfinite(x_new)) & jnp.all(jnp.isfinite(g_new))
+        stop = jnp.any(crossed) | ~finite
+        x_out = jnp.where(stop, x, x_new)
+        g_out = jnp.where(stop, g, g_new)
+        k_out = jnp.where(stop, k, k + 1)
+        out = [k_out, x_out, g_out, stop, crossed, g_new]
+        if record:
+            ts, xs = rec
+            xs = xs.at[k + 1].set(jnp.where(stop, jnp.nan, x_new))
+            out += [ts, xs]
+        return tuple(out)
+
+    zeros_mask = jnp.zeros(len(directions), dtype=bool)
+    init = [jnp.asarray(0), x0, g_init, jnp.asarray(False), zeros_mask, g_init]
+    if record:
+        xs = jnp.full((max_steps + 1,) + x0.shape, jnp.nan, dtype=x0.dtype).at[0].set(x0)
+        ts = jnp.arange(max_steps + 1, dtype=h.dtype) * h
+        init += [ts, xs]
+    out = lax.while_loop(cond, body, tuple(init))
+    k, x_k, g_k, stopped, crossed, g_next = out[:6]
+
+    finite_state = jnp.all(jnp.isfinite(x_k))
+    event_found = stopped & jnp.any(crossed) & jnp.all(jnp.isfinite(g_next))
+
+    # locate every crossed guard, pick the earliest (values only; derivatives come from the IFT)
+    n_g = len(directions)
+    xk_sg, args_sg = lax.stop_gradient(x_k), lax.stop_gradient(args)
+    g0_sg, g1_sg = lax.stop_gradient(g_k), lax.stop_gradient(g_next)
+    sigmas = jnp.stack([
+        _locate(phase, rk, xk_sg, args_sg, lax.stop_gradient(h), i, g0_sg[i], g1_sg[i],
+                options.event_iterations)
+        for i in range(n_g)
+    ])
+    sigmas = jnp.where(crossed, sigmas, jnp.inf)
+    event = jnp.argmin(sigmas)
+    s_bar = jnp.where(event_found, sigmas[event], 0.0)
+    s_star = lax.switch(event, [
+        (lambda xk, a, s, i=i: _ift_time(phase, rk, xk, a, s, i)) for i in range(n_g)
+    ], x_k, args, s_bar)
+    s_star = jnp.where(event_found, s_star, 0.0)
+    x_event = rk_step(phase.vector_field, rk, x_k, args, s_star)
+    x_end = jnp.where(event_found, x_event, x_k)
+    t_end = k * h + s_star
+
+    status = jnp.where(
+        event_found, Status.OK,
+        jnp.where(finite_state & ~stopped, Status.NO_EVENT, Status.NONFINITE))
+    status = jnp.where(event_found & ~jnp.all(jnp.isfinite(x_end)), Status.NONFINITE, status)
+    sol = PhaseSolution(x=x_end, t=t_end, event=jnp.where(event_found, event, -1),
+                        status=status.astype(jnp.int32), num_steps=k)
+    if record:
+        ts, xs = out[6], out[7]
+        xs = xs.at[k + 1].set(jnp.where(event_found, x_end, jnp.nan))
+        ts = ts.at[k + 1].set(jnp.where(event_found, t_end, jnp.nan))
+        return PhaseTrajectory(ts=ts, xs=xs, solution=sol)
+    return sol

@@ -1,0 +1,65 @@
+"""Explicit Runge–Kutta tableaus for the fixed-step integrator of the hybrid layer.
+
+Coefficients come from diffrax's own, tested tableaus (``diffrax.Tsit5.tableau`` etc.) rather
+than being retyped here; classical RK4 (four numbers) is written out.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Tableau:
+    """Butcher tableau of an explicit RK method, trimmed to the stages its solution uses.
+
+    ``a[i]`` holds the coefficients of stage ``i+1`` on stages ``0..i``; ``c[i]`` its node.
+    """
+
+    name: str
+    order: int
+    a: tuple[tuple[float, ...], ...]
+    b: tuple[float, ...]
+    c: tuple[float, ...]
+
+    @property
+    def num_stages(self) -> int:
+        return len(self.b)
+
+
+def _from_diffrax(name: str, solver, order: int) -> Tableau:
+    t = solver.tableau
+    b = np.asarray(t.b_sol, dtype=np.float64)
+    # drop trailing stages whose solution weight is zero (FSAL stages evaluate f(y1))
+    n = len(b)
+    while n > 1 and b[n - 1] == 0.0:
+        n -= 1
+    a = tuple(tuple(float(v) for v in np.asarray(t.a_lower[i])) for i in range(n - 1))
+    c = tuple(float(v) for v in np.asarray(t.c)[: n - 1])
+    return Tableau(name=name, order=order, a=a, b=tuple(float(v) for v in b[:n]), c=c)
+
+
+RK4 = Tableau(
+    name="rk4",
+    order=4,
+    a=((0.5,), (0.0, 0.5), (0.0, 0.0, 1.0)),
+    b=(1 / 6, 1 / 3, 1 / 3, 1 / 6),
+    c=(0.5, 0.5, 1.0),
+)
+TSIT5 = _from_diffrax("tsit5", diffrax.Tsit5, 5)
+DOPRI5 = _from_diffrax("dopri5", diffrax.Dopri5, 5)
+DOPRI8 = _from_diffrax("dopri8", diffrax.Dopri8, 8)
+
+TABLEAUS = {t.name: t for t in (RK4, TSIT5, DOPRI5, DOPRI8)}
+
+
+def rk_step(vector_field, tableau: Tableau, x, args, h):
+    """One explicit RK step of size ``h`` for the autonomous ODE ``ẋ = vector_field(x, args)``."""
+    ks = [vector_field(x, args)]
+    for row in tableau.a:
+        dx = sum(coef * k for coef, k in zip(row, ks) if coef != 0.0)
+        ks.append(vector_field(x + h * dx, args))
+    incr = sum(coef * k for coef, k in zip(tableau.b, ks) if coef != 0.0)
+    return x + h * incr
