@@ -27,6 +27,7 @@ class Status(enum.IntEnum):
     FRICTION_JAM = 10  #: slipping contact force has no solution (cos θ ∓ μ sin θ ≤ 0)
     MAX_SWITCHES = 11  #: too many stick/slip switches in one stance
     NO_CYCLE = 12  #: a model-level solve established that no cycle exists
+    INTERRUPTED = 13  #: not computed: the run was interrupted before this element
 
 
 _MESSAGES = {
@@ -47,14 +48,16 @@ _MESSAGES = {
     "(cos θ_C ∓ μ sin θ_C ≤ 0)",
     Status.MAX_SWITCHES: "too many stick/slip switches within one stance",
     Status.NO_CYCLE: "no cycle exists for these parameters",
+    Status.INTERRUPTED: "interrupted: the run was stopped before this element was computed",
 }
 
-#: codes after which the numbers of a stride cannot be trusted
+#: codes after which the numbers of a stride cannot be trusted.  SWING_CLEARANCE and
+#: NEGATIVE_IMPULSE are *flags*: the stride map is still smooth and well defined there (Newton
+#: may pass through such states), but a cycle that ends with one is not physical.
 FATAL_STRIDE = (
     Status.NO_LANDING,
     Status.NO_TAKEOFF,
     Status.FELL,
-    Status.SWING_CLEARANCE,
     Status.NONFINITE,
     Status.NO_EVENT,
     Status.FRICTION_JAM,

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from .._status import Status
-from ._tableau import RK4, TABLEAUS, Tableau, rk_step
+from ._tableau import TABLEAUS, Tableau, rk_step, rk_step_scan
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,13 +57,16 @@ class PhaseOptions:
 
     ``dt`` is the fixed RK step; ``max_time`` caps the phase duration (a lane that reaches it
     reports :attr:`Status.NO_EVENT`); ``tableau`` is a name from :data:`TABLEAUS` or a
-    :class:`Tableau`; ``event_iterations`` bracketed-Newton iterations locate the event.
+    :class:`Tableau`; ``event_iterations`` bracketed-Newton iterations locate the event;
+    ``scan_stages`` runs the RK stages in a ``lax.scan`` (traced once: much less to compile,
+    somewhat slower to run) instead of unrolling them.
     """
 
     dt: float = 0.01
     max_time: float = 6.0
     tableau: str | Tableau = "rk4"
-    event_iterations: int = 8
+    event_iterations: int = 4
+    scan_stages: bool = True
 
     def __post_init__(self):
         if not (self.dt > 0):
@@ -120,7 +123,7 @@ def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations):
     """Bracketed Newton for ``σ ∈ [0, h]`` with ``g_i(Φ_σ(x_k)) = 0``; values only."""
 
     def G(s):
-        return phase.guards(rk_step(phase.vector_field, rk, x_k, args, s), args)[i]
+        return phase.guards(rk_step_scan(phase.vector_field, rk, x_k, args, s), args)[i]
 
     # bracket [lo, hi] with sign(G(lo)) = sign(g0), sign(G(hi)) = sign(g1)
     denom = g0 - g1
@@ -143,18 +146,22 @@ def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations):
     return s
 
 
-def _ift_time(phase, rk, x_k, args, s_bar, i):
-    """σ* with exact forward-mode tangent (one implicit-function-theorem correction)."""
+def _event_state(phase, rk, x_k, args, s_bar, i):
+    """Event time and state with exact forward-mode tangents (one IFT correction).
+
+    ``Φ, Φ_σ = jvp(σ ↦ Φ_σ(x_k))`` at the located σ̄; ``σ* = σ̄ − G/G_σ`` and
+    ``x* = Φ + Φ_σ (σ* − σ̄)``, with σ̄, G_σ and Φ_σ held constant: in value σ* = σ̄ and
+    x* = Φ_σ̄(x_k); in tangent dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ and dx* = dΦ + Φ_σ dσ*.
+    """
     s_bar = lax.stop_gradient(s_bar)
-
-    def G(s, x, a):
-        return phase.guards(rk_step(phase.vector_field, rk, x, a, s), a)[i]
-
-    dG_ds = jax.jvp(lambda s: G(s, lax.stop_gradient(x_k), lax.stop_gradient(args)),
-                    (s_bar,), (jnp.ones_like(s_bar),))[1]
-    dG_ds = lax.stop_gradient(dG_ds)
+    phi, phi_s = jax.jvp(lambda s: rk_step_scan(phase.vector_field, rk, x_k, args, s),
+                         (s_bar,), (jnp.ones_like(s_bar),))
+    phi_s = lax.stop_gradient(phi_s)
+    g_all, dg_all = jax.jvp(lambda y: phase.guards(y, args), (phi,), (phi_s,))
+    dG_ds = lax.stop_gradient(dg_all[i])
     safe = jnp.where(dG_ds != 0, dG_ds, 1.0)
-    return s_bar - G(s_bar, x_k, args) / safe
+    s_star = s_bar - g_all[i] / safe
+    return s_star, phi + phi_s * (s_star - s_bar)
 
 
 def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions(), *,
@@ -188,7 +195,7 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
 
     def body(carry):
         k, x, g, done, fired_mask, g_next, *rec = carry
-        x_new = rk_step(phase.vector_field, rk, x, args, h)
+        x_new = (rk_step_scan if options.scan_stages else rk_step)(phase.vector_field, rk, x, args, h)
         g_new = phase.guards(x_new, args)
         crossed = _crossed(g, g_new, directions)
         finite = jnp.all(jnp.isfinite(x_new)) & jnp.all(jnp.isfinite(g_new))
@@ -215,23 +222,18 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     finite_state = jnp.all(jnp.isfinite(x_k))
     event_found = stopped & jnp.any(crossed) & jnp.all(jnp.isfinite(g_next))
 
-    # locate every crossed guard, pick the earliest (values only; derivatives come from the IFT)
-    n_g = len(directions)
+    # Locate the crossed guard whose secant estimate comes first (values only; derivatives
+    # come from the IFT correction in _event_state).
     xk_sg, args_sg = lax.stop_gradient(x_k), lax.stop_gradient(args)
     g0_sg, g1_sg = lax.stop_gradient(g_k), lax.stop_gradient(g_next)
-    sigmas = jnp.stack([
-        _locate(phase, rk, xk_sg, args_sg, lax.stop_gradient(h), i, g0_sg[i], g1_sg[i],
-                options.event_iterations)
-        for i in range(n_g)
-    ])
-    sigmas = jnp.where(crossed, sigmas, jnp.inf)
-    event = jnp.argmin(sigmas)
-    s_bar = jnp.where(event_found, sigmas[event], 0.0)
-    s_star = lax.switch(event, [
-        (lambda xk, a, s, i=i: _ift_time(phase, rk, xk, a, s, i)) for i in range(n_g)
-    ], x_k, args, s_bar)
+    denom = jnp.where(g0_sg != g1_sg, g0_sg - g1_sg, 1.0)
+    secant = jnp.where(crossed, jnp.clip(g0_sg / denom, 0.0, 1.0), jnp.inf)
+    event = jnp.argmin(secant)
+    s_loc = _locate(phase, rk, xk_sg, args_sg, lax.stop_gradient(h), event, g0_sg[event],
+                    g1_sg[event], options.event_iterations)
+    s_bar = jnp.where(event_found, s_loc, 0.0)
+    s_star, x_event = _event_state(phase, rk, x_k, args, s_bar, event)
     s_star = jnp.where(event_found, s_star, 0.0)
-    x_event = rk_step(phase.vector_field, rk, x_k, args, s_star)
     x_end = jnp.where(event_found, x_event, x_k)
     t_end = k * h + s_star
 

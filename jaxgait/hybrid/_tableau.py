@@ -55,8 +55,31 @@ DOPRI8 = _from_diffrax("dopri8", diffrax.Dopri8, 8)
 TABLEAUS = {t.name: t for t in (RK4, TSIT5, DOPRI5, DOPRI8)}
 
 
+def rk_step_scan(vector_field, tableau: Tableau, x, args, h):
+    """One explicit RK step with the stages in a ``lax.scan`` (vector field traced once:
+    less code to compile, but about 2× slower to run inside loops on CPU)."""
+    import jax.numpy as jnp
+    from jax import lax
+
+    s = tableau.num_stages
+    a_full = np.zeros((s, s))
+    for i, row in enumerate(tableau.a):
+        a_full[i + 1, : len(row)] = row
+    a_full = jnp.asarray(a_full, dtype=x.dtype)
+    b = jnp.asarray(tableau.b, dtype=x.dtype)
+    ks0 = jnp.zeros((s,) + x.shape, dtype=x.dtype)
+
+    def stage(ks, i):
+        xi = x + h * jnp.tensordot(a_full[i], ks, axes=1)
+        return ks.at[i].set(vector_field(xi, args)), None
+
+    ks, _ = lax.scan(stage, ks0, jnp.arange(s))
+    return x + h * jnp.tensordot(b, ks, axes=1)
+
+
 def rk_step(vector_field, tableau: Tableau, x, args, h):
-    """One explicit RK step of size ``h`` for the autonomous ODE ``ẋ = vector_field(x, args)``."""
+    """One explicit RK step of size ``h`` for the autonomous ODE ``ẋ = vector_field(x, args)``
+    (stages unrolled: fastest to run)."""
     ks = [vector_field(x, args)]
     for row in tableau.a:
         dx = sum(coef * k for coef, k in zip(row, ks) if coef != 0.0)

@@ -1,0 +1,28 @@
+"""The passive running biped of McGeer 1989 (*Passive bipedal running*).
+
+Public API: parameters (:class:`RunningParams`), the stride function :func:`stride` (eq 1) and
+its exact Jacobian, steady cycles :func:`find_cycle` (eqs 3–5), stability :func:`modes` (§6).
+"""
+from ._api import DEFAULT_GUESS_LDOT as DEFAULT_GUESS_LDOT
+from ._api import DEFAULT_GUESS_SPEED as DEFAULT_GUESS_SPEED
+from ._api import CycleTrajectory as CycleTrajectory
+from ._api import find_cycle as find_cycle
+from ._api import stride_trajectory as stride_trajectory
+from ._cycle import CycleSolution as CycleSolution
+from ._cycle import NewtonOptions as NewtonOptions
+from ._cycle import paper_guess as paper_guess
+from ._cycle import solve_cycle as solve_cycle
+from ._cycle import stride_and_jacobian as stride_and_jacobian
+from ._dynamics import scissor_frequency as scissor_frequency
+from ._params import PARAM_NAMES as PARAM_NAMES
+from ._params import RunningParams as RunningParams
+from ._params import default_params as default_params
+from ._params import parameter_table as parameter_table
+from ._stability import MODE_NAMES as MODE_NAMES
+from ._stability import Modes as Modes
+from ._stability import modes as modes
+from ._stride import STATE_NAMES as STATE_NAMES
+from ._stride import STATE_SYMBOLS as STATE_SYMBOLS
+from ._stride import StrideOptions as StrideOptions
+from ._stride import StrideResult as StrideResult
+from ._stride import stride as stride

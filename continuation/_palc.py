@@ -1,0 +1,464 @@
+"""Pseudo-arclength continuation: bordered Newton corrector, tangents and the driver loop."""
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _checks
+from ._branch import Branch
+from ._events import as_test_functions, find_special_points, locate, test_value
+
+#: tangent rotation limit per step: steps with ``t_new . t_old`` below this are retried at ds / 2
+_COS_MIN = 0.8
+#: Newton iterations at or below which the step length grows
+_FAST = 4
+_GROW = 1.5
+
+
+class ContinuationError(RuntimeError):
+    """Raised by :func:`trace` when the start point cannot be corrected onto ``F = 0``."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """Hashable description of what the jitted corrector evaluates (static under ``jit``)."""
+
+    f: Callable
+    extras_fn: Callable | None
+    tests: tuple
+    max_newton: int
+
+
+def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, *, use_svd: bool):
+    """Newton on ``[F(x) = 0; c . x = b]`` from ``x0``, then tangent, extras and test values.
+
+    The tangent is the bordered solution of ``[F_x; t_ref^T] tau = e_last`` (so
+    ``tau . t_ref > 0``) or, with ``use_svd``, the SVD null vector of ``F_x`` oriented by
+    ``t_ref``.  The Jacobian is from ``jax.jacfwd`` (forward mode only).
+    """
+    args = tuple(bargs) + tuple(sargs)
+    n1 = x0.shape[0]
+
+    def residual(x):
+        return problem.f(x[:-1], x[-1], *args)
+
+    def bordered(x):
+        g = jnp.concatenate([residual(x), jnp.reshape(jnp.dot(c, x) - b, (1,))])
+        return g, g
+
+    def cond(carry):
+        _, _, k, conv, bad, _, _ = carry
+        return (k < problem.max_newton) & jnp.logical_not(conv) & jnp.logical_not(bad)
+
+    def body(carry):
+        x, _, k, _, _, _, prev_small = carry
+        jac, g = jax.jacfwd(bordered, has_aux=True)(x)
+        res = jnp.max(jnp.abs(g))
+        finite = jnp.all(jnp.isfinite(g)) & jnp.all(jnp.isfinite(jac))
+        # converged: the residual is small, or the previous update was small (then this
+        # evaluation only supplies the Jacobian at the returned point)
+        conv = finite & ((res <= tol) | prev_small)
+        safe_jac = jnp.where(finite, jac, jnp.eye(n1, dtype=x.dtype))
+        dx = jnp.linalg.solve(safe_jac, -jnp.where(finite, g, 0.0))
+        dx = jnp.where(conv, jnp.zeros_like(dx), dx)
+        x_new = x + dx
+        finite = finite & jnp.all(jnp.isfinite(x_new))
+        small = jnp.max(jnp.abs(dx)) <= tol * (1.0 + jnp.max(jnp.abs(x)))
+        return x_new, jac, k + 1, conv & finite, jnp.logical_not(finite), res, small
+
+    init = (
+        x0,
+        jnp.zeros((n1, n1), x0.dtype),
+        jnp.asarray(0, jnp.int32),
+        jnp.asarray(False),
+        jnp.asarray(False),
+        jnp.asarray(jnp.inf, x0.dtype),
+        jnp.asarray(False),
+    )
+    x, jac, k, conv, _, res, _ = jax.lax.while_loop(cond, body, init)
+    jf = jac[:-1]
+    if use_svd:
+        _, _, vt = jnp.linalg.svd(jf, full_matrices=True)
+        tau = vt[-1]
+        sgn = jnp.sign(jnp.dot(tau, t_ref))
+        tau = tau * jnp.where(sgn == 0, 1.0, sgn)
+    else:
+        m = jnp.concatenate([jf, t_ref[None, :]], axis=0)
+        e = jnp.zeros((n1,), x.dtype).at[-1].set(1.0)
+        tau = jnp.linalg.solve(m, e)
+        tau = tau / jnp.linalg.norm(tau)
+    u, p = x[:-1], x[-1]
+    if problem.extras_fn is None:
+        extras = None
+    elif hasattr(problem.extras_fn, "from_jacobian"):
+        extras = problem.extras_fn.from_jacobian(u, p, jf, *args)
+    else:
+        extras = problem.extras_fn(u, p, *args)
+    tests = {
+        name: jnp.reshape(jnp.real(jnp.asarray(tf.fn(u, p, extras, *args))), ()).astype(x.dtype)
+        for name, tf in problem.tests
+    }
+    return {
+        "x": x,
+        "t": tau,
+        "converged": conv & jnp.all(jnp.isfinite(tau)),
+        "iterations": k,
+        "residual": res,
+        "extras": extras,
+        "tests": tests,
+    }
+
+
+@functools.lru_cache(maxsize=128)
+def corrector(problem: Problem, use_svd: bool, batched: bool = False) -> Callable:
+    """The jitted corrector for `problem` (cached: compiled once per problem and shapes).
+
+    **Returns:** ``fn(x0, c, b, t_ref, tol, bargs, sargs) -> dict`` (vmapped over the leading
+    axis of ``x0, c, b, t_ref, bargs`` when `batched`).
+    """
+    impl = functools.partial(_correct_impl, problem, use_svd=use_svd)
+    if batched:
+        impl = jax.vmap(impl, in_axes=(0, 0, 0, 0, None, 0, None))
+    return jax.jit(impl)
+
+
+def to_host(out: dict) -> dict:
+    """Fetch a corrector output to numpy."""
+    return jax.device_get(out)
+
+
+def index_out(out: dict, i: int) -> dict:
+    """Branch `i` of a batched (host) corrector output."""
+    return jax.tree_util.tree_map(lambda a: a[i], out)
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Validated driver settings."""
+
+    ds: float
+    ds_min: float
+    ds_max: float
+    max_steps: int
+    p_min: float
+    p_max: float
+    newton_tol: float
+    locate_tol: float
+
+
+def validate(f, u0, p0, args, *, ds, max_steps, p_min, p_max, direction, ds_min, ds_max,
+             newton_tol, max_newton, locate_tol, status_fn, callback, u0_name="u0", p0_name="p0"):
+    """Check the :func:`trace` inputs; **returns** ``(u0, p0, Settings, direction)``."""
+    if not callable(f):
+        raise ValueError(f"f must be callable f(u, p) -> array of shape (n,), got {f!r}")
+    u0 = _checks.vector(u0_name, u0)
+    p0 = _checks.finite_float(p0_name, p0)
+    ds = _checks.positive_float("ds", ds)
+    max_steps = _checks.positive_int("max_steps", max_steps)
+    lo, hi = _checks.bounds(p_min, p_max, p0, names=("p_min", "p_max", p0_name))
+    direction = _checks.direction(direction)
+    ds_min, ds_max = _checks.step_limits(ds, ds_min, ds_max)
+    newton_tol = _checks.positive_float("newton_tol", newton_tol)
+    _checks.positive_int("max_newton", max_newton)
+    locate_tol = _checks.positive_float("locate_tol", locate_tol)
+    if status_fn is not None and not callable(status_fn):
+        raise ValueError(
+            f"status_fn must be callable status_fn(u, p, extras) -> bool, got {status_fn!r}"
+        )
+    if callback is not None and not callable(callback):
+        raise ValueError(f"callback must be callable callback(branch), got {callback!r}")
+    try:
+        shape = jax.eval_shape(lambda u, p: f(u, p, *args), u0, jnp.asarray(p0))
+    except Exception as exc:  # noqa: BLE001 - report any tracing failure as bad input
+        raise ValueError(f"f could not be evaluated at ({u0_name}, {p0_name}): {exc}") from exc
+    if getattr(shape, "shape", None) != u0.shape:
+        raise ValueError(
+            f"f(u, p) must return an array of the same shape as {u0_name} {u0.shape}, got "
+            f"{getattr(shape, 'shape', shape)}"
+        )
+    settings = Settings(ds, ds_min, ds_max, max_steps, lo, hi, newton_tol, locate_tol)
+    return u0, p0, settings, direction
+
+
+@dataclasses.dataclass
+class _Point:
+    out: dict  # host corrector output at this point
+    ds: float
+
+
+class Tracer:
+    """Per-branch driver state: proposes corrector inputs and consumes corrector outputs.
+
+    Shared by :func:`trace` (one branch) and ``trace_batch`` (many branches, one vmapped
+    corrector call per sweep), so both take exactly the same decisions.
+    """
+
+    def __init__(self, first: dict, settings: Settings, tests: tuple, point_fn: Callable,
+                 status_fn: Callable | None):
+        self.settings = settings
+        self.tests = tests
+        self.point_fn = point_fn  # (x0, c, b, t_ref) -> host output (unbatched corrector)
+        self.status_fn = status_fn
+        self.points = [_Point(first, 0.0)]
+        self.specials: list = []
+        self.ds = settings.ds
+        self.steps = 0
+        self.done = False
+        self.stop_reason = ""
+        self.message = ""
+
+    # --- proposals -------------------------------------------------------------------------
+    def proposal(self):
+        """**Returns:** ``(x_pred, c, b, t_ref)`` for the next corrector call."""
+        last = self.points[-1].out
+        x, t = np.asarray(last["x"]), np.asarray(last["t"])
+        x_pred = x + self.ds * t
+        return x_pred, t, np.float64(np.dot(t, x_pred)), t
+
+    def _along(self, s: float, guess: np.ndarray | None = None) -> dict:
+        """Corrected point on the hyperplane ``t_k . (x - x_k) = s`` (from `guess` if given)."""
+        last = self.points[-1].out
+        x, t = np.asarray(last["x"]), np.asarray(last["t"])
+        x_pred = x + s * t
+        x0 = x_pred if guess is None else np.asarray(guess, dtype=np.float64)
+        return self.point_fn(x0, t, np.float64(np.dot(t, x_pred)), t)
+
+    def stop(self, reason: str, message: str = "") -> None:
+        self.done = True
+        self.stop_reason = reason
+        self.message = message
+
+    def _ok(self, out: dict) -> bool:
+        if self.status_fn is None:
+            return True
+        x = np.asarray(out["x"])
+        return bool(self.status_fn(x[:-1], x[-1], out["extras"]))
+
+    # --- consume ---------------------------------------------------------------------------
+    def consume(self, out: dict) -> bool:
+        """Advance with the corrector output of :meth:`proposal`; **returns** True if accepted."""
+        st = self.settings
+        last = self.points[-1].out
+        t_old = np.asarray(last["t"])
+        converged = bool(out["converged"])
+        cos = float(np.dot(np.asarray(out["t"]), t_old)) if converged else -1.0
+        if not converged or (cos < _COS_MIN and self.ds * 0.5 >= st.ds_min):
+            self.ds *= 0.5
+            if self.ds < st.ds_min:
+                why = "did not converge" if not converged else "turned too sharply"
+                self.stop(
+                    "corrector_failed",
+                    f"corrector {why} at p={float(np.asarray(last['x'])[-1])!r} with ds below "
+                    f"ds_min={st.ds_min!r} (last residual {float(out['residual'])!r})",
+                )
+            return False
+        ds_used = self.ds
+        x_new = np.asarray(out["x"])
+        p_new = float(x_new[-1])
+        crossed = p_new > st.p_max or p_new < st.p_min
+        index = len(self.points) - 1
+        if crossed:
+            bound = st.p_max if p_new > st.p_max else st.p_min
+            reason = "p_max" if p_new > st.p_max else "p_min"
+            specials = [
+                sp for sp in find_special_points(self._along, last, out, ds_used, index,
+                                                 self.tests, st.locate_tol)
+                if st.p_min <= sp.p <= st.p_max
+            ]
+            final, s_final = self._bound_point(bound, last, out, ds_used)
+            if not self._ok(final):
+                self.specials.extend(sp for sp in specials if self._ok_sp(sp))
+                self.stop("left_domain", f"status_fn rejected the point at the bound p={bound!r}")
+                return False
+            self.points.append(_Point(final, s_final))
+            self.specials.extend(specials)
+            self.steps += 1
+            self.stop(reason, f"reached {reason}={bound!r}")
+            return True
+        if not self._ok(out):
+            self.stop("left_domain", f"status_fn rejected the point at p={p_new!r}")
+            return False
+        specials = find_special_points(self._along, last, out, ds_used, index, self.tests,
+                                       st.locate_tol)
+        self.points.append(_Point(out, ds_used))
+        self.specials.extend(sp for sp in specials if self._ok_sp(sp))
+        self.steps += 1
+        if int(out["iterations"]) <= _FAST:
+            self.ds = min(self.ds * _GROW, st.ds_max)
+        if self.steps >= st.max_steps:
+            self.stop("max_steps", f"max_steps={st.max_steps} steps taken")
+        return True
+
+    def _ok_sp(self, sp) -> bool:
+        if self.status_fn is None:
+            return True
+        return bool(self.status_fn(sp.u, sp.p, sp.extras))
+
+    def _bound_point(self, bound: float, last: dict, out: dict, ds_used: float):
+        """The branch point at ``p = bound`` inside the last step (located along the branch,
+        then polished at fixed ``p``)."""
+        st = self.settings
+        o, s, _ = locate(self._along, "bound", last, out, ds_used,
+                         lambda o: float(np.asarray(o["x"])[-1]) - bound, st.locate_tol)
+        x_g = np.asarray(o["x"]).copy()
+        x_g[-1] = bound
+        n1 = x_g.shape[0]
+        e = np.zeros(n1)
+        e[-1] = 1.0
+        polished = self.point_fn(x_g, e, np.float64(bound), np.asarray(o["t"]))
+        x_prev = np.asarray(o["x"])
+        if bool(polished["converged"]) and np.linalg.norm(np.asarray(polished["x"]) - x_prev) <= (
+            10.0 * st.locate_tol + 1e-6 * (1.0 + np.linalg.norm(x_prev))
+        ):
+            return polished, s
+        return o, s
+
+    # --- result ----------------------------------------------------------------------------
+    def branch(self) -> Branch:
+        """The :class:`Branch` of the points accepted so far."""
+        pts = list(self.points)
+        xs = np.stack([np.asarray(pt.out["x"]) for pt in pts])
+        extras0 = pts[0].out["extras"]
+        extras = None
+        if extras0 is not None:
+            extras = jax.tree_util.tree_map(
+                lambda *leaves: np.stack([np.asarray(v) for v in leaves]),
+                *[pt.out["extras"] for pt in pts],
+            )
+        names = ["fold"] + [name for name, _ in self.tests]
+        tv = {name: np.array([test_value(pt.out, name) for pt in pts]) for name in names}
+        return Branch(
+            u=xs[:, :-1],
+            p=xs[:, -1],
+            tangents=np.stack([np.asarray(pt.out["t"]) for pt in pts]),
+            ds=np.array([pt.ds for pt in pts], dtype=np.float64),
+            newton_iterations=np.array([int(pt.out["iterations"]) for pt in pts], dtype=np.int64),
+            extras=extras,
+            test_values=tv,
+            special_points=list(self.specials),
+            stop_reason=self.stop_reason,
+            message=self.message,
+        )
+
+
+def start_inputs(u0: np.ndarray, p0: float, direction: int):
+    """Corrector inputs for the start: Newton at fixed ``p0``, tangent oriented by `direction`."""
+    x0 = np.concatenate([u0, [p0]])
+    e = np.zeros_like(x0)
+    e[-1] = 1.0
+    return x0, e, np.float64(p0), direction * e
+
+
+def trace(
+    f: Callable,
+    u0,
+    p0,
+    *,
+    ds: float,
+    max_steps: int,
+    p_min: float,
+    p_max: float,
+    direction: int = 1,
+    ds_min: float | None = None,
+    ds_max: float | None = None,
+    newton_tol: float = 1e-10,
+    max_newton: int = 10,
+    extras_fn: Callable | None = None,
+    test_functions: dict | None = None,
+    status_fn: Callable | None = None,
+    progress: bool = False,
+    callback: Callable | None = None,
+    locate_tol: float = 1e-10,
+    args: tuple = (),
+) -> Branch:
+    """Trace the solution branch of ``f(u, p) = 0`` by pseudo-arclength continuation.
+
+    Tangent predictor, Newton corrector on ``[f(u, p) = 0; t . (x - x_pred) = 0]``, Jacobians by
+    ``jax.jacfwd`` (so `f` may contain ``lax.while_loop``).  Tangents are oriented consistently
+    along the branch, which therefore passes through folds.  The step grows by 1.5 when Newton
+    converges in <= 4 Jacobian evaluations and halves on failure (non-convergence, non-finite
+    residuals, or a tangent turning by more than ~37 degrees).  Every sign change of a test
+    function between two points is located along the branch by regula falsi (Illinois) on the
+    arclength, re-correcting each trial point: a :class:`SpecialPoint` is within its ``bracket``
+    (<= `locate_tol` unless the corrector failed close to the point, e.g. at a singular branch
+    point) in arclength of the sign change, and solves ``f = 0`` to the corrector tolerance.
+
+    **Arguments:**
+
+    - `f`: ``f(u, p, *args) -> (n,)`` JAX function, ``u`` of shape ``(n,)``, ``p`` a scalar.
+    - `u0`, `p0`: start point; `u0` is first corrected by Newton at fixed ``p0``.
+    - `ds`: initial arclength step (> 0); `ds_min` (default ``1e-4 ds``), `ds_max`
+      (default ``10 ds``) bound the adaptive step.
+    - `max_steps`: maximum number of accepted steps (>= 1).
+    - `p_min`, `p_max`: parameter window (``p_min < p_max``, ``inf`` allowed); on crossing one,
+      the branch ends with a point exactly at the bound.
+    - `direction`: ``+1``/``-1``, initial direction of ``p``.
+    - `newton_tol`: converged when ``max|residual| <= newton_tol``, or after an update with
+      ``max|dx| <= newton_tol (1 + max|x|)`` (the Jacobian, tangent and extras are always evaluated
+      at the returned point); `max_newton` Jacobian evaluations at most.
+    - `extras_fn`: ``extras_fn(u, p, *args) -> pytree`` stored per point (e.g. multipliers).
+    - `test_functions`: ``{name: fn(u, p, extras, *args) -> scalar}`` or
+      :class:`TestFunction`; sign changes give special points of kind ``name``.  The fold test
+      (``p``-component of the tangent, kind ``"fold"``) is always monitored.
+    - `status_fn`: host-side ``status_fn(u, p, extras) -> bool``; ``False`` stops the branch
+      with ``"left_domain"`` (the rejected point is not stored).
+    - `progress`: show a tqdm progress bar.
+    - `callback`: ``callback(branch_so_far)`` after every accepted step (e.g. checkpointing).
+    - `locate_tol`: arclength tolerance of special-point location (> 0).
+    - `args`: extra positional arguments passed to `f`, `extras_fn` and test functions.
+
+    **Returns:** a :class:`Branch`; ``stop_reason`` is ``"p_max"``, ``"p_min"``, ``"max_steps"``,
+    ``"corrector_failed"``, ``"left_domain"`` or ``"interrupted"`` (Ctrl-C returns the branch so
+    far).  Raises ``ValueError`` on bad input and :class:`ContinuationError` if `u0` cannot be
+    corrected at `p0`.
+    """
+    args = tuple(args)
+    u0, p0, settings, direction = validate(
+        f, u0, p0, args, ds=ds, max_steps=max_steps, p_min=p_min, p_max=p_max,
+        direction=direction, ds_min=ds_min, ds_max=ds_max, newton_tol=newton_tol,
+        max_newton=max_newton, locate_tol=locate_tol, status_fn=status_fn, callback=callback,
+    )
+    problem = Problem(f, extras_fn, as_test_functions(test_functions), int(max_newton))
+    tol = np.float64(settings.newton_tol)
+    start_fn = corrector(problem, True)
+    step_fn = corrector(problem, False)
+
+    def point_fn(x0, c, b, t_ref):
+        return to_host(step_fn(x0, c, b, t_ref, tol, (), args))
+
+    first = to_host(start_fn(*start_inputs(u0, p0, direction), tol, (), args))
+    if not bool(first["converged"]):
+        raise ContinuationError(
+            f"could not correct u0 onto f(u, p0) = 0 at p0={p0!r}: Newton did not converge in "
+            f"max_newton={max_newton} iterations (last residual {float(first['residual'])!r}); "
+            "give a better u0 or raise max_newton/newton_tol"
+        )
+    tracer = Tracer(first, settings, problem.tests, point_fn, status_fn)
+    if not tracer._ok(first):
+        raise ValueError("status_fn rejects the corrected start point (u0, p0)")
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=settings.max_steps, desc="continuation", unit="step")
+    try:
+        while not tracer.done:
+            accepted = tracer.consume(point_fn(*tracer.proposal()))
+            if accepted:
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(p=f"{float(tracer.points[-1].out['x'][-1]):.6g}",
+                                    ds=f"{tracer.ds:.3g}")
+                if callback is not None:
+                    callback(tracer.branch())
+    except KeyboardInterrupt:
+        tracer.stop("interrupted", "interrupted by KeyboardInterrupt")
+    finally:
+        if bar is not None:
+            bar.close()
+    return tracer.branch()

@@ -1,0 +1,174 @@
+"""Steady running cycles (McGeer 1989 eqs 3–5) by Newton's method with exact Jacobians.
+
+With θ_CT pinned (it sets the energy level, §4), the unknowns are the other four take-off
+variables and the slope, ``z = (θ_FT, Ω_CT, Ω_FT, l̇_CT, γ)``, and the equations are
+``S(x; γ) − x = 0``.  Each Newton iteration evaluates the stride and its forward-mode
+Jacobian with respect to all five state variables and γ in one ``jax.jacfwd`` (6 tangents), so
+that at convergence ∇S (eq 2) is already available for the stability analysis (eq 6).
+
+A step that makes the stride fail, or increases the residual, is halved and retried (up to
+``max_halvings`` times in a row).  Everything is a ``lax.while_loop``: the solve ``vmap``s over
+parameter sets and initial guesses, each element carrying its own status.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from .._linalg import solve_small
+from .._status import Status, is_fatal
+from ._params import RunningParams
+from ._stability import Modes, modes
+from ._stride import DEFAULT_OPTIONS, StrideOptions, StrideResult, stride
+
+PI = jnp.pi
+
+
+@dataclasses.dataclass(frozen=True)
+class NewtonOptions:
+    """Newton options (static).  ``tol`` is on max|S(x) − x|; ``max_iterations`` counts
+    Jacobian evaluations; ``max_halvings`` consecutive step halvings are allowed."""
+
+    tol: float = 1e-10
+    max_iterations: int = 25
+    max_halvings: int = 6
+
+
+class CycleSolution(eqx.Module):
+    """A steady running cycle (or the best attempt, with a status saying why it failed).
+
+    - ``state``: take-off state ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)`` of the cycle;
+    - ``gamma``: the slope that sustains it (0 for conservative cycles, eq 7: SR = γ);
+    - ``jacobian``: ∇S at the cycle (eq 2), 5×5; ``dS_dgamma``: ∂S/∂γ;
+    - ``stride``: the :class:`StrideResult` of the cycle (τ0, τ_c, τ_b, s, V, impulse …);
+    - ``residual``: max|S(x) − x|; ``iterations``; ``status``;
+    - ``modes``: eigen-analysis of ∇S with speed/swing/totter labels (:class:`Modes`).
+    """
+
+    state: jax.Array
+    gamma: jax.Array
+    jacobian: jax.Array
+    dS_dgamma: jax.Array
+    stride: StrideResult
+    residual: jax.Array
+    iterations: jax.Array
+    status: jax.Array
+    modes: Modes
+
+
+def paper_guess(theta_ct, speed=1.0, ldot_c=1.0):
+    """The paper's initial estimate (§4): θ_F = π − θ_C, Ω_C = −Ω_F = V, l̇_C ≈ 1, γ = 0.
+
+    Returns ``(state, gamma)``.
+    """
+    theta_ct = jnp.asarray(theta_ct, dtype=jnp.float64)
+    v = jnp.asarray(speed, dtype=jnp.float64)
+    state = jnp.stack([theta_ct, PI - theta_ct, v, -v, jnp.asarray(ldot_c, jnp.float64)])
+    return state, jnp.zeros(())
+
+
+def _evaluate(x, gamma, params, options):
+    """Stride and its Jacobian w.r.t. (x, γ): returns (StrideResult, J (5×6))."""
+
+    def f(v):
+        r = stride(v[:5], params.replace(gamma=v[5]), options)
+        return r.state, r
+
+    jac, res = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
+    return res, jac
+
+
+def stride_and_jacobian(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS):
+    """Stride result and ∇S (5×5) together, one forward-mode pass."""
+    res, jac = _evaluate(x, jnp.asarray(params.gamma, jnp.float64), params, options)
+    return res, jac[:, :5]
+
+
+def _score(res, x):
+    r = res.state - x
+    bad = is_fatal(res.status) | ~jnp.all(jnp.isfinite(r))
+    return jnp.where(bad, jnp.inf, jnp.max(jnp.abs(r))), r
+
+
+def solve_cycle(state0, gamma0, params: RunningParams, *,
+                stride_options: StrideOptions = DEFAULT_OPTIONS,
+                newton: NewtonOptions = NewtonOptions()) -> CycleSolution:
+    """Newton solve of eq 5 from one initial guess for one parameter set (jit/vmap-able).
+
+    ``state0[0]`` is θ_CT and stays pinned.  See :func:`jaxgait.running.find_cycle` for the
+    batched, validated entry point.
+    """
+    state0 = jnp.asarray(state0, jnp.float64)
+    gamma0 = jnp.asarray(gamma0, jnp.float64)
+    theta_ct = state0[0]
+
+    def unpack(z):
+        return jnp.concatenate([theta_ct[None], z[:4]]), z[4]
+
+    def evaluate(z):
+        x, g = unpack(z)
+        res, jac = _evaluate(x, g, params, stride_options)
+        score, r = _score(res, x)
+        # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, γ): ∂(S − x)/∂z
+        jz = jnp.concatenate([jac[:, 1:5] - jnp.eye(5)[:, 1:5], jac[:, 5:6]], axis=1)
+        step = solve_small(jz, -r)
+        return res, jac, score, step
+
+    z0 = jnp.concatenate([state0[1:5], gamma0[None]])
+
+    # The first trip evaluates z0 itself (step 0); later trips try z + λ·step.  A trial is
+    # accepted when it lowers the residual (a failed stride scores +inf and never does).
+    def cond(c):
+        return ~c["done"]
+
+    def body(c):
+        z_try = c["z"] + c["lam"] * c["step"]
+        res, jac, score, step = evaluate(z_try)
+        first = c["k"] == 0
+        accept = (score < c["score"]) | first
+        k = c["k"] + 1
+        new = dict(c)
+        new["k"] = k
+        new["z"] = jnp.where(accept, z_try, c["z"])
+        new["score"] = jnp.where(accept, score, c["score"])
+        new["step"] = jnp.where(accept, step, c["step"])
+        new["lam"] = jnp.where(accept, 1.0, 0.5 * c["lam"])
+        new["halvings"] = jnp.where(accept, 0, c["halvings"] + 1)
+        new["res"] = jax.tree.map(lambda a, b: jnp.where(accept, a, b), res, c["res"])
+        new["jac"] = jnp.where(accept, jac, c["jac"])
+        converged = new["score"] < newton.tol
+        failed_start = first & ~jnp.isfinite(score)
+        singular = ~jnp.all(jnp.isfinite(new["step"])) & ~converged & ~failed_start
+        out_of_iter = (k >= newton.max_iterations) | (new["halvings"] > newton.max_halvings)
+        new["done"] = converged | singular | out_of_iter | failed_start
+        new["status"] = jnp.where(
+            converged, Status.OK,
+            jnp.where(singular, Status.SINGULAR, Status.MAX_ITERATIONS)).astype(jnp.int32)
+        return new
+
+    res_shape = jax.eval_shape(lambda: _evaluate(state0, gamma0, params, stride_options))
+    zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), res_shape)
+    init = dict(k=jnp.asarray(0), halvings=jnp.asarray(0), z=z0, score=jnp.asarray(jnp.inf),
+                step=jnp.zeros(5), lam=jnp.asarray(1.0), res=zeros[0], jac=zeros[1],
+                done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32))
+    out = lax.while_loop(cond, body, init)
+    x, g = unpack(out["z"])
+    res = out["res"]
+    status = out["status"]
+    # an initial guess whose first stride already fails reports that stride's failure
+    status = jnp.where(~jnp.isfinite(out["score"]),
+                       jnp.where(res.status == Status.OK, Status.NONFINITE, res.status), status)
+    # a converged cycle whose swing foot cannot clear at take-off, or whose landing impulse
+    # needs the ground to pull, is not a physical cycle
+    flagged = (res.status == Status.NEGATIVE_IMPULSE) | (res.status == Status.SWING_CLEARANCE)
+    status = jnp.where((status == Status.OK) & flagged, res.status, status)
+    jac = out["jac"][:, :5]
+    dsdg = out["jac"][:, 5]
+    ok_jac = jnp.all(jnp.isfinite(out["jac"]))
+    m = modes(jnp.where(ok_jac, jac, jnp.eye(5)), jnp.where(ok_jac, dsdg, 1.0))
+    return CycleSolution(state=x, gamma=g, jacobian=jac, dS_dgamma=dsdg, stride=res,
+                         residual=out["score"], iterations=out["k"], status=status, modes=m)

@@ -1,0 +1,205 @@
+"""The stride function S of McGeer 1989 (eq 1): take-off state → next take-off state.
+
+One stride is: take-off (stance leg C leaves the ground, F_leg = 0) → flight (eqs 62–63) until
+the swing foot strikes at its relaxed length → landing impulse normal to the new stance leg
+(appendix F, eqs 88–90) and relabelling (the new stance leg is called C) → zero-slip stance
+(eq 80) until the leg force vanishes again.  The take-off state is
+
+    x = (θ_C, θ_F, Ω_C, Ω_F, l̇_C)          (§4, items 1–3; v_foot = 0 without slip)
+
+and the stance leg's length at take-off follows from F_leg = 0 (eq 31).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from .._linalg import solve_small, solve_spd
+from .._status import Status
+from ..hybrid import Phase, PhaseOptions, integrate_phase
+from . import _dynamics as dyn
+from ._params import RunningParams
+
+PI = jnp.pi
+STATE_NAMES = ("theta_c", "theta_f", "omega_c", "omega_f", "ldot_c")
+STATE_SYMBOLS = ("θ_CT", "θ_FT", "Ω_CT", "Ω_FT", "l̇_CT")
+
+FLIGHT = Phase(dyn.flight_vector_field, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS, "flight")
+STANCE = Phase(dyn.stance_vector_field, dyn.stance_guards, dyn.STANCE_DIRECTIONS, "stance")
+
+#: below this (signed) landing impulse the ground would have to pull (float noise allowance)
+NEGATIVE_IMPULSE_TOL = -1e-7
+
+
+@dataclasses.dataclass(frozen=True)
+class StrideOptions:
+    """Numerical options of the stride map (static; changing them recompiles).
+
+    The defaults (fixed-step 8th-order Dormand–Prince, ``dt = 0.1`` in flight and ``0.05`` in
+    stance, stages in a scan) were chosen by measurement against a tight reference
+    (``benchmarks/bench_accuracy.py``): about 2e-10 stride error at 10 < K_leg < 40, against
+    6e-7 for classical RK4 at ``dt = 0.01`` and 8e-9 for Tsit5 at ``dt = 0.02``, at similar
+    cost per stride and the least compile time.
+    """
+
+    flight: PhaseOptions = PhaseOptions(dt=0.1, max_time=6.0, tableau="dopri8")
+    stance: PhaseOptions = PhaseOptions(dt=0.05, max_time=4.0, tableau="dopri8")
+
+
+DEFAULT_OPTIONS = StrideOptions()
+
+
+class StrideResult(eqx.Module):
+    """Outputs of one stride (all arrays; a leading batch axis under ``vmap``).
+
+    - ``state``: next take-off state, relabelled so the new stance leg is C;
+    - ``tau0, tau_c, tau_b``: step period, stance time, flight time;
+    - ``s``: take-off→take-off translation of the hip along the ground; ``speed = s/τ0``;
+    - ``impulse``: landing impulse, signed magnitude (``|P|·sgn P_x``: negative = the ground
+      would have to pull);
+    - ``impulse_loss``: kinetic energy removed by the landing impulse;
+    - ``energy_change``: E(next take-off) − E(take-off), energies measured in each take-off's
+      own frame (so on a slope it includes the gravity work ``s sin γ``);
+    - ``gravity_work``: ``s sin γ``;
+    - ``landing_state``: ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)`` of the new stance leg just before the
+      impulse (time-reversal symmetry: it mirrors the take-off state);
+    - ``status``: :class:`~jaxgait.Status` code.
+    """
+
+    state: jax.Array
+    tau0: jax.Array
+    tau_c: jax.Array
+    tau_b: jax.Array
+    s: jax.Array
+    speed: jax.Array
+    impulse: jax.Array
+    impulse_loss: jax.Array
+    energy_change: jax.Array
+    gravity_work: jax.Array
+    landing_state: jax.Array
+    status: jax.Array
+
+
+def takeoff_to_stance(x, p: RunningParams):
+    """Take-off state → stance-chart state ``(y_c, θ_C, θ_F, l_C, ẏ_c, Ω_C, Ω_F, l̇_C)``.
+
+    ``l_C`` solves ``F_leg = 0`` (31); ``y_c = R θ_C`` puts the origin at the midstance contact
+    point (66); rolling gives ``ẏ_c = R Ω_C``.
+    """
+    th_c, th_f, om_c, om_f, ld = x[0], x[1], x[2], x[3], x[4]
+    l_c = dyn.leg_free_length(th_c, p) - p.d_leg * ld / p.K_leg
+    return jnp.stack([p.R * th_c, th_c, th_f, l_c, p.R * om_c, om_c, om_f, ld])
+
+
+def stance_to_flight(xs, p):
+    """Stance-chart state → flight-chart state (same instant, same labels)."""
+    q, qd = xs[:4], xs[4:]
+    (r_h, th_c, th_f), (v_h, om_c, om_f) = jax.jvp(lambda q_: dyn.chart_stance(q_, p), (q,), (qd,))
+    return jnp.concatenate([r_h, jnp.stack([th_c, th_f]), v_h, jnp.stack([om_c, om_f])])
+
+
+def stance_to_takeoff(xs, p):
+    """Stance-chart state at take-off → take-off state ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)``."""
+    return jnp.stack([xs[1], xs[2], xs[5], xs[6], xs[7]])
+
+
+def relabel(xf):
+    """Exchange leg roles in a flight state: new C = old F (θ_C' = θ_F − π, θ_F' = θ_C + π)."""
+    return jnp.stack([xf[0], xf[1], xf[3] - PI, xf[2] + PI, xf[4], xf[5], xf[7], xf[6]])
+
+
+def landing(xf, p: RunningParams):
+    """Foot strike of the swing leg: relabel, then the landing impulse (appendix F).
+
+    The impulse is normal to the new stance leg (a spring transmits no axial impulse, eq 88)
+    and stops the foot (no slip).  Projecting momentum conservation onto the stance chart
+    gives eq 90 with the rolling constraint as a bordered system:
+
+        [[Φᵀ M_f Φ, −Aᵀ], [A, 0]] [q̇_s⁺; P_y] = [Φᵀ M_f q̇_f⁻; 0],   Φ = ∂(chart_stance)/∂q_s.
+
+    **Returns:** ``(stance_state, impulse, impulse_loss, landing_state)``.
+    """
+    xf = relabel(xf)
+    q_f, qd_f = xf[:4], xf[4:]
+    th_c, th_f = q_f[2], q_f[3]
+    l_c = dyn.leg_free_length(th_c, p)
+    y_c = q_f[1] - (l_c - p.R) * jnp.sin(th_c)
+    q_s = jnp.stack([y_c, th_c, th_f, l_c])
+    phi, _ = dyn.stance_chart_jacobian(q_s, jnp.zeros(4), p)
+    m_f, _, _ = dyn.flight_terms(q_f, qd_f, p)
+    # eq 90 on the rolling constraint: (Tᵀ Φᵀ M Φ T) u⁺ = Tᵀ Φᵀ M q̇_f⁻, q̇_s⁺ = T u⁺
+    T = dyn.rolling_basis(p)
+    pt = phi @ T
+    qd_s = T @ solve_spd(pt.T @ m_f @ pt, pt.T @ (m_f @ qd_f))  # 3x3 SPD
+    # impulse = change of mass-centre momentum (total mass 1), eq 41 integrated
+    qd_f_plus = phi @ qd_s
+    impulse_vec = (dyn.mass_centre_velocity(q_f, qd_f_plus, p)
+                   - dyn.mass_centre_velocity(q_f, qd_f, p))
+    impulse = jnp.linalg.norm(impulse_vec) * jnp.sign(impulse_vec[0])
+    loss = 0.5 * (qd_f @ m_f @ qd_f - qd_f_plus @ m_f @ qd_f_plus)
+    qd_s_minus = solve_small(phi, qd_f)
+    landing_state = jnp.stack([th_c, th_f, qd_s_minus[1], qd_s_minus[2], qd_s_minus[3]])
+    return jnp.concatenate([q_s, qd_s]), impulse, loss, landing_state
+
+
+def _takeoff_energy(x, p):
+    return dyn.stance_energy(takeoff_to_stance(x, p), p)
+
+
+def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -> StrideResult:
+    """The stride function S (eq 1) for one take-off state and one parameter set.
+
+    Pure and jittable; ``vmap`` it over states and/or parameters, ``jax.jacfwd`` it for ∇S
+    (eq 2) — the event-time sensitivities of foot strike and take-off are included exactly.
+
+    **Arguments:** ``x`` take-off state ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)``; ``params``
+    (:class:`RunningParams`, unbatched); ``options`` (:class:`StrideOptions`).
+
+    **Returns:** :class:`StrideResult`.  Failures (no landing, no take-off, fell, swing foot
+    below ground at take-off, non-finite) are reported in ``status``; a negative landing
+    impulse is flagged with ``NEGATIVE_IMPULSE`` while the numbers stay valid.
+    """
+    p = params
+    x = jnp.asarray(x, dtype=jnp.float64)
+    xs0 = takeoff_to_stance(x, p)
+    xf0 = stance_to_flight(xs0, p)
+    clearance = dyn.swing_foot_height(xf0, p)
+
+    fl = integrate_phase(FLIGHT, xf0, p, options.flight)
+    xs_land, impulse, loss, landing_state = landing(fl.x, p)
+    st = integrate_phase(STANCE, xs_land, p, options.stance)
+    x_next = stance_to_takeoff(st.x, p)
+
+    hip_y0 = xf0[1]
+    hip_y1 = stance_to_flight(st.x, p)[1]
+    # hip y of the landing frame: the flight chart y continues into stance (y_c is absolute)
+    s = hip_y1 - hip_y0
+    tau_b, tau_c = fl.t, st.t
+    tau0 = tau_b + tau_c
+    e0 = _takeoff_energy(x, p)
+    e1 = _takeoff_energy(x_next, p)
+    gravity_work = s * jnp.sin(p.gamma)
+
+    status = jnp.asarray(Status.OK, dtype=jnp.int32)
+    status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, Status.NEGATIVE_IMPULSE, status)
+    stance_status = jnp.where(
+        st.status == Status.OK,
+        jnp.where(st.event == 0, Status.OK, Status.FELL),
+        jnp.where(st.status == Status.NO_EVENT, Status.NO_TAKEOFF, st.status))
+    status = jnp.where(stance_status != Status.OK, stance_status, status)
+    flight_status = jnp.where(
+        fl.status == Status.OK,
+        jnp.where(fl.event == 0, Status.OK, Status.FELL),
+        jnp.where(fl.status == Status.NO_EVENT, Status.NO_LANDING, fl.status))
+    status = jnp.where(flight_status != Status.OK, flight_status, status)
+    status = jnp.where(clearance < 0.0, Status.SWING_CLEARANCE, status)
+    outputs = (x_next, tau0, tau_c, tau_b, s, impulse, loss, e1 - e0, landing_state)
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
+    status = jnp.where((status == Status.OK) & ~finite, Status.NONFINITE, status)
+    return StrideResult(
+        state=x_next, tau0=tau0, tau_c=tau_c, tau_b=tau_b, s=s, speed=s / tau0,
+        impulse=impulse, impulse_loss=loss, energy_change=e1 - e0, gravity_work=gravity_work,
+        landing_state=landing_state, status=status.astype(jnp.int32))

@@ -1,0 +1,121 @@
+"""Batched continuation equals one-at-a-time tracing; Branch save/load; plotting."""
+import jax.numpy as jnp
+import matplotlib
+import numpy as np
+import pytest
+
+import continuation as cont
+
+matplotlib.use("Agg")
+
+N = 8
+H = 1.0 / (N + 1)
+
+
+def bratu(u, lam):
+    up = jnp.concatenate([u[1:], jnp.zeros(1)])
+    um = jnp.concatenate([jnp.zeros(1), u[:-1]])
+    return (up - 2.0 * u + um) / H**2 + lam * jnp.exp(u)
+
+
+def bratu_extras(u, lam):
+    return {"max": jnp.max(u), "pair": (lam, jnp.sum(u))}
+
+
+def shifted(u, p, q):
+    """u^2 + q u - p = 0 (fold at u = -q/2, p = -q^2/4)."""
+    return u**2 + q * u - p
+
+
+def _same(a, b, atol=1e-8):
+    assert len(a) == len(b), (len(a), len(b))
+    assert a.stop_reason == b.stop_reason
+    np.testing.assert_allclose(a.u, b.u, atol=atol, rtol=0)
+    np.testing.assert_allclose(a.p, b.p, atol=atol, rtol=0)
+    np.testing.assert_allclose(a.tangents, b.tangents, atol=atol, rtol=0)
+    np.testing.assert_array_equal(a.newton_iterations, b.newton_iterations)
+    assert [s.kind for s in a.special_points] == [s.kind for s in b.special_points]
+    for sa, sb in zip(a.special_points, b.special_points):
+        assert abs(sa.p - sb.p) < atol and sa.index == sb.index
+
+
+KW = dict(ds=0.3, max_steps=25, p_min=-1.0, p_max=4.0, ds_max=1.0)
+P0S = np.array([0.5, 1.0, 2.0, 3.0])
+
+
+@pytest.fixture(scope="module")
+def batch():
+    return cont.trace_batch(bratu, np.zeros((len(P0S), N)), P0S, extras_fn=bratu_extras,
+                            direction=np.array([1, 1, -1, 1]), **KW)
+
+
+def test_batch_equals_serial(batch):
+    dirs = [1, 1, -1, 1]
+    for i, b in enumerate(batch):
+        ref = cont.trace(bratu, jnp.zeros(N), P0S[i], extras_fn=bratu_extras, direction=dirs[i],
+                         **KW)
+        _same(b, ref)
+        np.testing.assert_allclose(b.extras["max"], ref.extras["max"], atol=1e-8)
+    assert {b.stop_reason for b in batch} == {"max_steps", "p_min"}
+    assert all(len(b.special("fold")) == 1 for b in batch if b.stop_reason == "max_steps")
+
+
+def test_batch_over_secondary_parameter():
+    qs = np.array([0.0, 0.5, -1.0])
+    u0s = np.array([[1.0], [1.0], [1.0]])
+    p0s = np.array([1.0, 1.5, 0.0])
+    bs = cont.trace_batch(shifted, u0s, p0s, q=qs, ds=0.1, max_steps=100, p_min=-1.0, p_max=2.0,
+                          direction=-1)
+    for q, u0, p0, b in zip(qs, u0s, p0s, bs):
+        ref = cont.trace(shifted, u0, p0, args=(q,), ds=0.1, max_steps=100, p_min=-1.0, p_max=2.0,
+                         direction=-1)
+        _same(b, ref)
+        (fold,) = b.special("fold")
+        assert abs(fold.p + q**2 / 4) < 1e-10 and abs(fold.u[0] + q / 2) < 1e-9
+
+
+def test_batch_start_failure_is_per_branch():
+    bs = cont.trace_batch(shifted, np.array([[1.0], [1.0]]), np.array([1.0, -5.0]),
+                          q=np.array([0.0, 0.0]), ds=0.01, max_steps=5, p_min=-10.0, p_max=2.0)
+    assert bs[0].stop_reason == "max_steps" and len(bs[0]) == 6
+    assert bs[1].stop_reason == "initial_correction_failed" and len(bs[1]) == 1
+
+
+def test_save_load_round_trip(batch, tmp_path):
+    b = batch[0]
+    path = tmp_path / "branch.npz"
+    b.save(path)
+    c = cont.Branch.load(path)
+    for name in ("u", "p", "tangents", "ds", "newton_iterations"):
+        np.testing.assert_array_equal(getattr(c, name), getattr(b, name))
+        assert getattr(c, name).dtype == getattr(b, name).dtype
+    np.testing.assert_array_equal(c.extras["max"], b.extras["max"])
+    assert isinstance(c.extras["pair"], tuple)
+    np.testing.assert_array_equal(c.extras["pair"][1], b.extras["pair"][1])
+    assert c.test_values.keys() == b.test_values.keys()
+    assert c.stop_reason == b.stop_reason and c.message == b.message
+    assert len(c.special_points) == len(b.special_points) >= 1
+    for sc, sb in zip(c.special_points, b.special_points):
+        assert (sc.kind, sc.p, sc.index, sc.test_value, sc.bracket) == (
+            sb.kind, sb.p, sb.index, sb.test_value, sb.bracket)
+        np.testing.assert_array_equal(sc.u, sb.u)
+        np.testing.assert_array_equal(sc.tangent, sb.tangent)
+        np.testing.assert_array_equal(sc.extras["max"], sb.extras["max"])
+
+
+def test_save_load_complex_extras(tmp_path):
+    f, extras_fn, tests = cont.fixed_point_problem(lambda u, r: r * u * (1 - u))
+    b = cont.trace(f, jnp.array([0.5]), 2.0, ds=0.2, max_steps=20, p_min=1.5, p_max=3.5,
+                   extras_fn=extras_fn, test_functions=tests)
+    b.save(tmp_path / "b.npz")
+    c = cont.Branch.load(tmp_path / "b.npz")
+    assert c.extras["multipliers"].dtype == np.complex128
+    np.testing.assert_array_equal(c.extras["multipliers"], b.extras["multipliers"])
+    assert [s.kind for s in c.special_points] == ["flip"]
+
+
+def test_plot_branch(batch):
+    ax = cont.plot_branch(batch[0], y=lambda u, p: float(np.max(u)))
+    assert len(ax.texts) == len(batch[0].special_points) >= 1
+    ax2 = cont.plot_branch(batch[1], y=3)
+    assert ax2.get_ylabel() == "u[3]"

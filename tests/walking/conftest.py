@@ -1,0 +1,36 @@
+"""Shared jitted functions for the walking tests (compiled once per session; parameters are
+arguments, so new values do not recompile)."""
+import jax
+import jax.numpy as jnp
+import pytest
+
+import jaxgait.walking as W
+
+
+def as_arrays(p):
+    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), p)
+
+
+@pytest.fixture(scope="session")
+def linear_cycle():
+    f = jax.jit(lambda p, a: W.steady_cycle(p, a))
+    return lambda p, a: f(as_arrays(p), jnp.asarray(a, float))
+
+
+@pytest.fixture(scope="session")
+def exact_cycle():
+    f = jax.jit(lambda p, a, g: W.exact_steady_cycle(p, a, guess=g))
+    return lambda p, a, g: f(as_arrays(p), jnp.asarray(a, float), jnp.asarray(g, float))
+
+
+@pytest.fixture(scope="session")
+def linear_step():
+    f = jax.jit(lambda p, z, g, P: W.step_to_step(p, z, g, impulse=P))
+    return lambda p, z, g, P=jnp.zeros(2): f(as_arrays(p), jnp.asarray(z, float),
+                                             jnp.asarray(g, float), jnp.asarray(P, float))
+
+
+@pytest.fixture(scope="session")
+def exact_step():
+    f = jax.jit(lambda p, z, g: W.exact_step(p, z, g))
+    return lambda p, z, g: f(as_arrays(p), jnp.asarray(z, float), jnp.asarray(g, float))

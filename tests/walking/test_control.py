@@ -1,0 +1,141 @@
+"""Energy input and control: toe-off pulsing, leg length, torso, stepping stones, CLI hooks."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgait.walking as W
+from jaxgait import Status
+
+P_DEFAULT = W.WalkerParams()
+
+
+@pytest.fixture(scope="module")
+def slope_independent():
+    f = jax.jit(lambda p, g: W.slope_independent_impulse(p, 0.3, g)[0])
+    return lambda g: f(jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), P_DEFAULT),
+                       jnp.asarray(g, float))
+
+
+def test_eq42_impulse_makes_step_period_slope_independent(slope_independent, linear_step):
+    taus, eps = [], []
+    for g in (0.0, -0.02, -0.05):
+        c = slope_independent(g)
+        assert int(c.status) == Status.OK
+        z0 = jnp.concatenate([c.alpha0[None], c.omega])
+        # the nonlinear S-to-S map with that impulse reproduces the cycle on every slope
+        out = linear_step(P_DEFAULT, z0, g, c.impulse)
+        np.testing.assert_allclose(out.state, z0, atol=1e-12)
+        taus.append(float(out.tau))
+        eps.append(float(c.epsilon))
+        assert float(c.energy) > 0 and float(c.impulse[0]) > 0  # a push, uphill
+    assert np.ptp(taus) < 1e-12
+    assert np.ptp(eps) < 1e-12  # the direction of P0 is independent of γ too (§14)
+    # the general solve of eq 41 for P0 gives the same impulse
+    c = slope_independent(-0.05)
+    P = W.impulse_for_cycle(P_DEFAULT, 0.3, c.tau0, -0.05)
+    np.testing.assert_allclose(P, c.impulse, atol=1e-12)
+
+
+def test_constant_energy_pulsing_fixed_point(slope_independent):
+    # S_e of appendix F: the constant-(E, ε) map has the same fixed point; B = ∂/∂(E, ε)
+    c = slope_independent(-0.025)
+    z0 = jnp.concatenate([c.alpha0[None], c.omega])
+    out = W.step_to_step(P_DEFAULT, z0, -0.025, energy=c.energy, epsilon=c.epsilon)
+    np.testing.assert_allclose(out.state, z0, atol=1e-12)
+    np.testing.assert_allclose(out.impulse, c.impulse, atol=1e-12)
+    assert c.control.shape == (4, 2) and float(c.control[3, 0]) != 0.0
+    # appendix G: the stance foot stays loaded if the push lasts longer than τ_P
+    tau_P, P_C = W.minimum_impulse_time(P_DEFAULT, c.impulse, 0.3, -0.025)
+    assert 0 < float(tau_P) < 0.1 * float(c.tau0)  # "< 0.1 τ0" (§13)
+
+
+def test_leg_length_change_powers_uphill_walking(linear_cycle):
+    c0 = linear_cycle(P_DEFAULT, 0.3)
+    c1 = linear_cycle(P_DEFAULT.replace(delta_l=-0.01), 0.3)
+    assert int(c1.status) == Status.OK
+    assert float(c1.gamma) < float(c0.gamma)  # shortening the swing leg adds energy
+    # §12's energy estimate Δl ≈ −2 α0 (γ_P − γ), to the accuracy of that estimate
+    est = float(W.length_change_estimate(0.3, c1.gamma, c0.gamma))
+    assert 0.5 < est / -0.01 < 1.2
+
+
+def test_torso_stiff_sway_approaches_stabilised(linear_cycle):
+    p = W.WalkerParams(m_H=0.2, m_T=0.5, c_T=0.3, r_gyr_T=0.3, omega_T=30.0)
+    fixed = linear_cycle(p, 0.3)
+    sway = jax.jit(lambda q: W.steady_cycle(q, 0.3, torso="swaying"))(p)
+    assert int(fixed.status) == Status.OK and int(sway.status) == Status.OK
+    assert sway.S.shape == (6, 5)
+    assert abs(float(sway.tau0 / fixed.tau0) - 1) < 5e-3
+    assert abs(float(sway.gamma / fixed.gamma) - 1) < 2e-2
+    assert abs(float(sway.theta_T0)) < 1e-3
+    # eq 52 at the cycle's slope: the steady torso angle under gravity
+    th, T = W.torso_steady_state(p, sway.gamma)
+    assert abs(float(th)) < 1e-3 and float(T) != 0.0
+    # leaning the torso back (θ_T < 0) needs a steeper descent (figure 18)
+    back = linear_cycle(p.replace(theta_T=-0.1), 0.3)
+    assert float(back.gamma) > float(fixed.gamma)
+
+
+@pytest.fixture(scope="module")
+def stones_runner():
+    def run(p, stones, plant, gain):
+        return W.stepping_stones(p, 0.25, stones, plant=plant, control=gain)
+    lin = jax.jit(lambda p, s, g: run(p, s, "linear", g))
+    ex = jax.jit(lambda p, s, g: run(p, s, "exact", g))
+    return {"linear": lin, "exact": ex}
+
+
+def test_stepping_stones(stones_runner, linear_cycle, linear_step, exact_step):
+    # figure 12: trim w and T_C for level walking at α0 = 0.25, then cross random stones
+    p = W.WalkerParams(w=-0.01)
+    T_C, tau0, found = W.level_walking_torque(p, 0.25)
+    assert bool(found)
+    p = p.replace(T_C=float(T_C))
+    stones = W.random_stones(p, 0.25, num_steps=10, spread=0.03, seed=1)
+    pa = jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), p)
+    lin = stones_runner["linear"](pa, stones, 1.0)
+    assert np.all(np.asarray(lin.status) == Status.OK)
+    # a perfect model: exact placement at the fixed step period (§11)
+    assert np.max(np.abs(lin.placement_error)) < 1e-10
+    np.testing.assert_allclose(lin.tau, tau0, atol=1e-10)
+    assert np.max(np.abs(lin.delta_T_C)) < 0.02  # "quite modest control variations"
+    # on the exact walker the placement is limited by the linearisation: compare with the
+    # one-step discrepancy between the linearised and exact maps from the nominal state
+    c = linear_cycle(p, 0.25)
+    z0 = jnp.concatenate([c.alpha0[None], c.omega])
+    one_step = abs(float(exact_step(p, z0, c.gamma).state[0] - linear_step(p, z0, c.gamma).state[0]))
+    ex = stones_runner["exact"](pa, stones, 1.0)
+    free = stones_runner["exact"](pa, stones, 0.0)
+    assert np.all(np.asarray(ex.status) == Status.OK)
+    err = np.max(np.abs(np.asarray(ex.alpha - ex.alpha_target)))
+    err_free = np.max(np.abs(np.asarray(free.alpha - free.alpha_target)))
+    assert err < 1.5 * one_step and err < 0.5 * err_free
+
+
+def test_report_and_locus_hooks():
+    names = W.walking_parameter_names()
+    assert "alpha0" in names and "R" in names and "gamma" not in names
+    rep = W.walking_cycle_report({"alpha0": 0.3}, exact=False)
+    assert rep["status"] == "converged"
+    assert set(rep) >= {"status", "alpha0", "tau0", "omega", "gamma", "eigenvalues", "params"}
+    assert len(rep["omega"]) == 2 and len(rep["eigenvalues"]) == 3
+    import json
+
+    json.dumps(rep)
+    with pytest.raises(ValueError, match="unknown"):
+        W.walking_cycle_report({"foot_size": 1.0}, exact=False)
+    with pytest.raises(ValueError, match="R"):
+        W.walking_cycle_report({"R": -1.0}, exact=False)
+    with pytest.raises(ValueError, match="alpha0"):
+        W.walking_cycle_report({"alpha0": 2.0}, exact=False)
+    bad = W.walking_cycle_report({"T_C": 0.05}, exact=False)
+    assert bad["status"] == "no cycle exists for these parameters" and bad["tau0"] is None
+    F, u0, p0 = W.walking_locus_problem("gamma")
+    assert np.max(np.abs(F(u0, p0))) < 1e-12
+    J = jax.jacfwd(F, argnums=(0, 1))(u0, p0)
+    eps = 1e-6
+    fd = (F(u0, p0 + eps) - F(u0, p0 - eps)) / (2 * eps)
+    np.testing.assert_allclose(J[1], fd, atol=1e-8)
+    F2, u2, p2 = W.walking_locus_problem("T_C", {"alpha0": 0.3})
+    assert np.max(np.abs(F2(u2, p2))) < 1e-12
