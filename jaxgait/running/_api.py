@@ -203,7 +203,7 @@ def stride_trajectory(state, params: RunningParams | None = None, *, samples_per
     ts_, xs_ = dense(st, STANCE, options.stance.dt)
     tau_b = float(fl.solution.t)
     # stance is in the new labels: new C = old F; map back to old labels for continuity
-    th_c_st = xs_[:, 2] + np.pi  # old C = new F  (θ_C_old = θ_F_new − π)
+    th_c_st = xs_[:, 2] - np.pi  # old C = new F  (θ_C_old = θ_F_new − π)
     th_f_st = xs_[:, 1] + np.pi  # old F = new C  (θ_F_old = θ_C_new + π)
     hip_st = np.stack([params.R + (xs_[:, 3] - params.R) * np.cos(xs_[:, 1]),
                        xs_[:, 0] + (xs_[:, 3] - params.R) * np.sin(xs_[:, 1])], axis=1)

@@ -30,22 +30,24 @@ STATE_SYMBOLS = ("θ_CT", "θ_FT", "Ω_CT", "Ω_FT", "l̇_CT")
 FLIGHT = Phase(dyn.flight_vector_field, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS, "flight")
 STANCE = Phase(dyn.stance_vector_field, dyn.stance_guards, dyn.STANCE_DIRECTIONS, "stance")
 
-#: below this (signed) landing impulse the ground would have to pull (float noise allowance)
-NEGATIVE_IMPULSE_TOL = -1e-7
+#: below this (signed) landing impulse the ground would have to pull.  Conservative cycles have
+#: zero impulse in theory; the allowance covers integration error (~1e-9 at the defaults,
+#: growing for stiff hips, K_hip ≳ 0.5).
+NEGATIVE_IMPULSE_TOL = -1e-6
 
 
 @dataclasses.dataclass(frozen=True)
 class StrideOptions:
     """Numerical options of the stride map (static; changing them recompiles).
 
-    The defaults (fixed-step 8th-order Dormand–Prince, ``dt = 0.1`` in flight and ``0.05`` in
+    The defaults (fixed-step 8th-order Dormand–Prince, ``dt = 0.05`` in flight and in
     stance, stages in a scan) were chosen by measurement against a tight reference
     (``benchmarks/bench_accuracy.py``): about 2e-10 stride error at 10 < K_leg < 40, against
     6e-7 for classical RK4 at ``dt = 0.01`` and 8e-9 for Tsit5 at ``dt = 0.02``, at similar
     cost per stride and the least compile time.
     """
 
-    flight: PhaseOptions = PhaseOptions(dt=0.1, max_time=6.0, tableau="dopri8")
+    flight: PhaseOptions = PhaseOptions(dt=0.05, max_time=6.0, tableau="dopri8")
     stance: PhaseOptions = PhaseOptions(dt=0.05, max_time=4.0, tableau="dopri8")
 
 

@@ -22,9 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from .._status import Status
 from . import _exact, _linear, _transfer
-from ._cycle import _blocks, _flip, _newton, cycle_residual, step_to_step
+from ._cycle import _blocks, _flip, step_to_step
 from ._params import WalkerParams, as_float_params
 
 

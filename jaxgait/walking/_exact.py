@@ -29,7 +29,6 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jax import lax
 
 from .._status import Status
 from ..hybrid import Phase, PhaseOptions, integrate_phase

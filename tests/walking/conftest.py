@@ -13,7 +13,8 @@ def as_arrays(p):
 
 @pytest.fixture(scope="session")
 def linear_cycle():
-    f = jax.jit(lambda p, a: W.steady_cycle(p, a))
+    from jaxgait.walking._report import _jit_linear as f  # shared with walking_cycle_report
+
     return lambda p, a: f(as_arrays(p), jnp.asarray(a, float))
 
 
