@@ -26,3 +26,8 @@ from ._stride import STATE_SYMBOLS as STATE_SYMBOLS
 from ._stride import StrideOptions as StrideOptions
 from ._stride import StrideResult as StrideResult
 from ._stride import stride as stride
+from ._family import CONTINUABLE as CONTINUABLE
+from ._family import GaitFamily as GaitFamily
+from ._family import constant_scissor_k_hip as constant_scissor_k_hip
+from ._family import trace_family as trace_family
+from ._family import track_modes as track_modes

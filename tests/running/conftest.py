@@ -1,0 +1,67 @@
+"""Session fixtures for the running-biped physics tests.
+
+Compilation dominates the cost of these tests (one jit of the vmapped Newton solve takes
+~20 s on a 2-core CPU, a stride ~5 s, a stride plus its Jacobian ~15 s), so every jitted
+function is built once per session here and reused with *traced* parameters (new parameter
+values never recompile; only new shapes or static options do).
+"""
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgait  # noqa: F401  (enables float64 and the persistent compilation cache)
+from jaxgait import running as R
+
+from running_helpers import BATCH, CONSERVATIVE_CASES, stack_params  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def conservative_cycles():
+    """``(params (4,), theta (4,), CycleSolution (4,))`` from one batched ``find_cycle``."""
+    theta = np.array([c[0] for c in CONSERVATIVE_CASES])
+    params = stack_params([c[1] for c in CONSERVATIVE_CASES])
+    sol = R.find_cycle(params, theta)
+    assert np.all(np.asarray(sol.status) == 0), [jaxgait.status_word(s) for s in sol.status]
+    return params, theta, sol
+
+
+@pytest.fixture(scope="session")
+def default_cycle(conservative_cycles):
+    """The default biped's cycle (element 0 of :func:`conservative_cycles`)."""
+    _, _, sol = conservative_cycles
+    return jax.tree.map(lambda a: a[0], sol)
+
+
+@pytest.fixture(scope="session")
+def stride_fn():
+    """``jit(stride)`` with the default options (params traced)."""
+    return jax.jit(R.stride)
+
+
+@pytest.fixture(scope="session")
+def stride_batch():
+    """``jit(vmap(stride))`` over (state, params) for batches of exactly :data:`BATCH`."""
+    f = jax.jit(jax.vmap(R.stride))
+
+    def call(x, params):
+        assert x.shape[0] == BATCH, "use pad_batch: one batch size, one compilation"
+        return f(jnp.asarray(x, jnp.float64), params)
+
+    return call
+
+
+@pytest.fixture(scope="session")
+def stride_jac_fn():
+    """``jit(stride_and_jacobian)``."""
+    return jax.jit(R.stride_and_jacobian)
+
+
+@pytest.fixture(scope="session")
+def solve_fn():
+    """``jit(solve_cycle)`` for one parameter set (no vmap)."""
+    return jax.jit(R.solve_cycle)
