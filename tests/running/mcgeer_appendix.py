@@ -215,3 +215,10 @@ def stance_to_flight_state(xs, p):
 def stance_energy(xs, p):
     spring = 0.5 * p.K_leg * (xs[3] - (1.0 + p.l_theta * xs[1])) ** 2
     return flight_energy(stance_to_flight_state(xs, p), p) + spring
+
+
+def kinetic_energy(x, p):
+    """Kinetic energy of a flight-chart state (independent of the position)."""
+    _, vel = body_positions_velocities_flight(x, p)
+    ke = sum(0.5 * mi * v @ v for mi, v in zip([p.m_T, p.m, p.m], vel))
+    return ke + 0.5 * p.m * p.r_gyr**2 * (x[6] ** 2 + x[7] ** 2)
