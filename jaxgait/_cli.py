@@ -69,6 +69,10 @@ def _running_cycle(args):
         "impulse": float(st.impulse),
         "eigenvalues": _complex_pairs(sol.modes.eigenvalues),
         "modes": [MODE_NAMES[int(k)] for k in np.asarray(sol.modes.labels)],
+        "energy": {k: float(v) for k, v in st.energy.items()},
+        # eq 7: mechanical work per weight and distance; for a gravity-powered cycle that is
+        # the gravity work D·sin γ over the distance D, i.e. sin γ (≈ γ for SR ≪ 1)
+        "specific_resistance": float(np.sin(float(sol.gamma))),
         "residual": float(sol.residual),
         "iterations": int(sol.iterations),
         "params": params.as_dict(),
@@ -87,7 +91,12 @@ def _running_cycle(args):
         print(f"τ0 = {result['tau0']:.4f} (flight τ_b = {result['tau_b']:.4f}, stance τ_c = "
               f"{result['tau_c']:.4f});  ω_sc·τ0 = {result['omega_sc_tau0']:.4f} "
               f"(= {result['omega_sc_tau0'] / math.pi:.3f} π)")
-        print(f"landing impulse = {result['impulse']:.3e}")
+        print(f"landing impulse = {result['impulse']:.3e}   specific resistance = "
+              f"{result['specific_resistance']:.4g}")
+        led = {k: v for k, v in result["energy"].items() if abs(v) > 1e-12 and k != "closure"}
+        if led:
+            print("energy per stride: " + ", ".join(f"{k} {v:+.4g}" for k, v in led.items())
+                  + f"  (closes to {result['energy']['closure']:.1e})")
         print("S-to-S eigenvalues (mode: z, |z|):")
         for name, (re, im) in zip(result["modes"], result["eigenvalues"]):
             print(f"  {name:7s} {re: .5f}{im:+.5f}j   |z| = {math.hypot(re, im):.5f}")

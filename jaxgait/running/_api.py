@@ -15,7 +15,8 @@ from ..hybrid import integrate_phase
 from . import _dynamics as dyn
 from ._cycle import CycleSolution, NewtonOptions, solve_cycle
 from ._params import PARAM_NAMES, RunningParams, default_params, validate
-from ._stride import (DEFAULT_OPTIONS, FLIGHT, STANCE, StrideOptions, landing, stance_to_flight,
+from ._stride import (DEFAULT_OPTIONS, FLIGHT, N_LEDGER, STANCE, StrideOptions, landing,
+                      stance_to_flight,
                       stance_to_takeoff, takeoff_to_stance)
 
 #: default initial estimate (§4 form: θ_F = π − θ_C, Ω_C = −Ω_F = V, γ = 0).  V = 1.6 and
@@ -165,9 +166,12 @@ class CycleTrajectory:
 def _record(x, params, options):
     xs0 = takeoff_to_stance(x, params)
     xf0 = stance_to_flight(xs0, params)
-    fl = integrate_phase(FLIGHT, xf0, params, options.flight, record=True)
+    acc = jnp.zeros(N_LEDGER, dtype=xf0.dtype)
+    fl = integrate_phase(FLIGHT, jnp.concatenate([xf0, acc]), params, options.flight,
+                         record=True)
     xs_land, *_ = landing(fl.solution.x, params)
-    st = integrate_phase(STANCE, xs_land, params, options.stance, record=True)
+    st = integrate_phase(STANCE, jnp.concatenate([xs_land, fl.solution.x[8:]]), params,
+                         options.stance, record=True)
     return fl, st
 
 

@@ -277,8 +277,8 @@ def mass_centre_velocity(q, qd, p):
 
 
 def _split(x):
-    n = x.shape[0] // 2
-    return x[:n], x[n:]
+    """Positions and velocities of a chart state (4 + 4; energy accumulators may follow)."""
+    return x[0:4], x[4:8]
 
 
 # ---------------------------------------------------------------- flight (appendix B)
@@ -410,3 +410,45 @@ def scissor_frequency(p: RunningParams):
     """Eq 64: ``ω_sc = sqrt(2 K_hip / (m_leg (r_gyr² + |r_HC|²)))`` about legs-parallel."""
     r2 = (1.0 - p.c) ** 2 + p.w**2
     return jnp.sqrt(2.0 * p.K_hip / (p.m_leg * (p.r_gyr**2 + r2)))
+
+
+# ---------------------------------------------------------------- energy ledger (powers)
+#: names of the power accumulators appended to the phase states (in this order)
+LEDGER_TERMS = ("hip_damping", "leg_damping", "thrust", "torso_torque")
+
+
+def flight_powers(x, p):
+    """Rates of the ledger terms in flight: only the hip damper, ``−d_hip (Ω_F − Ω_C)²``."""
+    rel = x[7] - x[6]
+    zero = jnp.zeros_like(rel)
+    return jnp.stack([-p.d_hip * rel**2, zero, zero, zero])
+
+
+def stance_powers(x, p):
+    """Rates of the ledger terms in stance (work done *on* the biped, per unit time).
+
+    With ``E = T + V_g + V_hip + ½K_leg(l_C − l_zf)²``, ``dE/dt`` is the sum of: the hip damper
+    ``−d_hip(Ω_F − Ω_C)²``; the leg damper ``−d_leg l̇_C²`` (31); the thrust ramp (16), which moves
+    the spring's free end by ``l_θ dθ_C`` against the spring force, ``K_leg(l_zf − l_C) l_θ Ω_C``;
+    and the torso torque ``T_T Ω_C`` (§8.1).
+    """
+    th, l, om_c, om_f, ld = x[1], x[3], x[5], x[6], x[7]
+    spring = p.K_leg * (leg_free_length(th, p) - l)
+    return jnp.stack([-p.d_hip * (om_f - om_c) ** 2, -p.d_leg * ld**2,
+                      spring * p.l_theta * om_c, p.T_T * om_c])
+
+
+def flight_vector_field_ledger(x, p):
+    """Flight vector field with the ledger accumulators appended (state length 12; a plain
+    8-long chart state is also accepted and gets the plain vector field)."""
+    if x.shape[0] == 8:
+        return flight_vector_field(x, p)
+    return jnp.concatenate([flight_vector_field(x, p), flight_powers(x, p)])
+
+
+def stance_vector_field_ledger(x, p):
+    """Stance vector field with the ledger accumulators appended (state length 12; a plain
+    8-long chart state is also accepted and gets the plain vector field)."""
+    if x.shape[0] == 8:
+        return stance_vector_field(x, p)
+    return jnp.concatenate([stance_vector_field(x, p), stance_powers(x, p)])

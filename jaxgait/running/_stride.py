@@ -27,8 +27,11 @@ PI = jnp.pi
 STATE_NAMES = ("theta_c", "theta_f", "omega_c", "omega_f", "ldot_c")
 STATE_SYMBOLS = ("θ_CT", "θ_FT", "Ω_CT", "Ω_FT", "l̇_CT")
 
-FLIGHT = Phase(dyn.flight_vector_field, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS, "flight")
-STANCE = Phase(dyn.stance_vector_field, dyn.stance_guards, dyn.STANCE_DIRECTIONS, "stance")
+# Phase states carry the energy-ledger accumulators (dyn.LEDGER_TERMS) after the 8 chart
+# variables, so the per-stride energy balance is integrated with the motion itself.
+FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS, "flight")
+STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS, "stance")
+N_LEDGER = len(dyn.LEDGER_TERMS)
 
 #: below this (signed) landing impulse the ground would have to pull.  Conservative cycles have
 #: zero impulse in theory; the allowance covers integration error (~1e-9 at the defaults,
@@ -65,7 +68,14 @@ class StrideResult(eqx.Module):
     - ``impulse_loss``: kinetic energy removed by the landing impulse;
     - ``energy_change``: E(next take-off) − E(take-off), energies measured in each take-off's
       own frame (so on a slope it includes the gravity work ``s sin γ``);
-    - ``gravity_work``: ``s sin γ``;
+    - ``gravity_work``: ``D sin γ``, D = distance between successive midstance contact points
+      (equal to ``s`` on a cycle);
+    - ``energy``: the per-stride ledger, a dict of work done on the biped by ``gravity``,
+      ``hip_damping``, ``leg_damping``, ``thrust`` (l_θ ramp, eq 16), ``torso_torque`` (T_T),
+      ``landing_impulse`` (−impulse_loss), ``takeoff_spring`` (leg-spring energy left at
+      take-off, lost with the massless foot), whose sum equals ``energy_change`` to integration
+      tolerance; plus ``foot_mass`` = −½ m_f l̇_CT² (eq 10, an estimate *not* fed back into the
+      dynamics, where the feet are massless) and ``closure`` = energy_change − Σ (ledger);
     - ``landing_state``: ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)`` of the new stance leg just before the
       impulse (time-reversal symmetry: it mirrors the take-off state);
     - ``status``: :class:`~jaxgait.Status` code.
@@ -81,6 +91,7 @@ class StrideResult(eqx.Module):
     impulse_loss: jax.Array
     energy_change: jax.Array
     gravity_work: jax.Array
+    energy: dict
     landing_state: jax.Array
     status: jax.Array
 
@@ -98,7 +109,7 @@ def takeoff_to_stance(x, p: RunningParams):
 
 def stance_to_flight(xs, p):
     """Stance-chart state → flight-chart state (same instant, same labels)."""
-    q, qd = xs[:4], xs[4:]
+    q, qd = xs[:4], xs[4:8]
     (r_h, th_c, th_f), (v_h, om_c, om_f) = jax.jvp(lambda q_: dyn.chart_stance(q_, p), (q,), (qd,))
     return jnp.concatenate([r_h, jnp.stack([th_c, th_f]), v_h, jnp.stack([om_c, om_f])])
 
@@ -113,6 +124,10 @@ def relabel(xf):
     return jnp.stack([xf[0], xf[1], xf[3] - PI, xf[2] + PI, xf[4], xf[5], xf[7], xf[6]])
 
 
+def _with_ledger(x, acc):
+    return jnp.concatenate([x, acc])
+
+
 def landing(xf, p: RunningParams):
     """Foot strike of the swing leg: relabel, then the landing impulse (appendix F).
 
@@ -124,7 +139,7 @@ def landing(xf, p: RunningParams):
 
     **Returns:** ``(stance_state, impulse, impulse_loss, landing_state)``.
     """
-    xf = relabel(xf)
+    xf = relabel(xf[:8])
     q_f, qd_f = xf[:4], xf[4:]
     th_c, th_f = q_f[2], q_f[3]
     l_c = dyn.leg_free_length(th_c, p)
@@ -169,21 +184,35 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
     xs0 = takeoff_to_stance(x, p)
     xf0 = stance_to_flight(xs0, p)
     clearance = dyn.swing_foot_height(xf0, p)
+    zeros = jnp.zeros(N_LEDGER, dtype=x.dtype)
 
-    fl = integrate_phase(FLIGHT, xf0, p, options.flight)
+    fl = integrate_phase(FLIGHT, _with_ledger(xf0, zeros), p, options.flight)
     xs_land, impulse, loss, landing_state = landing(fl.x, p)
-    st = integrate_phase(STANCE, xs_land, p, options.stance)
+    st = integrate_phase(STANCE, _with_ledger(xs_land, fl.x[8:]), p, options.stance)
     x_next = stance_to_takeoff(st.x, p)
 
     hip_y0 = xf0[1]
     hip_y1 = stance_to_flight(st.x, p)[1]
-    # hip y of the landing frame: the flight chart y continues into stance (y_c is absolute)
+    # the flight chart's y continues into stance (y_c is in the same frame)
     s = hip_y1 - hip_y0
     tau_b, tau_c = fl.t, st.t
     tau0 = tau_b + tau_c
     e0 = _takeoff_energy(x, p)
     e1 = _takeoff_energy(x_next, p)
-    gravity_work = s * jnp.sin(p.gamma)
+    # successive midstance contact points: 0 and y_c − R θ_C at landing (eq 66's origin)
+    shift = xs_land[0] - p.R * xs_land[1]
+    gravity_work = shift * jnp.sin(p.gamma)
+    acc = st.x[8:]
+    spring0 = 0.5 * p.K_leg * (xs0[3] - dyn.leg_free_length(xs0[1], p)) ** 2
+    energy = {
+        "gravity": gravity_work,
+        **{name: acc[i] for i, name in enumerate(dyn.LEDGER_TERMS)},
+        "landing_impulse": -loss,
+        "takeoff_spring": -spring0,
+    }
+    total = sum(energy.values())
+    energy["closure"] = (e1 - e0) - total
+    energy["foot_mass"] = -0.5 * p.m_f * x[4] ** 2
 
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
     status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, Status.NEGATIVE_IMPULSE, status)
@@ -204,4 +233,4 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
     return StrideResult(
         state=x_next, tau0=tau0, tau_c=tau_c, tau_b=tau_b, s=s, speed=s / tau0,
         impulse=impulse, impulse_loss=loss, energy_change=e1 - e0, gravity_work=gravity_work,
-        landing_state=landing_state, status=status.astype(jnp.int32))
+        energy=energy, landing_state=landing_state, status=status.astype(jnp.int32))
