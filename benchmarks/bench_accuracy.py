@@ -12,8 +12,8 @@ rtol=atol=1e-13)`` on the independently derived NumPy equations of motion
 
 Reported per configuration: max |Δ next state|, max |Δτ_b|, max |Δτ_c| (over lanes whose
 stride succeeded in both), split K_leg ≤ 40 / > 40; µs per stride at the batch size
-(best of several runs); compile seconds.  The step size quoted is the stance step; flight uses
-twice it (as the library default, 0.1 / 0.05).
+(best of several runs); compile seconds.  The step size is used in both phases; the library's
+current ``DEFAULT_OPTIONS`` are run as an extra row (whatever they are when the benchmark runs).
 
 Usage: ``python benchmarks/bench_accuracy.py [--batch 500] [--quick]``.
 Writes ``benchmarks/results/accuracy.json``.  Timings are on a shared machine: best of
@@ -47,7 +47,15 @@ from jaxgait.running._stride import (DEFAULT_OPTIONS, landing, stance_to_flight,
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import _baseline_scipy as base  # noqa: E402
 
+#: cap on the adaptive step: the event is located on diffrax's dense output, whose error at
+#: the unconstrained steps (~0.02) was ~1e-10 in the state; capped at 2e-3 the reference agrees
+#: with fixed-step dopri8 at dt = 5e-4 to ~1e-13 (checked in every run)
+REF_DTMAX = 2e-3
 X_CYCLE = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])  # default cycle, θ_CT = 0.45
+
+
+#: statuses whose stride numbers are valid (OK, and the flags swing clearance / negative impulse)
+COMPLETED = (0, 4, 5)
 
 
 def make_batch(n: int, seed: int = 0) -> tuple[RunningParams, np.ndarray]:
@@ -60,24 +68,25 @@ def make_batch(n: int, seed: int = 0) -> tuple[RunningParams, np.ndarray]:
 
 
 # ------------------------------------------------------------------ diffrax reference
-def _ref_phase(vf, guard, x0, p, t_max, tol):
+def _ref_phase(vf, guard, x0, p, t_max, tol, dtmax):
     term = diffrax.ODETerm(lambda t, y, a: vf(y, a))
     event = diffrax.Event(lambda t, y, args, **kw: guard(y, args),
                           root_finder=optx.Newton(rtol=1e-14, atol=1e-14), direction=False)
     sol = diffrax.diffeqsolve(
         term, diffrax.Dopri8(), 0.0, t_max, 1e-3, x0, args=p, event=event,
-        stepsize_controller=diffrax.PIDController(rtol=tol, atol=tol), max_steps=200_000,
+        stepsize_controller=diffrax.PIDController(rtol=tol, atol=tol, dtmax=dtmax),
+        max_steps=200_000,
         throw=False)
     return sol.ts[-1], sol.ys[-1], sol.stats["num_steps"], sol.result == diffrax.RESULTS.event_occurred
 
 
-def reference_stride(x, p, tol=1e-13):
+def reference_stride(x, p, tol=1e-13, dtmax=REF_DTMAX):
     """The library's stride with the fixed-step phases replaced by adaptive diffrax."""
     xf0 = stance_to_flight(takeoff_to_stance(x, p), p)
-    tb, xf, nf, okf = _ref_phase(dyn.flight_vector_field, dyn.swing_foot_height, xf0, p, 6.0, tol)
+    tb, xf, nf, okf = _ref_phase(dyn.flight_vector_field, dyn.swing_foot_height, xf0, p, 6.0, tol, dtmax)
     xs0, *_ = landing(xf, p)
     tc, xs, ns, oks = _ref_phase(dyn.stance_vector_field,
-                                 lambda y, a: dyn.leg_force(y[1], y[3], y[7], a), xs0, p, 4.0, tol)
+                                 lambda y, a: dyn.leg_force(y[1], y[3], y[7], a), xs0, p, 4.0, tol, dtmax)
     return dict(state=stance_to_takeoff(xs, p), tau_b=tb, tau_c=tc, ok=okf & oks,
                 steps=nf + ns)
 
@@ -94,7 +103,7 @@ def timed(f, *args, repeat=3):
     return out, first - best, best
 
 
-CONFIGS = {  # tableau -> stance step sizes (flight uses 2×)
+CONFIGS = {  # tableau -> step sizes (flight and stance)
     "rk4": (0.02, 0.01, 0.005),
     "tsit5": (0.05, 0.02, 0.01),
     "dopri5": (0.05, 0.02, 0.01),
@@ -116,7 +125,8 @@ def main() -> None:
     xs = jnp.broadcast_to(jnp.asarray(X_CYCLE), (a.batch, 5))
     hi = k_leg > 40
 
-    print(f"reference: diffrax Dopri8 adaptive rtol=atol=1e-13 + Event, batch {a.batch} ...",
+    print(f"reference: diffrax Dopri8 adaptive rtol=atol=1e-13, dtmax={REF_DTMAX} + Event, "
+          f"batch {a.batch} ...",
           flush=True)
     ref_fn = jax.jit(jax.vmap(reference_stride))
     ref, ref_compile, ref_time = timed(ref_fn, xs, params, repeat=1)
@@ -135,6 +145,14 @@ def main() -> None:
                              abs(r["tau_b"] - ref["tau_b"][i]), abs(r["tau_c"] - ref["tau_c"][i])))
     print(f"  reference vs SciPy DOP853 (NumPy EOMs, 1e-13) on {len(check_idx)} bipeds: "
           f"max dev {max(scipy_dev):.1e}")
+    fine = StrideOptions(flight=PhaseOptions(dt=1e-3, max_time=6.0, tableau="dopri8"),
+                         stance=PhaseOptions(dt=5e-4, max_time=4.0, tableau="dopri8"))
+    fx = jax.jit(jax.vmap(lambda x, p: stride(x, p, fine)))(xs, params)
+    okf = ref["ok"] & np.isin(np.asarray(fx.status), COMPLETED)
+    fine_dev = max(float(np.max(np.abs(np.asarray(fx.state) - ref["state"])[okf])),
+                   float(np.max(np.abs(np.asarray(fx.tau_b) - ref["tau_b"])[okf])),
+                   float(np.max(np.abs(np.asarray(fx.tau_c) - ref["tau_c"])[okf])))
+    print(f"  reference vs library fixed-step dopri8 dt=5e-4 (all lanes): max dev {fine_dev:.1e}")
 
     rows = []
     configs = QUICK if a.quick else CONFIGS
@@ -142,47 +160,57 @@ def main() -> None:
     hdr = (f"{'tableau':7s} {'dt':>6s} {'scan':>5s} | {'max|Δx|':>9s} {'K≤40':>9s} {'K>40':>9s} "
            f"{'max|Δτb|':>9s} {'max|Δτc|':>9s} {'fail':>4s} | {'µs/stride':>9s} {'compile s':>9s}")
     print("\n" + hdr + "\n" + "-" * len(hdr))
+    cases = [("default", DEFAULT_OPTIONS)]
     for tab, dts in configs.items():
         for dt in dts:
             for scan in scans:
-                opts = StrideOptions(
-                    flight=PhaseOptions(dt=2 * dt, max_time=6.0, tableau=tab, scan_stages=scan),
+                o = StrideOptions(
+                    flight=PhaseOptions(dt=dt, max_time=6.0, tableau=tab, scan_stages=scan),
                     stance=PhaseOptions(dt=dt, max_time=4.0, tableau=tab, scan_stages=scan))
-                f = jax.jit(jax.vmap(lambda x, p, o=opts: stride(x, p, o)))
-                res, comp, best = timed(f, xs, params, repeat=a.repeat)
-                ok = (np.asarray(res.status) == 0) & ref["ok"]
-                dx = np.max(np.abs(np.asarray(res.state) - ref["state"]), axis=1)
-                dtb = np.abs(np.asarray(res.tau_b) - ref["tau_b"])
-                dtc = np.abs(np.asarray(res.tau_c) - ref["tau_c"])
+                if o != DEFAULT_OPTIONS:
+                    cases.append((tab, o))
+    for label, opts in cases:
+        tab = opts.stance.tableau if label != "default" else "default"
+        dt = opts.stance.dt
+        scan = opts.stance.scan_stages
+        f = jax.jit(jax.vmap(lambda x, p, o=opts: stride(x, p, o)))
+        res, comp, best = timed(f, xs, params, repeat=a.repeat)
+        ok = np.isin(np.asarray(res.status), COMPLETED) & ref["ok"]
+        dx = np.max(np.abs(np.asarray(res.state) - ref["state"]), axis=1)
+        dtb = np.abs(np.asarray(res.tau_b) - ref["tau_b"])
+        dtc = np.abs(np.asarray(res.tau_c) - ref["tau_c"])
 
-                def mx(v, m):
-                    return float(np.max(v[m])) if np.any(m) else float("nan")
+        def mx(v, m):
+            return float(np.max(v[m])) if np.any(m) else float("nan")
 
-                row = dict(tableau=tab, dt_stance=dt, dt_flight=2 * dt, scan_stages=scan,
-                           max_state_err=mx(dx, ok), max_state_err_kleg_le_40=mx(dx, ok & ~hi),
-                           max_state_err_kleg_gt_40=mx(dx, ok & hi),
-                           max_tau_b_err=mx(dtb, ok), max_tau_c_err=mx(dtc, ok),
-                           failed=int(np.sum(~ok)), us_per_stride=best / a.batch * 1e6,
-                           batch_seconds=best, compile_s=comp,
-                           is_library_default=(opts == DEFAULT_OPTIONS))
-                rows.append(row)
-                print(f"{tab:7s} {dt:6.3f} {str(scan):>5s} | {row['max_state_err']:9.1e} "
-                      f"{row['max_state_err_kleg_le_40']:9.1e} {row['max_state_err_kleg_gt_40']:9.1e} "
-                      f"{row['max_tau_b_err']:9.1e} {row['max_tau_c_err']:9.1e} {row['failed']:4d} | "
-                      f"{row['us_per_stride']:9.1f} {comp:9.1f}"
-                      + ("  <- library default" if row["is_library_default"] else ""), flush=True)
+        row = dict(tableau=opts.stance.tableau, dt_stance=dt, dt_flight=opts.flight.dt,
+                   scan_stages=scan, event_iterations=opts.stance.event_iterations,
+                   max_state_err=mx(dx, ok), max_state_err_kleg_le_40=mx(dx, ok & ~hi),
+                   max_state_err_kleg_gt_40=mx(dx, ok & hi),
+                   max_tau_b_err=mx(dtb, ok), max_tau_c_err=mx(dtc, ok),
+                   failed=int(np.sum(~ok)), us_per_stride=best / a.batch * 1e6,
+                   batch_seconds=best, compile_s=comp,
+                   is_library_default=(opts == DEFAULT_OPTIONS))
+        rows.append(row)
+        print(f"{tab:7s} {dt:6.3f} {str(scan):>5s} | {row['max_state_err']:9.1e} "
+              f"{row['max_state_err_kleg_le_40']:9.1e} {row['max_state_err_kleg_gt_40']:9.1e} "
+              f"{row['max_tau_b_err']:9.1e} {row['max_tau_c_err']:9.1e} {row['failed']:4d} | "
+              f"{row['us_per_stride']:9.1f} {comp:9.1f}"
+              + ("  <- library default" if row["is_library_default"] else ""), flush=True)
 
     result = {
         "problem": (f"one stride from the default cycle state {X_CYCLE.tolist()} for {a.batch} "
                     "bipeds: 80% K_leg~U(10,40), 20% K_leg~U(40,100), K_hip~U(0.1,0.5), seed 0"),
-        "reference": ("diffrax Dopri8 adaptive, PIDController rtol=atol=1e-13, diffrax.Event "
+        "reference": ("diffrax Dopri8 adaptive, PIDController rtol=atol=1e-13, dtmax=2e-3, diffrax.Event "
                       "(optimistix Newton 1e-14), library resets"),
         "reference_compile_s": ref_compile, "reference_run_s": ref_time,
         "reference_completed": int(ref["ok"].sum()),
         "reference_vs_scipy_dop853_numpy_eoms_max_dev": max(scipy_dev),
-        "step_note": "dt is the stance step; flight uses 2*dt",
-        "error_note": "max over lanes where both strides completed; inf-norm of the next "
-                      "take-off state",
+        "reference_vs_fixed_dopri8_dt5e-4_max_dev": fine_dev,
+        "step_note": "dt is used in both phases (see dt_flight, dt_stance)",
+        "library_default_options": repr(DEFAULT_OPTIONS),
+        "error_note": "max over lanes where both strides completed (status OK or the flags "
+                      "swing-clearance/negative-impulse); inf-norm of the next take-off state",
         "rows": rows,
         "device": jax.devices()[0].device_kind, "platform": platform.platform(),
         "cpu_count": os.cpu_count(), "jax": jax.__version__,

@@ -24,7 +24,9 @@ from ._stability import modes as modes
 from ._stride import STATE_NAMES as STATE_NAMES
 from ._stride import STATE_SYMBOLS as STATE_SYMBOLS
 from ._stride import StrideOptions as StrideOptions
+from ._stride import FRICTION_OPTIONS as FRICTION_OPTIONS
 from ._stride import StrideResult as StrideResult
+from ._friction import slip_sequence_string as slip_sequence_string
 from ._stride import stride as stride
 from ._family import CONTINUABLE as CONTINUABLE
 from ._family import GaitFamily as GaitFamily

@@ -16,7 +16,7 @@ from . import _dynamics as dyn
 from ._cycle import CycleSolution, NewtonOptions, solve_cycle
 from ._params import PARAM_NAMES, RunningParams, default_params, validate
 from ._stride import (DEFAULT_OPTIONS, FLIGHT, N_LEDGER, STANCE, StrideOptions, landing,
-                      stance_to_flight,
+                      options_for, stance_to_flight,
                       stance_to_takeoff, takeoff_to_stance)
 
 #: default initial estimate (§4 form: θ_F = π − θ_C, Ω_C = −Ω_F = V, γ = 0).  V = 1.6 and
@@ -52,7 +52,7 @@ def _bucket(n: int, chunk_size: int) -> int:
 def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None,
                gamma_guess=0.0, speed_guess: float = DEFAULT_GUESS_SPEED,
                ldot_guess: float = DEFAULT_GUESS_LDOT,
-               stride_options: StrideOptions = DEFAULT_OPTIONS,
+               stride_options: StrideOptions | None = None,
                newton: NewtonOptions = NewtonOptions(), chunk_size: int = 256,
                progress: bool | None = None) -> CycleSolution:
     """Steady running cycles (eqs 3–5) for one parameter set or a batch of them.
@@ -65,7 +65,9 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     - ``guess``: initial take-off state(s) ``(5,)`` or ``(B, 5)``; its θ_C entry is replaced
       by ``theta_ct``.  Default: the paper's estimate θ_F = π − θ_C, Ω_C = −Ω_F =
       ``speed_guess``, l̇_C = ``ldot_guess``, γ = ``gamma_guess``.
-    - ``stride_options``, ``newton``: numerical options.
+    - ``stride_options``, ``newton``: numerical options (default: the zero-slip model when
+      every ``mu`` is infinite, else the finite-friction model with 6 take-off variables
+      ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)``).
     - ``chunk_size``: the batch is solved in chunks of at most this many sets; one compiled
       function per chunk size is reused (sizes below it are rounded up to a power of two).
     - ``progress``: show a progress bar (default: when there is more than one chunk).
@@ -76,6 +78,9 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     computed, the rest marked ``INTERRUPTED``.
     """
     params = default_params() if params is None else validate(params)
+    if stride_options is None:
+        stride_options = options_for(params)
+    n_state = stride_options.state_size
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
     theta = np.asarray(theta_ct, dtype=np.float64)
@@ -99,10 +104,15 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     batched = batched or big > 1
     theta = np.broadcast_to(theta, (n,))
     if guess is None:
-        g = np.stack([theta, np.pi - theta, np.full(n, speed_guess), np.full(n, -speed_guess),
-                      np.full(n, ldot_guess)], axis=1)
+        cols = [theta, np.pi - theta, np.full(n, speed_guess), np.full(n, -speed_guess),
+                np.full(n, ldot_guess)] + ([np.zeros(n)] if n_state == 6 else [])
+        g = np.stack(cols, axis=1)
     else:
-        g = np.array(np.broadcast_to(np.asarray(guess, np.float64), (n, 5)))
+        guess = np.asarray(guess, np.float64)
+        if guess.shape[-1] != n_state:
+            raise ValueError(f"guess must have {n_state} entries per set for these options, "
+                             f"got shape {guess.shape}")
+        g = np.array(np.broadcast_to(guess, (n, n_state)))
         if not np.all(np.isfinite(g)):
             raise ValueError("guess must be finite")
         g[:, 0] = theta

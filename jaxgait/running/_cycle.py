@@ -74,8 +74,10 @@ def paper_guess(theta_ct, speed=1.0, ldot_c=1.0):
 def _evaluate(x, gamma, params, options):
     """Stride and its Jacobian w.r.t. (x, γ): returns (StrideResult, J (5×6))."""
 
+    n = x.shape[0]
+
     def f(v):
-        r = stride(v[:5], params.replace(gamma=v[5]), options)
+        r = stride(v[:n], params.replace(gamma=v[n]), options)
         return r.state, r
 
     jac, res = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
@@ -83,9 +85,10 @@ def _evaluate(x, gamma, params, options):
 
 
 def stride_and_jacobian(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS):
-    """Stride result and ∇S (5×5) together, one forward-mode pass."""
+    """Stride result and ∇S (5×5, or 6×6 with friction) together, one forward-mode pass."""
+    x = jnp.asarray(x, jnp.float64)
     res, jac = _evaluate(x, jnp.asarray(params.gamma, jnp.float64), params, options)
-    return res, jac[:, :5]
+    return res, jac[:, : x.shape[0]]
 
 
 def _score(res, x):
@@ -104,21 +107,25 @@ def solve_cycle(state0, gamma0, params: RunningParams, *,
     """
     state0 = jnp.asarray(state0, jnp.float64)
     gamma0 = jnp.asarray(gamma0, jnp.float64)
+    n = stride_options.state_size
+    if state0.shape != (n,):
+        raise ValueError(f"state0 must have shape ({n},) for these stride options, "
+                         f"got {state0.shape}")
     theta_ct = state0[0]
 
     def unpack(z):
-        return jnp.concatenate([theta_ct[None], z[:4]]), z[4]
+        return jnp.concatenate([theta_ct[None], z[: n - 1]]), z[n - 1]
 
     def evaluate(z):
         x, g = unpack(z)
         res, jac = _evaluate(x, g, params, stride_options)
         score, r = _score(res, x)
-        # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, γ): ∂(S − x)/∂z
-        jz = jnp.concatenate([jac[:, 1:5] - jnp.eye(5)[:, 1:5], jac[:, 5:6]], axis=1)
+        # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ): ∂(S − x)/∂z
+        jz = jnp.concatenate([jac[:, 1:n] - jnp.eye(n)[:, 1:n], jac[:, n:n + 1]], axis=1)
         step = solve_small(jz, -r)
         return res, jac, score, step
 
-    z0 = jnp.concatenate([state0[1:5], gamma0[None]])
+    z0 = jnp.concatenate([state0[1:n], gamma0[None]])
 
     # The first trip evaluates z0 itself (step 0); later trips try z + λ·step.  A trial is
     # accepted when it lowers the residual (a failed stride scores +inf and never does).
@@ -153,7 +160,7 @@ def solve_cycle(state0, gamma0, params: RunningParams, *,
     res_shape = jax.eval_shape(lambda: _evaluate(state0, gamma0, params, stride_options))
     zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), res_shape)
     init = dict(k=jnp.asarray(0), halvings=jnp.asarray(0), z=z0, score=jnp.asarray(jnp.inf),
-                step=jnp.zeros(5), lam=jnp.asarray(1.0), res=zeros[0], jac=zeros[1],
+                step=jnp.zeros(n), lam=jnp.asarray(1.0), res=zeros[0], jac=zeros[1],
                 done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32))
     out = lax.while_loop(cond, body, init)
     x, g = unpack(out["z"])
@@ -166,9 +173,9 @@ def solve_cycle(state0, gamma0, params: RunningParams, *,
     # needs the ground to pull, is not a physical cycle
     flagged = (res.status == Status.NEGATIVE_IMPULSE) | (res.status == Status.SWING_CLEARANCE)
     status = jnp.where((status == Status.OK) & flagged, res.status, status)
-    jac = out["jac"][:, :5]
-    dsdg = out["jac"][:, 5]
+    jac = out["jac"][:, :n]
+    dsdg = out["jac"][:, n]
     ok_jac = jnp.all(jnp.isfinite(out["jac"]))
-    m = modes(jnp.where(ok_jac, jac, jnp.eye(5)), jnp.where(ok_jac, dsdg, 1.0))
+    m = modes(jnp.where(ok_jac, jac, jnp.eye(n)), jnp.where(ok_jac, dsdg, 1.0))
     return CycleSolution(state=x, gamma=g, jacobian=jac, dS_dgamma=dsdg, stride=res,
                          residual=out["score"], iterations=out["k"], status=status, modes=m)

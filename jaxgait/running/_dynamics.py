@@ -414,14 +414,14 @@ def scissor_frequency(p: RunningParams):
 
 # ---------------------------------------------------------------- energy ledger (powers)
 #: names of the power accumulators appended to the phase states (in this order)
-LEDGER_TERMS = ("hip_damping", "leg_damping", "thrust", "torso_torque")
+LEDGER_TERMS = ("hip_damping", "leg_damping", "thrust", "torso_torque", "friction")
 
 
 def flight_powers(x, p):
     """Rates of the ledger terms in flight: only the hip damper, ``−d_hip (Ω_F − Ω_C)²``."""
     rel = x[7] - x[6]
     zero = jnp.zeros_like(rel)
-    return jnp.stack([-p.d_hip * rel**2, zero, zero, zero])
+    return jnp.stack([-p.d_hip * rel**2, zero, zero, zero, zero])
 
 
 def stance_powers(x, p):
@@ -435,11 +435,11 @@ def stance_powers(x, p):
     th, l, om_c, om_f, ld = x[1], x[3], x[5], x[6], x[7]
     spring = p.K_leg * (leg_free_length(th, p) - l)
     return jnp.stack([-p.d_hip * (om_f - om_c) ** 2, -p.d_leg * ld**2,
-                      spring * p.l_theta * om_c, p.T_T * om_c])
+                      spring * p.l_theta * om_c, p.T_T * om_c, jnp.zeros_like(ld)])
 
 
 def flight_vector_field_ledger(x, p):
-    """Flight vector field with the ledger accumulators appended (state length 12; a plain
+    """Flight vector field with the ledger accumulators appended (state length 13; a plain
     8-long chart state is also accepted and gets the plain vector field)."""
     if x.shape[0] == 8:
         return flight_vector_field(x, p)
@@ -447,7 +447,7 @@ def flight_vector_field_ledger(x, p):
 
 
 def stance_vector_field_ledger(x, p):
-    """Stance vector field with the ledger accumulators appended (state length 12; a plain
+    """Stance vector field with the ledger accumulators appended (state length 13; a plain
     8-long chart state is also accepted and gets the plain vector field)."""
     if x.shape[0] == 8:
         return stance_vector_field(x, p)

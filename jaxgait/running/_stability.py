@@ -20,8 +20,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-MODE_NAMES = ("speed", "swing", "totter")
-_LABEL_CODES = {"speed": 0, "swing": 1, "totter": 2}
+MODE_NAMES = ("speed", "swing", "totter", "slip")
+_LABEL_CODES = {"speed": 0, "swing": 1, "totter": 2, "slip": 3}
 
 
 class Modes(eqx.Module):
@@ -29,7 +29,7 @@ class Modes(eqx.Module):
 
     - ``eigenvalues`` (5,) complex; ``eigenvectors`` (5, 5) complex, column ``i`` for
       eigenvalue ``i``, normalised (unit norm, θ_CT component real ≥ 0);
-    - ``labels`` (5,) int: 0 speed, 1 swing, 2 totter (see :data:`MODE_NAMES`);
+    - ``labels`` (5,) int: 0 speed, 1 swing, 2 totter, 3 slip (see :data:`MODE_NAMES`);
     - ``magnitude``/``phase`` of the eigenvalues and of the eigenvector components (Table 2).
     """
 
@@ -85,10 +85,18 @@ def modes(jacobian, dS_dgamma) -> Modes:
     overlap = jnp.abs(jnp.conj(v).T @ t)
     speed = jnp.argmax(overlap)
     n = z.shape[0]
-    mag = jnp.where(jnp.arange(n) == speed, -jnp.inf, jnp.abs(z))
-    order = jnp.argsort(-mag)  # descending; speed last
+    idx_n = jnp.arange(n)
+    if n == 6:
+        # finite friction: the "slip" mode is the other eigenvector most aligned with v_foot
+        slip = jnp.argmax(jnp.where(idx_n == speed, -1.0, jnp.abs(v[5])))
+    else:
+        slip = -1
+    taken = (idx_n == speed) | (idx_n == slip)
+    mag = jnp.where(taken, -jnp.inf, jnp.abs(z))
+    order = jnp.argsort(-mag)  # descending; speed/slip last
     rank = jnp.zeros(n, dtype=jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
-    labels = jnp.where(jnp.arange(n) == speed, 0, jnp.where(rank < 2, 2, 1)).astype(jnp.int32)
+    labels = jnp.where(idx_n == speed, 0,
+                       jnp.where(idx_n == slip, 3, jnp.where(rank < 2, 2, 1))).astype(jnp.int32)
     # sort: speed, swing pair, totter pair (by label, then by phase for conjugate pairs)
     key = labels * 10.0 + jnp.angle(z)
     idx = jnp.argsort(key)

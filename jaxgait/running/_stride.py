@@ -52,9 +52,34 @@ class StrideOptions:
 
     flight: PhaseOptions = PhaseOptions(dt=0.05, max_time=6.0, tableau="dopri8")
     stance: PhaseOptions = PhaseOptions(dt=0.05, max_time=4.0, tableau="dopri8")
+    #: finite-friction model (§11): 6 take-off variables (v_foot added), stick/slip stance
+    friction: bool = False
+    #: maximum stick/slip switches within one stance (friction model)
+    max_switches: int = 8
+
+    @property
+    def state_size(self) -> int:
+        return 6 if self.friction else 5
 
 
 DEFAULT_OPTIONS = StrideOptions()
+
+#: options of the finite-friction model: slipping stance can be stiff near the friction cone's
+#: jam (cos θ ∓ μ sin θ → 0) and its switching functions sharply curved (appendix E.1), so the
+#: stance step is 0.01 and events get 12 Newton iterations (energy ledger then closes to
+#: ~1e-13 at μ = 0.3 … 2; with dt = 0.05 it did not at μ = 2).
+FRICTION_OPTIONS = StrideOptions(
+    stance=PhaseOptions(dt=0.01, max_time=4.0, tableau="dopri8", event_iterations=12),
+    friction=True)
+
+
+def options_for(params) -> StrideOptions:
+    """Default options for ``params``: the zero-slip model if every μ is infinite, else the
+    finite-friction model."""
+    import numpy as np
+
+    mu = np.asarray(params.mu)
+    return DEFAULT_OPTIONS if np.all(np.isinf(mu)) else FRICTION_OPTIONS
 
 
 class StrideResult(eqx.Module):
@@ -78,6 +103,8 @@ class StrideResult(eqx.Module):
       dynamics, where the feet are massless) and ``closure`` = energy_change − Σ (ledger);
     - ``landing_state``: ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)`` of the new stance leg just before the
       impulse (time-reversal symmetry: it mirrors the take-off state);
+    - ``slip_sequence``: stance boundary conditions in order (−1 backward slip, 0 stick,
+      +1 forward slip, 2 unused); :func:`slip_sequence_string` turns it into ``"F B S"``;
     - ``status``: :class:`~jaxgait.Status` code.
     """
 
@@ -93,6 +120,7 @@ class StrideResult(eqx.Module):
     gravity_work: jax.Array
     energy: dict
     landing_state: jax.Array
+    slip_sequence: jax.Array
     status: jax.Array
 
 
@@ -103,8 +131,9 @@ def takeoff_to_stance(x, p: RunningParams):
     point (66); rolling gives ``ẏ_c = R Ω_C``.
     """
     th_c, th_f, om_c, om_f, ld = x[0], x[1], x[2], x[3], x[4]
+    v_foot = x[5] if x.shape[0] > 5 else jnp.zeros_like(ld)
     l_c = dyn.leg_free_length(th_c, p) - p.d_leg * ld / p.K_leg
-    return jnp.stack([p.R * th_c, th_c, th_f, l_c, p.R * om_c, om_c, om_f, ld])
+    return jnp.stack([p.R * th_c, th_c, th_f, l_c, p.R * om_c + v_foot, om_c, om_f, ld])
 
 
 def stance_to_flight(xs, p):
@@ -114,9 +143,13 @@ def stance_to_flight(xs, p):
     return jnp.concatenate([r_h, jnp.stack([th_c, th_f]), v_h, jnp.stack([om_c, om_f])])
 
 
-def stance_to_takeoff(xs, p):
-    """Stance-chart state at take-off → take-off state ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)``."""
-    return jnp.stack([xs[1], xs[2], xs[5], xs[6], xs[7]])
+def stance_to_takeoff(xs, p, friction: bool = False):
+    """Stance-chart state at take-off → take-off state ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)``
+    (and ``v_foot = ẏ_c − R Ω_C`` with friction)."""
+    base = [xs[1], xs[2], xs[5], xs[6], xs[7]]
+    if friction:
+        base.append(xs[4] - p.R * xs[5])
+    return jnp.stack(base)
 
 
 def relabel(xf):
@@ -187,9 +220,38 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
     zeros = jnp.zeros(N_LEDGER, dtype=x.dtype)
 
     fl = integrate_phase(FLIGHT, _with_ledger(xf0, zeros), p, options.flight)
-    xs_land, impulse, loss, landing_state = landing(fl.x, p)
-    st = integrate_phase(STANCE, _with_ledger(xs_land, fl.x[8:]), p, options.stance)
-    x_next = stance_to_takeoff(st.x, p)
+    if options.friction:
+        if x.shape[0] != 6:
+            raise ValueError("the friction model's take-off state has 6 entries "
+                             "(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)")
+        from ._friction import friction_stance, landing_no_impulse
+
+        from ._friction import MU_CAP
+
+        # μ = inf lanes keep the impulsive zero-slip landing (appendix F) and then stick
+        xs_f, ls_f = landing_no_impulse(fl.x, p)
+        xs_i, imp_i, loss_i, ls_i = landing(fl.x, p)
+        inf_mu = p.mu >= MU_CAP
+        xs_land = jnp.where(inf_mu, xs_i, xs_f)
+        landing_state = jnp.where(inf_mu, jnp.concatenate([ls_i, jnp.zeros(1)]), ls_f)
+        impulse = jnp.where(inf_mu, imp_i, 0.0)
+        loss = jnp.where(inf_mu, loss_i, 0.0)
+        x_end, t_st, st_status, seq = friction_stance(
+            _with_ledger(xs_land, fl.x[8:]), p, options.stance, options.max_switches)
+        st = _StanceOut(x=x_end, t=t_st, status=st_status)
+    else:
+        if x.shape[0] != 5:
+            raise ValueError("the zero-slip take-off state has 5 entries (θ_C, θ_F, Ω_C, Ω_F, "
+                             "l̇_C); use StrideOptions(friction=True) for 6")
+        xs_land, impulse, loss, landing_state = landing(fl.x, p)
+        sol = integrate_phase(STANCE, _with_ledger(xs_land, fl.x[8:]), p, options.stance)
+        st_status = jnp.where(
+            sol.status == Status.OK,
+            jnp.where(sol.event == 0, Status.OK, Status.FELL),
+            jnp.where(sol.status == Status.NO_EVENT, Status.NO_TAKEOFF, sol.status))
+        st = _StanceOut(x=sol.x, t=sol.t, status=st_status)
+        seq = jnp.zeros((1,), jnp.int32)
+    x_next = stance_to_takeoff(st.x, p, options.friction)
 
     hip_y0 = xf0[1]
     hip_y1 = stance_to_flight(st.x, p)[1]
@@ -216,11 +278,7 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
 
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
     status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, Status.NEGATIVE_IMPULSE, status)
-    stance_status = jnp.where(
-        st.status == Status.OK,
-        jnp.where(st.event == 0, Status.OK, Status.FELL),
-        jnp.where(st.status == Status.NO_EVENT, Status.NO_TAKEOFF, st.status))
-    status = jnp.where(stance_status != Status.OK, stance_status, status)
+    status = jnp.where(st.status != Status.OK, st.status, status)
     flight_status = jnp.where(
         fl.status == Status.OK,
         jnp.where(fl.event == 0, Status.OK, Status.FELL),
@@ -233,4 +291,11 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
     return StrideResult(
         state=x_next, tau0=tau0, tau_c=tau_c, tau_b=tau_b, s=s, speed=s / tau0,
         impulse=impulse, impulse_loss=loss, energy_change=e1 - e0, gravity_work=gravity_work,
-        energy=energy, landing_state=landing_state, status=status.astype(jnp.int32))
+        energy=energy, landing_state=landing_state, slip_sequence=seq,
+        status=status.astype(jnp.int32))
+
+
+class _StanceOut(eqx.Module):
+    x: jax.Array
+    t: jax.Array
+    status: jax.Array

@@ -16,8 +16,8 @@ DEFAULT_CYCLE_STATE = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])
 #: energy, symmetry and eigenvalue-1 tests; entry 0 is the default (Table 1) biped.
 CONSERVATIVE_CASES = [
     (0.45, {}),
-    (0.35, {"K_hip": 0.3}),
     (0.50, {"K_leg": 15.0, "K_hip": 0.15}),
+    (0.55, {"K_hip": 0.3}),
     (0.45, {"R": 0.1, "m_T": 0.6, "c": 0.5}),
 ]
 
@@ -39,7 +39,6 @@ def pad_batch(x, params, n=BATCH):
     m = x.shape[0]
     idx = np.minimum(np.arange(n), m - 1)
     return jnp.asarray(np.asarray(x)[idx]), jax.tree.map(lambda a: jnp.asarray(a)[idx], params)
-
 
 
 def mirror_of_takeoff(x):

@@ -37,9 +37,9 @@ GENERIC_STATES = np.array([
     [0.40, 2.70, 1.50, -1.00, 0.80],
     [0.45, 2.60, 1.70, -1.40, 0.95],
     [0.50, 2.55, 1.60, -1.10, 0.85],
-    [0.42, 2.75, 1.55, -1.30, 0.70],
+    [0.42, 2.70, 1.55, -1.30, 0.70],
     [0.45, 2.63587, 1.64802, -1.21773, 0.89712],  # ≈ the default cycle
-    [0.35, 2.85, 1.40, -0.90, 0.75],
+    [0.35, 2.75, 1.40, -0.90, 0.75],
     [0.48, 2.62, 1.75, -1.25, 1.00],
     [0.44, 2.66, 1.62, -1.18, 0.88],
 ])
@@ -65,7 +65,8 @@ def test_default_cycle_has_no_loss(default_cycle):
 def test_level_ground_loss_is_the_impulse(stride_batch):
     params = stack_params(CONSERVATIVE_PARAMS)
     res = stride_batch(jnp.asarray(GENERIC_STATES), params)
-    assert np.all(np.asarray(res.status) == 0)
+    # OK, or flagged NEGATIVE_IMPULSE (a flag: the numbers are valid)
+    assert np.all(np.isin(np.asarray(res.status), [0, 5])), res.status
     loss = np.asarray(res.impulse_loss)
     de = np.asarray(res.energy_change)
     # non-vacuous: most of these strides do lose energy in the impulse
@@ -96,8 +97,9 @@ def test_slope_energy_balance(stride_batch):
         delta = float(res.s[i]) - (own_frame_hip_y(x1, p) - own_frame_hip_y(x0, p))
         balance = float(res.energy_change[i]) - delta * np.sin(p.gamma) + float(res.impulse_loss[i])
         assert abs(balance) < ENERGY_TOL, (i, balance)
-        # the library's gravity_work is s sin γ (take-off to take-off)
-        assert abs(float(res.gravity_work[i]) - float(res.s[i]) * np.sin(p.gamma)) < 1e-14
+        # the library's gravity_work is D sin γ, D the distance between successive midstance
+        # contact points (= Δ here, = s on a cycle)
+        assert abs(float(res.gravity_work[i]) - delta * np.sin(p.gamma)) < 1e-10
 
 
 def test_damping_dissipates(stride_batch):
@@ -111,6 +113,33 @@ def test_damping_dissipates(stride_batch):
     assert ok.sum() >= 6
     net = np.asarray(res.energy_change + res.impulse_loss)[ok]
     assert np.all(net < -1e-6), net
+
+
+LEDGER_CASES = [
+    {"d_leg": 0.3}, {"d_hip": 0.02}, {"l_theta": 0.1}, {"l_theta": -0.1, "w": -0.05},
+    {"T_T": 0.05}, {"T_T": -0.05, "gamma": 0.1}, {"d_leg": 0.5, "d_hip": 0.01, "R": 0.1},
+    {"d_leg": 0.2, "d_hip": 0.01, "l_theta": 0.05, "T_T": 0.02, "gamma": -0.1, "R": 0.2,
+     "w": 0.05},
+]
+
+
+def test_energy_ledger_closes(stride_batch):
+    """The per-stride ledger (powers integrated alongside the motion) accounts for the energy
+    change computed from the two take-off states: closure ≈ 0; dampers only remove energy;
+    terms whose parameter is zero vanish."""
+    params = stack_params(LEDGER_CASES)
+    res = stride_batch(jnp.asarray(GENERIC_STATES), params)
+    ok = np.isin(np.asarray(res.status), [0, 5])
+    assert ok.sum() >= 6, res.status
+    led = {k: np.asarray(v) for k, v in res.energy.items()}
+    np.testing.assert_allclose(led["closure"][ok], 0.0, atol=ENERGY_TOL)
+    assert np.all(led["hip_damping"] <= 0) and np.all(led["leg_damping"] <= 0)
+    np.testing.assert_allclose(led["landing_impulse"], -np.asarray(res.impulse_loss), atol=0)
+    for name, field in (("hip_damping", "d_hip"), ("leg_damping", "d_leg"),
+                        ("thrust", "l_theta"), ("torso_torque", "T_T")):
+        zero = np.asarray(getattr(params, field)) == 0
+        np.testing.assert_array_equal(led[name][zero], 0.0)
+        assert np.all(np.abs(led[name][~zero & ok]) > 1e-7), name
 
 
 @pytest.fixture(scope="module")

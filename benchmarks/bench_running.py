@@ -1,0 +1,462 @@
+"""Benchmark: strides, stride Jacobians and steady cycles of the running biped vs a SciPy baseline.
+
+What is timed (library default :class:`StrideOptions`, compile excluded and reported apart):
+
+- strides/s and stride+Jacobian/s (∇S, 5×5 forward mode) at batch 1, 100 and 10,000 — the
+  bipeds differ (K_leg ~ U(10, 40), K_hip ~ U(0.1, 0.5), seed 0), all from the default cycle
+  state; batch 1 calls the unbatched jitted function, the others ``jit(vmap(·))``;
+- steady cycles with eigenvalues (``find_cycle``, default guess and chunk size) at batch
+  10,000 (and 1);
+- the baseline a Python user would write (``_baseline_scipy.py``): ``solve_ivp`` with events
+  on independently derived NumPy equations of motion (or the library's closed forms under
+  ``jax.jit``, whichever is faster), a forward-difference Jacobian (6 strides), Newton on
+  ``(θ_F, Ω_C, Ω_F, l̇_C, γ)`` with θ_C pinned, ``np.linalg.eigvals`` — on a few bipeds only,
+  the per-cycle rate extrapolated; its cycles are checked against the library's.
+
+FLOP accounting: XLA ``cost_analysis`` of one right-hand-side evaluation (primal, one-tangent
+JVP, six-tangent JVP; flight and stance; measured alone because cost_analysis counts a loop
+body once), times the number of evaluations: per phase ``stages × (num_steps + 1)`` for the
+integration (the step that crosses the guard is computed, then rejected) plus
+``stages × (event_iterations + 1)`` one-tangent JVPs for the event location (bracketed
+Newton) and the IFT correction; guards and resets are not counted (small).  "useful" counts
+each lane's own steps, "executed" the batch's slowest lane for every lane (a ``vmap``ped
+while loop runs until its slowest lane is done).
+
+Usage: ``python benchmarks/bench_running.py [--quick]``.  Writes
+``benchmarks/results/running.json``.  Timings on a shared 2-core machine: best of repeats.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import pathlib
+import platform
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+jax.config.update("jax_enable_x64", True)
+
+from jaxgait._linalg import solve_small  # noqa: E402
+from jaxgait._status import is_fatal  # noqa: E402
+from jaxgait.hybrid import integrate_phase  # noqa: E402
+from jaxgait.running import (NewtonOptions, RunningParams, find_cycle, stride,  # noqa: E402
+                             stride_and_jacobian)
+from jaxgait.running import _dynamics as dyn  # noqa: E402
+from jaxgait.running._cycle import _evaluate  # noqa: E402
+from jaxgait.running._stride import (DEFAULT_OPTIONS, FLIGHT, STANCE, landing,  # noqa: E402
+                                     stance_to_flight, takeoff_to_stance)
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+import _baseline_scipy as base  # noqa: E402
+
+X_CYCLE = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])  # default cycle, θ_CT = 0.45
+THETA_CT = 0.45
+#: assumed fp64 peak of this machine: 2 cores × 2.6 GHz × 32 flop/cycle (AVX-512: 2 FMA
+#: units × 8 doubles × 2).  The brief's conservative figure (2 × ~16 GFLOP/s) is also quoted.
+PEAK_FLOPS = 2 * 2.6e9 * 32
+PEAK_FLOPS_CONSERVATIVE = 32e9
+
+
+def make_params(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return RunningParams.create(K_leg=rng.uniform(10, 40, n), K_hip=rng.uniform(0.1, 0.5, n))
+
+
+def best_time(f, *args, repeat=3, inner=1):
+    """(seconds of the first call − best, best seconds per call)."""
+    t0 = time.perf_counter()
+    jax.block_until_ready(f(*args))
+    first = time.perf_counter() - t0
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            out = f(*args)
+        jax.block_until_ready(out)
+        best = min(best, (time.perf_counter() - t0) / inner)
+    return max(first - best, 0.0), best
+
+
+# ------------------------------------------------------------------ FLOP accounting
+def _cost(f, *a):
+    c = jax.jit(f).lower(*a).compile().cost_analysis()
+    c = c[0] if isinstance(c, (list, tuple)) else c
+    return float(c.get("flops", 0.0)), float(c.get("transcendentals", 0.0))
+
+
+def rhs_costs():
+    p = RunningParams.create()
+    x = jnp.asarray(np.linspace(0.3, 1.1, 8))
+    out = {}
+    for name, vf in (("flight", dyn.flight_vector_field), ("stance", dyn.stance_vector_field)):
+        g = lambda y: vf(y, p)  # noqa: E731
+        out[name] = {
+            "primal": _cost(g, x),
+            "jvp1": _cost(lambda y, t: jax.jvp(g, (y,), (t,)), x, x),
+            "jvp6": _cost(lambda y, T: jax.vmap(lambda t: jax.jvp(g, (y,), (t,)))(T), x,
+                          jnp.ones((6, 8))),
+        }
+    # cross-check: a batched evaluation costs batch × one
+    pb = make_params(100)
+    out["flight_batch100_primal"] = _cost(jax.vmap(dyn.flight_vector_field), jnp.ones((100, 8)),
+                                          pb)
+    return out
+
+
+def _steps_fn(options):
+    def steps(x, p):
+        xf0 = stance_to_flight(takeoff_to_stance(x, p), p)
+        fl = integrate_phase(FLIGHT, xf0, p, options.flight)
+        xs, *_ = landing(fl.x, p)
+        st = integrate_phase(STANCE, xs, p, options.stance)
+        return fl.num_steps, st.num_steps
+    return jax.jit(jax.vmap(steps))
+
+
+def stride_flops(n_fl, n_st, costs, options, jacobian):
+    """FLOPs of one stride per lane, given its accepted step counts (arrays)."""
+    tot = 0.0
+    for n, ph, opt in ((n_fl, "flight", options.flight), (n_st, "stance", options.stance)):
+        s = opt.rk.num_stages
+        integ = costs[ph]["jvp6" if jacobian else "primal"][0]
+        tot = tot + s * (np.asarray(n) + 1) * integ
+        # location (values only) + IFT correction (one JVP; with the Jacobian it carries the 6
+        # tangents as well: counted as jvp6)
+        tot = tot + s * opt.event_iterations * costs[ph]["jvp1"][0]
+        tot = tot + s * costs[ph]["jvp6" if jacobian else "jvp1"][0]
+    return tot
+
+
+# ------------------------------------------------------------------ Newton profile
+def newton_profile(params, chunk, options, newton=NewtonOptions()):
+    """Host replica of ``solve_cycle``'s loop on one chunk: per iteration, the lanes still
+    iterating, the slowest lane's step counts and the time of the (fixed-size) vmapped stride +
+    Jacobian.  Same acceptance/halving rules as the library."""
+    B = chunk
+    th = THETA_CT
+    ev = jax.jit(jax.vmap(lambda x, g, p: _evaluate(x, g, p, options)))
+    solve = jax.jit(jax.vmap(solve_small))
+    z = np.tile([np.pi - th, 1.6, -1.6, 0.8, 0.0], (B, 1))
+    score = np.full(B, np.inf)
+    step = np.zeros((B, 5))
+    lam = np.ones(B)
+    halv = np.zeros(B, int)
+    done = np.zeros(B, bool)
+
+    def call(zt):
+        x = np.c_[np.full(B, th), zt[:, :4]]
+        return ev(jnp.asarray(x), jnp.asarray(zt[:, 4]), params)
+
+    t0 = time.perf_counter()
+    jax.block_until_ready(call(z))
+    compile_s = time.perf_counter() - t0
+    rows = []
+    for k in range(newton.max_iterations):
+        if done.all():
+            break
+        zt = z + lam[:, None] * step
+        t0 = time.perf_counter()
+        res, jac = call(zt)
+        jax.block_until_ready(jac)
+        dt = time.perf_counter() - t0
+        x = np.c_[np.full(B, th), zt[:, :4]]
+        r = np.asarray(res.state) - x
+        bad = np.asarray(is_fatal(res.status)) | ~np.all(np.isfinite(r), 1)
+        sc = np.where(bad, np.inf, np.max(np.abs(r), 1))
+        jac = np.asarray(jac)
+        jz = np.concatenate([jac[:, :, 1:5] - np.eye(5)[None, :, 1:5], jac[:, :, 5:6]], 2)
+        stp = np.asarray(solve(jnp.asarray(jz), jnp.asarray(-r)))
+        act = ~done
+        acc = ((sc < score) | (k == 0)) & act
+        z[acc], score[acc], step[acc] = zt[acc], sc[acc], stp[acc]
+        lam = np.where(acc, 1.0, 0.5 * lam)
+        halv = np.where(acc, 0, halv + 1)
+        nfl = np.floor(np.asarray(res.tau_b) / options.flight.dt + 1e-9)
+        nst = np.floor(np.asarray(res.tau_c) / options.stance.dt + 1e-9)
+        nfl = np.where(np.isfinite(nfl), nfl, options.flight.max_steps)
+        nst = np.where(np.isfinite(nst), nst, options.stance.max_steps)
+        rows.append(dict(iteration=k, active=int(act.sum()), seconds=dt,
+                         max_flight_steps=float(nfl[act].max()),
+                         max_stance_steps=float(nst[act].max()),
+                         median_flight_steps=float(np.median(nfl[act])),
+                         median_stance_steps=float(np.median(nst[act])),
+                         failed_trials=int((bad & act).sum())))
+        done |= (score < newton.tol) | (halv > newton.max_halvings) | ((k == 0) & ~np.isfinite(sc))
+    return dict(chunk=B, compile_s=compile_s, iterations=rows,
+                converged=int((score < newton.tol).sum()))
+
+
+# ------------------------------------------------------------------ baseline
+def baseline(params, n_cycles, lib_sol, repeat):
+    """SciPy rates and agreement with the library's cycles on the first ``n_cycles`` bipeds."""
+    kl = np.asarray(params.K_leg)
+    kh = np.asarray(params.K_hip)
+    b0 = base.Biped(K_leg=float(kl[0]), K_hip=float(kh[0]))
+    out = {"stride_s": {}}
+    for rhs in ("numpy", "jax"):
+        for method in ("DOP853", "RK45"):
+            base.stride(X_CYCLE, b0, rhs=rhs, method=method)
+            best = math.inf
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                for _ in range(5):
+                    base.stride(X_CYCLE, b0, rhs=rhs, method=method)
+                best = min(best, (time.perf_counter() - t0) / 5)
+            out["stride_s"][f"{rhs}/{method}"] = best
+    fastest = min(out["stride_s"], key=out["stride_s"].get)
+    rhs, method = fastest.split("/")
+    # DOP853 at rtol=atol=1e-11: the Newton tolerance (1e-10) needs strides accurate to 1e-11
+    rhs = min(("numpy", "jax"), key=lambda r: out["stride_s"][f"{r}/DOP853"])
+    kw = dict(rhs=rhs, method="DOP853", rtol=1e-11, atol=1e-11)
+    out["settings"] = dict(kw, fastest_any=fastest,
+                           note="DOP853 used for the cycle (accuracy); the fastest right-hand "
+                                "side for it is chosen by the stride timing above")
+    t0 = time.perf_counter()
+    base.fd_jacobian(lambda v: base.stride(v, b0, **kw), X_CYCLE)
+    out["stride_fd_jacobian_s"] = time.perf_counter() - t0
+    out["stride_dop853_s"] = out["stride_s"][f"{rhs}/DOP853"]
+    cyc = []
+    guess = np.array([THETA_CT, np.pi - THETA_CT, 1.6, -1.6, 0.8])
+    ev0 = base.COUNTER.rhs_evals
+    st0 = base.COUNTER.strides
+    t0 = time.perf_counter()
+    for i in range(n_cycles):
+        b = base.Biped(K_leg=float(kl[i]), K_hip=float(kh[i]))
+        cyc.append(base.find_cycle(THETA_CT, b, guess, tol=1e-10, **kw))
+    t_cyc = time.perf_counter() - t0
+    out["cycles"] = n_cycles
+    out["cycle_seconds_total"] = t_cyc
+    out["seconds_per_cycle"] = t_cyc / n_cycles
+    out["strides_per_cycle"] = (base.COUNTER.strides - st0) / n_cycles
+    out["rhs_evals_per_cycle"] = (base.COUNTER.rhs_evals - ev0) / n_cycles
+    agree = []
+    for i, c in enumerate(cyc):
+        lib_ok = int(np.asarray(lib_sol.status)[i]) == 0
+        row = dict(index=i, K_leg=float(kl[i]), K_hip=float(kh[i]), baseline_converged=c["converged"],
+                   baseline_iterations=c["iterations"], library_status=int(np.asarray(lib_sol.status)[i]),
+                   library_iterations=int(np.asarray(lib_sol.iterations)[i]))
+        if c["converged"] and lib_ok:
+            row["max_state_diff"] = float(np.max(np.abs(c["state"] - np.asarray(lib_sol.state)[i])))
+            row["gamma_diff"] = float(abs(c["gamma"] - float(np.asarray(lib_sol.gamma)[i])))
+            ez = np.sort_complex(np.asarray(lib_sol.modes.eigenvalues)[i])
+            eb = np.sort_complex(c["eigenvalues"])
+            row["max_eigenvalue_diff"] = float(np.max(np.abs(ez - eb)))
+            row["max_jacobian_diff"] = float(np.max(np.abs(c["jacobian"] -
+                                                           np.asarray(lib_sol.jacobian)[i])))
+        agree.append(row)
+    out["agreement"] = agree
+    return out
+
+
+def _fmt_rate(r):
+    return f"{r:12,.0f}" if r >= 10 else f"{r:12.3f}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="batch 1 and 100 only, cycles at 100, one baseline cycle (< 2 min)")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cycles", type=int, default=10_000, help="batch of steady cycles")
+    ap.add_argument("--chunk-size", type=int, default=256, help="find_cycle chunk (default)")
+    ap.add_argument("--baseline-cycles", type=int, default=4)
+    ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args()
+    batches = (1, 100) if a.quick else (1, 100, 10_000)
+    n_cyc = 100 if a.quick else a.cycles
+    n_base = 1 if a.quick else a.baseline_cycles
+    out_path = pathlib.Path(a.out) if a.out else (
+        pathlib.Path(__file__).parent / "results" / ("running_quick.json" if a.quick
+                                                     else "running.json"))
+    opts = DEFAULT_OPTIONS
+    pmax = make_params(max(max(batches), n_cyc))
+    res = {"options": repr(opts), "quick": a.quick}
+    t_start = time.perf_counter()
+
+    # ---------------------------------------------------------------- FLOP model
+    costs = rhs_costs()
+    res["rhs_cost_analysis"] = {k: v for k, v in costs.items()}
+    steps = _steps_fn(opts)
+
+    # ---------------------------------------------------------------- strides, Jacobians
+    print(f"stride / stride+Jacobian, library default {opts}", flush=True)
+    rows = []
+    for kind, fn in (("stride", stride), ("stride+jacobian", stride_and_jacobian)):
+        jit1 = jax.jit(lambda x, p, f=fn: f(x, p, opts))
+        jitb = jax.jit(jax.vmap(lambda x, p, f=fn: f(x, p, opts)))
+        for B in batches:
+            pb = pmax[:B] if B > 1 else pmax[0]
+            xb = jnp.broadcast_to(jnp.asarray(X_CYCLE), (B, 5)) if B > 1 else jnp.asarray(X_CYCLE)
+            f = jitb if B > 1 else jit1
+            comp, best = best_time(f, xb, pb, repeat=a.repeat, inner=20 if B == 1 else 1)
+            nfl, nst = steps(jnp.broadcast_to(jnp.asarray(X_CYCLE), (B, 5)), pmax[:B])
+            nfl, nst = np.asarray(nfl), np.asarray(nst)
+            jacb = kind != "stride"
+            useful = float(np.sum(stride_flops(nfl, nst, costs, opts, jacb)))
+            execd = B * float(stride_flops(nfl.max(), nst.max(), costs, opts, jacb))
+            row = dict(kind=kind, batch=B, seconds=best, per_second=B / best, compile_s=comp,
+                       mean_steps=[float(nfl.mean()), float(nst.mean())],
+                       max_steps=[int(nfl.max()), int(nst.max())],
+                       useful_flops=useful, executed_flops=execd,
+                       useful_flop_rate=useful / best, executed_flop_rate=execd / best)
+            rows.append(row)
+            print(f"  {kind:16s} B={B:6d}: {B / best:10,.0f}/s  ({best * 1e3:9.2f} ms/call, "
+                  f"compile {comp:5.1f} s)  steps mean {nfl.mean():.1f}+{nst.mean():.1f} max "
+                  f"{nfl.max()}+{nst.max()}  {useful / best / 1e9:.2f} GFLOP/s useful, "
+                  f"{execd / best / 1e9:.2f} executed", flush=True)
+    res["strides"] = rows
+
+    # ---------------------------------------------------------------- steady cycles
+    print(f"steady cycles with eigenvalues: find_cycle(chunk_size={a.chunk_size})", flush=True)
+    cyc_rows = []
+    cyc_batches = (1, n_cyc)
+    sol_big = None
+    for B in cyc_batches:
+        pb = pmax[:B] if B > 1 else pmax[0]
+        bucket = min(1 << (B - 1).bit_length(), a.chunk_size)
+        n_chunks = -(-B // bucket)
+        # compile: the first call at this bucket size (on one chunk's worth of bipeds) minus
+        # the steady time per chunk measured below
+        warm_p = pmax[:min(B, bucket)] if B > 1 else pmax[0]
+        t0 = time.perf_counter()
+        sol = find_cycle(warm_p, THETA_CT, chunk_size=a.chunk_size, progress=False)
+        jax.block_until_ready(sol.state)
+        t_first = time.perf_counter() - t0
+        reps = a.repeat if (B <= 128 and not a.quick) or B == 1 else 1
+        best = math.inf
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            sol = find_cycle(pb, THETA_CT, chunk_size=a.chunk_size, progress=not a.quick)
+            jax.block_until_ready(sol.state)
+            best = min(best, time.perf_counter() - t0)
+        t_second = best / n_chunks
+        status = np.atleast_1d(np.asarray(sol.status))
+        its = np.atleast_1d(np.asarray(sol.iterations))
+        ok = status == 0
+        st_counts = {int(k): int(v) for k, v in zip(*np.unique(status, return_counts=True))}
+        useful = 0.0
+        if ok.any():
+            xs_ok = np.atleast_2d(np.asarray(sol.state))[ok]
+            pok = pmax[:B][jnp.asarray(np.nonzero(ok)[0])] if B > 1 else pmax[:1]
+            pok = pok.replace(gamma=jnp.asarray(np.atleast_1d(np.asarray(sol.gamma))[ok]))
+            nfl, nst = steps(jnp.asarray(xs_ok), pok)
+            per_lane = stride_flops(np.asarray(nfl), np.asarray(nst), costs, opts, True)
+            useful = float(np.sum(per_lane * its[ok]))
+        row = dict(batch=B, chunk_size=a.chunk_size, bucket=bucket, seconds=best,
+                   cycles_per_second=B / best, compile_s=max(t_first - t_second, 0.0),
+                   first_call_seconds=t_first, seconds_per_chunk=t_second, chunks=n_chunks, status_counts=st_counts,
+                   converged=int(ok.sum()),
+                   iterations_converged=dict(
+                       mean=float(its[ok].mean()) if ok.any() else None,
+                       max=int(its[ok].max()) if ok.any() else None,
+                       hist={int(k): int(v) for k, v in
+                             zip(*np.unique(its[ok], return_counts=True))}),
+                   iterations_all_mean=float(its.mean()),
+                   useful_flops_converged=useful, useful_flop_rate=useful / best)
+        cyc_rows.append(row)
+        print(f"  B={B:6d}: {B / best:10,.1f} cycles/s  ({best:8.2f} s; compile "
+              f"{row['compile_s']:.1f} s)  converged {ok.sum()}/{B}  status {st_counts}  "
+              f"iterations (converged) mean {row['iterations_converged']['mean']}", flush=True)
+        if B == n_cyc:
+            sol_big = sol
+    res["cycles"] = cyc_rows
+
+    # ---------------------------------------------------------------- baseline
+    print(f"SciPy baseline on {n_base} bipeds ...", flush=True)
+    bl = baseline(pmax, n_base, sol_big, repeat=a.repeat)
+    res["baseline"] = bl
+    print(f"  stride: " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in bl["stride_s"].items()))
+    print(f"  cycle: {bl['seconds_per_cycle']:.2f} s/cycle ({bl['strides_per_cycle']:.0f} strides, "
+          f"{bl['rhs_evals_per_cycle']:.0f} RHS evals per cycle)")
+    for r in bl["agreement"]:
+        print(f"  agreement #{r['index']}: {r}")
+
+    # ---------------------------------------------------------------- Newton profile
+    if not a.quick and not a.no_profile:
+        print(f"Newton profile (host replica of solve_cycle, one chunk of {a.chunk_size}) ...",
+              flush=True)
+        prof = newton_profile(pmax[:a.chunk_size], a.chunk_size, opts)
+        res["newton_profile"] = prof
+        tot = sum(r["seconds"] for r in prof["iterations"])
+        lane_its = sum(r["active"] for r in prof["iterations"])
+        exec_its = len(prof["iterations"]) * a.chunk_size
+        print(f"  {len(prof['iterations'])} iterations, {tot:.1f} s; lanes still iterating: "
+              f"{lane_its}/{exec_its} lane-iterations ({lane_its / exec_its:.0%})")
+        for r in prof["iterations"]:
+            print(f"   it {r['iteration']:2d}: active {r['active']:4d}  {r['seconds'] * 1e3:7.0f} ms"
+                  f"  steps max {r['max_flight_steps']:4.0f}+{r['max_stance_steps']:4.0f}"
+                  f"  median {r['median_flight_steps']:4.0f}+{r['median_stance_steps']:4.0f}"
+                  f"  failed trial strides {r['failed_trials']}")
+        # cost of one fixed-size stride+Jacobian at a few lane counts (compaction potential)
+        comp = {}
+        for nb in (32, a.chunk_size):
+            f = jax.jit(jax.vmap(lambda x, p: stride_and_jacobian(x, p, opts)))
+            c, b = best_time(f, jnp.broadcast_to(jnp.asarray(X_CYCLE), (nb, 5)), pmax[:nb],
+                             repeat=a.repeat)
+            comp[nb] = b
+        res["stride_jacobian_seconds_by_lanes"] = comp
+        print(f"  one stride+Jacobian call at the cycle state: " +
+              ", ".join(f"{k} lanes {v * 1e3:.0f} ms" for k, v in comp.items()))
+
+    # ---------------------------------------------------------------- summary
+    big = cyc_rows[-1]
+    rate_lib = big["cycles_per_second"]
+    rate_base = 1.0 / bl["seconds_per_cycle"]
+    srow = {r["batch"]: r for r in rows if r["kind"] == "stride"}
+    jrow = {r["batch"]: r for r in rows if r["kind"] == "stride+jacobian"}
+    summary = dict(
+        cycles_batch=n_cyc, cycles_per_second=rate_lib,
+        baseline_cycles_per_second=rate_base, cycle_speedup=rate_lib / rate_base,
+        target_speedup=1000, speedup_met=rate_lib / rate_base >= 1000,
+        seconds_for_10000_cycles=10_000 / rate_lib, target_seconds=30,
+        time_target_met=10_000 / rate_lib < 30,
+        stride_speedup={B: srow[B]["per_second"] * bl["stride_dop853_s"] for B in srow},
+        jacobian_speedup={B: jrow[B]["per_second"] * bl["stride_fd_jacobian_s"] for B in jrow},
+        peak_flops_assumed=PEAK_FLOPS, peak_flops_conservative=PEAK_FLOPS_CONSERVATIVE,
+    )
+    res["summary"] = summary
+    res["wall_seconds"] = time.perf_counter() - t_start
+    res.update(device=jax.devices()[0].device_kind, platform=platform.platform(),
+               cpu_count=os.cpu_count(), jax=jax.__version__,
+               timing_note=f"best of {a.repeat} (single run for the large cycle batch) on a "
+                           "shared machine: other engineers' tests ran concurrently")
+
+    print("\n" + "=" * 100)
+    print(f"{'what':22s} {'batch':>6s} {'rate /s':>12s} {'vs SciPy':>9s} {'compile s':>9s} "
+          f"{'GFLOP/s useful':>14s} {'(exec)':>7s} {'% peak':>7s}")
+    for r in rows:
+        bs = bl["stride_dop853_s"] if r["kind"] == "stride" else bl["stride_fd_jacobian_s"]
+        print(f"{r['kind']:22s} {r['batch']:6d} {_fmt_rate(r['per_second'])} "
+              f"{r['per_second'] * bs:8.0f}× {r['compile_s']:9.1f} "
+              f"{r['useful_flop_rate'] / 1e9:14.2f} {r['executed_flop_rate'] / 1e9:7.2f} "
+              f"{100 * r['executed_flop_rate'] / PEAK_FLOPS:6.2f}%")
+    for r in cyc_rows:
+        print(f"{'cycle+eigenvalues':22s} {r['batch']:6d} {_fmt_rate(r['cycles_per_second'])} "
+              f"{r['cycles_per_second'] / rate_base:8.1f}× {r['compile_s']:9.1f} "
+              f"{r['useful_flop_rate'] / 1e9:14.2f} {'':>7s} "
+              f"{100 * r['useful_flop_rate'] / PEAK_FLOPS:6.2f}%")
+    print(f"{'SciPy stride':22s} {1:6d} {_fmt_rate(1 / bl['stride_dop853_s'])} "
+          f"({bl['settings']['rhs']} RHS, DOP853 1e-11)")
+    print(f"{'SciPy stride+FD jac':22s} {1:6d} {_fmt_rate(1 / bl['stride_fd_jacobian_s'])}")
+    print(f"{'SciPy cycle+eig':22s} {1:6d} {_fmt_rate(rate_base)} "
+          f"(extrapolated from {n_base} cycle(s))")
+    print(f"\ntarget: cycles ≥ 1000× baseline at batch {n_cyc}: {summary['cycle_speedup']:.1f}× "
+          f"({'met' if summary['speedup_met'] else 'NOT met'}); 10,000 cycles in "
+          f"{summary['seconds_for_10000_cycles']:.0f} s (target < 30 s: "
+          f"{'met' if summary['time_target_met'] else 'NOT met'})")
+    print(f"peak assumed {PEAK_FLOPS / 1e9:.0f} GFLOP/s (2 cores × 2.6 GHz × 32 flop/cycle, "
+          f"AVX-512 FMA); conservative {PEAK_FLOPS_CONSERVATIVE / 1e9:.0f} GFLOP/s")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(res, indent=2, default=float))
+    print(f"wrote {out_path}  (total {res['wall_seconds']:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

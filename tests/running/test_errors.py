@@ -1,0 +1,185 @@
+"""Bad input and failure statuses (item 8).
+
+Validation happens on the host (``RunningParams.create``, ``find_cycle``) and must raise a
+``ValueError`` naming the offending parameter.  Inside jit nothing can raise, so each failure
+mode of a stride has a documented :class:`jaxgait.Status` code.
+"""
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgait
+from jaxgait import Status
+from jaxgait import running as R
+from jaxgait.running import _stride as st
+from running_helpers import pad_batch, stack_params
+
+
+# ------------------------------------------------------------------ host-side validation
+@pytest.mark.parametrize("kw, name", [
+    ({"K_leg": -1.0}, "K_leg"),
+    ({"K_leg": 0.0}, "K_leg"),
+    ({"K_hip": -0.1}, "K_hip"),
+    ({"m_T": 1.0}, "m_T"),
+    ({"c": 1.5}, "c"),
+    ({"R": 1.0}, "R"),
+    ({"w": 1.0}, "w"),
+    ({"d_leg": -1e-3}, "d_leg"),
+    ({"mu": 0.0}, "mu"),
+    ({"gamma": math.pi / 2}, "gamma"),
+    ({"gamma": -2.0}, "gamma"),
+    ({"K_hip": float("nan")}, "K_hip"),
+    ({"gamma": float("nan")}, "gamma"),
+    ({"T_T": float("inf")}, "T_T"),
+    ({"l_theta": 1.0}, "l_theta"),
+    ({"K_leg": [20.0, -3.0]}, "K_leg"),  # one bad element of a batch
+    ({"zeta": -0.1}, "zeta"),
+])
+def test_create_rejects_out_of_range(kw, name):
+    with pytest.raises(ValueError, match=name):
+        R.RunningParams.create(**kw)
+
+
+def test_create_rejects_unknown_names():
+    with pytest.raises(ValueError, match="K_knee"):
+        R.RunningParams.create(K_knee=1.0)
+    with pytest.raises(ValueError, match="zeta|d_leg"):
+        R.RunningParams.create(zeta=0.1, d_leg=0.2)
+
+
+@pytest.mark.parametrize("kw", [
+    {"K_leg": [10.0, 20.0, 30.0], "K_hip": [0.1, 0.2]},  # lengths disagree
+    {"K_leg": [[10.0, 20.0]]},  # 2-D
+])
+def test_create_rejects_bad_batch_shapes(kw):
+    with pytest.raises(ValueError, match="shape"):
+        R.RunningParams.create(**kw)
+
+
+def test_create_accepts_edges_and_zeta():
+    p = R.RunningParams.create(mu=np.inf, K_hip=0.0, R=0.0, c=1.0, zeta=0.06)
+    assert float(p.d_leg) == pytest.approx(0.06 * math.sqrt(4 * 20.0))
+    b = R.RunningParams.create(K_leg=[10.0, 20.0], K_hip=0.3)
+    assert b.batch_shape == (2,) and np.all(np.asarray(b.K_hip) == 0.3)
+
+
+@pytest.mark.parametrize("theta", [2.0, 0.0, -0.1, math.pi / 2, float("nan"), [0.4, 1.7]])
+def test_find_cycle_rejects_bad_theta(theta):
+    with pytest.raises(ValueError, match="theta_ct"):
+        R.find_cycle(theta_ct=theta)
+
+
+def test_find_cycle_rejects_disagreeing_batch_sizes():
+    params = R.RunningParams.create(K_leg=[10.0, 20.0, 30.0])
+    with pytest.raises(ValueError, match="batch"):
+        R.find_cycle(params, theta_ct=[0.4, 0.45])
+    with pytest.raises(ValueError, match="batch"):
+        R.find_cycle(params, guess=np.zeros((2, 5)) + [0.45, 2.6, 1.6, -1.2, 0.9])
+
+
+def test_find_cycle_rejects_non_finite_guess_and_bad_chunk():
+    with pytest.raises(ValueError, match="guess"):
+        R.find_cycle(guess=[0.45, np.nan, 1.6, -1.2, 0.9])
+    with pytest.raises(ValueError, match="chunk_size"):
+        R.find_cycle(chunk_size=0)
+
+
+@pytest.mark.xfail(strict=True, reason="library bug: find_cycle(guess=<wrong length>) raises "
+                   "numpy's broadcast error, which does not name 'guess'")
+def test_find_cycle_rejects_wrong_guess_length():
+    with pytest.raises(ValueError, match="guess"):
+        R.find_cycle(guess=[0.45, 2.6, 1.6, -1.2])
+
+
+@pytest.mark.xfail(strict=True, reason="library bug: RunningParams.replace documents "
+                   "'validated when the values are concrete' but never calls validate()")
+def test_replace_validates_concrete_values():
+    with pytest.raises(ValueError, match="K_leg"):
+        R.default_params().replace(K_leg=-1.0)
+
+
+@pytest.mark.xfail(strict=True, reason="library bug: mu is accepted and validated (docs: "
+                   "'mu = inf: the zero-slip model') but the stride has no slipping-stance "
+                   "model, so a finite mu silently runs the zero-slip model")
+def test_friction_is_not_silently_ignored(stride_fn):
+    x = jnp.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])
+    try:
+        p = R.RunningParams.create(mu=0.2)
+    except (ValueError, NotImplementedError):
+        return  # rejecting an unsupported parameter would be acceptable
+    a = stride_fn(x, R.default_params())
+    b = stride_fn(x, p)
+    assert not np.allclose(np.asarray(a.state), np.asarray(b.state), rtol=0, atol=1e-12), \
+        "mu = 0.2 changed nothing"
+
+
+def test_foot_mass_enters_only_the_ledger(stride_fn):
+    """m_f is documented as an estimate (eq 10) not fed back into the dynamics."""
+    x = jnp.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])
+    a = stride_fn(x, R.default_params())
+    b = stride_fn(x, R.RunningParams.create(m_f=0.5))
+    np.testing.assert_array_equal(np.asarray(a.state), np.asarray(b.state))
+    assert float(b.energy["foot_mass"]) == pytest.approx(-0.5 * 0.5 * 0.89712**2, rel=1e-12)
+
+
+# ------------------------------------------------------------------ failure statuses
+FAIL_STATES = np.array([
+    [0.45, 2.63587, 1.64802, -1.21773, 0.89712],  # OK (the cycle)
+    [0.45, np.pi - 0.45, 1.0, -1.0, 10.0],  # shot upward: no landing within max_time = 6
+    [0.45, 1.0, 0.0, 0.0, -3.0],  # swing foot above the hip, falling: the hip lands first
+    [0.45, np.pi - 0.45 + 0.2, 1.6, -1.2, 0.9],  # θ_F > π − θ_C: swing foot below ground
+    [0.45, 2.63587, 1.64802, -1.21773, 0.89712],  # + hip damping: lands with forward speed
+    [0.45, 2.63587, 1.64802, np.nan, 0.89712],  # NaN
+    [0.45, 2.63587, 1.64802, -1.21773, np.inf],  # inf
+    [0.10, np.pi - 0.10, 0.05, -0.05, 0.05],  # creeps onto a very soft leg: collapses
+])
+FAIL_PARAMS = [{}, {}, {}, {}, {"d_hip": 0.02}, {}, {}, {"K_leg": 0.5}]
+EXPECTED = [Status.OK, Status.NO_LANDING, Status.FELL, Status.SWING_CLEARANCE,
+            Status.NEGATIVE_IMPULSE, Status.NONFINITE, Status.NONFINITE, Status.FELL]
+
+
+def test_stride_failure_statuses(stride_batch):
+    res = stride_batch(jnp.asarray(FAIL_STATES), stack_params(FAIL_PARAMS))
+    got = [Status(int(s)) for s in np.asarray(res.status)]
+    assert got == EXPECTED, [jaxgait.status_word(s) for s in got]
+    # a negative impulse is a flag: the numbers are still valid and the impulse really is < 0
+    assert float(res.impulse[4]) < st.NEGATIVE_IMPULSE_TOL
+    assert np.all(np.isfinite(np.asarray(res.state[4])))
+    for s in got:
+        assert isinstance(jaxgait.status_word(s), str) and jaxgait.status_message(s)
+
+
+def test_negative_impulse_sign_convention():
+    """Directly: the impulse that stops the landing foot is normal to the new stance leg, so
+    it is ∓|P| ŷ_C with ŷ_C = (−sin θ_C, cos θ_C) (up-and-forward for a leg ahead of the hip).
+    A foot arriving with velocity along +ŷ_C (excess forward speed, §7.3) must be stopped by a
+    pull (impulse < 0); along −ŷ_C it is pushed (impulse > 0).  Built at the landing instant
+    with the new stance leg at θ_C = −0.4, the hip at rest, only the landing leg rotating."""
+    p = R.default_params()
+    th_new = -0.4
+    y_c = np.array([-np.sin(th_new), np.cos(th_new)])
+    for om_land in (+1.0, -1.0, +0.3, -2.0):
+        th_f_old = th_new + np.pi  # old labels: the landing leg is the swing leg F
+        xf = jnp.array([np.cos(th_new), 0.0, 0.3, th_f_old, 0.0, 0.0, 0.0, om_land])
+        # foot point (R = 0) at hip + l_zf (cos θ_F, sin θ_F): velocity Ω_F × r (hip at rest)
+        r_foot = np.array([np.cos(th_f_old), np.sin(th_f_old)])
+        v_foot = om_land * np.array([-r_foot[1], r_foot[0]])
+        v_normal = v_foot @ y_c
+        _, impulse, loss, _ = st.landing(xf, p)
+        assert np.sign(float(impulse)) == -np.sign(v_normal), (om_land, float(impulse))
+        assert float(loss) > 0
+
+
+def test_cycle_statuses(solve_fn):
+    p = R.default_params()
+    # a guess whose first stride already fails reports that stride's failure (documented)
+    bad = solve_fn(jnp.array([0.45, np.pi - 0.45, 1.6, -1.6, 10.0]), 0.0, p)
+    assert int(bad.status) == Status.NO_LANDING
+    # hip damping without offset trips the passive cycle (§7.3, fig. 11): no OK cycle
+    for d_hip in (0.005, 0.02):
+        s = solve_fn(jnp.array([0.45, np.pi - 0.45, 1.6, -1.6, 0.8]), 0.0, p.replace(d_hip=d_hip))
+        assert int(s.status) != Status.OK or float(s.stride.impulse) >= st.NEGATIVE_IMPULSE_TOL

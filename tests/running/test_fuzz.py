@@ -1,0 +1,129 @@
+"""Fuzz the batched cycle solver (item 9).
+
+2048 random parameter sets and initial guesses — half in physically sensible ranges, half far
+outside them (but valid for ``RunningParams.create``) — through the batched ``find_cycle``
+(one compiled chunk size, 256).  Invariants:
+
+* every element gets a known status code; failures are nonzero;
+* an element reported as converged (OK) is finite, has θ_CT pinned, an admissible slope, no
+  negative landing impulse, and is really periodic: the stride map re-evaluated
+  independently (a separately jitted vmapped ``stride``) at the reported (state, γ) returns
+  to the state to within 1e-8 (Newton's tolerance is 1e-10 on the same map; the margin covers
+  lane-order rounding only).
+
+To keep the run short, the fuzz uses a coarse map (dopri8 at dt 0.2 / 0.1, flight ≤ 3,
+stance ≤ 2 time units) and at most 10 Newton evaluations: the invariants concern the solver's
+bookkeeping, which is the same for any map options.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxgait
+from jaxgait import Status
+from jaxgait import running as R
+from jaxgait.hybrid import PhaseOptions
+from jaxgait.running import _stride as st
+
+N = 2048
+CHUNK = 256
+OPTIONS = R.StrideOptions(flight=PhaseOptions(dt=0.2, max_time=3.0, tableau="rk4"),
+                          stance=PhaseOptions(dt=0.1, max_time=2.0, tableau="rk4"))
+NEWTON = R.NewtonOptions(max_iterations=10)
+PERIODIC_TOL = 1e-8
+
+
+def fuzz_inputs(n, seed=20240601):
+    rng = np.random.default_rng(seed)
+    wild = rng.random(n) < 0.5
+
+    def mix(phys, out):
+        return np.where(wild, out, phys)
+
+    def zero_or(p0, x):
+        return np.where(rng.random(n) < p0, 0.0, x)
+
+    def logu(a, b):
+        return np.exp(rng.uniform(np.log(a), np.log(b), n))
+
+    kw = dict(
+        R=mix(rng.uniform(0, 0.4, n), rng.uniform(0, 0.99, n)),
+        r_gyr=mix(rng.uniform(0, 0.6, n), logu(1e-3, 10)),
+        c=rng.uniform(0, 1, n),
+        w=mix(rng.uniform(-0.2, 0.2, n), rng.uniform(-0.99, 0.99, n)),
+        m_T=mix(rng.uniform(0, 0.95, n), rng.uniform(0, 0.999, n)),
+        K_leg=mix(logu(5, 80), logu(1e-2, 1e4)),
+        K_hip=mix(logu(0.02, 2), zero_or(0.1, logu(1e-4, 1e2))),
+        d_leg=mix(zero_or(0.5, rng.uniform(0, 0.5, n)), logu(1e-4, 1e2)),
+        d_hip=mix(zero_or(0.5, rng.uniform(0, 0.05, n)), logu(1e-4, 1e2)),
+        l_theta=mix(zero_or(0.5, rng.uniform(-0.2, 0.2, n)), rng.uniform(-0.99, 0.99, n)),
+        T_T=mix(zero_or(0.5, rng.uniform(-0.1, 0.1, n)), rng.uniform(-10, 10, n)),
+        gamma=np.zeros(n),
+        mu=mix(np.full(n, np.inf), logu(1e-3, 1e3)),
+        m_f=mix(np.zeros(n), rng.uniform(0, 0.99, n)),
+    )
+    theta = mix(rng.uniform(0.2, 0.7, n), rng.uniform(0.01, 1.56, n))
+    guess = np.stack([theta,
+                      mix(rng.uniform(np.pi / 2, np.pi, n), rng.uniform(-10, 10, n)),
+                      mix(rng.uniform(0, 2, n), rng.uniform(-20, 20, n)),
+                      mix(rng.uniform(-2, 0, n), rng.uniform(-20, 20, n)),
+                      mix(rng.uniform(0, 2, n), rng.uniform(-20, 20, n))], axis=1)
+    gamma_guess = mix(np.zeros(n), rng.uniform(-1.4, 1.4, n))
+    return kw, theta, guess, gamma_guess, wild
+
+
+def test_fuzz_find_cycle():
+    kw, theta, guess, gamma_guess, wild = fuzz_inputs(N)
+    params = R.RunningParams.create(**kw)
+    t0 = time.perf_counter()
+    sol = R.find_cycle(params, theta, guess=guess, gamma_guess=gamma_guess, chunk_size=CHUNK,
+                       stride_options=OPTIONS, newton=NEWTON, progress=False)
+    t_solve = time.perf_counter() - t0
+    status = np.asarray(sol.status)
+    known = {int(s) for s in Status}
+    assert status.shape == (N,)
+    assert set(np.unique(status).tolist()) <= known
+    hist = collections.Counter(jaxgait.status_word(s) for s in status)
+    print(f"\nfuzz: {N} sets in {t_solve:.1f} s; statuses: {dict(hist)}; "
+          f"OK physical/wild: {np.sum((status == 0) & ~wild)}/{np.sum((status == 0) & wild)}")
+    ok = status == 0
+    assert ok.sum() >= 20, "the fuzz should also produce some converged cycles"
+    assert not np.any(status == Status.INTERRUPTED)
+
+    x = np.asarray(sol.state)[ok]
+    g = np.asarray(sol.gamma)[ok]
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(g))
+    assert np.all(np.isfinite(np.asarray(sol.jacobian)[ok]))
+    assert np.all(np.isfinite(np.asarray(sol.modes.eigenvalues)[ok]))
+    np.testing.assert_array_equal(x[:, 0], theta[ok])  # θ_CT pinned
+    assert np.all(np.abs(g) < math.pi / 2), "a converged slope outside (−π/2, π/2)"
+    assert np.all(np.asarray(sol.residual)[ok] < NEWTON.tol)
+    assert np.all(np.asarray(sol.stride.status)[ok] == 0)
+    assert np.all(np.asarray(sol.stride.impulse)[ok] >= st.NEGATIVE_IMPULSE_TOL)
+
+    # independent re-evaluation of S at the reported cycles
+    f = jax.jit(jax.vmap(lambda x_, p_: R.stride(x_, p_, OPTIONS)))
+    idx = np.flatnonzero(ok)
+    pad = np.resize(idx, -(-idx.size // CHUNK) * CHUNK) if idx.size > CHUNK else \
+        np.resize(idx, CHUNK)
+    p_ok = jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[pad]), params)
+    p_ok = p_ok.replace(gamma=np.asarray(sol.gamma)[pad])
+    x_pad = jnp.asarray(np.asarray(sol.state)[pad])
+    out_s, out_status = [], []
+    for start in range(0, pad.size, CHUNK):
+        sl = slice(start, start + CHUNK)
+        r = f(x_pad[sl], jax.tree.map(lambda a: a[sl], p_ok))
+        out_s.append(np.asarray(r.state))
+        out_status.append(np.asarray(r.status))
+    s_next = np.concatenate(out_s)[: idx.size]
+    re_status = np.concatenate(out_status)[: idx.size]
+    assert np.all(re_status == 0)
+    err = np.max(np.abs(s_next - x), axis=1)
+    print(f"fuzz: max |S(x) − x| over the {idx.size} converged cycles: {err.max():.1e}")
+    assert np.all(err < PERIODIC_TOL), np.sort(err)[-5:]
