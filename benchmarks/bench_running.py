@@ -261,7 +261,7 @@ def _fmt_rate(r):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
-                    help="batch 1 and 100 only, cycles at 100, one baseline cycle (< 2 min)")
+                    help="strides at batch 1 and 100 only, 16 cycles, one baseline cycle (< 2 min)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cycles", type=int, default=10_000, help="batch of steady cycles")
     ap.add_argument("--chunk-size", type=int, default=256, help="find_cycle chunk (default)")
@@ -270,7 +270,7 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     batches = (1, 100) if a.quick else (1, 100, 10_000)
-    n_cyc = 100 if a.quick else a.cycles
+    n_cyc = 16 if a.quick else a.cycles
     n_base = 1 if a.quick else a.baseline_cycles
     out_path = pathlib.Path(a.out) if a.out else (
         pathlib.Path(__file__).parent / "results" / ("running_quick.json" if a.quick
@@ -316,7 +316,7 @@ def main() -> None:
     # ---------------------------------------------------------------- steady cycles
     print(f"steady cycles with eigenvalues: find_cycle(chunk_size={a.chunk_size})", flush=True)
     cyc_rows = []
-    cyc_batches = (1, n_cyc)
+    cyc_batches = (n_cyc,) if a.quick else (1, n_cyc)
     sol_big = None
     for B in cyc_batches:
         pb = pmax[:B] if B > 1 else pmax[0]

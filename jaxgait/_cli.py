@@ -56,9 +56,12 @@ def _running_cycle(args):
     st = sol.stride
     w_sc = float(scissor_frequency(params))
     word = status_word(sol.status)
+    from .running import slip_sequence_string
+
+    names = STATE_NAMES + ("v_foot",)
     result = {
         "status": word,
-        "state": {k: float(v) for k, v in zip(STATE_NAMES, np.asarray(sol.state))},
+        "state": {k: float(v) for k, v in zip(names, np.asarray(sol.state))},
         "gamma": float(sol.gamma),
         "s": float(st.s),
         "tau0": float(st.tau0),
@@ -70,6 +73,7 @@ def _running_cycle(args):
         "eigenvalues": _complex_pairs(sol.modes.eigenvalues),
         "modes": [MODE_NAMES[int(k)] for k in np.asarray(sol.modes.labels)],
         "energy": {k: float(v) for k, v in st.energy.items()},
+        "slip_sequence": slip_sequence_string(st.slip_sequence),
         # eq 7: mechanical work per weight and distance; for a gravity-powered cycle that is
         # the gravity work D·sin γ over the distance D, i.e. sin γ (≈ γ for SR ≪ 1)
         "specific_resistance": float(np.sin(float(sol.gamma))),
@@ -84,8 +88,11 @@ def _running_cycle(args):
               + (f", with {', '.join(f'{k}={v:g}' for k, v in sets.items())}" if sets else ""))
         print(f"status: {status_message(sol.status)}")
         print("take-off state:")
-        for k, sym in zip(STATE_NAMES, ("θ_C", "θ_F", "Ω_C", "Ω_F", "l̇_C")):
-            print(f"  {sym:4s} = {result['state'][k]: .6f}")
+        for k, sym in zip(names, ("θ_C", "θ_F", "Ω_C", "Ω_F", "l̇_C", "v_foot")):
+            if k in result["state"]:
+                print(f"  {sym:4s} = {result['state'][k]: .6f}")
+        print(f"stance boundary conditions: {result['slip_sequence']} "
+              "(S stick, F/B forward/backward slip)")
         print(f"slope γ = {result['gamma']:.3e}   stride s = {result['s']:.4f}   "
               f"speed V = {result['speed']:.4f}")
         print(f"τ0 = {result['tau0']:.4f} (flight τ_b = {result['tau_b']:.4f}, stance τ_c = "
