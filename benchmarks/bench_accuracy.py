@@ -29,9 +29,14 @@ import platform
 import sys
 import time
 
-import jax
-import jax.numpy as jnp
-import numpy as np
+# Compile times are part of the report: measure them cold, without jaxgait's persistent
+# compilation cache, unless --use-compile-cache is given.
+if "--use-compile-cache" not in sys.argv:
+    os.environ["JAXGAIT_NO_COMPILE_CACHE"] = "1"
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -116,6 +121,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, default=500)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--use-compile-cache", action="store_true",
+                    help="keep jaxgait's persistent XLA cache (compile times then mostly loads)")
     ap.add_argument("--quick", action="store_true", help="one step size per tableau, scan only")
     ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results" /
                                          "accuracy.json"))
@@ -214,6 +221,7 @@ def main() -> None:
         "rows": rows,
         "device": jax.devices()[0].device_kind, "platform": platform.platform(),
         "cpu_count": os.cpu_count(), "jax": jax.__version__,
+        "persistent_compile_cache": a.use_compile_cache,
         "timing_note": f"best of {a.repeat} runs on a shared machine (other jobs running)",
     }
     out = pathlib.Path(a.out)

@@ -36,9 +36,14 @@ import platform
 import sys
 import time
 
-import jax
-import jax.numpy as jnp
-import numpy as np
+# Compile times are part of the report: measure them cold, without jaxgait's persistent
+# compilation cache, unless --use-compile-cache is given.
+if "--use-compile-cache" not in sys.argv:
+    os.environ["JAXGAIT_NO_COMPILE_CACHE"] = "1"
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -263,6 +268,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true",
                     help="strides at batch 1 and 100 only, 16 cycles, one baseline cycle (< 2 min)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--use-compile-cache", action="store_true",
+                    help="keep jaxgait's persistent XLA cache (compile times then mostly loads)")
     ap.add_argument("--cycles", type=int, default=10_000, help="batch of steady cycles")
     ap.add_argument("--chunk-size", type=int, default=256, help="find_cycle chunk (default)")
     ap.add_argument("--baseline-cycles", type=int, default=4)
@@ -425,6 +432,7 @@ def main() -> None:
     res["wall_seconds"] = time.perf_counter() - t_start
     res.update(device=jax.devices()[0].device_kind, platform=platform.platform(),
                cpu_count=os.cpu_count(), jax=jax.__version__,
+               persistent_compile_cache=a.use_compile_cache,
                timing_note=f"best of {a.repeat} (single run for the large cycle batch) on a "
                            "shared machine: other engineers' tests ran concurrently")
 

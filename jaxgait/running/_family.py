@@ -39,7 +39,7 @@ from ._cycle import NewtonOptions
 from ._dynamics import scissor_frequency
 from ._params import PARAM_NAMES, RunningParams, default_params, validate
 from ._stability import MODE_NAMES, modes
-from ._stride import DEFAULT_OPTIONS, StrideOptions, stride
+from ._stride import FRICTION_OPTIONS, StrideOptions, options_for, stride
 
 CONTINUABLE = ("theta_ct",) + tuple(PARAM_NAMES)
 SCISSOR_PARAMS = ("r_gyr", "c", "m_T", "w")
@@ -70,12 +70,17 @@ class _CycleProblem:
     constant_scissor: bool
     options: StrideOptions
 
+    @property
+    def n(self) -> int:
+        return self.options.state_size
+
     def unpack(self, u, p, params, theta_ct, omega_sc):
+        n = self.n
         if self.param == "gamma":
             return u, params.replace(gamma=p)
         th = p if self.param == "theta_ct" else theta_ct
-        x = jnp.concatenate([jnp.reshape(th, (1,)), u[:4]])
-        prm = params.replace(gamma=u[4])
+        x = jnp.concatenate([jnp.reshape(th, (1,)), u[: n - 1]])
+        prm = params.replace(gamma=u[n - 1])
         if self.param not in ("theta_ct",):
             prm = prm.replace(**{self.param: p})
         if self.constant_scissor:
@@ -101,23 +106,24 @@ class _CycleExtras:
     def from_jacobian(self, u, p, jf, *args):
         prob = self.problem
         x, prm = prob.unpack(u, p, *args)
-        eye = jnp.eye(5)
+        n = prob.n
+        eye = jnp.eye(n)
         if prob.param == "gamma":
             res = stride(x, prm, prob.options)
-            jac = jf[:, :5] + eye
-            dsdg = jf[:, 5]
+            jac = jf[:, :n] + eye
+            dsdg = jf[:, n]
         else:
-            dsdg = jf[:, 4]
+            dsdg = jf[:, n - 1]
             if prob.param == "theta_ct":
                 res = stride(x, prm, prob.options)
-                col0 = jf[:, 5] + eye[:, 0]
+                col0 = jf[:, n] + eye[:, 0]
             else:
                 def f(th):
                     r = stride(x.at[0].set(th), prm, prob.options)
                     return r.state, r
 
                 _, col0, res = jax.jvp(f, (x[0],), (jnp.ones(()),), has_aux=True)
-            jac = jnp.concatenate([col0[:, None], jf[:, :4] + eye[:, 1:5]], axis=1)
+            jac = jnp.concatenate([col0[:, None], jf[:, : n - 1] + eye[:, 1:n]], axis=1)
         m = modes(jac, dsdg)
         # non-speed multipliers, for the stability test functions
         z = m.eigenvalues
@@ -127,6 +133,7 @@ class _CycleExtras:
             "state": x, "gamma": prm.gamma, "K_hip": prm.K_hip,
             "speed": res.speed, "tau0": res.tau0, "tau_c": res.tau_c, "tau_b": res.tau_b,
             "s": res.s, "impulse": res.impulse, "status": res.status,
+            "friction_work": res.energy["friction"],
             "unit_circle": jnp.max(jnp.where(nonspeed, jnp.abs(z), 0.0)) - 1.0,
             "flip_test": jnp.real(jnp.prod(jnp.where(nonspeed, z + 1.0, 1.0))),
             "ns_test": jnp.real(_bialternate(z, nonspeed)),
@@ -173,7 +180,7 @@ class GaitFamily(eqx.Module):
     """A traced family of steady cycles.
 
     - ``param``: the parameter's name; ``p`` (N,) its values;
-    - ``states`` (N, 5) take-off states, ``gamma`` (N,), and ``outputs`` dict with ``speed``,
+    - ``states`` (N, 5) take-off states ((N, 6) with friction), ``gamma`` (N,), and ``outputs`` dict with ``speed``,
       ``tau0``, ``tau_c``, ``tau_b``, ``s``, ``impulse``, ``K_hip`` (N,) each;
     - ``eigenvalues`` (N, 5) complex, each column one continuous curve, ``labels`` (N, 5) mode
       codes (0 speed, 1 swing, 2 totter) of each curve;
@@ -244,7 +251,7 @@ def track_modes(eigenvalues, eigenvectors, labels0):
 def trace_family(param: str, p_from: float, p_to: float, params: RunningParams | None = None,
                  *, theta_ct: float = 0.45, start=None, constant_scissor: bool = False,
                  max_steps: int = 200, ds: float | None = None,
-                 stride_options: StrideOptions = DEFAULT_OPTIONS, progress: bool = False,
+                 stride_options: StrideOptions | None = None, progress: bool = False,
                  callback=None) -> GaitFamily:
     """Continue a steady running cycle in ``param`` from ``p_from`` towards ``p_to``.
 
@@ -267,10 +274,12 @@ def trace_family(param: str, p_from: float, p_to: float, params: RunningParams |
     params = default_params() if params is None else validate(params)
     if param not in ("theta_ct",):
         params = validate(params.replace(**{param: p_from}))
+    if stride_options is None:
+        stride_options = FRICTION_OPTIONS if param == "mu" else options_for(params)
     th0 = p_from if param == "theta_ct" else theta_ct
     omega_sc = scissor_frequency(params)
     if start is None:
-        start = find_cycle(params, theta_ct=th0, progress=False)
+        start = find_cycle(params, theta_ct=th0, progress=False, stride_options=stride_options)
     if int(start.status) != Status.OK:
         raise ValueError(f"no steady cycle at {param} = {p_from:g} to start from: "
                          f"{status_word(start.status)}")
@@ -306,7 +315,7 @@ def trace_family(param: str, p_from: float, p_to: float, params: RunningParams |
                "corrector_failed": "the corrector failed (the family may fold back or end)"}
     end = end_info["end"] or reasons.get(br.stop_reason, br.stop_reason)
     outputs = {k: np.asarray(ex[k]) for k in ("speed", "tau0", "tau_c", "tau_b", "s",
-                                               "impulse", "K_hip")}
+                                               "impulse", "K_hip", "friction_work")}
     return GaitFamily(param=param, p=np.asarray(br.p), states=np.asarray(ex["state"]),
                       gamma=np.asarray(ex["gamma"]), outputs=outputs, eigenvalues=z, labels=lab,
                       stop_reason=br.stop_reason, end=end, branch=br)

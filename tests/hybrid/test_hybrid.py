@@ -253,7 +253,7 @@ def _jaxgait_flight(xf0, p):
 
 def test_flight_phase_matches_diffrax():
     """Event time and state at foot strike, and their jacfwd derivatives w.r.t. the initial
-    flight state, from the library's fixed-step dopri8 (dt 0.05/0.1 + located event) vs
+    flight state, from the library's default flight options (fixed-step dopri8 + located event) vs
     diffrax (adaptive, tight).  The library's flight map is accurate to ~1e-12 here (smooth,
     slow scissor, ~3–6 steps), so values agree to 1e-9 and derivatives to 1e-8 (the IFT
     event derivative is exact for the discrete map, which converges at the same order)."""

@@ -7,8 +7,6 @@ values never recompile; only new shapes or static options do).
 """
 from __future__ import annotations
 
-import math
-
 import jax
 import jax.numpy as jnp
 import numpy as np

@@ -15,7 +15,7 @@ import numpy as np
 
 import jaxgait  # noqa: F401
 from jaxgait import running as R
-from running_helpers import BATCH, pad_batch, stack_params
+from running_helpers import BATCH, stack_params
 
 STATES = np.array([
     [0.45, 2.63587, 1.64802, -1.21773, 0.89712],

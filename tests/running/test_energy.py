@@ -10,8 +10,8 @@ With d_leg = d_hip = l_theta = T_T = 0 the only loss is the landing impulse (§7
   take-offs, so ``energy_change − Δ sin γ + impulse_loss = 0``;
 * with damping, ``energy_change + impulse_loss < 0``.
 
-Tolerance: the library's integrator (dopri8, dt 0.1/0.05) has a per-stride state error of
-~2e-10 (``StrideOptions`` docstring); an energy drift of that order is expected, and 1e-8 is
+Tolerance: the library's default integrator (fixed-step dopri8) has a per-stride state error
+of ~2e-10 (``StrideOptions`` docstring); an energy drift of that order is expected, and 1e-8 is
 used — two orders of magnitude of margin, yet 1e4 times smaller than the impulse losses
 (1e-5 … 1e-2) that the test must resolve.
 """
@@ -28,7 +28,7 @@ from jaxgait import running as R
 from jaxgait.hybrid import integrate_phase
 from jaxgait.running import _dynamics as dyn
 from jaxgait.running import _stride as st
-from running_helpers import pad_batch, stack_params
+from running_helpers import stack_params
 
 ENERGY_TOL = 1e-8
 

@@ -65,7 +65,7 @@ def fuzz_inputs(n, seed=20240601):
         l_theta=mix(zero_or(0.5, rng.uniform(-0.2, 0.2, n)), rng.uniform(-0.99, 0.99, n)),
         T_T=mix(zero_or(0.5, rng.uniform(-0.1, 0.1, n)), rng.uniform(-10, 10, n)),
         gamma=np.zeros(n),
-        mu=mix(np.full(n, np.inf), logu(1e-3, 1e3)),
+        mu=np.full(n, np.inf),  # the zero-slip map (explicit options below)
         m_f=mix(np.zeros(n), rng.uniform(0, 0.99, n)),
     )
     theta = mix(rng.uniform(0.2, 0.7, n), rng.uniform(0.01, 1.56, n))

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 import jaxgait  # noqa: F401
-from running_helpers import mirror_of_takeoff, pad_batch, stack_params
+from running_helpers import mirror_of_takeoff, pad_batch
 
 #: the cycles are solved to max|S(x) − x| < 1e-10 with a map accurate to ~2e-10, so the mirror
 #: relation holds to ~1e-9; 1e-7 leaves margin while a perturbation of the take-off state by
