@@ -138,7 +138,7 @@ def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations):
         hi = jnp.where(same_as_lo, hi, s)
         step = jnp.where(dval != 0, val / jnp.where(dval != 0, dval, 1.0), 0.0)
         s_new = s - step
-        bad = (s_new <= lo) | (s_new >= hi) | ~jnp.isfinite(s_new) | (dval == 0)
+        bad = (s_new < lo) | (s_new > hi) | ~jnp.isfinite(s_new) | (dval == 0)
         s_new = jnp.where(bad & (val != 0), 0.5 * (lo + hi), jnp.where(val == 0, s, s_new))
         return s_new, lo, hi
 

@@ -164,8 +164,12 @@ def solve_cycle(state0, gamma0, params: RunningParams, *,
                 done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32))
     out = lax.while_loop(cond, body, init)
     x, g = unpack(out["z"])
+    # the slope is an angle: report it in (−π, π]; |γ| ≥ π/2 is not a slope at all
+    g = jnp.mod(g + PI, 2 * PI) - PI
+    g = jnp.where(g == -PI, PI, g)
     res = out["res"]
     status = out["status"]
+    status = jnp.where((status == Status.OK) & (jnp.abs(g) >= PI / 2), Status.NO_CYCLE, status)
     # an initial guess whose first stride already fails reports that stride's failure
     status = jnp.where(~jnp.isfinite(out["score"]),
                        jnp.where(res.status == Status.OK, Status.NONFINITE, res.status), status)

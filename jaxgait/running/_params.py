@@ -107,7 +107,7 @@ class RunningParams(eqx.Module):
                              f"allowed: {', '.join(PARAM_NAMES)}")
         p = eqx.tree_at(lambda q: [getattr(q, k) for k in kwargs], self,
                         [jnp.asarray(v, dtype=jnp.float64) for v in kwargs.values()])
-        return p
+        return validate(p)
 
     @property
     def m_leg(self):

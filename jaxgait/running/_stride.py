@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
+import numpy as np
 import jax
 import jax.numpy as jnp
 
@@ -240,6 +241,10 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
             _with_ledger(xs_land, fl.x[8:]), p, options.stance, options.max_switches)
         st = _StanceOut(x=x_end, t=t_st, status=st_status)
     else:
+        mu = p.mu
+        if not isinstance(mu, jax.core.Tracer) and bool(np.any(np.isfinite(np.asarray(mu)))):
+            raise ValueError("mu is finite but the stride options are the zero-slip model; "
+                             "pass stride options with friction=True (e.g. FRICTION_OPTIONS)")
         if x.shape[0] != 5:
             raise ValueError("the zero-slip take-off state has 5 entries (θ_C, θ_F, Ω_C, Ω_F, "
                              "l̇_C); use StrideOptions(friction=True) for 6")

@@ -17,16 +17,8 @@ from jaxgait.running import _stride as st
 from jaxgait.running import default_params
 
 
-#: Library bug found by these tests (jaxgait/hybrid/_integrate.py, ``_locate``): once the
-#: bracketed Newton iteration has converged to rounding, its next step leaves σ unchanged, so
-#: ``s_new <= lo`` (or ``>= hi``) holds with the bracket end just set to σ; the safeguard treats
-#: that as "Newton left the bracket" and bisects, throwing the converged root away.  With the
-#: default 4 iterations the returned event time is then off by up to ~1e-8 and the event
-#: derivatives (the IFT correction is evaluated at the unconverged σ̄) by up to ~1e-4.
-#: Using strict inequalities (``s_new < lo``, ``s_new > hi``) fixes every case below.
-LOCATE_BUG = pytest.mark.xfail(
-    strict=True, reason="library bug: hybrid _locate bisects away a converged root "
-    "(bracket check `s_new <= lo | s_new >= hi` fires when the Newton step is below rounding)")
+#: These tests found a bug in ``_locate`` (a converged root was bisected away because the bracket
+#: check used non-strict inequalities); it is fixed, and the tests below guard against it.
 
 
 # ------------------------------------------------------------------ falling / bouncing ball
@@ -60,7 +52,7 @@ def ball():
     return run, jac
 
 
-@pytest.mark.parametrize("h, v, g", [pytest.param(1.0, 0.0, 1.0, marks=LOCATE_BUG),
+@pytest.mark.parametrize("h, v, g", [pytest.param(1.0, 0.0, 1.0),
                                      (2.3, 1.7, 1.0), (0.4, -0.9, 9.81), (1.0, 3.0, 2.0)])
 def test_falling_ball_event_time_and_state(ball, h, v, g):
     run, _ = ball
@@ -72,7 +64,7 @@ def test_falling_ball_event_time_and_state(ball, h, v, g):
     assert int(s.num_steps) == int(t // BALL_OPTS.dt)
 
 
-@pytest.mark.parametrize("h, v, g", [pytest.param(1.0, 0.0, 1.0, marks=LOCATE_BUG),
+@pytest.mark.parametrize("h, v, g", [pytest.param(1.0, 0.0, 1.0),
                                      (2.3, 1.7, 1.0), (0.4, -0.9, 9.81)])
 def test_falling_ball_exact_event_sensitivities(ball, h, v, g):
     """d t*/d(h, v, g) and d x*/d(h, v, g) from jacfwd vs the analytic formulas:
@@ -89,7 +81,6 @@ def test_falling_ball_exact_event_sensitivities(ball, h, v, g):
     np.testing.assert_allclose(np.asarray(dx_dg), [0.0, -h / D], atol=1e-12)
 
 
-@LOCATE_BUG
 def test_event_locator_keeps_a_converged_root():
     """The minimal demonstration: a ball dropped from h = 1 (g = 1) hits at √2, and RK4 is
     exact for it, so for *every* number of event iterations the located time must be √2 to
@@ -114,7 +105,6 @@ def test_guard_starting_at_zero_does_not_fire(ball):
     assert int(s.status) == Status.NO_EVENT and int(s.event) == -1
 
 
-@LOCATE_BUG
 def test_bouncing_ball_event_times_and_sensitivities():
     """A bouncing ball (reset v → −e v) composed from phases in a lax.fori_loop: n-th impact
     time t_n = t_1 + Σ_{k=1}^{n−1} 2 eᵏ u/g (t_1 = √(2h/g), u = √(2gh)), and its derivatives
@@ -145,7 +135,6 @@ def test_bouncing_ball_event_times_and_sensitivities():
                                    rtol=1e-8)
 
 
-@LOCATE_BUG
 def test_vmap_equals_loop(ball):
     run, _ = ball
     xs = jnp.array([[1.0, 0.0], [2.0, 1.0], [0.3, -2.0], [5.0, 0.5], [0.0, -1.0]])
@@ -201,7 +190,6 @@ def test_two_guards_first_crossing_wins():
 
 
 # ------------------------------------------------------------------ harmonic oscillator
-@LOCATE_BUG
 def test_oscillator_event_sensitivities():
     """x'' = −x, downward zero crossing: t* = φ + π/2 with φ = atan2(v0, x0), state (0, −A),
     A = √(x0² + v0²).  Here the integrator is not exact (dopri8, dt 0.1: error ~1e-12), so
@@ -234,13 +222,15 @@ def _flight_initial_state():
 
 
 def _diffrax_flight(xf0, p):
-    """diffrax reference: adaptive Dopri8 at rtol = atol = 1e-13, event = swing-foot strike
-    (downward), root found by Newton to 1e-14, forward-mode differentiable."""
+    """diffrax reference: adaptive Dopri8 at rtol = atol = 1e-14, event = swing-foot strike,
+    root found by Newton to 1e-14, forward-mode differentiable.  (Its forward-mode Jacobian
+    converges only like the tolerance: measured max deviation from the library 8e-7, 4e-8,
+    1e-8, 2e-10 at rtol = 1e-10, 1e-12, 1e-13, 1e-14 — hence the very tight setting.)"""
     term = diffrax.ODETerm(lambda t, y, args: dyn.flight_vector_field(y, args))
     event = diffrax.Event(lambda t, y, args, **kw: dyn.swing_foot_height(y, args),
                           root_finder=optx.Newton(rtol=1e-14, atol=1e-14), direction=False)
     sol = diffrax.diffeqsolve(term, diffrax.Dopri8(), t0=0.0, t1=6.0, dt0=0.01, y0=xf0, args=p,
-                              stepsize_controller=diffrax.PIDController(rtol=1e-13, atol=1e-13),
+                              stepsize_controller=diffrax.PIDController(rtol=1e-14, atol=1e-14),
                               event=event, adjoint=diffrax.ForwardMode(), max_steps=100000,
                               saveat=diffrax.SaveAt(t1=True))
     return jnp.concatenate([sol.ts[-1:], sol.ys[-1]])
@@ -254,9 +244,8 @@ def _jaxgait_flight(xf0, p):
 def test_flight_phase_matches_diffrax():
     """Event time and state at foot strike, and their jacfwd derivatives w.r.t. the initial
     flight state, from the library's default flight options (fixed-step dopri8 + located event) vs
-    diffrax (adaptive, tight).  The library's flight map is accurate to ~1e-12 here (smooth,
-    slow scissor, ~3–6 steps), so values agree to 1e-9 and derivatives to 1e-8 (the IFT
-    event derivative is exact for the discrete map, which converges at the same order)."""
+    diffrax (adaptive, tight).  Measured: values agree to 1.4e-11, derivatives to 2e-10; the
+    tolerances (1e-9 values, 1e-8 derivatives — the brief's ~1e-9) keep a factor ≥ 50."""
     xf0, p = _flight_initial_state()
     ref_fn = jax.jit(lambda x: (_diffrax_flight(x, p), jax.jacfwd(_diffrax_flight)(x, p)))
     lib_fn = jax.jit(lambda x: (_jaxgait_flight(x, p), jax.jacfwd(_jaxgait_flight)(x, p)))

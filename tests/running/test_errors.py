@@ -88,15 +88,11 @@ def test_find_cycle_rejects_non_finite_guess_and_bad_chunk():
         R.find_cycle(chunk_size=0)
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: find_cycle(guess=<wrong length>) raises "
-                   "numpy's broadcast error, which does not name 'guess'")
 def test_find_cycle_rejects_wrong_guess_length():
     with pytest.raises(ValueError, match="guess"):
         R.find_cycle(guess=[0.45, 2.6, 1.6, -1.2])
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: RunningParams.replace documents "
-                   "'validated when the values are concrete' but never calls validate()")
 def test_replace_validates_concrete_values():
     with pytest.raises(ValueError, match="K_leg"):
         R.default_params().replace(K_leg=-1.0)
@@ -168,3 +164,12 @@ def test_cycle_statuses(solve_fn):
     for d_hip in (0.005, 0.02):
         s = solve_fn(jnp.array([0.45, np.pi - 0.45, 1.6, -1.6, 0.8]), 0.0, p.replace(d_hip=d_hip))
         assert int(s.status) != Status.OK or float(s.stride.impulse) >= st.NEGATIVE_IMPULSE_TOL
+
+
+def test_converged_slope_is_admissible(default_cycle, solve_fn):
+    """Newton started at the default cycle with γ0 = 2π (the same physical slope) converges at
+    once and is reported OK with γ = 2π — a value RunningParams.create would reject.  (The
+    fuzz found the same thing from a random guess: γ = 38.5 ≡ 0.85 mod 2π.)"""
+    sol = solve_fn(default_cycle.state, 2 * math.pi, R.default_params())
+    if int(sol.status) == Status.OK:
+        assert abs(float(sol.gamma)) < math.pi / 2, float(sol.gamma)
