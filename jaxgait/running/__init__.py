@@ -30,6 +30,7 @@ from ._friction import slip_sequence_string as slip_sequence_string
 from ._stride import stride as stride
 from ._family import CONTINUABLE as CONTINUABLE
 from ._family import GaitFamily as GaitFamily
+from ._family import family_problem as family_problem
 from ._family import constant_scissor_k_hip as constant_scissor_k_hip
 from ._family import trace_family as trace_family
 from ._family import track_modes as track_modes

@@ -248,6 +248,24 @@ def track_modes(eigenvalues, eigenvectors, labels0):
     return out_z, labels
 
 
+def family_problem(param: str, params: RunningParams | None = None, *, theta_ct: float = 0.45,
+                   constant_scissor: bool = False, stride_options: StrideOptions | None = None):
+    """The steady-cycle equations as a generic continuation problem.
+
+    **Returns:** ``(F, args)`` with ``F(u, p, *args) = S(x; p) − x`` for
+    ``continuation.trace(F, u0, p0, args=args, ...)`` or ``continuation.trace_batch`` (many
+    branches at once).  ``u`` is ``(θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ)`` (θ_CT pinned) or, for
+    ``param="gamma"``, the take-off state.  Use :func:`trace_family` for the full analysis.
+    """
+    if param not in CONTINUABLE:
+        raise ValueError(f"param must be one of {', '.join(CONTINUABLE)}; got {param!r}")
+    params = default_params() if params is None else validate(params)
+    if stride_options is None:
+        stride_options = FRICTION_OPTIONS if param == "mu" else options_for(params)
+    problem = _CycleProblem(param, constant_scissor, stride_options)
+    return problem, (params, jnp.asarray(theta_ct, jnp.float64), scissor_frequency(params))
+
+
 def trace_family(param: str, p_from: float, p_to: float, params: RunningParams | None = None,
                  *, theta_ct: float = 0.45, start=None, constant_scissor: bool = False,
                  max_steps: int = 200, ds: float | None = None,
@@ -304,7 +322,8 @@ def trace_family(param: str, p_from: float, p_to: float, params: RunningParams |
     lo, hi = min(p_from, p_to), max(p_from, p_to)
     br = continuation.trace(
         problem, jnp.asarray(u0), float(p_from), ds=ds, max_steps=max_steps, p_min=lo,
-        p_max=hi, direction=1 if p_to > p_from else -1, ds_max=span / 10, ds_min=ds * 1e-4,
+        p_max=hi, direction=1 if p_to > p_from else -1, ds_max=max(span / 10, ds),
+        ds_min=ds * 1e-4,
         newton_tol=1e-10, max_newton=10, extras_fn=extras, test_functions=_TESTS,
         status_fn=status_fn, progress=progress, callback=callback,
         args=(params, jnp.asarray(theta_ct, jnp.float64), omega_sc))
