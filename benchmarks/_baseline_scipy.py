@@ -287,10 +287,11 @@ def fd_jacobian(fun, z, h=1e-6):
     return f0, J
 
 
-def find_cycle(theta_ct, b: Biped, guess, gamma=0.0, *, tol=1e-9, max_iter=25, h=1e-6,
-               **stride_kw):
+def find_cycle(theta_ct, b: Biped, guess, gamma=0.0, *, tol=1e-9, max_iter=25, max_halvings=6,
+               h=1e-6, **stride_kw):
     """Newton on ``S(x; γ) − x = 0`` in ``z = (θ_F, Ω_C, Ω_F, l̇_C, γ)`` with θ_C pinned, FD
-    Jacobian; then ∇S (5×5, FD) and its eigenvalues.  Returns a dict."""
+    Jacobian (6 strides), the step halved while the trial stride fails or the residual does
+    not fall (as the library does); then ∇S (5×5, FD) and its eigenvalues.  Returns a dict."""
 
     def resid(z):
         x = np.concatenate([[theta_ct], z[:4]])
@@ -298,17 +299,35 @@ def find_cycle(theta_ct, b: Biped, guess, gamma=0.0, *, tol=1e-9, max_iter=25, h
 
     z = np.concatenate([np.asarray(guess, float)[1:5], [gamma]])
     it, ok = 0, False
+    r, J = fd_jacobian(resid, z, h)
     for it in range(1, max_iter + 1):
-        r, J = fd_jacobian(resid, z, h)
-        if not np.all(np.isfinite(r)):
+        if not np.all(np.isfinite(r)) or not np.all(np.isfinite(J)):
             break
         if np.max(np.abs(r)) < tol:
             ok = True
             break
-        z = z - np.linalg.solve(J, r)
+        try:
+            dz = np.linalg.solve(J, -r)
+        except np.linalg.LinAlgError:
+            break
+        # damped step: halve while the stride fails or the residual does not decrease
+        lam, norm0 = 1.0, np.max(np.abs(r))
+        for _ in range(max_halvings + 1):
+            r_try = resid(z + lam * dz)
+            if np.all(np.isfinite(r_try)) and np.max(np.abs(r_try)) < norm0:
+                break
+            lam *= 0.5
+        else:
+            break
+        z = z + lam * dz
+        r, J = fd_jacobian(resid, z, h)
     x = np.concatenate([[theta_ct], z[:4]])
     bg = b.replace(gamma=z[4])
-    _, jac = fd_jacobian(lambda v: stride(v, bg, **stride_kw), x, h)
-    eig = np.linalg.eigvals(jac)
+    jac = np.full((5, 5), np.nan)
+    eig = np.full(5, np.nan + 0j)
+    if ok:
+        _, jac = fd_jacobian(lambda v: stride(v, bg, **stride_kw), x, h)
+        if np.all(np.isfinite(jac)):
+            eig = np.linalg.eigvals(jac)
     return {"state": x, "gamma": z[4], "converged": ok, "iterations": it,
             "residual": float(np.max(np.abs(r))), "jacobian": jac, "eigenvalues": eig}

@@ -246,7 +246,7 @@ def baseline(params, n_cycles, lib_sol, repeat):
         row = dict(index=i, K_leg=float(kl[i]), K_hip=float(kh[i]), baseline_converged=c["converged"],
                    baseline_iterations=c["iterations"], library_status=int(np.asarray(lib_sol.status)[i]),
                    library_iterations=int(np.asarray(lib_sol.iterations)[i]))
-        if c["converged"] and lib_ok:
+        if c["converged"] and lib_ok and np.all(np.isfinite(c["jacobian"])):
             row["max_state_diff"] = float(np.max(np.abs(c["state"] - np.asarray(lib_sol.state)[i])))
             row["gamma_diff"] = float(abs(c["gamma"] - float(np.asarray(lib_sol.gamma)[i])))
             ez = np.sort_complex(np.asarray(lib_sol.modes.eigenvalues)[i])
@@ -257,6 +257,22 @@ def baseline(params, n_cycles, lib_sol, repeat):
         agree.append(row)
     out["agreement"] = agree
     return out
+
+
+def _save(path, res):
+    """Write (partial) results, so a long run that fails late keeps what it measured."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(res, indent=2, default=_json_default))
+
+
+def _json_default(o):
+    if isinstance(o, complex):
+        return [o.real, o.imag]
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return float(o)
 
 
 def _fmt_rate(r):
@@ -302,7 +318,8 @@ def main() -> None:
             pb = pmax[:B] if B > 1 else pmax[0]
             xb = jnp.broadcast_to(jnp.asarray(X_CYCLE), (B, 5)) if B > 1 else jnp.asarray(X_CYCLE)
             f = jitb if B > 1 else jit1
-            comp, best = best_time(f, xb, pb, repeat=a.repeat, inner=20 if B == 1 else 1)
+            comp, best = best_time(f, xb, pb, repeat=a.repeat if B < 10_000 else 1,
+                                   inner=20 if B == 1 else 1)
             nfl, nst = steps(jnp.broadcast_to(jnp.asarray(X_CYCLE), (B, 5)), pmax[:B])
             nfl, nst = np.asarray(nfl), np.asarray(nst)
             jacb = kind != "stride"
@@ -319,6 +336,7 @@ def main() -> None:
                   f"{nfl.max()}+{nst.max()}  {useful / best / 1e9:.2f} GFLOP/s useful, "
                   f"{execd / best / 1e9:.2f} executed", flush=True)
     res["strides"] = rows
+    _save(out_path, res)
 
     # ---------------------------------------------------------------- steady cycles
     print(f"steady cycles with eigenvalues: find_cycle(chunk_size={a.chunk_size})", flush=True)
@@ -374,11 +392,13 @@ def main() -> None:
         if B == n_cyc:
             sol_big = sol
     res["cycles"] = cyc_rows
+    _save(out_path, res)
 
     # ---------------------------------------------------------------- baseline
     print(f"SciPy baseline on {n_base} bipeds ...", flush=True)
     bl = baseline(pmax, n_base, sol_big, repeat=a.repeat)
     res["baseline"] = bl
+    _save(out_path, res)
     print(f"  stride: " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in bl["stride_s"].items()))
     print(f"  cycle: {bl['seconds_per_cycle']:.2f} s/cycle ({bl['strides_per_cycle']:.0f} strides, "
           f"{bl['rhs_evals_per_cycle']:.0f} RHS evals per cycle)")
@@ -461,8 +481,7 @@ def main() -> None:
           f"{'met' if summary['time_target_met'] else 'NOT met'})")
     print(f"peak assumed {PEAK_FLOPS / 1e9:.0f} GFLOP/s (2 cores × 2.6 GHz × 32 flop/cycle, "
           f"AVX-512 FMA); conservative {PEAK_FLOPS_CONSERVATIVE / 1e9:.0f} GFLOP/s")
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(json.dumps(res, indent=2, default=float))
+    _save(out_path, res)
     print(f"wrote {out_path}  (total {res['wall_seconds']:.0f} s)")
 
 

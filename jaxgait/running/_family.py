@@ -268,7 +268,7 @@ def family_problem(param: str, params: RunningParams | None = None, *, theta_ct:
 
 def trace_family(param: str, p_from: float, p_to: float, params: RunningParams | None = None,
                  *, theta_ct: float = 0.45, start=None, constant_scissor: bool = False,
-                 max_steps: int = 200, ds: float | None = None,
+                 max_steps: int = 200, ds: float | None = None, ds_max: float | None = None,
                  stride_options: StrideOptions | None = None, progress: bool = False,
                  callback=None) -> GaitFamily:
     """Continue a steady running cycle in ``param`` from ``p_from`` towards ``p_to``.
@@ -277,7 +277,8 @@ def trace_family(param: str, p_from: float, p_to: float, params: RunningParams |
     (default biped), ``theta_ct`` (fixed unless it is the parameter), ``start`` (a converged
     :class:`CycleSolution` at ``p_from``; found by :func:`find_cycle` if omitted),
     ``constant_scissor`` (adjust K_hip to keep ω_sc, for r_gyr/c/m_T/w), ``max_steps``,
-    ``ds`` (initial arclength step; default |p_to − p_from|/40), ``progress`` bar, and
+    ``ds`` (initial arclength step; default |p_to − p_from|/40), ``ds_max`` (largest step;
+    default max(|p_to − p_from|/10, ds)), ``progress`` bar, and
     ``callback(branch_so_far)``.  Ctrl-C returns the family traced so far.
 
     **Returns:** :class:`GaitFamily`.  Raises ``ValueError`` for bad input and if no cycle is
@@ -322,7 +323,8 @@ def trace_family(param: str, p_from: float, p_to: float, params: RunningParams |
     lo, hi = min(p_from, p_to), max(p_from, p_to)
     br = continuation.trace(
         problem, jnp.asarray(u0), float(p_from), ds=ds, max_steps=max_steps, p_min=lo,
-        p_max=hi, direction=1 if p_to > p_from else -1, ds_max=max(span / 10, ds),
+        p_max=hi, direction=1 if p_to > p_from else -1,
+        ds_max=max(span / 10, ds) if ds_max is None else ds_max,
         ds_min=ds * 1e-4,
         newton_tol=1e-10, max_newton=10, extras_fn=extras, test_functions=_TESTS,
         status_fn=status_fn, progress=progress, callback=callback,

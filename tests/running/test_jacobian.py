@@ -13,6 +13,7 @@ columns by O(1)·ẋ·∂τ) would be off by far more than that.
 """
 from __future__ import annotations
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -85,11 +86,22 @@ def test_parameter_and_event_time_derivatives_vs_central_differences(stride_fn, 
     worst = 0.0
     for name in PARAM_DIRECTIONS:
         v = float(getattr(p, name))
-        _, tan = jvp_fn(jnp.asarray(x), p, jnp.zeros(5), zero_p.replace(**{name: 1.0}))
+        # a tangent pytree is not a physical parameter set: set the field without validation
+        t_p = eqx.tree_at(lambda q: getattr(q, name), zero_p, jnp.asarray(1.0))
+        _, tan = jvp_fn(jnp.asarray(x), p, jnp.zeros(5), t_p)
         plus = outputs(stride_fn(jnp.asarray(x), p.replace(**{name: v + H})))
-        minus = outputs(stride_fn(jnp.asarray(x), p.replace(**{name: v - H})))
-        for i, (t, a, b) in enumerate(zip(tan, plus, minus)):
-            worst = max(worst, check(t, (np.asarray(a) - np.asarray(b)) / (2 * H),
+        if name in ("R", "d_hip", "d_leg") and v - H < 0:
+            # at the lower bound 0 of a non-negative parameter: second-order one-sided
+            # difference (−3f(v) + 4f(v+H) − f(v+2H))/2H, same O(H²) truncation
+            base = outputs(stride_fn(jnp.asarray(x), p))
+            plus2 = outputs(stride_fn(jnp.asarray(x), p.replace(**{name: v + 2 * H})))
+            fds = [(-3 * np.asarray(c0) + 4 * np.asarray(a) - np.asarray(b2)) / (2 * H)
+                   for c0, a, b2 in zip(base, plus, plus2)]
+        else:
+            minus = outputs(stride_fn(jnp.asarray(x), p.replace(**{name: v - H})))
+            fds = [(np.asarray(a) - np.asarray(b)) / (2 * H) for a, b in zip(plus, minus)]
+        for i, (t, fd) in enumerate(zip(tan, fds)):
+            worst = max(worst, check(t, fd,
                                      f"d{['S', 'tau0', 'tau_b', 's', 'impulse'][i]}/d{name}"))
     for j, e in enumerate(np.eye(5)):
         _, tan = jvp_fn(jnp.asarray(x), p, jnp.asarray(e), zero_p)

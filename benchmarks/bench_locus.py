@@ -1,0 +1,76 @@
+"""Root-locus benchmarks for the running biped (continuation on the steady-cycle equations).
+
+1. A 200-point root locus of the default biped versus K_hip (trace_family, eigenvalues and
+   tracked modes at every point).
+2. 100 short θ_CT branches (different starting θ_CT) traced together with
+   ``continuation.trace_batch`` versus the same branches traced one at a time with
+   ``continuation.trace`` — same problem, same settings, results compared.
+
+Prints a table and writes ``benchmarks/results/locus.json``.  Compile time is reported
+separately (first call) from the warm runs.  ``--quick`` uses 20 branches and 50 points.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    import continuation
+    from jaxgait.running import family_problem, find_cycle, trace_family
+
+    n_points = 50 if a.quick else 200
+    n_branch = 20 if a.quick else 100
+    rows = []
+
+    t = time.perf_counter()
+    kw_locus = dict(max_steps=n_points, ds=0.45 / n_points, ds_max=0.45 / n_points)
+    fam = trace_family("K_hip", 0.05, 0.5, **kw_locus)
+    t_first = time.perf_counter() - t
+    t = time.perf_counter()
+    fam = trace_family("K_hip", 0.05, 0.5, **kw_locus)
+    t_warm = time.perf_counter() - t
+    rows.append(("root locus vs K_hip", len(fam.p), t_first, t_warm))
+
+    thetas = np.linspace(0.42, 0.52, n_branch)
+    cyc = find_cycle(theta_ct=thetas)
+    ok = np.asarray(cyc.status) == 0
+    thetas = thetas[ok]
+    u0s = np.concatenate([np.asarray(cyc.state)[ok, 1:], np.asarray(cyc.gamma)[ok, None]], axis=1)
+    F, args = family_problem("theta_ct")
+    kw = dict(ds=0.02, max_steps=5, p_min=0.3, p_max=0.7, args=args)
+    continuation.trace_batch(F, u0s[:2], thetas[:2], **kw)  # compile
+    continuation.trace(F, u0s[0], thetas[0], **kw)  # compile
+    t = time.perf_counter()
+    batch = continuation.trace_batch(F, u0s, thetas, **kw)
+    t_batch = time.perf_counter() - t
+    t = time.perf_counter()
+    single = [continuation.trace(F, u, p, **kw) for u, p in zip(u0s, thetas)]
+    t_single = time.perf_counter() - t
+    diff = max(float(np.max(np.abs(b.u - s.u))) for b, s in zip(batch, single))
+
+    print(f"{'benchmark':34s} {'points':>7s} {'first call s':>13s} {'warm s':>9s}")
+    for name, n, t1, t2 in rows:
+        print(f"{name:34s} {n:7d} {t1:13.1f} {t2:9.2f}")
+    print(f"{len(thetas)} θ_CT branches × 5 steps: batched {t_batch:.2f} s, one at a time "
+          f"{t_single:.2f} s, ratio {t_single / t_batch:.1f}×, max |Δu| = {diff:.1e}")
+    out = {"root_locus": {"points": int(len(fam.p)), "first_call_s": t_first, "warm_s": t_warm,
+                          "ms_per_point_warm": 1e3 * t_warm / len(fam.p)},
+           "batch": {"branches": int(len(thetas)), "steps": 5, "batched_s": t_batch,
+                     "one_at_a_time_s": t_single, "ratio": t_single / t_batch,
+                     "max_abs_difference": diff},
+           "note": "2-core CPU shared with other jobs; compile included only in first_call_s"}
+    os.makedirs(os.path.join(os.path.dirname(__file__), "results"), exist_ok=True)
+    with open(os.path.join(os.path.dirname(__file__), "results", "locus.json"), "w") as fh:
+        json.dump(out, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
