@@ -27,7 +27,7 @@ c, m_T) the yardstick is, as in §12.2–12.4, the same parameter's effect at *c
 (direct + scissor-mediated), ``n^K_y = n_y − (∂ ln y/∂K_hip)(dK_hip/dp)|_ω``, from the K_hip
 row.  At A, rows whose every τ/V entry is 0 (T_T) have no yardstick without γ and are skipped
 there.  ``±`` entries (w on γ) are not a definite sign and are skipped, as is the μ row
-(finite friction is not implemented).  Disagreements are marked ``xfail(strict=True)``.
+(the μ row is not checked: see the skip reason).  Disagreements are marked ``xfail(strict=True)``.
 """
 from __future__ import annotations
 
@@ -182,7 +182,9 @@ def _cases():
 @pytest.mark.parametrize("cycle,row,col,entry", list(_cases()))
 def test_table5_entry(effects, cycle, row, col, entry):
     if row == "mu":
-        pytest.skip("μ row needs finite friction, which is not implemented yet")
+        pytest.skip("μ row: not checked yet — finite-friction cycles near the zero-slip limit (μ ≳ 1) "
+                    "do not converge (grazing landing switch), so there is no representative cycle "
+                    "to difference in μ")
     if entry == "±":
         pytest.skip("± is not a definite sign")
     if cycle == "A":
