@@ -112,15 +112,10 @@ def landing_no_impulse(xf, p):
     """Foot strike with finite friction: no impulse, the velocities carry over (4×4 chart
     Jacobian inverted); returns the stance state and the foot's initial slip rate."""
     from .._linalg import solve_small
-    from ._stride import relabel
+    from ._stride import strike_configuration
 
-    xf = relabel(xf[:8])
-    q_f, qd_f = xf[:4], xf[4:]
-    th_c, th_f = q_f[2], q_f[3]
-    l_c = dyn.leg_free_length(th_c, p)
-    y_c = q_f[1] - (l_c - p.R) * jnp.sin(th_c)
-    q_s = jnp.stack([y_c, th_c, th_f, l_c])
-    phi, _ = dyn.stance_chart_jacobian(q_s, jnp.zeros(4), p)
+    _, qd_f, q_s, phi = strike_configuration(xf, p)
+    th_c, th_f = q_s[1], q_s[2]
     qd_s = solve_small(phi, qd_f)
     landing_state = jnp.stack([th_c, th_f, qd_s[1], qd_s[2], qd_s[3], qd_s[0] - p.R * qd_s[1]])
     return jnp.concatenate([q_s, qd_s]), landing_state

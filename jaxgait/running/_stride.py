@@ -162,6 +162,23 @@ def _with_ledger(x, acc):
     return jnp.concatenate([x, acc])
 
 
+def strike_configuration(xf, p: RunningParams):
+    """At the swing foot's strike: relabel (new C = old F) and place the new stance chart.
+
+    The striking leg is at its relaxed length ``l_zf`` (16); ``y_c`` puts its foot centre
+    under the contact.  **Returns:** ``(q_f, qd_f, q_s, Φ)`` — the relabelled flight
+    coordinates and velocities, the stance coordinates and ``Φ = ∂(flight)/∂(stance)``.
+    """
+    xf = relabel(xf[:8])
+    q_f, qd_f = xf[:4], xf[4:]
+    th_c, th_f = q_f[2], q_f[3]
+    l_c = dyn.leg_free_length(th_c, p)
+    y_c = q_f[1] - (l_c - p.R) * jnp.sin(th_c)
+    q_s = jnp.stack([y_c, th_c, th_f, l_c])
+    phi, _ = dyn.stance_chart_jacobian(q_s, jnp.zeros(4), p)
+    return q_f, qd_f, q_s, phi
+
+
 def landing(xf, p: RunningParams):
     """Foot strike of the swing leg: relabel, then the landing impulse (appendix F).
 
@@ -173,13 +190,8 @@ def landing(xf, p: RunningParams):
 
     **Returns:** ``(stance_state, impulse, impulse_loss, landing_state)``.
     """
-    xf = relabel(xf[:8])
-    q_f, qd_f = xf[:4], xf[4:]
-    th_c, th_f = q_f[2], q_f[3]
-    l_c = dyn.leg_free_length(th_c, p)
-    y_c = q_f[1] - (l_c - p.R) * jnp.sin(th_c)
-    q_s = jnp.stack([y_c, th_c, th_f, l_c])
-    phi, _ = dyn.stance_chart_jacobian(q_s, jnp.zeros(4), p)
+    q_f, qd_f, q_s, phi = strike_configuration(xf, p)
+    th_c, th_f = q_s[1], q_s[2]
     m_f, _, _ = dyn.flight_terms(q_f, qd_f, p)
     # eq 90 on the rolling constraint: (Tᵀ Φᵀ M Φ T) u⁺ = Tᵀ Φᵀ M q̇_f⁻, q̇_s⁺ = T u⁺
     T = dyn.rolling_basis(p)
