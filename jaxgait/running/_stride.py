@@ -47,7 +47,7 @@ class StrideOptions:
     The defaults (fixed-step 8th-order Dormand–Prince, ``dt = 0.05`` in flight and in
     stance, stages in a scan) were chosen by measurement against a tight reference
     (``benchmarks/bench_accuracy.py``): about 2e-10 stride error at 10 < K_leg < 40, against
-    6e-7 for classical RK4 at ``dt = 0.01`` and 8e-9 for Tsit5 at ``dt = 0.02``, at similar
+    8e-7 for classical RK4 at ``dt = 0.01`` and 4e-8 for Tsit5 at ``dt = 0.02``, at similar
     cost per stride and the least compile time.
     """
 
