@@ -91,8 +91,9 @@ def _running_cycle(args):
         for k, sym in zip(names, ("θ_C", "θ_F", "Ω_C", "Ω_F", "l̇_C", "v_foot")):
             if k in result["state"]:
                 print(f"  {sym:4s} = {result['state'][k]: .6f}")
-        print(f"stance boundary conditions: {result['slip_sequence']} "
-              "(S stick, F/B forward/backward slip)")
+        if "v_foot" in result["state"]:
+            print(f"stance boundary conditions: {result['slip_sequence']} "
+                  "(S stick, F/B forward/backward slip)")
         print(f"slope γ = {result['gamma']:.3e}   stride s = {result['s']:.4f}   "
               f"speed V = {result['speed']:.4f}")
         print(f"τ0 = {result['tau0']:.4f} (flight τ_b = {result['tau_b']:.4f}, stance τ_c = "
