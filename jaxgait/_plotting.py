@@ -102,14 +102,12 @@ def plot_root_locus(p, eigenvalues, labels, *, param_name="p", ax=None, mode_nam
     for j in range(z.shape[1]):
         sc = ax.scatter(z[:, j].real, z[:, j].imag, c=pp, s=9, cmap="viridis")
         ax.plot(z[:, j].real, z[:, j].imag, lw=0.5, color="0.6")
-        name = mode_names[int(lab[0, j])] if lab.size else ""
         ax.plot(z[0, j].real, z[0, j].imag, "o", mfc="none", mec="k", ms=8)
         ax.plot(z[-1, j].real, z[-1, j].imag, "s", mfc="none", mec="k", ms=8)
         mid = len(pp) // 2
         ax.annotate(mode_names[int(lab[mid, j])], (z[mid, j].real, z[mid, j].imag),
                     fontsize=8, color=MODE_COLOURS.get(mode_names[int(lab[mid, j])], "k"),
                     xytext=(4, 4), textcoords="offset points")
-        del name
     if sc is not None:
         fig.colorbar(sc, ax=ax, label=param_name)
     ax.set_aspect("equal")

@@ -93,8 +93,6 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
         sizes.add(theta.shape[0])
     if guess is not None and np.ndim(guess) == 2:
         sizes.add(np.shape(guess)[0])
-    if len(sizes) > 1 and not (sizes - {1}):
-        pass
     big = max(sizes) if sizes else 1
     if any(s not in (1, big) for s in sizes):
         raise ValueError(f"batch sizes of params, theta_ct and guess disagree: {sorted(sizes)}")
@@ -195,7 +193,7 @@ def stride_trajectory(state, params: RunningParams | None = None, *, samples_per
     params = default_params() if params is None else validate(params)
     fl, st = _record(jnp.asarray(state, jnp.float64), params, options)
 
-    def dense(traj, phase, dt):
+    def dense(traj, phase):
         ts = np.asarray(traj.ts)
         xs = np.asarray(traj.xs)
         keep = np.isfinite(ts) & np.all(np.isfinite(xs), axis=1)
@@ -213,8 +211,8 @@ def stride_trajectory(state, params: RunningParams | None = None, *, samples_per
                 out_x.append(x)
         return np.asarray(out_t), np.asarray(out_x)
 
-    tf, xf = dense(fl, FLIGHT, options.flight.dt)
-    ts_, xs_ = dense(st, STANCE, options.stance.dt)
+    tf, xf = dense(fl, FLIGHT)
+    ts_, xs_ = dense(st, STANCE)
     tau_b = float(fl.solution.t)
     # stance is in the new labels: new C = old F; map back to old labels for continuity
     th_c_st = xs_[:, 2] - np.pi  # old C = new F  (θ_C_old = θ_F_new − π)

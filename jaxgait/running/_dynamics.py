@@ -32,9 +32,6 @@ from ._params import RunningParams
 
 PI = jnp.pi
 
-# indices into the 4-coordinate charts
-FLIGHT_Q = ("x_H", "y_H", "theta_c", "theta_f")
-STANCE_Q = ("y_c", "theta_c", "theta_f", "l_c")
 
 
 def gravity(p: RunningParams):

@@ -21,7 +21,6 @@ import jax
 import jax.numpy as jnp
 
 MODE_NAMES = ("speed", "swing", "totter", "slip")
-_LABEL_CODES = {"speed": 0, "swing": 1, "totter": 2, "slip": 3}
 
 
 class Modes(eqx.Module):

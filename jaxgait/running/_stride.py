@@ -18,7 +18,8 @@ import numpy as np
 import jax
 import jax.numpy as jnp
 
-from .._linalg import solve_small, solve_spd
+from .. import _small as sm
+from .._linalg import solve_small
 from .._status import Status
 from ..hybrid import Phase, PhaseOptions, integrate_phase
 from . import _dynamics as dyn
@@ -196,7 +197,8 @@ def landing(xf, p: RunningParams):
     # eq 90 on the rolling constraint: (Tᵀ Φᵀ M Φ T) u⁺ = Tᵀ Φᵀ M q̇_f⁻, q̇_s⁺ = T u⁺
     T = dyn.rolling_basis(p)
     pt = phi @ T
-    qd_s = T @ solve_spd(pt.T @ m_f @ pt, pt.T @ (m_f @ qd_f))  # 3x3 SPD
+    u_plus = sm.solve_spd([list(r) for r in pt.T @ m_f @ pt], list(pt.T @ (m_f @ qd_f)))
+    qd_s = T @ jnp.stack(u_plus)  # the same unrolled Cholesky as the stance vector field
     # impulse = change of mass-centre momentum (total mass 1), eq 41 integrated
     qd_f_plus = phi @ qd_s
     impulse_vec = (dyn.mass_centre_velocity(q_f, qd_f_plus, p)
