@@ -98,5 +98,9 @@ def test_bad_friction_input():
         RunningParams.create(mu=0.0)
     with pytest.raises(ValueError, match="mu"):
         RunningParams.create(mu=-0.5)
+    with pytest.raises(ValueError, match="m_f"):
+        RunningParams.create(m_f=-0.1)
+    with pytest.raises(ValueError, match="d_leg"):
+        RunningParams.create(d_leg=-0.1)
     with pytest.raises(ValueError, match="6 entries"):
         stride(jnp.zeros(5), RunningParams.create(mu=0.5), FRICTION_OPTIONS)
