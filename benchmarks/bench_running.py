@@ -5,8 +5,10 @@ What is timed (library default :class:`StrideOptions`, compile excluded and repo
 - strides/s and stride+Jacobian/s (∇S, 5×5 forward mode) at batch 1, 100 and 10,000 — the
   bipeds differ (K_leg ~ U(10, 40), K_hip ~ U(0.1, 0.5), seed 0), all from the default cycle
   state; batch 1 calls the unbatched jitted function, the others ``jit(vmap(·))``;
-- steady cycles with eigenvalues (``find_cycle``, default guess and chunk size) at batch
-  10,000 (and 1);
+- steady cycles with eigenvalues (``find_cycle``: work queue over worker threads, default
+  guess) at batch 10,000 (and 1) — with the library defaults, with ``warm_start`` (sweeps:
+  start from the nearest converged neighbour), and with the RK stages unrolled
+  (``scan_stages=False``; run with the persistent compile cache off, see ``PhaseOptions``);
 - the baseline a Python user would write (``_baseline_scipy.py``): ``solve_ivp`` with events
   on independently derived NumPy equations of motion (or the library's closed forms under
   ``jax.jit``, whichever is faster), a forward-difference Jacobian (6 strides), Newton on
@@ -28,6 +30,7 @@ Usage: ``python benchmarks/bench_running.py [--quick]``.  Writes
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -287,9 +290,10 @@ def main() -> None:
     ap.add_argument("--use-compile-cache", action="store_true",
                     help="keep jaxgait's persistent XLA cache (compile times then mostly loads)")
     ap.add_argument("--cycles", type=int, default=10_000, help="batch of steady cycles")
-    ap.add_argument("--chunk-size", type=int, default=256, help="find_cycle chunk (default)")
+    ap.add_argument("--chunk-size", type=int, default=128, help="find_cycle lanes per worker")
     ap.add_argument("--baseline-cycles", type=int, default=4)
-    ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument("--profile", action="store_true",
+                    help="also profile one chunk of the vmapped while-loop Newton (solve_cycle)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     batches = (1, 100) if a.quick else (1, 100, 10_000)
@@ -339,60 +343,69 @@ def main() -> None:
     _save(out_path, res)
 
     # ---------------------------------------------------------------- steady cycles
-    print(f"steady cycles with eigenvalues: find_cycle(chunk_size={a.chunk_size})", flush=True)
+    workers = os.cpu_count() or 1
+    print(f"steady cycles with eigenvalues: find_cycle(chunk_size={a.chunk_size}), "
+          f"{workers} worker threads", flush=True)
+    unrolled = dataclasses.replace(
+        opts, flight=dataclasses.replace(opts.flight, scan_stages=False),
+        stance=dataclasses.replace(opts.stance, scan_stages=False))
+    variants = [("default", opts, False), ("warm start", opts, True),
+                ("unrolled stages", unrolled, False), ("unrolled + warm start", unrolled, True)]
+    if a.quick:
+        variants = variants[:2]
     cyc_rows = []
-    cyc_batches = (n_cyc,) if a.quick else (1, n_cyc)
     sol_big = None
-    for B in cyc_batches:
-        pb = pmax[:B] if B > 1 else pmax[0]
-        bucket = min(1 << (B - 1).bit_length(), a.chunk_size)
-        n_chunks = -(-B // bucket)
-        # compile: the first call at this bucket size (on one chunk's worth of bipeds) minus
-        # the steady time per chunk measured below
-        warm_p = pmax[:min(B, bucket)] if B > 1 else pmax[0]
-        t0 = time.perf_counter()
-        sol = find_cycle(warm_p, THETA_CT, chunk_size=a.chunk_size, progress=False)
-        jax.block_until_ready(sol.state)
-        t_first = time.perf_counter() - t0
-        reps = a.repeat if (B <= 128 and not a.quick) or B == 1 else 1
-        best = math.inf
-        for _ in range(reps):
+    for label, vopts, warm in variants:
+        for B in ((1, n_cyc) if (label == "default" and not a.quick) else (n_cyc,)):
+            pb = pmax[:B] if B > 1 else pmax[0]
+            kw = dict(chunk_size=a.chunk_size, stride_options=vopts, warm_start=warm)
+            # first call: compiles the Newton step (both lane counts) and the finish step
+            n_warm = min(B, 4 * workers * a.chunk_size) if B > 1 else 1
+            warm_p = pmax[:n_warm] if B > 1 else pmax[0]
             t0 = time.perf_counter()
-            sol = find_cycle(pb, THETA_CT, chunk_size=a.chunk_size, progress=not a.quick)
-            jax.block_until_ready(sol.state)
-            best = min(best, time.perf_counter() - t0)
-        t_second = best / n_chunks
-        status = np.atleast_1d(np.asarray(sol.status))
-        its = np.atleast_1d(np.asarray(sol.iterations))
-        ok = status == 0
-        st_counts = {int(k): int(v) for k, v in zip(*np.unique(status, return_counts=True))}
-        useful = 0.0
-        if ok.any():
-            xs_ok = np.atleast_2d(np.asarray(sol.state))[ok]
-            pok = pmax[:B][jnp.asarray(np.nonzero(ok)[0])] if B > 1 else pmax[:1]
-            pok = pok.replace(gamma=jnp.asarray(np.atleast_1d(np.asarray(sol.gamma))[ok]))
-            nfl, nst = steps(jnp.asarray(xs_ok), pok)
-            per_lane = stride_flops(np.asarray(nfl), np.asarray(nst), costs, opts, True)
-            useful = float(np.sum(per_lane * its[ok]))
-        row = dict(batch=B, chunk_size=a.chunk_size, bucket=bucket, seconds=best,
-                   cycles_per_second=B / best, compile_s=max(t_first - t_second, 0.0),
-                   first_call_seconds=t_first, seconds_per_chunk=t_second, chunks=n_chunks, status_counts=st_counts,
-                   converged=int(ok.sum()),
-                   iterations_converged=dict(
-                       mean=float(its[ok].mean()) if ok.any() else None,
-                       max=int(its[ok].max()) if ok.any() else None,
-                       hist={int(k): int(v) for k, v in
-                             zip(*np.unique(its[ok], return_counts=True))}),
-                   iterations_all_mean=float(its.mean()),
-                   useful_flops_converged=useful, useful_flop_rate=useful / best)
-        cyc_rows.append(row)
-        print(f"  B={B:6d}: {B / best:10,.1f} cycles/s  ({best:8.2f} s; compile "
-              f"{row['compile_s']:.1f} s)  converged {ok.sum()}/{B}  status {st_counts}  "
-              f"iterations (converged) mean {row['iterations_converged']['mean']}", flush=True)
-        if B == n_cyc:
-            sol_big = sol
-    res["cycles"] = cyc_rows
-    _save(out_path, res)
+            jax.block_until_ready(find_cycle(warm_p, THETA_CT, progress=False, **kw).state)
+            t_first = time.perf_counter() - t0
+            reps = a.repeat if B == 1 else 1
+            best = math.inf
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                sol = find_cycle(pb, THETA_CT, progress=B > 1 and not a.quick, **kw)
+                jax.block_until_ready(sol.state)
+                best = min(best, time.perf_counter() - t0)
+            status = np.atleast_1d(np.asarray(sol.status))
+            its = np.atleast_1d(np.asarray(sol.iterations))
+            ok = status == 0
+            st_counts = {int(k): int(v) for k, v in zip(*np.unique(status, return_counts=True))}
+            useful = 0.0
+            if ok.any():
+                xs_ok = np.atleast_2d(np.asarray(sol.state))[ok]
+                pok = pmax[:B][jnp.asarray(np.nonzero(ok)[0])] if B > 1 else pmax[:1]
+                pok = pok.replace(gamma=jnp.asarray(np.atleast_1d(np.asarray(sol.gamma))[ok]))
+                nfl, nst = steps(jnp.asarray(xs_ok), pok)
+                per_lane = stride_flops(np.asarray(nfl), np.asarray(nst), costs, vopts, True)
+                useful = float(np.sum(per_lane * its[ok]))
+            row = dict(variant=label, batch=B, chunk_size=a.chunk_size, workers=workers,
+                       warm_start=warm, scan_stages=vopts.stance.scan_stages, seconds=best,
+                       cycles_per_second=B / best,
+                       first_call_seconds=t_first, first_call_batch=n_warm,
+                       compile_s=max(t_first - n_warm * best / B, 0.0),
+                       status_counts=st_counts, converged=int(ok.sum()),
+                       iterations_converged=dict(
+                           mean=float(its[ok].mean()) if ok.any() else None,
+                           max=int(its[ok].max()) if ok.any() else None,
+                           hist={int(k): int(v) for k, v in
+                                 zip(*np.unique(its[ok], return_counts=True))}),
+                       iterations_all_mean=float(its.mean()),
+                       useful_flops_converged=useful, useful_flop_rate=useful / best)
+            cyc_rows.append(row)
+            print(f"  {label:22s} B={B:6d}: {B / best:10,.1f} cycles/s  ({best:8.2f} s; "
+                  f"compile ~{row['compile_s']:.0f} s)  converged {ok.sum()}/{B}  status "
+                  f"{st_counts}  iterations (converged) mean "
+                  f"{row['iterations_converged']['mean']}", flush=True)
+            if B == n_cyc and label == "default":
+                sol_big = sol
+            res["cycles"] = cyc_rows
+            _save(out_path, res)
 
     # ---------------------------------------------------------------- baseline
     print(f"SciPy baseline on {n_base} bipeds ...", flush=True)
@@ -406,7 +419,7 @@ def main() -> None:
         print(f"  agreement #{r['index']}: {r}")
 
     # ---------------------------------------------------------------- Newton profile
-    if not a.quick and not a.no_profile:
+    if a.profile:
         print(f"Newton profile (host replica of solve_cycle, one chunk of {a.chunk_size}) ...",
               flush=True)
         prof = newton_profile(pmax[:a.chunk_size], a.chunk_size, opts)
@@ -433,7 +446,9 @@ def main() -> None:
               ", ".join(f"{k} lanes {v * 1e3:.0f} ms" for k, v in comp.items()))
 
     # ---------------------------------------------------------------- summary
-    big = cyc_rows[-1]
+    big = next(r for r in cyc_rows if r["variant"] == "default" and r["batch"] == n_cyc)
+    best_row = max((r for r in cyc_rows if r["batch"] == n_cyc),
+                   key=lambda r: r["cycles_per_second"])
     rate_lib = big["cycles_per_second"]
     rate_base = 1.0 / bl["seconds_per_cycle"]
     srow = {r["batch"]: r for r in rows if r["kind"] == "stride"}
@@ -444,6 +459,9 @@ def main() -> None:
         target_speedup=1000, speedup_met=rate_lib / rate_base >= 1000,
         seconds_for_10000_cycles=10_000 / rate_lib, target_seconds=30,
         time_target_met=10_000 / rate_lib < 30,
+        best_variant=best_row["variant"], best_cycles_per_second=best_row["cycles_per_second"],
+        best_cycle_speedup=best_row["cycles_per_second"] / rate_base,
+        best_seconds_for_10000_cycles=10_000 / best_row["cycles_per_second"],
         stride_speedup={B: srow[B]["per_second"] * bl["stride_dop853_s"] for B in srow},
         jacobian_speedup={B: jrow[B]["per_second"] * bl["stride_fd_jacobian_s"] for B in jrow},
         peak_flops_assumed=PEAK_FLOPS, peak_flops_conservative=PEAK_FLOPS_CONSERVATIVE,
@@ -466,7 +484,7 @@ def main() -> None:
               f"{r['useful_flop_rate'] / 1e9:14.2f} {r['executed_flop_rate'] / 1e9:7.2f} "
               f"{100 * r['executed_flop_rate'] / PEAK_FLOPS:6.2f}%")
     for r in cyc_rows:
-        print(f"{'cycle+eigenvalues':22s} {r['batch']:6d} {_fmt_rate(r['cycles_per_second'])} "
+        print(f"{'cycles: ' + r['variant']:22s} {r['batch']:6d} {_fmt_rate(r['cycles_per_second'])} "
               f"{r['cycles_per_second'] / rate_base:8.1f}× {r['compile_s']:9.1f} "
               f"{r['useful_flop_rate'] / 1e9:14.2f} {'':>7s} "
               f"{100 * r['useful_flop_rate'] / PEAK_FLOPS:6.2f}%")
@@ -478,7 +496,9 @@ def main() -> None:
     print(f"\ntarget: cycles ≥ 1000× baseline at batch {n_cyc}: {summary['cycle_speedup']:.1f}× "
           f"({'met' if summary['speedup_met'] else 'NOT met'}); 10,000 cycles in "
           f"{summary['seconds_for_10000_cycles']:.0f} s (target < 30 s: "
-          f"{'met' if summary['time_target_met'] else 'NOT met'})")
+          f"{'met' if summary['time_target_met'] else 'NOT met'}); fastest variant "
+          f"({summary['best_variant']}): {summary['best_cycle_speedup']:.1f}×, "
+          f"{summary['best_seconds_for_10000_cycles']:.0f} s")
     print(f"peak assumed {PEAK_FLOPS / 1e9:.0f} GFLOP/s (2 cores × 2.6 GHz × 32 flop/cycle, "
           f"AVX-512 FMA); conservative {PEAK_FLOPS_CONSERVATIVE / 1e9:.0f} GFLOP/s")
     _save(out_path, res)

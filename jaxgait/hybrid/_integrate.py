@@ -59,7 +59,12 @@ class PhaseOptions:
     reports :attr:`Status.NO_EVENT`); ``tableau`` is a name from :data:`TABLEAUS` or a
     :class:`Tableau`; ``event_iterations`` bracketed-Newton iterations locate the event;
     ``scan_stages`` runs the RK stages in a ``lax.scan`` (traced once: much less to compile,
-    somewhat slower to run) instead of unrolling them.
+    somewhat slower to run) instead of unrolling them.  Unrolled stages run a running-biped
+    stride + Jacobian ~1.5× faster for ~3× the compile time; but with jax/jaxlib 0.10.2 on
+    CPU, some executables built from them (``jit(solve_cycle)``: a Newton ``while_loop``
+    around the stride loops) crash the process (segfault) when *reloaded* from the
+    persistent compilation cache, so the library defaults keep the scan; use unrolled
+    stages with ``JAXGAIT_NO_COMPILE_CACHE=1`` (as ``benchmarks/bench_running.py`` does).
     """
 
     dt: float = 0.01
@@ -165,12 +170,14 @@ def _event_state(phase, rk, x_k, args, s_bar, i):
 
 
 def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions(), *,
-                    record: bool = False):
+                    record: bool = False, max_time=None):
     """Integrate one phase from ``x0`` until its first guard event.
 
     **Arguments:** ``phase`` (:class:`Phase`), ``x0`` state array, ``args`` any pytree passed
     to the vector field and guards, ``options`` (:class:`PhaseOptions`), ``record`` to also
-    return every step (for plots; returns a :class:`PhaseTrajectory`).
+    return every step (for plots; returns a :class:`PhaseTrajectory`), ``max_time`` an
+    optional traced cap on the duration, below ``options.max_time`` (per lane under ``vmap``:
+    a lane given 0 takes no step; the loop then ends with the slowest lane still running).
 
     **Returns:** :class:`PhaseSolution` with the event state, the duration (exactly
     differentiable, event-time sensitivity included), the guard index and a status:
@@ -189,9 +196,15 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
             f"phase {phase.name!r}: guards must return shape ({len(directions)},), "
             f"got {g_init.shape}")
 
+    if max_time is None:
+        step_cap = max_steps
+    else:
+        cap = jnp.clip(jnp.asarray(max_time, h.dtype), 0.0, options.max_time)
+        step_cap = jnp.ceil(cap / h - 1e-9).astype(jnp.int32)
+
     def cond(carry):
         k, x, g, done, *_ = carry
-        return (~done) & (k < max_steps)
+        return (~done) & (k < step_cap)
 
     def body(carry):
         k, x, g, done, fired_mask, g_next, *rec = carry

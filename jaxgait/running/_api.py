@@ -3,7 +3,12 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import threading
+import time
 import warnings
+
+import equinox as eqx
 
 import jax
 import jax.numpy as jnp
@@ -13,7 +18,7 @@ from .._progress import progress_bar
 from .._status import Status
 from ..hybrid import integrate_phase
 from . import _dynamics as dyn
-from ._cycle import CycleSolution, NewtonOptions, solve_cycle
+from ._cycle import CycleSolution, NewtonOptions, newton_finish, newton_init, newton_step
 from ._params import PARAM_NAMES, RunningParams, default_params, validate
 from ._stride import (DEFAULT_OPTIONS, FLIGHT, N_LEDGER, STANCE, StrideOptions, landing,
                       options_for, stance_to_flight,
@@ -25,12 +30,6 @@ from ._stride import (DEFAULT_OPTIONS, FLIGHT, N_LEDGER, STANCE, StrideOptions, 
 #: for the default biped but falls over more often elsewhere.
 DEFAULT_GUESS_SPEED = 1.6
 DEFAULT_GUESS_LDOT = 0.8
-
-
-@functools.partial(jax.jit, static_argnames=("stride_options", "newton"))
-def _solve_batch(states, gammas, params, stride_options, newton):
-    return jax.vmap(lambda x, g, p: solve_cycle(x, g, p, stride_options=stride_options,
-                                                newton=newton))(states, gammas, params)
 
 
 def _as_batch(params: RunningParams) -> tuple[RunningParams, bool]:
@@ -53,7 +52,8 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
                gamma_guess=0.0, speed_guess: float = DEFAULT_GUESS_SPEED,
                ldot_guess: float = DEFAULT_GUESS_LDOT,
                stride_options: StrideOptions | None = None,
-               newton: NewtonOptions = NewtonOptions(), chunk_size: int = 256,
+               newton: NewtonOptions = NewtonOptions(), chunk_size: int = 128,
+               workers: int | None = None, warm_start: bool = False,
                progress: bool | None = None) -> CycleSolution:
     """Steady running cycles (eqs 3–5) for one parameter set or a batch of them.
 
@@ -68,14 +68,23 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     - ``stride_options``, ``newton``: numerical options (default: the zero-slip model when
       every ``mu`` is infinite, else the finite-friction model with 6 take-off variables
       ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)``).
-    - ``chunk_size``: the batch is solved in chunks of at most this many sets; one compiled
-      function per chunk size is reused (sizes below it are rounded up to a power of two).
-    - ``progress``: show a progress bar (default: when there is more than one chunk).
+    - ``chunk_size``: lanes per worker (at most; small batches round up to a power of two).
+      Each worker iterates one Newton trial (stride + Jacobian) on all its lanes at a time,
+      and a lane that finishes takes the next unsolved set, so the batch is never held to
+      its slowest member.  One compiled function per lane count is reused.
+    - ``workers``: threads, each with its own lanes (default: the CPU count, at most 8).
+    - ``warm_start``: for sweeps.  A set that starts after others have converged starts
+      from the cycle of its nearest converged neighbour (distance over the parameters and
+      θ_CT that vary in the batch, each scaled by its range) instead of ``guess``; if that
+      fails it is solved again from ``guess``.  Fewer Newton iterations, but each result
+      then depends on the batch it was solved in (a neighbour's family may be found where
+      ``guess`` would have found another), so the default is off.
+    - ``progress``: show a progress bar (default: for more than one set).
 
     **Returns:** :class:`CycleSolution` with a leading batch axis if ``params`` (or
     ``theta_ct``/``guess``) was batched.  Read ``status`` per element (:class:`Status`;
-    ``OK`` = converged to a physical cycle).  Ctrl-C stops between chunks and returns what was
-    computed, the rest marked ``INTERRUPTED``.
+    ``OK`` = converged to a physical cycle).  Ctrl-C stops after the Newton trial in progress
+    and returns every cycle already solved, the rest marked ``INTERRUPTED``.
     """
     params = default_params() if params is None else validate(params)
     if stride_options is None:
@@ -116,46 +125,252 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
         g[:, 0] = theta
     gam = np.broadcast_to(np.asarray(gamma_guess, np.float64), (n,))
 
-    bucket = _bucket(n, chunk_size)
-    chunks = list(range(0, n, bucket))
-    show = progress if progress is not None else len(chunks) > 1
-    results = []
-    done = 0
-    try:
-        for start in progress_bar(chunks, desc="steady cycles", unit="chunk", disable=not show):
-            stop = min(start + bucket, n)
-            idx = np.arange(start, start + bucket).clip(max=n - 1)
-            sol = _solve_batch(jnp.asarray(g[idx]), jnp.asarray(gam[idx]),
-                               jax.tree.map(lambda a: a[idx], pb), stride_options, newton)
-            results.append(jax.tree.map(lambda a: np.asarray(a)[: stop - start], sol))
-            done = stop
-    except KeyboardInterrupt:
-        warnings.warn(f"interrupted: {done} of {n} cycles computed; the rest are marked "
-                      "'interrupted'", stacklevel=2)
-        if not results:
-            raise
-    out = jax.tree.map(lambda *a: np.concatenate(a, axis=0), *results)
-    if done < n:
-        pad = n - done
-
-        def _fill(a):
-            fill = np.full((pad,) + a.shape[1:], np.nan if a.dtype.kind in "fc" else 0,
-                           dtype=a.dtype)
-            return np.concatenate([a, fill], axis=0)
-
-        out = jax.tree.map(_fill, out)
-        out = _set_status(out, done, Status.INTERRUPTED)
+    if workers is None:
+        workers = min(os.cpu_count() or 1, 8)
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    workers = max(1, min(workers, n))
+    show = progress if progress is not None else n > 1
+    out, done = _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
+                             warm_start)
+    if not done.all():
+        warnings.warn(f"interrupted: {int(done.sum())} of {n} cycles computed; the rest are "
+                      "marked 'interrupted'", stacklevel=2)
     out = jax.tree.map(jnp.asarray, out)
     if not batched:
         out = jax.tree.map(lambda a: a[0], out)
     return out
 
 
-def _set_status(sol, start, code):
-    import equinox as eqx
-    status = np.array(sol.status)
-    status[start:] = int(code)
-    return eqx.tree_at(lambda s: s.status, sol, status)
+# ------------------------------------------------------------------ the work-queue driver
+class _Executables:
+    """``jit(vmap(·))`` of the Newton pieces, compiled once per (piece, lanes, options) and
+    shared by the worker threads (a lock keeps two threads from compiling the same one)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._cache = {}
+
+    def get(self, name, lanes, stride_options, newton, example):
+        key = (name, lanes, stride_options, newton)
+        with self._lock:
+            if key not in self._cache:
+                if name == "step":
+                    fn = lambda c, p: newton_step(c, p, stride_options, newton)  # noqa: E731
+                else:
+                    fn = lambda c, p: newton_finish(c, p, stride_options)  # noqa: E731
+                self._cache[key] = jax.jit(jax.vmap(fn)).lower(*example).compile()
+            return self._cache[key]
+
+
+_EXECUTABLES = _Executables()
+
+
+def _take(leaves, idx):
+    return [a[idx] for a in leaves]
+
+
+def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
+                 warm_start=False):
+    """Solve ``n`` cycles with ``workers`` threads sharing one pool of unsolved problems.
+
+    Every problem's Newton carry lives in host arrays.  A worker takes ``lanes`` problems
+    from the pool, applies one :func:`newton_step` (stride + Jacobian) to them in one
+    ``vmap``ped call and puts them back; finished ones leave the pool and new ones join it.
+    So no lane idles while others converge (a ``vmap``ped ``while_loop`` runs every lane to
+    the slowest one's iteration count), and since a batched integration runs until its
+    longest stride ends, a worker takes problems whose last strides took similar numbers of
+    steps.  Calls shrink to an eighth of the lanes when the pool runs low.  XLA releases the
+    GIL, so the threads run on separate cores.  With ``warm_start`` a problem joining the
+    pool starts from its nearest converged neighbour's cycle (and from its own guess again
+    if that fails).  **Returns** ``(CycleSolution of numpy arrays, done)``.
+    """
+    n = g.shape[0]
+    lanes = _bucket(-(-n // workers), chunk_size)
+    small = lanes // 8 if lanes >= 64 else lanes
+    p_leaves, p_def = jax.tree.flatten(jax.tree.map(np.asarray, pb))
+    p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
+    one = jax.tree.unflatten(p_def, [a[0] for a in p_leaves])
+    template = jax.tree.map(np.asarray, newton_init(g[0], gam[0], one, stride_options))
+    c_leaves, c_def = jax.tree.flatten(template)
+    carry = jax.tree.unflatten(c_def, [np.array(np.broadcast_to(a, (n,) + a.shape))
+                                       for a in c_leaves])
+    carry = eqx.tree_at(lambda c: (c.theta_ct, c.z), carry,
+                        (g[:, 0].copy(), np.concatenate([g[:, 1:], gam[:, None]], axis=1)))
+    leaf = {name: _leaf_index(carry, lambda c, a=name: getattr(c, a))
+            for name in ("done", "k", "z", "status")}
+    leaf["res_status"] = _leaf_index(carry, lambda c: c.res.status)
+    leaf["tau_b"] = _leaf_index(carry, lambda c: c.res.tau_b)
+    leaf["tau_c"] = _leaf_index(carry, lambda c: c.res.tau_c)
+    carry = jax.tree.leaves(carry)
+    cold = [a.copy() for a in carry]
+    warm = np.zeros(n, bool)
+    converged = np.zeros(n, bool)
+    features = _features(p_leaves, g[:, 0]) if warm_start else None
+    dt_fl, dt_st = stride_options.flight.dt, stride_options.stance.dt
+
+    done = np.zeros(n, bool)
+    taken = np.zeros(n, bool)
+    in_pool = np.zeros(n, bool)
+    next_new = [0]
+    pool_size = min(n, 4 * workers * lanes)
+    lock = threading.Lock()
+    stop = threading.Event()
+    errors = []
+
+    def expected_steps(idx):
+        """Steps of the best stride so far (0 before the first trial)."""
+        k = carry[leaf["k"]][idx]
+        tb, tc = carry[leaf["tau_b"]][idx], carry[leaf["tau_c"]][idx]
+        est = np.ceil(tb / dt_fl) + np.ceil(tc / dt_st)
+        return np.where((k > 0) & np.isfinite(est), est, 0.0)
+
+    def take():
+        with lock:
+            room = pool_size - int(in_pool.sum())
+            if room > 0 and next_new[0] < n:
+                new = np.arange(next_new[0], min(n, next_new[0] + room))
+                in_pool[new] = True
+                next_new[0] = new[-1] + 1
+                if warm_start and converged.any():
+                    src = np.nonzero(converged)[0]
+                    d2 = ((features[new, None, :] - features[None, src, :]) ** 2).sum(-1)
+                    carry[leaf["z"]][new] = carry[leaf["z"]][src[np.argmin(d2, axis=1)]]
+                    warm[new] = True
+            free = np.nonzero(in_pool & ~taken)[0]
+            if len(free) == 0:
+                return None
+            size = lanes if len(free) > small else small
+            # the cheapest first: problems of similar cost travel together
+            idx = free[np.argsort(expected_steps(free), kind="stable")[:size]]
+            taken[idx] = True
+            return idx, size
+
+    def work():
+        try:
+            while not stop.is_set():
+                got = take()
+                if got is None:
+                    with lock:
+                        if not in_pool.any() and next_new[0] >= n:
+                            return
+                    time.sleep(0.002)  # the other worker holds the rest
+                    continue
+                idx, size = got
+                pad = np.concatenate([idx, np.full(size - len(idx), idx[0])])
+                c_in = [a[pad] for a in carry]
+                if len(idx) < size:
+                    c_in[leaf["done"]][len(idx):] = True  # idle lanes take no steps
+                c_tree = jax.tree.unflatten(c_def, c_in)
+                p_tree = jax.tree.unflatten(p_def, [a[pad] for a in p_leaves])
+                step = _EXECUTABLES.get("step", size, stride_options, newton, (c_tree, p_tree))
+                m = len(idx)
+                out = [np.asarray(b)[:m] for b in jax.tree.leaves(step(c_tree, p_tree))]
+
+                with lock:
+                    for a, b in zip(carry, out):
+                        a[idx] = b
+                    fin = idx[carry[leaf["done"]][idx]]
+                    ok = ((carry[leaf["status"]][fin] == Status.OK)
+                          & (carry[leaf["res_status"]][fin] == Status.OK))
+                    again = warm[fin] & ~ok  # a neighbour's cycle failed: start afresh
+                    for a, b in zip(carry, cold):
+                        a[fin[again]] = b[fin[again]]
+                    warm[fin[again]] = False
+                    converged[fin[~again & ok]] = True
+                    done[fin[~again]] = True
+                    in_pool[fin[~again]] = False
+                    taken[idx] = False
+        except BaseException as e:  # noqa: BLE001 - re-raised in the calling thread
+            errors.append(e)
+            stop.set()
+
+    threads = [threading.Thread(target=work, daemon=True) for _ in range(workers)]
+    bar = progress_bar(None, desc="steady cycles", unit="cycle", disable=not show, total=n)
+    try:
+        for t in threads:
+            t.start()
+        shown = 0
+        while any(t.is_alive() for t in threads):
+            for t in threads:
+                t.join(0.1)
+            now = int(done.sum())
+            if now > shown:
+                bar.update(now - shown)
+                shown = now
+    except KeyboardInterrupt:
+        stop.set()
+        for t in threads:
+            t.join()
+    finally:
+        bar.close()
+    if errors:
+        raise errors[0]
+    return _finish_all(carry, c_def, p_leaves, p_def, done, stride_options, lanes,
+                       workers), done
+
+
+def _features(p_leaves, theta):
+    """Per-set coordinates for nearest-neighbour warm starts: the parameters (and θ_CT)
+    that vary across the batch, each scaled to unit range."""
+    cols = [np.asarray(a, np.float64) for a in p_leaves if a.ndim == 1] + [theta]
+    cols = [c for c in cols if np.all(np.isfinite(c)) and np.ptp(c) > 0]
+    if not cols:
+        return np.zeros((theta.shape[0], 1))
+    return np.stack([(c - c.min()) / np.ptp(c) for c in cols], axis=1)
+
+
+def _leaf_index(tree, where):
+    """Position of the leaf ``where(tree)`` in ``jax.tree.leaves(tree)``."""
+    marked = eqx.tree_at(where, tree, replace_fn=lambda _: _Marker())
+    leaves = jax.tree.leaves(marked, is_leaf=lambda a: isinstance(a, _Marker))
+    return next(i for i, a in enumerate(leaves) if isinstance(a, _Marker))
+
+
+class _Marker:
+    pass
+
+
+def _finish_all(results, c_def, p_leaves, p_def, done, stride_options, lanes, workers):
+    """:func:`newton_finish` over the solved lanes in chunks; lanes never solved
+    (interrupted) are NaN with status ``INTERRUPTED``."""
+    n = done.shape[0]
+    idx_all = np.nonzero(done)[0]
+    chunks = [idx_all[i:i + lanes] for i in range(0, len(idx_all), lanes)]
+
+    def run(idx):
+        pad = np.concatenate([idx, np.full(lanes - len(idx), idx[0])])
+        c_tree = jax.tree.unflatten(c_def, _take(results, pad))
+        p_tree = jax.tree.unflatten(p_def, _take(p_leaves, pad))
+        fin = _EXECUTABLES.get("finish", lanes, stride_options, None, (c_tree, p_tree))
+        return idx, jax.tree.map(lambda a: np.asarray(a)[: len(idx)], fin(c_tree, p_tree))
+
+    if not chunks:  # nothing solved: shapes from one lane
+        chunks_out = []
+        shape = jax.eval_shape(lambda c, p: newton_finish(c, p, stride_options),
+                               jax.tree.unflatten(c_def, [a[0] for a in results]),
+                               jax.tree.unflatten(p_def, [a[0] for a in p_leaves]))
+        out = jax.tree.map(lambda s: np.zeros((n,) + s.shape, s.dtype), shape)
+    else:
+        # one after another: two threads running this executable at once (it holds the
+        # LAPACK eigen-decomposition) deadlocked XLA:CPU in a test; it is ~5 % of the work
+        chunks_out = [run(idx) for idx in chunks]
+        first = chunks_out[0][1]
+        out = jax.tree.map(lambda a: np.zeros((n,) + a.shape[1:], a.dtype), first)
+    o_leaves, o_def = jax.tree.flatten(out)
+    for idx, part in chunks_out:
+        for a, b in zip(o_leaves, jax.tree.leaves(part)):
+            a[idx] = b
+    missing = ~done
+    if missing.any():
+        for a in o_leaves:
+            a[missing] = np.nan if a.dtype.kind in "fc" else 0
+    out = jax.tree.unflatten(o_def, o_leaves)
+    if missing.any():
+        status = np.array(out.status)
+        status[missing] = int(Status.INTERRUPTED)
+        out = eqx.tree_at(lambda s: s.status, out, status)
+    return out
 
 
 class CycleTrajectory:

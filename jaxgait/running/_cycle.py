@@ -36,6 +36,12 @@ class NewtonOptions:
     tol: float = 1e-10
     max_iterations: int = 25
     max_halvings: int = 6
+    #: a trial stride whose flight (stance) would last longer than ``trial_time_factor`` ×
+    #: that of the best point so far + ``trial_time_margin`` is stopped there and counts as
+    #: failed (its step is halved): wild trials would otherwise hold every lane of a batch
+    #: to the phase's ``max_time``.  The guess itself gets the full ``max_time``.
+    trial_time_factor: float = 2.0
+    trial_time_margin: float = 0.5
 
 
 class CycleSolution(eqx.Module):
@@ -71,13 +77,13 @@ def paper_guess(theta_ct, speed=1.0, ldot_c=1.0):
     return state, jnp.zeros(())
 
 
-def _evaluate(x, gamma, params, options):
+def _evaluate(x, gamma, params, options, max_time=None):
     """Stride and its Jacobian w.r.t. (x, γ): returns (StrideResult, J (5×6))."""
 
     n = x.shape[0]
 
     def f(v):
-        r = stride(v[:n], params.replace(gamma=v[n]), options)
+        r = stride(v[:n], params.replace(gamma=v[n]), options, max_time=max_time)
         return r.state, r
 
     jac, res = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
@@ -97,89 +103,144 @@ def _score(res, x):
     return jnp.where(bad, jnp.inf, jnp.max(jnp.abs(r))), r
 
 
-def solve_cycle(state0, gamma0, params: RunningParams, *,
-                stride_options: StrideOptions = DEFAULT_OPTIONS,
-                newton: NewtonOptions = NewtonOptions()) -> CycleSolution:
-    """Newton solve of eq 5 from one initial guess for one parameter set (jit/vmap-able).
+def _iteration_options(options: StrideOptions) -> StrideOptions:
+    """Newton iterates without the energy ledger (it does not feed back into the motion);
+    :func:`newton_finish` re-evaluates the converged stride with it."""
+    return dataclasses.replace(options, ledger=False)
 
-    ``state0[0]`` is θ_CT and stays pinned.  See :func:`jaxgait.running.find_cycle` for the
-    batched, validated entry point.
+
+def _unpack(z, theta_ct, n):
+    return jnp.concatenate([theta_ct[None], z[: n - 1]]), z[n - 1]
+
+
+class NewtonState(eqx.Module):
+    """Carry of the damped Newton iteration of one cycle solve (see :func:`newton_step`).
+
+    ``z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ)`` is the best point so far, ``score`` its
+    max|S(x) − x|, ``step`` the Newton step from it, ``lam`` the damping of the next trial,
+    ``res``/``jac`` the stride and ∇S (with ∂S/∂γ) at ``z``; ``k`` counts evaluations.
     """
+
+    theta_ct: jax.Array
+    z: jax.Array
+    score: jax.Array
+    step: jax.Array
+    lam: jax.Array
+    halvings: jax.Array
+    k: jax.Array
+    res: StrideResult
+    jac: jax.Array
+    done: jax.Array
+    status: jax.Array
+
+
+def newton_init(state0, gamma0, params: RunningParams,
+                stride_options: StrideOptions = DEFAULT_OPTIONS) -> NewtonState:
+    """Initial :class:`NewtonState` from a guess ``state0`` (``state0[0]`` = θ_CT, pinned)."""
     state0 = jnp.asarray(state0, jnp.float64)
     gamma0 = jnp.asarray(gamma0, jnp.float64)
     n = stride_options.state_size
     if state0.shape != (n,):
         raise ValueError(f"state0 must have shape ({n},) for these stride options, "
                          f"got {state0.shape}")
-    theta_ct = state0[0]
-
-    def unpack(z):
-        return jnp.concatenate([theta_ct[None], z[: n - 1]]), z[n - 1]
-
-    def evaluate(z):
-        x, g = unpack(z)
-        res, jac = _evaluate(x, g, params, stride_options)
-        score, r = _score(res, x)
-        # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ): ∂(S − x)/∂z
-        jz = jnp.concatenate([jac[:, 1:n] - jnp.eye(n)[:, 1:n], jac[:, n:n + 1]], axis=1)
-        step = solve_small(jz, -r)
-        return res, jac, score, step
-
-    z0 = jnp.concatenate([state0[1:n], gamma0[None]])
-
-    # The first trip evaluates z0 itself (step 0); later trips try z + λ·step.  A trial is
-    # accepted when it lowers the residual (a failed stride scores +inf and never does).
-    def cond(c):
-        return ~c["done"]
-
-    def body(c):
-        z_try = c["z"] + c["lam"] * c["step"]
-        res, jac, score, step = evaluate(z_try)
-        first = c["k"] == 0
-        accept = (score < c["score"]) | first
-        k = c["k"] + 1
-        new = dict(c)
-        new["k"] = k
-        new["z"] = jnp.where(accept, z_try, c["z"])
-        new["score"] = jnp.where(accept, score, c["score"])
-        new["step"] = jnp.where(accept, step, c["step"])
-        new["lam"] = jnp.where(accept, 1.0, 0.5 * c["lam"])
-        new["halvings"] = jnp.where(accept, 0, c["halvings"] + 1)
-        new["res"] = jax.tree.map(lambda a, b: jnp.where(accept, a, b), res, c["res"])
-        new["jac"] = jnp.where(accept, jac, c["jac"])
-        converged = new["score"] < newton.tol
-        failed_start = first & ~jnp.isfinite(score)
-        singular = ~jnp.all(jnp.isfinite(new["step"])) & ~converged & ~failed_start
-        out_of_iter = (k >= newton.max_iterations) | (new["halvings"] > newton.max_halvings)
-        new["done"] = converged | singular | out_of_iter | failed_start
-        new["status"] = jnp.where(
-            converged, Status.OK,
-            jnp.where(singular, Status.SINGULAR, Status.MAX_ITERATIONS)).astype(jnp.int32)
-        return new
-
-    res_shape = jax.eval_shape(lambda: _evaluate(state0, gamma0, params, stride_options))
+    opts = _iteration_options(stride_options)
+    res_shape = jax.eval_shape(lambda: _evaluate(state0, gamma0, params, opts))
     zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), res_shape)
-    init = dict(k=jnp.asarray(0), halvings=jnp.asarray(0), z=z0, score=jnp.asarray(jnp.inf),
-                step=jnp.zeros(n), lam=jnp.asarray(1.0), res=zeros[0], jac=zeros[1],
-                done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32))
-    out = lax.while_loop(cond, body, init)
-    x, g = unpack(out["z"])
+    return NewtonState(
+        theta_ct=state0[0], z=jnp.concatenate([state0[1:n], gamma0[None]]),
+        score=jnp.asarray(jnp.inf), step=jnp.zeros(n), lam=jnp.asarray(1.0),
+        halvings=jnp.asarray(0), k=jnp.asarray(0), res=zeros[0], jac=zeros[1],
+        done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32))
+
+
+def newton_step(c: NewtonState, params: RunningParams,
+                stride_options: StrideOptions = DEFAULT_OPTIONS,
+                newton: NewtonOptions = NewtonOptions()) -> NewtonState:
+    """One trial of the damped Newton iteration on eq 5 (one stride + Jacobian).
+
+    The first trial evaluates the guess itself; later ones try ``z + λ·step``.  A trial is
+    accepted when it lowers the residual (a failed stride scores +inf and never does); a
+    rejected one halves λ.  A lane that is ``done`` is returned unchanged, so the step can be
+    applied to a batch whose lanes finish at different times.
+    """
+    n = stride_options.state_size
+    opts = _iteration_options(stride_options)
+    z_try = c.z + c.lam * c.step
+    x, g = _unpack(z_try, c.theta_ct, n)
+    first = c.k == 0
+
+    def cap(tau):
+        t = newton.trial_time_factor * tau + newton.trial_time_margin
+        return jnp.where(c.done, 0.0, jnp.where(first | ~jnp.isfinite(t), jnp.inf, t))
+
+    res, jac = _evaluate(x, g, params, opts, (cap(c.res.tau_b), cap(c.res.tau_c)))
+    score, r = _score(res, x)
+    # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ): ∂(S − x)/∂z
+    jz = jnp.concatenate([jac[:, 1:n] - jnp.eye(n)[:, 1:n], jac[:, n:n + 1]], axis=1)
+    step = solve_small(jz, -r)
+    accept = ((score < c.score) | first) & ~c.done
+    keep = lambda a, b: jnp.where(accept, a, b)  # noqa: E731
+    k = jnp.where(c.done, c.k, c.k + 1)
+    halvings = jnp.where(accept, 0, jnp.where(c.done, c.halvings, c.halvings + 1))
+    new_score = keep(score, c.score)
+    new_step = keep(step, c.step)
+    converged = new_score < newton.tol
+    failed_start = first & ~jnp.isfinite(score)
+    singular = ~jnp.all(jnp.isfinite(new_step)) & ~converged & ~failed_start
+    out_of_iter = (k >= newton.max_iterations) | (halvings > newton.max_halvings)
+    status = jnp.where(converged, Status.OK,
+                       jnp.where(singular, Status.SINGULAR, Status.MAX_ITERATIONS))
+    return NewtonState(
+        theta_ct=c.theta_ct, z=keep(z_try, c.z), score=new_score, step=new_step,
+        lam=jnp.where(accept, 1.0, jnp.where(c.done, c.lam, 0.5 * c.lam)),
+        halvings=halvings, k=k, res=jax.tree.map(keep, res, c.res), jac=keep(jac, c.jac),
+        done=c.done | converged | singular | out_of_iter | failed_start,
+        status=jnp.where(c.done, c.status, status).astype(jnp.int32))
+
+
+def newton_finish(c: NewtonState, params: RunningParams,
+                  stride_options: StrideOptions = DEFAULT_OPTIONS) -> CycleSolution:
+    """Turn a finished :class:`NewtonState` into a :class:`CycleSolution`: slope wrapped to
+    (−π, π], statuses of unphysical cycles, the stride re-evaluated with the energy ledger
+    (if the options keep one) and the eigen-analysis of ∇S (eq 6)."""
+    n = stride_options.state_size
+    x, g = _unpack(c.z, c.theta_ct, n)
+    res = c.res
+    if stride_options.ledger:
+        full = stride(x, params.replace(gamma=g), stride_options)
+        res = eqx.tree_at(lambda r: r.energy, res, full.energy)
     # the slope is an angle: report it in (−π, π]; |γ| ≥ π/2 is not a slope at all
     g = jnp.mod(g + PI, 2 * PI) - PI
     g = jnp.where(g == -PI, PI, g)
-    res = out["res"]
-    status = out["status"]
+    status = c.status
     status = jnp.where((status == Status.OK) & (jnp.abs(g) >= PI / 2), Status.NO_CYCLE, status)
     # an initial guess whose first stride already fails reports that stride's failure
-    status = jnp.where(~jnp.isfinite(out["score"]),
+    status = jnp.where(~jnp.isfinite(c.score),
                        jnp.where(res.status == Status.OK, Status.NONFINITE, res.status), status)
     # a converged cycle whose swing foot cannot clear at take-off, or whose landing impulse
     # needs the ground to pull, is not a physical cycle
     flagged = (res.status == Status.NEGATIVE_IMPULSE) | (res.status == Status.SWING_CLEARANCE)
     status = jnp.where((status == Status.OK) & flagged, res.status, status)
-    jac = out["jac"][:, :n]
-    dsdg = out["jac"][:, n]
-    ok_jac = jnp.all(jnp.isfinite(out["jac"]))
+    jac = c.jac[:, :n]
+    dsdg = c.jac[:, n]
+    ok_jac = jnp.all(jnp.isfinite(c.jac))
     m = modes(jnp.where(ok_jac, jac, jnp.eye(n)), jnp.where(ok_jac, dsdg, 1.0))
     return CycleSolution(state=x, gamma=g, jacobian=jac, dS_dgamma=dsdg, stride=res,
-                         residual=out["score"], iterations=out["k"], status=status, modes=m)
+                         residual=c.score, iterations=c.k, status=status.astype(jnp.int32),
+                         modes=m)
+
+
+def solve_cycle(state0, gamma0, params: RunningParams, *,
+                stride_options: StrideOptions = DEFAULT_OPTIONS,
+                newton: NewtonOptions = NewtonOptions()) -> CycleSolution:
+    """Newton solve of eq 5 from one initial guess for one parameter set (jit/vmap-able).
+
+    ``state0[0]`` is θ_CT and stays pinned.  A ``lax.while_loop`` of :func:`newton_step`
+    from :func:`newton_init`, then :func:`newton_finish`.  See
+    :func:`jaxgait.running.find_cycle` for the batched, validated entry point (which drives
+    the same step from the host so that finished lanes make room for new ones).
+    """
+    c0 = newton_init(state0, gamma0, params, stride_options)
+    out = lax.while_loop(lambda c: ~c.done,
+                         lambda c: newton_step(c, params, stride_options, newton), c0)
+    return newton_finish(out, params, stride_options)

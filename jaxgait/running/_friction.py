@@ -75,6 +75,8 @@ def _mode_vector_field(x, args):
     qdd_slip, f_x, f_y, _ = slip_accelerations(q, qd, p, s)
     sliding = mode != 0
     qdd = jnp.where(sliding, qdd_slip, qdd_stick)
+    if x.shape[0] == 8:  # no energy ledger
+        return jnp.concatenate([qd, qdd])
     v_foot = qd[0] - p.R * qd[1]
     powers = dyn.stance_powers(x, p)
     powers = powers.at[4].set(jnp.where(sliding, f_y * v_foot, 0.0))
@@ -121,8 +123,9 @@ def landing_no_impulse(xf, p):
     return jnp.concatenate([q_s, qd_s]), landing_state
 
 
-def friction_stance(xs, p, options: PhaseOptions, max_switches: int = 8):
-    """Integrate a stance with stick/slip switching from stance state ``xs`` (with ledger).
+def friction_stance(xs, p, options: PhaseOptions, max_switches: int = 8, max_time=None):
+    """Integrate a stance with stick/slip switching from stance state ``xs`` (with or without
+    the ledger); ``max_time`` optionally caps the whole stance (traced).
 
     **Returns:** ``(x_end, t, status, sequence)`` where ``sequence`` is an int array of
     ``max_switches + 1`` modes (−1 B, 0 S, +1 F; 2 = unused) in the order they occurred.
@@ -136,7 +139,8 @@ def friction_stance(xs, p, options: PhaseOptions, max_switches: int = 8):
         return ~c["done"]
 
     def body(c):
-        sol = integrate_phase(STANCE_FRICTION, c["x"], (p, c["mode"]), options)
+        sol = integrate_phase(STANCE_FRICTION, c["x"], (p, c["mode"]), options,
+                              max_time=None if max_time is None else max_time - c["t"])
         ev = sol.event
         t = c["t"] + sol.t
         x = sol.x

@@ -46,10 +46,14 @@ class StrideOptions:
     """Numerical options of the stride map (static; changing them recompiles).
 
     The defaults (fixed-step 8th-order Dormand–Prince, ``dt = 0.05`` in flight and in
-    stance, stages in a scan) were chosen by measurement against a tight reference
+    stance) were chosen by measurement against a tight reference
     (``benchmarks/bench_accuracy.py``): about 2e-10 stride error at 10 < K_leg < 40, against
     8e-7 for classical RK4 at ``dt = 0.01`` and 4e-8 for Tsit5 at ``dt = 0.02``, at similar
-    cost per stride and the least compile time.
+    cost per stride.  The stages are unrolled (``scan_stages=False``): a stride with its
+    Jacobian runs ~1.5× faster than with the stages in a scan, for ~3× the compile time
+    (~25 s on 2 cores, kept in the on-disk compilation cache).  The friction model keeps the
+    scan (its stance vector field evaluates both stick and slip, so unrolling it compiles
+    much longer).
     """
 
     flight: PhaseOptions = PhaseOptions(dt=0.05, max_time=6.0, tableau="dopri8")
@@ -58,6 +62,11 @@ class StrideOptions:
     friction: bool = False
     #: maximum stick/slip switches within one stance (friction model)
     max_switches: int = 8
+    #: integrate the energy ledger with the motion (5 extra states); without it the ledger
+    #: entries of :attr:`StrideResult.energy` are NaN.  Newton iterations of
+    #: :func:`~jaxgait.running.find_cycle` run without it and re-evaluate the converged
+    #: stride with it.
+    ledger: bool = True
 
     @property
     def state_size(self) -> int:
@@ -214,14 +223,17 @@ def _takeoff_energy(x, p):
     return dyn.stance_energy(takeoff_to_stance(x, p), p)
 
 
-def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -> StrideResult:
+def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *,
+           max_time=None) -> StrideResult:
     """The stride function S (eq 1) for one take-off state and one parameter set.
 
     Pure and jittable; ``vmap`` it over states and/or parameters, ``jax.jacfwd`` it for ∇S
     (eq 2) — the event-time sensitivities of foot strike and take-off are included exactly.
 
     **Arguments:** ``x`` take-off state ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)``; ``params``
-    (:class:`RunningParams`, unbatched); ``options`` (:class:`StrideOptions`).
+    (:class:`RunningParams`, unbatched); ``options`` (:class:`StrideOptions`);
+    ``max_time``: optional traced caps ``(flight, stance)`` on the phase durations, below
+    the options' (a phase that reaches its cap fails with ``NO_LANDING``/``NO_TAKEOFF``).
 
     **Returns:** :class:`StrideResult`.  Failures (no landing, no take-off, fell, swing foot
     below ground at take-off, non-finite) are reported in ``status``; a negative landing
@@ -232,9 +244,10 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
     xs0 = takeoff_to_stance(x, p)
     xf0 = stance_to_flight(xs0, p)
     clearance = dyn.swing_foot_height(xf0, p)
-    zeros = jnp.zeros(N_LEDGER, dtype=x.dtype)
+    zeros = jnp.zeros(N_LEDGER if options.ledger else 0, dtype=x.dtype)
 
-    fl = integrate_phase(FLIGHT, _with_ledger(xf0, zeros), p, options.flight)
+    cap_fl, cap_st = (None, None) if max_time is None else max_time
+    fl = integrate_phase(FLIGHT, _with_ledger(xf0, zeros), p, options.flight, max_time=cap_fl)
     if options.friction:
         if x.shape[0] != 6:
             raise ValueError("the friction model's take-off state has 6 entries "
@@ -252,7 +265,8 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
         impulse = jnp.where(inf_mu, imp_i, 0.0)
         loss = jnp.where(inf_mu, loss_i, 0.0)
         x_end, t_st, st_status, seq = friction_stance(
-            _with_ledger(xs_land, fl.x[8:]), p, options.stance, options.max_switches)
+            _with_ledger(xs_land, fl.x[8:]), p, options.stance, options.max_switches,
+            max_time=cap_st)
         st = _StanceOut(x=x_end, t=t_st, status=st_status)
     else:
         mu = p.mu
@@ -263,7 +277,8 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
             raise ValueError("the zero-slip take-off state has 5 entries (θ_C, θ_F, Ω_C, Ω_F, "
                              "l̇_C); use StrideOptions(friction=True) for 6")
         xs_land, impulse, loss, landing_state = landing(fl.x, p)
-        sol = integrate_phase(STANCE, _with_ledger(xs_land, fl.x[8:]), p, options.stance)
+        sol = integrate_phase(STANCE, _with_ledger(xs_land, fl.x[8:]), p, options.stance,
+                              max_time=cap_st)
         st_status = jnp.where(
             sol.status == Status.OK,
             jnp.where(sol.event == 0, Status.OK, Status.FELL),
@@ -283,7 +298,7 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS) -
     # successive midstance contact points: 0 and y_c − R θ_C at landing (eq 66's origin)
     shift = xs_land[0] - p.R * xs_land[1]
     gravity_work = shift * jnp.sin(p.gamma)
-    acc = st.x[8:]
+    acc = st.x[8:] if options.ledger else jnp.full(N_LEDGER, jnp.nan, dtype=x.dtype)
     spring0 = 0.5 * p.K_leg * (xs0[3] - dyn.leg_free_length(xs0[1], p)) ** 2
     energy = {
         "gravity": gravity_work,

@@ -156,6 +156,23 @@ def test_no_event_when_max_time_too_short():
     np.testing.assert_allclose(np.asarray(s.x), [2.0 - 0.5, -1.0], atol=1e-13)  # state at t = 1
 
 
+def test_traced_max_time_caps_each_lane():
+    """A traced per-lane cap: 0 takes no step, a cap before the event stops there (state =
+    the free fall at the cap's last whole step), a cap after it changes nothing."""
+    xs = jnp.array([[2.0, 0.0]] * 3)
+    t_fall = fall_time(2.0, 0.0, 1.0)  # 2.0
+    caps = jnp.array([0.0, 1.0, 3.0])
+    capped = jax.jit(jax.vmap(lambda x, c: integrate_phase(BALL, x, 1.0, BALL_OPTS,
+                                                            max_time=c)))(xs, caps)
+    free = jax.jit(lambda x: integrate_phase(BALL, x, 1.0, BALL_OPTS))(xs[0])
+    assert np.asarray(capped.status).tolist() == [Status.NO_EVENT, Status.NO_EVENT, Status.OK]
+    assert np.asarray(capped.num_steps).tolist() == [0, 10, int(free.num_steps)]
+    np.testing.assert_allclose(np.asarray(capped.x[1]), [2.0 - 0.5, -1.0], atol=1e-13)
+    np.testing.assert_allclose(float(capped.t[2]), t_fall, rtol=1e-13)
+    # (vmapped vs unbatched: equal up to rounding of the located zero, ~1e-33 here)
+    np.testing.assert_allclose(np.asarray(capped.x[2]), np.asarray(free.x), atol=1e-15)
+
+
 def test_nonfinite_status():
     blow = Phase(lambda x, a: jnp.stack([x[0] ** 2, 0.0 * x[1]]), lambda x, a: jnp.stack([x[1]]),
                  (-1,), "blow-up")

@@ -1,0 +1,150 @@
+"""The work-queue driver behind ``find_cycle``: worker threads, lanes handed from finished
+problems to new ones, interruption, warm starts from converged neighbours.
+
+Independent yardsticks: ``jit(solve_cycle)`` per element (the same Newton iteration as one
+``lax.while_loop``, no queue), the same batch solved with one worker, and a cold start.
+All batches here use ``chunk_size=2`` so that one compiled Newton step (2 lanes) serves them
+all, the same one as the session's ``conservative_cycles`` fixture (4 sets, 2 workers).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import jaxgait
+from jaxgait import running as R
+from jaxgait.running import _api
+from jaxgait.running._stride import StrideOptions
+
+from running_helpers import stack_params
+
+#: a K_hip sweep of the default biped plus two sets that fail (stiff hip: Newton leaves the
+#: half-scissor basin; a leg too soft to bounce), so finished lanes leave at different times
+SWEEP = [{"K_hip": k} for k in (0.16, 0.18, 0.2, 0.22, 0.24, 0.26)] + [
+    {"K_hip": 3.0}, {"K_leg": 0.5}]
+
+
+def _solve(params, **kw):
+    return R.find_cycle(params, 0.45, chunk_size=2, progress=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    params = stack_params(SWEEP)
+    return params, _solve(params, workers=2)
+
+
+def test_queue_has_successes_and_failures(sweep):
+    _, sol = sweep
+    status = np.asarray(sol.status)
+    assert (status[:6] == 0).all(), jaxgait.status_words(status)
+    assert (status[6:] != 0).all(), jaxgait.status_words(status)
+
+
+def test_one_worker_gives_the_same_cycles(sweep):
+    """Which problems share a vmapped call, and in which order they are taken, differs with
+    the worker count; each lane's arithmetic does not (tolerance: bitwise up to 1e-13)."""
+    params, sol = sweep
+    one = _solve(params, workers=1)
+    np.testing.assert_array_equal(np.asarray(one.status), np.asarray(sol.status))
+    np.testing.assert_array_equal(np.asarray(one.iterations), np.asarray(sol.iterations))
+    ok = np.asarray(sol.status) == 0
+    for a, b in ((one.state, sol.state), (one.gamma, sol.gamma), (one.jacobian, sol.jacobian),
+                 (one.stride.energy["closure"], sol.stride.energy["closure"])):
+        np.testing.assert_allclose(np.asarray(a)[ok], np.asarray(b)[ok], rtol=0, atol=1e-13)
+
+
+def test_queue_equals_while_loop_solve(sweep, solve_fn):
+    """``find_cycle`` (host-driven steps) vs ``jit(solve_cycle)`` (one while loop) on the
+    converged elements: same iterations, same cycle to 1e-12, same energy ledger."""
+    params, sol = sweep
+    for i in (0, 3, 5):
+        p = R.RunningParams.create(**SWEEP[i])
+        ref = solve_fn(np.array([0.45, np.pi - 0.45, 1.6, -1.6, 0.8]), 0.0, p)
+        assert int(ref.status) == int(sol.status[i]) == 0
+        assert int(ref.iterations) == int(sol.iterations[i])
+        np.testing.assert_allclose(np.asarray(sol.state[i]), np.asarray(ref.state), atol=1e-12)
+        np.testing.assert_allclose(float(sol.stride.energy["thrust"][i]),
+                                   float(ref.stride.energy["thrust"]), atol=1e-12)
+
+
+def test_energy_ledger_is_reattached(sweep):
+    """Newton iterates without the ledger; the reported stride has it back (closure ~0)."""
+    _, sol = sweep
+    closure = np.asarray(sol.stride.energy["closure"])[:6]
+    assert np.all(np.abs(closure) < 1e-9), closure
+
+
+def test_stride_without_ledger_has_the_same_motion(stride_fn):
+    import jax
+
+    x = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])
+    p = R.RunningParams.create(d_hip=0.05, d_leg=0.1)
+    with_ = stride_fn(x, p)
+    without = jax.jit(lambda x, p: R.stride(x, p, StrideOptions(ledger=False)))(x, p)
+    np.testing.assert_array_equal(np.asarray(without.state), np.asarray(with_.state))
+    assert np.isnan(float(without.energy["hip_damping"]))
+    assert float(with_.energy["hip_damping"]) < 0  # the damper took energy out
+    assert float(without.energy["landing_impulse"]) == float(with_.energy["landing_impulse"])
+
+
+class _SlowSteps:
+    """Wraps the driver's executables so every Newton step takes ≥ 50 ms."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def get(self, name, *a):
+        import time
+
+        f = self.inner.get(name, *a)
+        if name != "step":
+            return f
+
+        def slow(*args):
+            time.sleep(0.05)
+            return f(*args)
+
+        return slow
+
+
+class _InterruptingBar:
+    def __init__(self, *a, **k):
+        pass
+
+    def update(self, k):
+        raise KeyboardInterrupt  # Ctrl-C as soon as the first cycle is reported
+
+    def close(self):
+        pass
+
+
+def test_interrupt_keeps_what_was_solved(sweep, monkeypatch):
+    params, full = sweep
+    monkeypatch.setattr(_api, "_EXECUTABLES", _SlowSteps(_api._EXECUTABLES))
+    monkeypatch.setattr(_api, "progress_bar", _InterruptingBar)
+    with pytest.warns(UserWarning, match="interrupted"):
+        sol = R.find_cycle(params, 0.45, chunk_size=2, workers=1, progress=True)
+    status = np.asarray(sol.status)
+    stopped = status == jaxgait.Status.INTERRUPTED
+    assert 0 < stopped.sum() < len(status)
+    kept = ~stopped
+    np.testing.assert_array_equal(status[kept], np.asarray(full.status)[kept])
+    np.testing.assert_allclose(np.asarray(sol.state)[kept], np.asarray(full.state)[kept],
+                               atol=1e-13)
+    assert np.all(np.isnan(np.asarray(sol.state)[stopped]))
+
+
+def test_warm_start_finds_the_same_cycles_in_fewer_iterations():
+    """A fine K_hip sweep, 12 sets, one worker with 2 lanes: the pool holds 8 problems, so
+    the last 4 join after some have converged and start from a neighbour's cycle."""
+    k_hip = np.linspace(0.17, 0.23, 12)
+    params = R.RunningParams.create(K_hip=k_hip)
+    cold = _solve(params, workers=1)
+    warm = _solve(params, workers=1, warm_start=True)
+    assert np.all(np.asarray(cold.status) == 0) and np.all(np.asarray(warm.status) == 0)
+    np.testing.assert_allclose(np.asarray(warm.state), np.asarray(cold.state), atol=1e-9)
+    np.testing.assert_allclose(np.asarray(warm.gamma), np.asarray(cold.gamma), atol=1e-9)
+    late = slice(8, 12)
+    assert np.all(np.asarray(warm.iterations)[late] < np.asarray(cold.iterations)[late]), (
+        np.asarray(warm.iterations), np.asarray(cold.iterations))
