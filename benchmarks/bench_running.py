@@ -7,8 +7,9 @@ What is timed (library default :class:`StrideOptions`, compile excluded and repo
   state; batch 1 calls the unbatched jitted function, the others ``jit(vmap(·))``;
 - steady cycles with eigenvalues (``find_cycle``: work queue over worker threads, default
   guess) at batch 10,000 (and 1) — with the library defaults, with ``warm_start`` (sweeps:
-  start from the nearest converged neighbour), and with the RK stages unrolled
-  (``scan_stages=False``; run with the persistent compile cache off, see ``PhaseOptions``);
+  start from the nearest converged neighbour), and (``--unrolled``) with the RK stages
+  unrolled (``scan_stages=False``; run with the persistent compile cache off, see
+  ``PhaseOptions``);
 - the baseline a Python user would write (``_baseline_scipy.py``): ``solve_ivp`` with events
   on independently derived NumPy equations of motion (or the library's closed forms under
   ``jax.jit``, whichever is faster), a forward-difference Jacobian (6 strides), Newton on
@@ -292,6 +293,8 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=10_000, help="batch of steady cycles")
     ap.add_argument("--chunk-size", type=int, default=128, help="find_cycle lanes per worker")
     ap.add_argument("--baseline-cycles", type=int, default=4)
+    ap.add_argument("--unrolled", action="store_true",
+                    help="also time cycles with the RK stages unrolled (scan_stages=False)")
     ap.add_argument("--profile", action="store_true",
                     help="also profile one chunk of the vmapped while-loop Newton (solve_cycle)")
     ap.add_argument("--out", default=None)
@@ -349,10 +352,10 @@ def main() -> None:
     unrolled = dataclasses.replace(
         opts, flight=dataclasses.replace(opts.flight, scan_stages=False),
         stance=dataclasses.replace(opts.stance, scan_stages=False))
-    variants = [("default", opts, False), ("warm start", opts, True),
-                ("unrolled stages", unrolled, False), ("unrolled + warm start", unrolled, True)]
-    if a.quick:
-        variants = variants[:2]
+    variants = [("default", opts, False), ("warm start", opts, True)]
+    if a.unrolled:
+        variants += [("unrolled stages", unrolled, False),
+                     ("unrolled + warm start", unrolled, True)]
     cyc_rows = []
     sol_big = None
     for label, vopts, warm in variants:

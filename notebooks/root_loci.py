@@ -99,5 +99,27 @@ for name, fam in [("K_hip", fam_k), ("θ_CT", fam_th), ("d_leg (K_hip=0.3)", fam
     print(f"{name:18s} stable for {rng}")
 
 # %% [markdown]
-# Friction (μ) is not yet in the model (finite friction is a separate issue), so its root
-# locus (figures 18–19) is not shown here.
+# ## Friction (figures 18–19)
+# With finite μ the foot slides after touchdown (no landing impulse is possible), then sticks
+# — or slips again — before take-off; the cycle gains a sixth take-off variable (the foot's
+# sliding speed) and a "slip" mode.  Pseudo-arclength continuation in μ takes tiny steps here
+# (the stick/slip switches make the stride map only piecewise smooth), so this locus is a
+# sweep: `find_cycle` over a batch of μ values, each set warm-started from the cycle of its
+# nearest converged neighbour.  Mode labels are each point's own (not tracked).
+
+# %%
+mus = np.linspace(0.25, 0.7, 8)
+guess = np.r_[np.asarray(cyc.state), 0.0]  # the zero-slip cycle, no slip at take-off
+fric = find_cycle(RunningParams.create(mu=mus), guess=guess, warm_start=True)
+print(dict(zip(np.round(mus, 3), jaxgait.status_words(fric.status))))
+print("slip sequences:", [jaxgait.running.slip_sequence_string(q)
+                          for q in np.asarray(fric.stride.slip_sequence)])
+ok = np.asarray(fric.status) == 0
+fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+plot_root_locus(mus[ok], np.asarray(fric.modes.eigenvalues)[ok],
+                np.asarray(fric.modes.labels)[ok], param_name="μ", ax=ax[0])
+ax[1].plot(mus[ok], np.asarray(fric.gamma)[ok], "o-")
+ax[1].set_xlabel("μ"); ax[1].set_ylabel("slope γ = specific resistance");
+print("largest non-speed |z| per μ:",
+      np.round(np.where(np.asarray(fric.modes.labels) != 0,
+                        np.abs(np.asarray(fric.modes.eigenvalues)), 0).max(axis=1), 3))

@@ -76,7 +76,8 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     - ``warm_start``: for sweeps.  A set that starts after others have converged starts
       from the cycle of its nearest converged neighbour (distance over the parameters and
       θ_CT that vary in the batch, each scaled by its range) instead of ``guess``; if that
-      fails it is solved again from ``guess``.  Fewer Newton iterations, but each result
+      fails (or has not converged after ``WARM_TRIALS`` = 6 Newton trials) it is solved
+      again from ``guess``.  Fewer Newton iterations, but each result
       then depends on the batch it was solved in (a neighbour's family may be found where
       ``guess`` would have found another), so the default is off.
     - ``progress``: show a progress bar (default: for more than one set).
@@ -164,6 +165,11 @@ class _Executables:
 
 
 _EXECUTABLES = _Executables()
+#: Newton trials a warm start (from a converged neighbour's cycle) gets before the set is
+#: solved again from its own guess; warm starts that work converge in 3–5.
+WARM_TRIALS = 6
+#: jitted so that its shape inference (a trace of the stride + Jacobian) runs once per options
+_newton_init = jax.jit(newton_init, static_argnames=("stride_options",))
 
 
 def _take(leaves, idx):
@@ -191,7 +197,7 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     p_leaves, p_def = jax.tree.flatten(jax.tree.map(np.asarray, pb))
     p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
     one = jax.tree.unflatten(p_def, [a[0] for a in p_leaves])
-    template = jax.tree.map(np.asarray, newton_init(g[0], gam[0], one, stride_options))
+    template = jax.tree.map(np.asarray, _newton_init(g[0], gam[0], one, stride_options))
     c_leaves, c_def = jax.tree.flatten(template)
     carry = jax.tree.unflatten(c_def, [np.array(np.broadcast_to(a, (n,) + a.shape))
                                        for a in c_leaves])
@@ -270,6 +276,13 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
                 with lock:
                     for a, b in zip(carry, out):
                         a[idx] = b
+                    # a neighbour's cycle that does not converge within WARM_TRIALS trials
+                    # is a poor guess: start afresh from the set's own
+                    slow = idx[warm[idx] & ~carry[leaf["done"]][idx]
+                               & (carry[leaf["k"]][idx] >= WARM_TRIALS)]
+                    for a, b in zip(carry, cold):
+                        a[slow] = b[slow]
+                    warm[slow] = False
                     fin = idx[carry[leaf["done"]][idx]]
                     ok = ((carry[leaf["status"]][fin] == Status.OK)
                           & (carry[leaf["res_status"]][fin] == Status.OK))
