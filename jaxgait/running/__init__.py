@@ -10,6 +10,10 @@ from ._api import find_cycle as find_cycle
 from ._api import stride_trajectory as stride_trajectory
 from ._cycle import CycleSolution as CycleSolution
 from ._cycle import NewtonOptions as NewtonOptions
+from ._cycle import NewtonState as NewtonState
+from ._cycle import newton_finish as newton_finish
+from ._cycle import newton_init as newton_init
+from ._cycle import newton_step as newton_step
 from ._cycle import paper_guess as paper_guess
 from ._cycle import solve_cycle as solve_cycle
 from ._cycle import stride_and_jacobian as stride_and_jacobian
