@@ -219,7 +219,10 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     taken = np.zeros(n, bool)
     in_pool = np.zeros(n, bool)
     next_new = [0]
-    pool_size = min(n, 4 * workers * lanes)
+    # a large pool lets a worker find problems of similar cost (10,000 random bipeds on 2
+    # cores: 72 s with 4× the lanes of all workers, 63 s with 16×, 61 s with all at once),
+    # while problems still finish throughout (progress, interruption, warm starts)
+    pool_size = min(n, 16 * workers * lanes)
     lock = threading.Lock()
     stop = threading.Event()
     errors = []

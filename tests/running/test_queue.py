@@ -136,15 +136,15 @@ def test_interrupt_keeps_what_was_solved(sweep, monkeypatch):
 
 
 def test_warm_start_finds_the_same_cycles_in_fewer_iterations():
-    """A fine K_hip sweep, 12 sets, one worker with 2 lanes: the pool holds 8 problems, so
-    the last 4 join after some have converged and start from a neighbour's cycle."""
-    k_hip = np.linspace(0.17, 0.23, 12)
+    """A fine K_hip sweep, 40 sets, one worker with 2 lanes: the pool holds 32 problems, so
+    the last 8 join after some have converged and start from a neighbour's cycle."""
+    k_hip = np.linspace(0.17, 0.23, 40)
     params = R.RunningParams.create(K_hip=k_hip)
     cold = _solve(params, workers=1)
     warm = _solve(params, workers=1, warm_start=True)
     assert np.all(np.asarray(cold.status) == 0) and np.all(np.asarray(warm.status) == 0)
     np.testing.assert_allclose(np.asarray(warm.state), np.asarray(cold.state), atol=1e-9)
     np.testing.assert_allclose(np.asarray(warm.gamma), np.asarray(cold.gamma), atol=1e-9)
-    late = slice(8, 12)
+    late = slice(32, 40)
     assert np.all(np.asarray(warm.iterations)[late] < np.asarray(cold.iterations)[late]), (
         np.asarray(warm.iterations), np.asarray(cold.iterations))
