@@ -267,11 +267,11 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
                     continue
                 idx, size = got
                 pad = np.concatenate([idx, np.full(size - len(idx), idx[0])])
-                c_in = [a[pad] for a in carry]
+                c_in = _take(carry, pad)
                 if len(idx) < size:
                     c_in[leaf["done"]][len(idx):] = True  # idle lanes take no steps
                 c_tree = jax.tree.unflatten(c_def, c_in)
-                p_tree = jax.tree.unflatten(p_def, [a[pad] for a in p_leaves])
+                p_tree = jax.tree.unflatten(p_def, _take(p_leaves, pad))
                 step = _EXECUTABLES.get("step", size, stride_options, newton, (c_tree, p_tree))
                 m = len(idx)
                 out = [np.asarray(b)[:m] for b in jax.tree.leaves(step(c_tree, p_tree))]
@@ -279,23 +279,21 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
                 with lock:
                     for a, b in zip(carry, out):
                         a[idx] = b
-                    # a neighbour's cycle that does not converge within WARM_TRIALS trials
-                    # is a poor guess: start afresh from the set's own
-                    slow = idx[warm[idx] & ~carry[leaf["done"]][idx]
-                               & (carry[leaf["k"]][idx] >= WARM_TRIALS)]
+                    d = carry[leaf["done"]][idx]
+                    ok = (d & (carry[leaf["status"]][idx] == Status.OK)
+                          & (carry[leaf["res_status"]][idx] == Status.OK))
+                    # a neighbour's cycle that fails, or has not converged within
+                    # WARM_TRIALS trials, is a poor guess: start afresh from the set's own
+                    restart = warm[idx] & ((d & ~ok) | (~d & (carry[leaf["k"]][idx]
+                                                               >= WARM_TRIALS)))
+                    again = idx[restart]
                     for a, b in zip(carry, cold):
-                        a[slow] = b[slow]
-                    warm[slow] = False
-                    fin = idx[carry[leaf["done"]][idx]]
-                    ok = ((carry[leaf["status"]][fin] == Status.OK)
-                          & (carry[leaf["res_status"]][fin] == Status.OK))
-                    again = warm[fin] & ~ok  # a neighbour's cycle failed: start afresh
-                    for a, b in zip(carry, cold):
-                        a[fin[again]] = b[fin[again]]
-                    warm[fin[again]] = False
-                    converged[fin[~again & ok]] = True
-                    done[fin[~again]] = True
-                    in_pool[fin[~again]] = False
+                        a[again] = b[again]
+                    warm[again] = False
+                    fin = d & ~restart
+                    converged[idx[fin & ok]] = True
+                    done[idx[fin]] = True
+                    in_pool[idx[fin]] = False
                     taken[idx] = False
         except BaseException as e:  # noqa: BLE001 - re-raised in the calling thread
             errors.append(e)
@@ -322,8 +320,7 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
         bar.close()
     if errors:
         raise errors[0]
-    return _finish_all(carry, c_def, p_leaves, p_def, done, stride_options, lanes,
-                       workers), done
+    return _finish_all(carry, c_def, p_leaves, p_def, done, stride_options, lanes), done
 
 
 def _features(p_leaves, theta):
@@ -347,7 +344,7 @@ class _Marker:
     pass
 
 
-def _finish_all(results, c_def, p_leaves, p_def, done, stride_options, lanes, workers):
+def _finish_all(results, c_def, p_leaves, p_def, done, stride_options, lanes):
     """:func:`newton_finish` over the solved lanes in chunks; lanes never solved
     (interrupted) are NaN with status ``INTERRUPTED``."""
     n = done.shape[0]
