@@ -28,6 +28,7 @@ class Status(enum.IntEnum):
     MAX_SWITCHES = 11  #: too many stick/slip switches in one stance
     NO_CYCLE = 12  #: a model-level solve established that no cycle exists
     INTERRUPTED = 13  #: not computed: the run was interrupted before this element
+    RUNNING = 14  #: a phase or stride paused by its step budget, to be resumed by the caller
 
 
 _MESSAGES = {
@@ -49,6 +50,7 @@ _MESSAGES = {
     Status.MAX_SWITCHES: "too many stick/slip switches within one stance",
     Status.NO_CYCLE: "no cycle exists for these parameters",
     Status.INTERRUPTED: "interrupted: the run was stopped before this element was computed",
+    Status.RUNNING: "running: the integration was paused by its step budget (resume it)",
 }
 
 #: codes after which the numbers of a stride cannot be trusted.  SWING_CLEARANCE and

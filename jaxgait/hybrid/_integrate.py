@@ -170,25 +170,31 @@ def _event_state(phase, rk, x_k, args, s_bar, i):
 
 
 def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions(), *,
-                    record: bool = False, max_time=None):
+                    record: bool = False, max_time=None, max_steps=None):
     """Integrate one phase from ``x0`` until its first guard event.
 
     **Arguments:** ``phase`` (:class:`Phase`), ``x0`` state array, ``args`` any pytree passed
     to the vector field and guards, ``options`` (:class:`PhaseOptions`), ``record`` to also
     return every step (for plots; returns a :class:`PhaseTrajectory`), ``max_time`` an
     optional traced cap on the duration, below ``options.max_time`` (per lane under ``vmap``:
-    a lane given 0 takes no step; the loop then ends with the slowest lane still running).
+    a lane given 0 takes no step; the loop then ends with the slowest lane still running),
+    ``max_steps`` an optional traced step budget for this call: a phase that has neither
+    fired a guard nor reached ``max_time`` after ``max_steps`` steps pauses with status
+    ``RUNNING``, ``x`` the state after its last step and ``t = max_steps·dt``.  Calling
+    again from that ``x`` with ``max_time`` reduced by ``t`` continues the same fixed-step
+    integration exactly (the method is one-step), so a batch can advance every lane a few
+    steps at a time instead of waiting for its slowest lane.
 
     **Returns:** :class:`PhaseSolution` with the event state, the duration (exactly
     differentiable, event-time sensitivity included), the guard index and a status:
     ``OK`` when a guard fired, ``NO_EVENT`` when ``max_time`` was reached, ``NONFINITE`` when the
-    state or a guard became non-finite.
+    state or a guard became non-finite, ``RUNNING`` when the step budget ran out first.
 
     Under ``vmap`` the loop runs until the slowest lane finishes; finished lanes are frozen.
     """
     rk = options.rk
     h = jnp.asarray(options.dt, dtype=jnp.result_type(x0, float))
-    max_steps = options.max_steps
+    n_max = options.max_steps
     directions = phase.directions
     g_init = phase.guards(x0, args)
     if g_init.ndim != 1 or g_init.shape[0] != len(directions):
@@ -197,14 +203,20 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
             f"got {g_init.shape}")
 
     if max_time is None:
-        step_cap = max_steps
+        step_cap = n_max
     else:
         cap = jnp.clip(jnp.asarray(max_time, h.dtype), 0.0, options.max_time)
         step_cap = jnp.ceil(cap / h - 1e-9).astype(jnp.int32)
+    if max_steps is None:
+        budget = step_cap
+    else:
+        if record:
+            raise ValueError("integrate_phase: record=True does not take a step budget")
+        budget = jnp.minimum(step_cap, jnp.asarray(max_steps, jnp.int32))
 
     def cond(carry):
         k, x, g, done, *_ = carry
-        return (~done) & (k < step_cap)
+        return (~done) & (k < budget)
 
     def body(carry):
         k, x, g, done, fired_mask, g_next, *rec = carry
@@ -226,8 +238,8 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     zeros_mask = jnp.zeros(len(directions), dtype=bool)
     init = [jnp.asarray(0), x0, g_init, jnp.asarray(False), zeros_mask, g_init]
     if record:
-        xs = jnp.full((max_steps + 1,) + x0.shape, jnp.nan, dtype=x0.dtype).at[0].set(x0)
-        ts = jnp.arange(max_steps + 1, dtype=h.dtype) * h
+        xs = jnp.full((n_max + 1,) + x0.shape, jnp.nan, dtype=x0.dtype).at[0].set(x0)
+        ts = jnp.arange(n_max + 1, dtype=h.dtype) * h
         init += [ts, xs]
     out = lax.while_loop(cond, body, tuple(init))
     k, x_k, g_k, stopped, crossed, g_next = out[:6]
@@ -250,9 +262,11 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     x_end = jnp.where(event_found, x_event, x_k)
     t_end = k * h + s_star
 
+    paused = finite_state & ~stopped & (k < step_cap)
     status = jnp.where(
         event_found, Status.OK,
-        jnp.where(finite_state & ~stopped, Status.NO_EVENT, Status.NONFINITE))
+        jnp.where(finite_state & ~stopped,
+                  jnp.where(paused, Status.RUNNING, Status.NO_EVENT), Status.NONFINITE))
     status = jnp.where(event_found & ~jnp.all(jnp.isfinite(x_end)), Status.NONFINITE, status)
     sol = PhaseSolution(x=x_end, t=t_end, event=jnp.where(event_found, event, -1),
                         status=status.astype(jnp.int32), num_steps=k)

@@ -32,6 +32,9 @@ from ._stride import FRICTION_OPTIONS as FRICTION_OPTIONS
 from ._stride import StrideResult as StrideResult
 from ._friction import slip_sequence_string as slip_sequence_string
 from ._stride import stride as stride
+from ._stride import StrideProgress as StrideProgress
+from ._stride import advance_stride as advance_stride
+from ._stride import stride_start as stride_start
 from ._family import CONTINUABLE as CONTINUABLE
 from ._family import GaitFamily as GaitFamily
 from ._family import family_problem as family_problem

@@ -69,9 +69,10 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
       every ``mu`` is infinite, else the finite-friction model with 6 take-off variables
       ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)``).
     - ``chunk_size``: lanes per worker (at most; small batches round up to a power of two).
-      Each worker iterates one Newton trial (stride + Jacobian) on all its lanes at a time,
-      and a lane that finishes takes the next unsolved set, so the batch is never held to
-      its slowest member.  One compiled function per lane count is reused.
+      Each worker advances the Newton trial strides (with Jacobians) of all its lanes by
+      one phase at a time, a few steps per lane; a lane that finishes takes the next
+      unsolved set, so the batch is never held to its slowest member.  One compiled
+      function per lane count and phase is reused.
     - ``workers``: threads, each with its own lanes (default: the CPU count, at most 8).
     - ``warm_start``: for sweeps.  A set that starts after others have converged starts
       from the cycle of its nearest converged neighbour (distance over the parameters and
@@ -152,12 +153,17 @@ class _Executables:
         self._lock = threading.Lock()
         self._cache = {}
 
-    def get(self, name, lanes, stride_options, newton, example):
-        key = (name, lanes, stride_options, newton)
+    def get(self, name, lanes, stride_options, newton, example, phases=None):
+        """``phases``: the step restricted to those phases with a per-lane step budget (a
+        third argument); ``None``: whole trials."""
+        key = (name, lanes, stride_options, newton, phases)
         with self._lock:
             if key not in self._cache:
-                if name == "step":
+                if name == "step" and phases is None:
                     fn = lambda c, p: newton_step(c, p, stride_options, newton)  # noqa: E731
+                elif name == "step":
+                    fn = lambda c, p, b: newton_step(c, p, stride_options, newton,  # noqa: E731
+                                                     b, phases)
                 else:
                     fn = lambda c, p: newton_finish(c, p, stride_options)  # noqa: E731
                 self._cache[key] = jax.jit(jax.vmap(fn)).lower(*example).compile()
@@ -168,8 +174,32 @@ _EXECUTABLES = _Executables()
 #: Newton trials a warm start (from a converged neighbour's cycle) gets before the set is
 #: solved again from its own guess; warm starts that work converge in 3–5.
 WARM_TRIALS = 6
+FLIGHT_ONLY, STANCE_ONLY = ("flight",), ("stance",)
+#: step budget of a lane's call in a phase: the phase's steps in its best stride so far
+#: (less those already taken) + 1, NEW_BUDGET in a first trial, doubled at each further call
+#: in the same phase — so a call waits little for a lane whose trial runs longer than the
+#: others, and that lane comes back with the long ones
+NEW_BUDGET = 8
+
+
+def _budget(expected, k, pauses):
+    b = np.where(k > 0, np.ceil(expected) + 1, NEW_BUDGET) * 2.0 ** np.minimum(pauses, 6)
+    return np.clip(b, 1, 1e6).astype(np.int32)
 #: jitted so that its shape inference (a trace of the stride + Jacobian) runs once per options
 _newton_init = jax.jit(newton_init, static_argnames=("stride_options",))
+
+
+def _densest(cost, size):
+    """Indices of ``size`` problems of similar cost: the window of the cost-sorted problems
+    in which the most of the call's work is useful (Σ cost / (size × max cost) largest; a
+    vmapped loop runs every lane for its costliest lane's steps)."""
+    order = np.argsort(cost, kind="stable")
+    if len(order) <= size:
+        return order
+    c = cost[order] + 1.0
+    sums = np.convolve(c, np.ones(size), "valid")
+    start = int(np.argmax(sums / c[size - 1:]))
+    return order[start:start + size]
 
 
 def _take(leaves, idx):
@@ -181,18 +211,27 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     """Solve ``n`` cycles with ``workers`` threads sharing one pool of unsolved problems.
 
     Every problem's Newton carry lives in host arrays.  A worker takes ``lanes`` problems
-    from the pool, applies one :func:`newton_step` (stride + Jacobian) to them in one
-    ``vmap``ped call and puts them back; finished ones leave the pool and new ones join it.
-    So no lane idles while others converge (a ``vmap``ped ``while_loop`` runs every lane to
-    the slowest one's iteration count), and since a batched integration runs until its
-    longest stride ends, a worker takes problems whose last strides took similar numbers of
-    steps.  Calls shrink to an eighth of the lanes when the pool runs low.  XLA releases the
-    GIL, so the threads run on separate cores.  With ``warm_start`` a problem joining the
-    pool starts from its nearest converged neighbour's cycle (and from its own guess again
-    if that fails).  **Returns** ``(CycleSolution of numpy arrays, done)``.
+    from the pool, advances their Newton trial strides (with Jacobians) in one ``vmap``ped
+    call of :func:`newton_step` and puts them back; finished ones leave the pool and new
+    ones join it, so no lane idles while others converge.  A ``vmap``ped integration runs
+    until its longest lane ends, so each call advances *one phase* (flight or stance) of its
+    lanes by a per-lane step budget (the steps that phase took in the lane's best stride,
+    + 1; doubled each time it runs out — the stride pauses and resumes exactly, see
+    :func:`~jaxgait.running.advance_stride`), and takes the lanes whose budgets make the
+    most of the call's steps useful (:func:`_densest`).  Calls shrink to an eighth of the
+    lanes when the pool runs low; a single lane runs whole trials.  XLA releases the GIL, so
+    the threads run on separate cores; the calling thread finishes solved problems
+    (:func:`newton_finish`: ledger, eigenvalues) while they go on.  With ``warm_start`` a
+    problem joining the pool starts from its nearest converged neighbour's cycle (and from
+    its own guess again if that fails).  **Returns** ``(CycleSolution of numpy arrays,
+    done)``.
     """
     n = g.shape[0]
     lanes = _bucket(-(-n // workers), chunk_size)
+    # calls advance one phase of their lanes' trial strides by a step budget per lane, then
+    # the lanes are regrouped; a single lane waits for nobody and runs whole trials
+    split = lanes > 1
+    pauses = np.zeros(n, np.int32)
     small = lanes // 8 if lanes >= 64 else lanes
     p_leaves, p_def = jax.tree.flatten(jax.tree.map(np.asarray, pb))
     p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
@@ -208,6 +247,8 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     leaf["res_status"] = _leaf_index(carry, lambda c: c.res.status)
     leaf["tau_b"] = _leaf_index(carry, lambda c: c.res.tau_b)
     leaf["tau_c"] = _leaf_index(carry, lambda c: c.res.tau_c)
+    leaf["stage"] = _leaf_index(carry, lambda c: c.progress.stage)
+    leaf["t"] = _leaf_index(carry, lambda c: c.progress.t)
     carry = jax.tree.leaves(carry)
     cold = [a.copy() for a in carry]
     warm = np.zeros(n, bool)
@@ -228,11 +269,16 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     errors = []
 
     def expected_steps(idx):
-        """Steps of the best stride so far (0 before the first trial)."""
+        """Steps left in the trial stride, if it is like the best stride so far (0 before
+        the first trial)."""
         k = carry[leaf["k"]][idx]
-        tb, tc = carry[leaf["tau_b"]][idx], carry[leaf["tau_c"]][idx]
-        est = np.ceil(tb / dt_fl) + np.ceil(tc / dt_st)
-        return np.where((k > 0) & np.isfinite(est), est, 0.0)
+        fl = np.ceil(carry[leaf["tau_b"]][idx] / dt_fl)
+        st = np.ceil(carry[leaf["tau_c"]][idx] / dt_st)
+        stage, t = carry[leaf["stage"]][idx], carry[leaf["t"]][idx]
+        est = np.where(stage == 2, st - t / dt_st, np.where(stage == 1, fl - t / dt_fl, fl))
+        if not split:
+            est = fl + st
+        return np.where((k > 0) & np.isfinite(est), np.maximum(est, 0.0), 0.0)
 
     def take():
         with lock:
@@ -249,11 +295,22 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
             free = np.nonzero(in_pool & ~taken)[0]
             if len(free) == 0:
                 return None
+            phases = None
+            if split:
+                # one phase per call, the one with more problems waiting for it
+                stance = carry[leaf["stage"]][free] == 2
+                phases = STANCE_ONLY if 2 * stance.sum() > len(free) else FLIGHT_ONLY
+                free = free[stance] if phases == STANCE_ONLY else free[~stance]
             size = lanes if len(free) > small else small
             # the cheapest first: problems of similar cost travel together
-            idx = free[np.argsort(expected_steps(free), kind="stable")[:size]]
+            cost = expected_steps(free)
+            budget = None
+            if split:
+                cost = budget = _budget(cost, carry[leaf["k"]][free], pauses[free])
+            order = _densest(cost, size)
+            idx = free[order]
             taken[idx] = True
-            return idx, size
+            return idx, size, phases, None if budget is None else budget[order]
 
     def work():
         try:
@@ -265,20 +322,27 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
                             return
                     time.sleep(0.002)  # the other worker holds the rest
                     continue
-                idx, size = got
+                idx, size, phases, budget = got
                 pad = np.concatenate([idx, np.full(size - len(idx), idx[0])])
                 c_in = _take(carry, pad)
                 if len(idx) < size:
                     c_in[leaf["done"]][len(idx):] = True  # idle lanes take no steps
                 c_tree = jax.tree.unflatten(c_def, c_in)
                 p_tree = jax.tree.unflatten(p_def, _take(p_leaves, pad))
-                step = _EXECUTABLES.get("step", size, stride_options, newton, (c_tree, p_tree))
+                args = (c_tree, p_tree)
+                if split:
+                    args += (np.concatenate([budget, np.zeros(size - len(idx), np.int32)]),)
+                step = _EXECUTABLES.get("step", size, stride_options, newton, args, phases)
                 m = len(idx)
-                out = [np.asarray(b)[:m] for b in jax.tree.leaves(step(c_tree, p_tree))]
+                out = [np.asarray(b)[:m] for b in jax.tree.leaves(step(*args))]
 
                 with lock:
+                    stage_before = carry[leaf["stage"]][idx].copy()
                     for a, b in zip(carry, out):
                         a[idx] = b
+                    same = carry[leaf["stage"]][idx] == np.where(stage_before == 0, 1,
+                                                                 stage_before)
+                    pauses[idx] = np.where(same, pauses[idx] + 1, 0)
                     d = carry[leaf["done"]][idx]
                     ok = (d & (carry[leaf["status"]][idx] == Status.OK)
                           & (carry[leaf["res_status"]][idx] == Status.OK))
@@ -301,26 +365,45 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
 
     threads = [threading.Thread(target=work, daemon=True) for _ in range(workers)]
     bar = progress_bar(None, desc="steady cycles", unit="cycle", disable=not show, total=n)
+    finisher = _Finisher(n, c_def, p_leaves, p_def, stride_options, lanes)
+    finished = np.zeros(n, bool)
+
+    def finish_some(at_least):
+        with lock:
+            ready = np.nonzero(done & ~finished)[0][:lanes]
+            if len(ready) < at_least:
+                return False
+            finished[ready] = True
+            c_in = _take(carry, ready)
+        finisher.run(ready, c_in)
+        return True
+
     try:
         for t in threads:
             t.start()
         shown = 0
         while any(t.is_alive() for t in threads):
-            for t in threads:
-                t.join(0.1)
+            # finish solved problems while the workers go on (a full call's worth at a time)
+            if not finish_some(lanes):
+                for t in threads:
+                    t.join(0.05)
             now = int(done.sum())
             if now > shown:
                 bar.update(now - shown)
                 shown = now
+        while finish_some(1):
+            pass
     except KeyboardInterrupt:
         stop.set()
         for t in threads:
             t.join()
+        while finish_some(1):
+            pass
     finally:
         bar.close()
     if errors:
         raise errors[0]
-    return _finish_all(carry, c_def, p_leaves, p_def, done, stride_options, lanes), done
+    return finisher.result(done, carry), done
 
 
 def _features(p_leaves, theta):
@@ -344,46 +427,52 @@ class _Marker:
     pass
 
 
-def _finish_all(results, c_def, p_leaves, p_def, done, stride_options, lanes):
-    """:func:`newton_finish` over the solved lanes in chunks; lanes never solved
-    (interrupted) are NaN with status ``INTERRUPTED``."""
-    n = done.shape[0]
-    idx_all = np.nonzero(done)[0]
-    chunks = [idx_all[i:i + lanes] for i in range(0, len(idx_all), lanes)]
+class _Finisher:
+    """:func:`newton_finish` over solved lanes, ``lanes`` at a time, as they come (the main
+    thread runs it while the workers go on stepping); lanes never solved (interrupted) are
+    NaN with status ``INTERRUPTED``.  One finishing call at a time: two threads running this
+    executable at once (it holds the LAPACK eigen-decomposition) deadlocked XLA:CPU once."""
 
-    def run(idx):
-        pad = np.concatenate([idx, np.full(lanes - len(idx), idx[0])])
-        c_tree = jax.tree.unflatten(c_def, _take(results, pad))
-        p_tree = jax.tree.unflatten(p_def, _take(p_leaves, pad))
-        fin = _EXECUTABLES.get("finish", lanes, stride_options, None, (c_tree, p_tree))
-        return idx, jax.tree.map(lambda a: np.asarray(a)[: len(idx)], fin(c_tree, p_tree))
+    def __init__(self, n, c_def, p_leaves, p_def, stride_options, lanes):
+        self.n, self.c_def, self.p_leaves, self.p_def = n, c_def, p_leaves, p_def
+        self.stride_options, self.lanes = stride_options, lanes
+        self.parts = []
 
-    if not chunks:  # nothing solved: shapes from one lane
-        chunks_out = []
-        shape = jax.eval_shape(lambda c, p: newton_finish(c, p, stride_options),
-                               jax.tree.unflatten(c_def, [a[0] for a in results]),
-                               jax.tree.unflatten(p_def, [a[0] for a in p_leaves]))
-        out = jax.tree.map(lambda s: np.zeros((n,) + s.shape, s.dtype), shape)
-    else:
-        # one after another: two threads running this executable at once (it holds the
-        # LAPACK eigen-decomposition) deadlocked XLA:CPU in a test; it is ~5 % of the work
-        chunks_out = [run(idx) for idx in chunks]
-        first = chunks_out[0][1]
-        out = jax.tree.map(lambda a: np.zeros((n,) + a.shape[1:], a.dtype), first)
-    o_leaves, o_def = jax.tree.flatten(out)
-    for idx, part in chunks_out:
-        for a, b in zip(o_leaves, jax.tree.leaves(part)):
-            a[idx] = b
-    missing = ~done
-    if missing.any():
-        for a in o_leaves:
-            a[missing] = np.nan if a.dtype.kind in "fc" else 0
-    out = jax.tree.unflatten(o_def, o_leaves)
-    if missing.any():
-        status = np.array(out.status)
-        status[missing] = int(Status.INTERRUPTED)
-        out = eqx.tree_at(lambda s: s.status, out, status)
-    return out
+    def run(self, idx, c_leaves):
+        """Finish problems ``idx`` whose Newton carries (leaves) are ``c_leaves``."""
+        lanes = self.lanes
+        pad = np.concatenate([np.arange(len(idx)), np.zeros(lanes - len(idx), int)])
+        c_tree = jax.tree.unflatten(self.c_def, _take(c_leaves, pad))
+        p_tree = jax.tree.unflatten(self.p_def, _take(self.p_leaves, idx[pad]))
+        fin = _EXECUTABLES.get("finish", lanes, self.stride_options, None, (c_tree, p_tree))
+        self.parts.append((idx, jax.tree.map(lambda a: np.asarray(a)[: len(idx)],
+                                             fin(c_tree, p_tree))))
+
+    def result(self, done, template):
+        n = self.n
+        if not self.parts:  # nothing solved: shapes from one lane
+            shape = jax.eval_shape(
+                lambda c, p: newton_finish(c, p, self.stride_options),
+                jax.tree.unflatten(self.c_def, [a[0] for a in template]),
+                jax.tree.unflatten(self.p_def, [a[0] for a in self.p_leaves]))
+            out = jax.tree.map(lambda s: np.zeros((n,) + s.shape, s.dtype), shape)
+        else:
+            out = jax.tree.map(lambda a: np.zeros((n,) + a.shape[1:], a.dtype),
+                               self.parts[0][1])
+        o_leaves, o_def = jax.tree.flatten(out)
+        for idx, part in self.parts:
+            for a, b in zip(o_leaves, jax.tree.leaves(part)):
+                a[idx] = b
+        missing = ~done
+        if missing.any():
+            for a in o_leaves:
+                a[missing] = np.nan if a.dtype.kind in "fc" else 0
+        out = jax.tree.unflatten(o_def, o_leaves)
+        if missing.any():
+            status = np.array(out.status)
+            status[missing] = int(Status.INTERRUPTED)
+            out = eqx.tree_at(lambda s: s.status, out, status)
+        return out
 
 
 class CycleTrajectory:

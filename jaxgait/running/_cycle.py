@@ -23,7 +23,8 @@ from .._linalg import solve_small
 from .._status import Status, is_fatal
 from ._params import RunningParams
 from ._stability import Modes, modes
-from ._stride import DEFAULT_OPTIONS, StrideOptions, StrideResult, stride
+from ._stride import (DEFAULT_OPTIONS, StrideOptions, StrideProgress, StrideResult,
+                      advance_stride, stride, stride_start)
 
 PI = jnp.pi
 
@@ -77,16 +78,34 @@ def paper_guess(theta_ct, speed=1.0, ldot_c=1.0):
     return state, jnp.zeros(())
 
 
-def _evaluate(x, gamma, params, options, max_time=None):
-    """Stride and its Jacobian w.r.t. (x, γ): returns (StrideResult, J (5×6))."""
+def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_jac=None,
+              max_steps=None, phases=("flight", "stance")):
+    """Stride and its Jacobian w.r.t. (x, γ): returns (StrideResult, J (5×6)).
 
+    With ``progress`` (a paused stride, :class:`StrideProgress`) and ``progress_jac`` (the
+    Jacobians of its float fields w.r.t. (x, γ)), the stride resumes from there: each float
+    field enters as ``a + J·(v − v)`` (value ``a``, tangent ``J``), so forward mode
+    carries the derivatives across the pause exactly.  Then also returns the new progress
+    and its Jacobians: ``(StrideResult, J, progress, progress_jac)``.
+    """
     n = x.shape[0]
+    resume = progress is not None
+    if not resume:
+        progress = stride_start(options)
 
     def f(v):
-        r = stride(v[:n], params.replace(gamma=v[n]), options, max_time=max_time)
-        return r.state, r
+        prog = progress
+        if resume:
+            dv = v - lax.stop_gradient(v)
+            prog = prog.with_floats(a + jnp.tensordot(j, dv, axes=1)
+                                    for a, j in zip(progress.floats(), progress_jac))
+        prog, r = advance_stride(v[:n], params.replace(gamma=v[n]), options, prog,
+                                 max_time=max_time, max_steps=max_steps, phases=phases)
+        return (r.state, prog.floats()), (r, prog)
 
-    jac, res = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
+    (jac, jprog), (res, prog) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
+    if resume:
+        return res, jac, prog, jprog
     return res, jac
 
 
@@ -118,7 +137,9 @@ class NewtonState(eqx.Module):
 
     ``z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ)`` is the best point so far, ``score`` its
     max|S(x) − x|, ``step`` the Newton step from it, ``lam`` the damping of the next trial,
-    ``res``/``jac`` the stride and ∇S (with ∂S/∂γ) at ``z``; ``k`` counts evaluations.
+    ``res``/``jac`` the stride and ∇S (with ∂S/∂γ) at ``z``; ``k`` counts evaluations;
+    ``progress``/``progress_jac`` the trial stride in progress (paused by a step budget)
+    and the Jacobians of its float fields.
     """
 
     theta_ct: jax.Array
@@ -132,6 +153,13 @@ class NewtonState(eqx.Module):
     jac: jax.Array
     done: jax.Array
     status: jax.Array
+    progress: StrideProgress
+    progress_jac: tuple
+
+
+def _fresh_progress(options, n):
+    prog = stride_start(options)
+    return prog, tuple(jnp.zeros(a.shape + (n + 1,)) for a in prog.floats())
 
 
 def newton_init(state0, gamma0, params: RunningParams,
@@ -146,22 +174,32 @@ def newton_init(state0, gamma0, params: RunningParams,
     opts = _iteration_options(stride_options)
     res_shape = jax.eval_shape(lambda: _evaluate(state0, gamma0, params, opts))
     zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), res_shape)
+    prog, prog_jac = _fresh_progress(opts, n)
     return NewtonState(
         theta_ct=state0[0], z=jnp.concatenate([state0[1:n], gamma0[None]]),
         score=jnp.asarray(jnp.inf), step=jnp.zeros(n), lam=jnp.asarray(1.0),
         halvings=jnp.asarray(0), k=jnp.asarray(0), res=zeros[0], jac=zeros[1],
-        done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32))
+        done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32),
+        progress=prog, progress_jac=prog_jac)
 
 
 def newton_step(c: NewtonState, params: RunningParams,
                 stride_options: StrideOptions = DEFAULT_OPTIONS,
-                newton: NewtonOptions = NewtonOptions()) -> NewtonState:
-    """One trial of the damped Newton iteration on eq 5 (one stride + Jacobian).
+                newton: NewtonOptions = NewtonOptions(), max_steps=None,
+                phases=("flight", "stance")) -> NewtonState:
+    """One trial of the damped Newton iteration on eq 5 (one stride + Jacobian), or with a
+    step budget ``max_steps`` (traced) the next ``max_steps`` RK steps of each phase of it.
 
     The first trial evaluates the guess itself; later ones try ``z + λ·step``.  A trial is
     accepted when it lowers the residual (a failed stride scores +inf and never does); a
     rejected one halves λ.  A lane that is ``done`` is returned unchanged, so the step can be
-    applied to a batch whose lanes finish at different times.
+    applied to a batch whose lanes finish at different times; a lane whose trial stride
+    has not finished within the budget keeps it in ``progress`` for the next call (so a
+    batch advances every lane a few steps per call instead of waiting for its longest
+    stride).  ``max_steps=None`` finishes every trial in one call; ``phases`` (static)
+    restricts the call to the flight or the stance of the trial strides (see
+    :func:`~jaxgait.running.advance_stride`), so that lanes in the same phase can be
+    batched together.
     """
     n = stride_options.state_size
     opts = _iteration_options(stride_options)
@@ -173,7 +211,9 @@ def newton_step(c: NewtonState, params: RunningParams,
         t = newton.trial_time_factor * tau + newton.trial_time_margin
         return jnp.where(c.done, 0.0, jnp.where(first | ~jnp.isfinite(t), jnp.inf, t))
 
-    res, jac = _evaluate(x, g, params, opts, (cap(c.res.tau_b), cap(c.res.tau_c)))
+    res, jac, prog, prog_jac = _evaluate(x, g, params, opts, (cap(c.res.tau_b), cap(c.res.tau_c)),
+                                         c.progress, c.progress_jac, max_steps, phases)
+    running = (prog.stage != 3) & ~c.done
     score, r = _score(res, x)
     # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ): ∂(S − x)/∂z
     jz = jnp.concatenate([jac[:, 1:n] - jnp.eye(n)[:, 1:n], jac[:, n:n + 1]], axis=1)
@@ -190,12 +230,16 @@ def newton_step(c: NewtonState, params: RunningParams,
     out_of_iter = (k >= newton.max_iterations) | (halvings > newton.max_halvings)
     status = jnp.where(converged, Status.OK,
                        jnp.where(singular, Status.SINGULAR, Status.MAX_ITERATIONS))
-    return NewtonState(
+    fresh, fresh_jac = _fresh_progress(opts, n)
+    ended = NewtonState(
         theta_ct=c.theta_ct, z=keep(z_try, c.z), score=new_score, step=new_step,
         lam=jnp.where(accept, 1.0, jnp.where(c.done, c.lam, 0.5 * c.lam)),
         halvings=halvings, k=k, res=jax.tree.map(keep, res, c.res), jac=keep(jac, c.jac),
         done=c.done | converged | singular | out_of_iter | failed_start,
-        status=jnp.where(c.done, c.status, status).astype(jnp.int32))
+        status=jnp.where(c.done, c.status, status).astype(jnp.int32),
+        progress=fresh, progress_jac=fresh_jac)
+    paused = eqx.tree_at(lambda s: (s.progress, s.progress_jac), c, (prog, prog_jac))
+    return jax.tree.map(lambda a, b: jnp.where(running, a, b), paused, ended)
 
 
 def newton_finish(c: NewtonState, params: RunningParams,

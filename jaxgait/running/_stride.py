@@ -21,7 +21,7 @@ import jax.numpy as jnp
 from .. import _small as sm
 from .._linalg import solve_small
 from .._status import Status
-from ..hybrid import Phase, PhaseOptions, integrate_phase
+from ..hybrid import Phase, PhaseOptions, PhaseSolution, integrate_phase
 from . import _dynamics as dyn
 from ._params import RunningParams
 
@@ -223,6 +223,95 @@ def _takeoff_energy(x, p):
     return dyn.stance_energy(takeoff_to_stance(x, p), p)
 
 
+class StrideProgress(eqx.Module):
+    """A stride paused by a step budget (see :func:`advance_stride`).
+
+    - ``stage``: 0 not started, 1 in flight, 2 in stance, 3 finished;
+    - ``y``: state of the current phase after its last full step (chart state + ledger);
+    - ``t``: time spent in the current phase so far;
+    - ``tau_b``, ``flight_status``: the flight's duration and outcome (known from landing on);
+    - ``impulse``, ``impulse_loss``, ``landing_state``, ``shift``: the landing's outputs
+      (``shift``: midstance contact point of the new stance leg, y_c − R θ_C at landing).
+
+    The float fields are differentiable functions of the stride's inputs: a caller that
+    needs derivatives across pauses carries their Jacobians and re-injects them (as
+    :func:`jaxgait.running.newton_step` does).
+    """
+
+    stage: jax.Array
+    y: jax.Array
+    t: jax.Array
+    tau_b: jax.Array
+    flight_status: jax.Array
+    impulse: jax.Array
+    impulse_loss: jax.Array
+    landing_state: jax.Array
+    shift: jax.Array
+
+    FLOAT_FIELDS = ("y", "t", "tau_b", "impulse", "impulse_loss", "landing_state", "shift")
+
+    def floats(self) -> tuple:
+        return tuple(getattr(self, f) for f in self.FLOAT_FIELDS)
+
+    def with_floats(self, values) -> "StrideProgress":
+        return eqx.tree_at(lambda q: q.floats(), self, tuple(values))
+
+
+def stride_start(options: StrideOptions = DEFAULT_OPTIONS) -> StrideProgress:
+    """A :class:`StrideProgress` for a stride that has not started (stage 0)."""
+    f = jnp.float64
+    zero = jnp.zeros((), f)
+    return StrideProgress(
+        stage=jnp.asarray(0, jnp.int32),
+        y=jnp.zeros(8 + (N_LEDGER if options.ledger else 0), f), t=zero, tau_b=zero,
+        flight_status=jnp.asarray(Status.OK, jnp.int32), impulse=zero, impulse_loss=zero,
+        landing_state=jnp.zeros(options.state_size, f), shift=zero)
+
+
+def _check_model(x, p, options):
+    if options.friction:
+        if x.shape[0] != 6:
+            raise ValueError("the friction model's take-off state has 6 entries "
+                             "(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)")
+        return
+    mu = p.mu
+    if not isinstance(mu, jax.core.Tracer) and bool(np.any(np.isfinite(np.asarray(mu)))):
+        raise ValueError("mu is finite but the stride options are the zero-slip model; "
+                         "pass stride options with friction=True (e.g. FRICTION_OPTIONS)")
+    if x.shape[0] != 5:
+        raise ValueError("the zero-slip take-off state has 5 entries (θ_C, θ_F, Ω_C, Ω_F, "
+                         "l̇_C); use StrideOptions(friction=True) for 6")
+
+
+def _land(xf, p, options):
+    """Foot strike → ``(stance_state, impulse, loss, landing_state)`` for either model."""
+    if not options.friction:
+        return landing(xf, p)
+    from ._friction import MU_CAP, landing_no_impulse
+
+    # μ = inf lanes keep the impulsive zero-slip landing (appendix F) and then stick
+    xs_f, ls_f = landing_no_impulse(xf, p)
+    xs_i, imp_i, loss_i, ls_i = landing(xf, p)
+    inf_mu = p.mu >= MU_CAP
+    return (jnp.where(inf_mu, xs_i, xs_f), jnp.where(inf_mu, imp_i, 0.0),
+            jnp.where(inf_mu, loss_i, 0.0),
+            jnp.where(inf_mu, jnp.concatenate([ls_i, jnp.zeros(1)]), ls_f))
+
+
+def _not_run(x):
+    """Stand-in for a phase this call does not integrate: paused where it was."""
+    return PhaseSolution(x=x, t=jnp.zeros(()), event=jnp.asarray(-1),
+                         status=jnp.asarray(Status.RUNNING, jnp.int32),
+                         num_steps=jnp.asarray(0))
+
+
+def _phase_status(sol, fail_code):
+    """Guard 0 fired: OK; any other guard: FELL; time limit: ``fail_code``."""
+    return jnp.where(sol.status == Status.OK,
+                     jnp.where(sol.event == 0, Status.OK, Status.FELL),
+                     jnp.where(sol.status == Status.NO_EVENT, fail_code, sol.status))
+
+
 def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *,
            max_time=None) -> StrideResult:
     """The stride function S (eq 1) for one take-off state and one parameter set.
@@ -239,66 +328,101 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *
     below ground at take-off, non-finite) are reported in ``status``; a negative landing
     impulse is flagged with ``NEGATIVE_IMPULSE`` while the numbers stay valid.
     """
+    return advance_stride(x, params, options, stride_start(options), max_time=max_time)[1]
+
+
+def advance_stride(x, params: RunningParams, options: StrideOptions, progress: StrideProgress,
+                   *, max_time=None, max_steps=None,
+                   phases=("flight", "stance")) -> tuple[StrideProgress, StrideResult]:
+    """Advance the stride from take-off state ``x`` by at most ``max_steps`` RK steps per
+    phase (traced; ``None``: to its end), starting from ``progress`` (:func:`stride_start`
+    for a new stride), in the ``phases`` named (static): with ``("flight",)`` a stride
+    stops after its landing impulse (stage 2), with ``("stance",)`` only strides already in
+    stance advance.
+
+    Take-off → flight (eqs 62–63) → landing impulse (appendix F) → stance (eq 80) →
+    take-off.  A phase that runs out of steps pauses (:func:`~jaxgait.hybrid.integrate_phase`
+    with a step budget) and the next call resumes it, continuing the same fixed-step
+    integration exactly.  So a batch of strides can advance a few steps per call and lanes
+    that finish early take new work instead of waiting for the batch's longest stride.  (The
+    friction model's stance, with its stick/slip switches, runs to its end in one call.)
+
+    **Returns:** ``(progress, result)``; ``result`` is final where ``progress.stage == 3``
+    (elsewhere its ``status`` is ``RUNNING``).
+    """
     p = params
     x = jnp.asarray(x, dtype=jnp.float64)
+    _check_model(x, p, options)
     xs0 = takeoff_to_stance(x, p)
     xf0 = stance_to_flight(xs0, p)
     clearance = dyn.swing_foot_height(xf0, p)
     zeros = jnp.zeros(N_LEDGER if options.ledger else 0, dtype=x.dtype)
+    cap_fl, cap_st = ((options.flight.max_time, options.stance.max_time) if max_time is None
+                      else max_time)
+    stage = progress.stage
 
-    cap_fl, cap_st = (None, None) if max_time is None else max_time
-    fl = integrate_phase(FLIGHT, _with_ledger(xf0, zeros), p, options.flight, max_time=cap_fl)
-    if options.friction:
-        if x.shape[0] != 6:
-            raise ValueError("the friction model's take-off state has 6 entries "
-                             "(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)")
-        from ._friction import friction_stance, landing_no_impulse
-
-        from ._friction import MU_CAP
-
-        # μ = inf lanes keep the impulsive zero-slip landing (appendix F) and then stick
-        xs_f, ls_f = landing_no_impulse(fl.x, p)
-        xs_i, imp_i, loss_i, ls_i = landing(fl.x, p)
-        inf_mu = p.mu >= MU_CAP
-        xs_land = jnp.where(inf_mu, xs_i, xs_f)
-        landing_state = jnp.where(inf_mu, jnp.concatenate([ls_i, jnp.zeros(1)]), ls_f)
-        impulse = jnp.where(inf_mu, imp_i, 0.0)
-        loss = jnp.where(inf_mu, loss_i, 0.0)
-        x_end, t_st, st_status, seq = friction_stance(
-            _with_ledger(xs_land, fl.x[8:]), p, options.stance, options.max_switches,
-            max_time=cap_st)
-        st = _StanceOut(x=x_end, t=t_st, status=st_status)
+    # flight (stages 0–1)
+    start = stage == 0
+    in_flight = stage <= 1
+    y_fl = jnp.where(start, _with_ledger(xf0, zeros), progress.y)
+    t_fl = jnp.where(start, 0.0, progress.t)
+    if "flight" in phases:
+        fl = integrate_phase(FLIGHT, y_fl, p, options.flight,
+                             max_time=jnp.where(in_flight, cap_fl - t_fl, 0.0),
+                             max_steps=max_steps)
     else:
-        mu = p.mu
-        if not isinstance(mu, jax.core.Tracer) and bool(np.any(np.isfinite(np.asarray(mu)))):
-            raise ValueError("mu is finite but the stride options are the zero-slip model; "
-                             "pass stride options with friction=True (e.g. FRICTION_OPTIONS)")
-        if x.shape[0] != 5:
-            raise ValueError("the zero-slip take-off state has 5 entries (θ_C, θ_F, Ω_C, Ω_F, "
-                             "l̇_C); use StrideOptions(friction=True) for 6")
-        xs_land, impulse, loss, landing_state = landing(fl.x, p)
-        sol = integrate_phase(STANCE, _with_ledger(xs_land, fl.x[8:]), p, options.stance,
-                              max_time=cap_st)
-        st_status = jnp.where(
-            sol.status == Status.OK,
-            jnp.where(sol.event == 0, Status.OK, Status.FELL),
-            jnp.where(sol.status == Status.NO_EVENT, Status.NO_TAKEOFF, sol.status))
-        st = _StanceOut(x=sol.x, t=sol.t, status=st_status)
-        seq = jnp.zeros((1,), jnp.int32)
-    x_next = stance_to_takeoff(st.x, p, options.friction)
+        fl = _not_run(y_fl)
+    flying = in_flight & (fl.status == Status.RUNNING)
+    landed = in_flight & ~flying
+    flight_status = jnp.where(in_flight, _phase_status(fl, Status.NO_LANDING),
+                              progress.flight_status)
+    tau_b = jnp.where(in_flight, t_fl + fl.t, progress.tau_b)
+    xs_l, imp_l, loss_l, ls_l = _land(fl.x, p, options)
+    impulse = jnp.where(landed, imp_l, progress.impulse)
+    loss = jnp.where(landed, loss_l, progress.impulse_loss)
+    landing_state = jnp.where(landed, ls_l, progress.landing_state)
+    shift = jnp.where(landed, xs_l[0] - p.R * xs_l[1], progress.shift)
 
+    # stance (stage 2, or just landed).  It also follows a failed flight: the stride's status
+    # then reports the flight's failure — unless the swing-clearance flag overrides it, which
+    # Newton treats as a valid (flagged) stride, so its numbers must be those of a full stride
+    in_stance = landed | (stage == 2)
+    y_st = jnp.where(landed, _with_ledger(xs_l, fl.x[8:]), progress.y)
+    t_st = jnp.where(landed, 0.0, progress.t)
+    cap_left = jnp.where(in_stance, cap_st - t_st, 0.0)
+    if "stance" not in phases:
+        x_end, t_seg, st_status = y_st, jnp.zeros_like(t_st), jnp.asarray(Status.RUNNING)
+        seq = jnp.zeros((options.max_switches + 1 if options.friction else 1,), jnp.int32)
+    elif options.friction:
+        from ._friction import friction_stance
+
+        x_end, t_seg, st_status, seq = friction_stance(
+            y_st, p, options.stance, options.max_switches, max_time=cap_left)
+    else:
+        sol = integrate_phase(STANCE, y_st, p, options.stance, max_time=cap_left,
+                              max_steps=max_steps)
+        x_end, t_seg, st_status = sol.x, sol.t, _phase_status(sol, Status.NO_TAKEOFF)
+        seq = jnp.zeros((1,), jnp.int32)
+    standing = in_stance & (st_status == Status.RUNNING)
+    finished = ~flying & ~standing
+    tau_c = t_st + t_seg
+    new_progress = StrideProgress(
+        stage=jnp.where(flying, 1, jnp.where(standing, 2, 3)).astype(jnp.int32),
+        y=jnp.where(flying, fl.x, x_end), t=jnp.where(flying, t_fl + fl.t, tau_c),
+        tau_b=tau_b, flight_status=flight_status.astype(jnp.int32), impulse=impulse,
+        impulse_loss=loss, landing_state=landing_state, shift=shift)
+
+    x_next = stance_to_takeoff(x_end, p, options.friction)
     hip_y0 = xf0[1]
-    hip_y1 = stance_to_flight(st.x, p)[1]
+    hip_y1 = stance_to_flight(x_end, p)[1]
     # the flight chart's y continues into stance (y_c is in the same frame)
     s = hip_y1 - hip_y0
-    tau_b, tau_c = fl.t, st.t
     tau0 = tau_b + tau_c
     e0 = _takeoff_energy(x, p)
     e1 = _takeoff_energy(x_next, p)
     # successive midstance contact points: 0 and y_c − R θ_C at landing (eq 66's origin)
-    shift = xs_land[0] - p.R * xs_land[1]
     gravity_work = shift * jnp.sin(p.gamma)
-    acc = st.x[8:] if options.ledger else jnp.full(N_LEDGER, jnp.nan, dtype=x.dtype)
+    acc = x_end[8:] if options.ledger else jnp.full(N_LEDGER, jnp.nan, dtype=x.dtype)
     spring0 = 0.5 * p.K_leg * (xs0[3] - dyn.leg_free_length(xs0[1], p)) ** 2
     energy = {
         "gravity": gravity_work,
@@ -312,24 +436,15 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *
 
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
     status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, Status.NEGATIVE_IMPULSE, status)
-    status = jnp.where(st.status != Status.OK, st.status, status)
-    flight_status = jnp.where(
-        fl.status == Status.OK,
-        jnp.where(fl.event == 0, Status.OK, Status.FELL),
-        jnp.where(fl.status == Status.NO_EVENT, Status.NO_LANDING, fl.status))
+    status = jnp.where(st_status != Status.OK, st_status, status)
     status = jnp.where(flight_status != Status.OK, flight_status, status)
     status = jnp.where(clearance < 0.0, Status.SWING_CLEARANCE, status)
     outputs = (x_next, tau0, tau_c, tau_b, s, impulse, loss, e1 - e0, landing_state)
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
     status = jnp.where((status == Status.OK) & ~finite, Status.NONFINITE, status)
-    return StrideResult(
+    status = jnp.where(finished, status, Status.RUNNING)
+    return new_progress, StrideResult(
         state=x_next, tau0=tau0, tau_c=tau_c, tau_b=tau_b, s=s, speed=s / tau0,
         impulse=impulse, impulse_loss=loss, energy_change=e1 - e0, gravity_work=gravity_work,
         energy=energy, landing_state=landing_state, slip_sequence=seq,
         status=status.astype(jnp.int32))
-
-
-class _StanceOut(eqx.Module):
-    x: jax.Array
-    t: jax.Array
-    status: jax.Array

@@ -173,6 +173,35 @@ def test_traced_max_time_caps_each_lane():
     np.testing.assert_allclose(np.asarray(capped.x[2]), np.asarray(free.x), atol=1e-15)
 
 
+def test_step_budget_pauses_and_resumes_exactly():
+    """A step budget pauses the phase (status RUNNING, t = budget·dt, the analytic free fall
+    there); resuming from the paused state with the rest of the time cap gives the one-shot
+    event time and state, and the forward-mode derivative of the event time w.r.t. the
+    initial height through the pause equals the one-shot one (analytic: dt*/dh = 1/(g t*))."""
+    opts = BALL_OPTS
+
+    def resumed(h):
+        x0 = jnp.stack([h, 0.0])
+        a = integrate_phase(BALL, x0, 1.0, opts, max_time=opts.max_time, max_steps=7)
+        b = integrate_phase(BALL, a.x, 1.0, opts, max_time=opts.max_time - a.t, max_steps=100)
+        return a, b
+
+    a, b = jax.jit(resumed)(2.0)
+    assert int(a.status) == Status.RUNNING and int(a.num_steps) == 7
+    np.testing.assert_allclose(float(a.t), 0.7, rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(a.x), [2.0 - 0.5 * 0.7**2, -0.7], atol=1e-13)
+    one = jax.jit(lambda h: integrate_phase(BALL, jnp.stack([h, 0.0]), 1.0, opts))(2.0)
+    assert int(b.status) == Status.OK
+    np.testing.assert_allclose(float(a.t + b.t), float(one.t), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(b.x), np.asarray(one.x), atol=1e-14)
+    dt_dh = jax.jacfwd(lambda h: (lambda a, b: a.t + b.t)(*resumed(h)))(2.0)
+    np.testing.assert_allclose(float(dt_dh), 1.0 / fall_time(2.0, 0.0, 1.0), rtol=1e-12)
+    # a budget that outlasts the cap still ends with NO_EVENT, not RUNNING
+    c = jax.jit(lambda x: integrate_phase(BALL, x, 1.0, opts, max_time=1.0, max_steps=50))(
+        jnp.array([2.0, 0.0]))
+    assert int(c.status) == Status.NO_EVENT
+
+
 def test_nonfinite_status():
     blow = Phase(lambda x, a: jnp.stack([x[0] ** 2, 0.0 * x[1]]), lambda x, a: jnp.stack([x[1]]),
                  (-1,), "blow-up")

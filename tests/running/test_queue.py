@@ -148,3 +148,43 @@ def test_warm_start_finds_the_same_cycles_in_fewer_iterations():
     late = slice(32, 40)
     assert np.all(np.asarray(warm.iterations)[late] < np.asarray(cold.iterations)[late]), (
         np.asarray(warm.iterations), np.asarray(cold.iterations))
+
+
+def test_paused_strides_resume_exactly():
+    """A trial stride advanced 3 RK steps per phase per call (pausing and resuming with the
+    Jacobians of its progress carried by re-injection) ends with the state, times, impulse
+    and ∇S (with ∂S/∂γ) of the same stride taken in one call — the fixed-step integration
+    is one-step, so they agree to rounding (here: exactly)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxgait.running._cycle import _evaluate, _fresh_progress, _iteration_options
+
+    opts = _iteration_options(StrideOptions())
+    rng = np.random.default_rng(3)
+    params = stack_params([{"K_leg": float(k), "K_hip": float(h)}
+                           for k, h in zip(rng.uniform(10, 40, 4), rng.uniform(0.1, 0.5, 4))])
+    x = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712]) + rng.normal(0, 0.03, (4, 5))
+    g = np.zeros(4)
+    one_res, one_jac = jax.jit(jax.vmap(lambda x, g, p: _evaluate(x, g, p, opts)))(x, g, params)
+    prog0, jac0 = _fresh_progress(opts, 5)
+    prog = jax.tree.map(lambda a: jnp.broadcast_to(a, (4,) + a.shape), prog0)
+    pjac = tuple(jnp.broadcast_to(a, (4,) + a.shape) for a in jac0)
+    part = jax.jit(jax.vmap(lambda x, g, p, pr, pj, b: _evaluate(x, g, p, opts, None, pr, pj, b)))
+    res = jac = None
+    for calls in range(1, 40):
+        prev = np.asarray(prog.stage)
+        r, j, prog, pjac = part(x, g, params, prog, pjac, np.full(4, 3, np.int32))
+        ended = (np.asarray(prog.stage) == 3) & (prev != 3)
+        if res is None:
+            res, jac = r, j
+        sel = lambda a, b: jnp.where(ended.reshape((4,) + (1,) * (a.ndim - 1)), a, b)  # noqa
+        res, jac = jax.tree.map(sel, r, res), sel(j, jac)
+        if (np.asarray(prog.stage) == 3).all():
+            break
+    assert calls > 3  # it did pause (≈ 4 flight + 8 stance steps at dt = 0.05)
+    np.testing.assert_array_equal(np.asarray(res.status), np.asarray(one_res.status))
+    for name in ("state", "tau_b", "tau_c", "impulse", "s"):
+        np.testing.assert_allclose(np.asarray(getattr(res, name)),
+                                   np.asarray(getattr(one_res, name)), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(jac), np.asarray(one_jac), rtol=0, atol=1e-12)
