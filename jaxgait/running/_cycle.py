@@ -101,11 +101,12 @@ def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_
                                     for a, j in zip(progress.floats(), progress_jac))
         prog, r = advance_stride(v[:n], params.replace(gamma=v[n]), options, prog,
                                  max_time=max_time, max_steps=max_steps, phases=phases)
-        return (r.state, prog.floats()), (r, prog)
+        # (the progress's tangents only when the caller resumes strides: fewer outputs)
+        return (r.state, prog.floats()) if resume else r.state, (r, prog)
 
-    (jac, jprog), (res, prog) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
+    jac, (res, prog) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
     if resume:
-        return res, jac, prog, jprog
+        return res, jac[0], prog, jac[1]
     return res, jac
 
 
