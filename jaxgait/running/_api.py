@@ -269,14 +269,16 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     errors = []
 
     def expected_steps(idx):
-        """Steps left in the trial stride, if it is like the best stride so far (0 before
-        the first trial)."""
+        """Steps left in the current phase of the trial stride (the whole stride when
+        calls run whole trials), if it is like the best stride so far (0 before the first
+        trial)."""
         k = carry[leaf["k"]][idx]
         fl = np.ceil(carry[leaf["tau_b"]][idx] / dt_fl)
         st = np.ceil(carry[leaf["tau_c"]][idx] / dt_st)
-        stage, t = carry[leaf["stage"]][idx], carry[leaf["t"]][idx]
-        est = np.where(stage == 2, st - t / dt_st, np.where(stage == 1, fl - t / dt_fl, fl))
-        if not split:
+        if split:
+            stage, t = carry[leaf["stage"]][idx], carry[leaf["t"]][idx]
+            est = np.where(stage == 2, st - t / dt_st, np.where(stage == 1, fl - t / dt_fl, fl))
+        else:
             est = fl + st
         return np.where((k > 0) & np.isfinite(est), np.maximum(est, 0.0), 0.0)
 
