@@ -170,7 +170,7 @@ def _event_state(phase, rk, x_k, args, s_bar, i):
 
 
 def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions(), *,
-                    record: bool = False, max_time=None, max_steps=None):
+                    record: bool = False, max_time=None, max_steps=None, dt=None):
     """Integrate one phase from ``x0`` until its first guard event.
 
     **Arguments:** ``phase`` (:class:`Phase`), ``x0`` state array, ``args`` any pytree passed
@@ -183,7 +183,9 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     ``RUNNING``, ``x`` the state after its last step and ``t = max_steps·dt``.  Calling
     again from that ``x`` with ``max_time`` reduced by ``t`` continues the same fixed-step
     integration exactly (the method is one-step), so a batch can advance every lane a few
-    steps at a time instead of waiting for its slowest lane.
+    steps at a time instead of waiting for its slowest lane.  ``dt``: an optional traced
+    step replacing ``options.dt`` (per lane under ``vmap``; a resumed phase must keep the
+    ``dt`` it started with); the step count then follows ``options.max_time / dt``.
 
     **Returns:** :class:`PhaseSolution` with the event state, the duration (exactly
     differentiable, event-time sensitivity included), the guard index and a status:
@@ -193,8 +195,10 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     Under ``vmap`` the loop runs until the slowest lane finishes; finished lanes are frozen.
     """
     rk = options.rk
-    h = jnp.asarray(options.dt, dtype=jnp.result_type(x0, float))
+    h = jnp.asarray(options.dt if dt is None else dt, dtype=jnp.result_type(x0, float))
     n_max = options.max_steps
+    if dt is not None and record:
+        raise ValueError("integrate_phase: record=True needs the static options.dt")
     directions = phase.directions
     g_init = phase.guards(x0, args)
     if g_init.ndim != 1 or g_init.shape[0] != len(directions):
@@ -202,9 +206,10 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
             f"phase {phase.name!r}: guards must return shape ({len(directions)},), "
             f"got {g_init.shape}")
 
-    if max_time is None:
+    if max_time is None and dt is None:
         step_cap = n_max
     else:
+        max_time = options.max_time if max_time is None else max_time
         cap = jnp.clip(jnp.asarray(max_time, h.dtype), 0.0, options.max_time)
         step_cap = jnp.ceil(cap / h - 1e-9).astype(jnp.int32)
     if max_steps is None:

@@ -249,6 +249,7 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     leaf["tau_c"] = _leaf_index(carry, lambda c: c.res.tau_c)
     leaf["stage"] = _leaf_index(carry, lambda c: c.progress.stage)
     leaf["t"] = _leaf_index(carry, lambda c: c.progress.t)
+    leaf["coarse"] = _leaf_index(carry, lambda c: c.coarse)
     carry = jax.tree.leaves(carry)
     cold = [a.copy() for a in carry]
     warm = np.zeros(n, bool)
@@ -273,11 +274,14 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
         calls run whole trials), if it is like the best stride so far (0 before the first
         trial)."""
         k = carry[leaf["k"]][idx]
-        fl = np.ceil(carry[leaf["tau_b"]][idx] / dt_fl)
-        st = np.ceil(carry[leaf["tau_c"]][idx] / dt_st)
+        # (the best stride may have been a coarse one and the trial fine, or vice versa)
+        scale = np.where(carry[leaf["coarse"]][idx], stride_options.coarse_dt_scale, 1.0)
+        fl = np.ceil(carry[leaf["tau_b"]][idx] / (dt_fl * scale))
+        st = np.ceil(carry[leaf["tau_c"]][idx] / (dt_st * scale))
         if split:
             stage, t = carry[leaf["stage"]][idx], carry[leaf["t"]][idx]
-            est = np.where(stage == 2, st - t / dt_st, np.where(stage == 1, fl - t / dt_fl, fl))
+            est = np.where(stage == 2, st - t / (dt_st * scale),
+                           np.where(stage == 1, fl - t / (dt_fl * scale), fl))
         else:
             est = fl + st
         return np.where((k > 0) & np.isfinite(est), np.maximum(est, 0.0), 0.0)

@@ -43,6 +43,16 @@ class NewtonOptions:
     #: to the phase's ``max_time``.  The guess itself gets the full ``max_time``.
     trial_time_factor: float = 2.0
     trial_time_margin: float = 0.5
+    #: coarse stage for a poor guess (residual ≥ ``coarse_tol``): the trials after the
+    #: guess integrate with the RK steps × :attr:`StrideOptions.coarse_dt_scale` (about
+    #: half the cost per stride at 2) until an accepted trial's residual is below
+    #: ``coarse_tol``; the iteration then goes on with the stride options' own steps to
+    #: ``tol``, so the cycle, ∇S and the residual reported are those of the fine stride map.
+    coarse_tol: float = 1e-3
+
+    def __post_init__(self):
+        if not (self.coarse_tol > self.tol):
+            raise ValueError(f"coarse_tol must exceed tol ({self.tol}), got {self.coarse_tol}")
 
 
 class CycleSolution(eqx.Module):
@@ -79,8 +89,9 @@ def paper_guess(theta_ct, speed=1.0, ldot_c=1.0):
 
 
 def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_jac=None,
-              max_steps=None, phases=("flight", "stance")):
-    """Stride and its Jacobian w.r.t. (x, γ): returns (StrideResult, J (5×6)).
+              max_steps=None, phases=("flight", "stance"), dt_scale=None, pinned=False):
+    """Stride and its Jacobian w.r.t. (x, γ): returns (StrideResult, J (5×6)); with
+    ``pinned`` w.r.t. (x[1:], γ) only (θ_C pinned, as Newton needs: 5×5, one tangent less).
 
     With ``progress`` (a paused stride, :class:`StrideProgress`) and ``progress_jac`` (the
     Jacobians of its float fields w.r.t. (x, γ)), the stride resumes from there: each float
@@ -89,6 +100,7 @@ def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_
     and its Jacobians: ``(StrideResult, J, progress, progress_jac)``.
     """
     n = x.shape[0]
+    head = x[:1] if pinned else x[:0]
     resume = progress is not None
     if not resume:
         progress = stride_start(options)
@@ -99,12 +111,15 @@ def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_
             dv = v - lax.stop_gradient(v)
             prog = prog.with_floats(a + jnp.tensordot(j, dv, axes=1)
                                     for a, j in zip(progress.floats(), progress_jac))
-        prog, r = advance_stride(v[:n], params.replace(gamma=v[n]), options, prog,
-                                 max_time=max_time, max_steps=max_steps, phases=phases)
+        xv = jnp.concatenate([head, v[:-1]])
+        prog, r = advance_stride(xv, params.replace(gamma=v[-1]), options, prog,
+                                 max_time=max_time, max_steps=max_steps, phases=phases,
+                                 dt_scale=dt_scale)
         # (the progress's tangents only when the caller resumes strides: fewer outputs)
         return (r.state, prog.floats()) if resume else r.state, (r, prog)
 
-    jac, (res, prog) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([x, gamma[None]]))
+    free = x[1:] if pinned else x
+    jac, (res, prog) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([free, gamma[None]]))
     if resume:
         return res, jac[0], prog, jac[1]
     return res, jac
@@ -138,9 +153,11 @@ class NewtonState(eqx.Module):
 
     ``z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ)`` is the best point so far, ``score`` its
     max|S(x) − x|, ``step`` the Newton step from it, ``lam`` the damping of the next trial,
-    ``res``/``jac`` the stride and ∇S (with ∂S/∂γ) at ``z``; ``k`` counts evaluations;
+    ``res``/``jac`` the stride and ∂S/∂z at ``z`` (∇S without its θ_C column, which
+    :func:`newton_finish` adds); ``k`` counts evaluations;
     ``progress``/``progress_jac`` the trial stride in progress (paused by a step budget)
-    and the Jacobians of its float fields.
+    and the Jacobians of its float fields; ``coarse``: the trials still use the coarse
+    steps (:attr:`StrideOptions.coarse_dt_scale`).
     """
 
     theta_ct: jax.Array
@@ -156,11 +173,13 @@ class NewtonState(eqx.Module):
     status: jax.Array
     progress: StrideProgress
     progress_jac: tuple
+    coarse: jax.Array
 
 
-def _fresh_progress(options, n):
+def _fresh_progress(options, cols):
+    """A stride not started, and zero Jacobians (``cols`` columns) of its float fields."""
     prog = stride_start(options)
-    return prog, tuple(jnp.zeros(a.shape + (n + 1,)) for a in prog.floats())
+    return prog, tuple(jnp.zeros(a.shape + (cols,)) for a in prog.floats())
 
 
 def newton_init(state0, gamma0, params: RunningParams,
@@ -173,15 +192,15 @@ def newton_init(state0, gamma0, params: RunningParams,
         raise ValueError(f"state0 must have shape ({n},) for these stride options, "
                          f"got {state0.shape}")
     opts = _iteration_options(stride_options)
-    res_shape = jax.eval_shape(lambda: _evaluate(state0, gamma0, params, opts))
+    res_shape = jax.eval_shape(lambda: _evaluate(state0, gamma0, params, opts, pinned=True))
     zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), res_shape)
-    prog, prog_jac = _fresh_progress(opts, n)
+    prog, prog_jac = _fresh_progress(opts, n)  # n columns: ∂/∂z
     return NewtonState(
         theta_ct=state0[0], z=jnp.concatenate([state0[1:n], gamma0[None]]),
         score=jnp.asarray(jnp.inf), step=jnp.zeros(n), lam=jnp.asarray(1.0),
         halvings=jnp.asarray(0), k=jnp.asarray(0), res=zeros[0], jac=zeros[1],
         done=jnp.asarray(False), status=jnp.asarray(Status.MAX_ITERATIONS, jnp.int32),
-        progress=prog, progress_jac=prog_jac)
+        progress=prog, progress_jac=prog_jac, coarse=jnp.asarray(False))
 
 
 def newton_step(c: NewtonState, params: RunningParams,
@@ -193,7 +212,13 @@ def newton_step(c: NewtonState, params: RunningParams,
 
     The first trial evaluates the guess itself; later ones try ``z + λ·step``.  A trial is
     accepted when it lowers the residual (a failed stride scores +inf and never does); a
-    rejected one halves λ.  A lane that is ``done`` is returned unchanged, so the step can be
+    rejected one halves λ.  If the guess's residual is ``newton.coarse_tol`` or more, the
+    next trials use the coarse stride map (RK steps × ``stride_options.coarse_dt_scale``);
+    the first accepted coarse trial with a residual below ``coarse_tol`` switches the lane
+    back to the fine map, and its best residual is raised to ``coarse_tol`` (the fine
+    map's residual at the coarse cycle is of the order of the coarse map's discretisation
+    error, not comparable with the coarse residual).  Only a fine trial can converge.  A
+    lane that is ``done`` is returned unchanged, so the step can be
     applied to a batch whose lanes finish at different times; a lane whose trial stride
     has not finished within the budget keeps it in ``progress`` for the next call (so a
     batch advances every lane a few steps per call instead of waiting for its longest
@@ -212,18 +237,24 @@ def newton_step(c: NewtonState, params: RunningParams,
         t = newton.trial_time_factor * tau + newton.trial_time_margin
         return jnp.where(c.done, 0.0, jnp.where(first | ~jnp.isfinite(t), jnp.inf, t))
 
+    two_stage = stride_options.coarse_dt_scale != 1.0
+    coarse = c.coarse & two_stage
+    dt_scale = jnp.where(coarse, stride_options.coarse_dt_scale, 1.0) if two_stage else None
     res, jac, prog, prog_jac = _evaluate(x, g, params, opts, (cap(c.res.tau_b), cap(c.res.tau_c)),
-                                         c.progress, c.progress_jac, max_steps, phases)
+                                         c.progress, c.progress_jac, max_steps, phases,
+                                         dt_scale, pinned=True)
     running = (prog.stage != 3) & ~c.done
     score, r = _score(res, x)
-    # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ): ∂(S − x)/∂z
-    jz = jnp.concatenate([jac[:, 1:n] - jnp.eye(n)[:, 1:n], jac[:, n:n + 1]], axis=1)
+    # Newton matrix for z = (θ_F, Ω_C, Ω_F, l̇_C, [v_foot,] γ): ∂(S − x)/∂z (jac = ∂S/∂z)
+    jz = jac - jnp.concatenate([jnp.eye(n)[:, 1:n], jnp.zeros((n, 1))], axis=1)
     step = solve_small(jz, -r)
     accept = ((score < c.score) | first) & ~c.done
     keep = lambda a, b: jnp.where(accept, a, b)  # noqa: E731
     k = jnp.where(c.done, c.k, c.k + 1)
     halvings = jnp.where(accept, 0, jnp.where(c.done, c.halvings, c.halvings + 1))
-    new_score = keep(score, c.score)
+    switch = coarse & accept & (score < newton.coarse_tol)
+    poor_guess = two_stage & first & accept & (score >= newton.coarse_tol)
+    new_score = jnp.where(switch, newton.coarse_tol, keep(score, c.score))
     new_step = keep(step, c.step)
     converged = new_score < newton.tol
     failed_start = first & ~jnp.isfinite(score)
@@ -238,7 +269,7 @@ def newton_step(c: NewtonState, params: RunningParams,
         halvings=halvings, k=k, res=jax.tree.map(keep, res, c.res), jac=keep(jac, c.jac),
         done=c.done | converged | singular | out_of_iter | failed_start,
         status=jnp.where(c.done, c.status, status).astype(jnp.int32),
-        progress=fresh, progress_jac=fresh_jac)
+        progress=fresh, progress_jac=fresh_jac, coarse=(coarse & ~switch) | poor_guess)
     paused = eqx.tree_at(lambda s: (s.progress, s.progress_jac), c, (prog, prog_jac))
     return jax.tree.map(lambda a, b: jnp.where(running, a, b), paused, ended)
 
@@ -246,13 +277,21 @@ def newton_step(c: NewtonState, params: RunningParams,
 def newton_finish(c: NewtonState, params: RunningParams,
                   stride_options: StrideOptions = DEFAULT_OPTIONS) -> CycleSolution:
     """Turn a finished :class:`NewtonState` into a :class:`CycleSolution`: slope wrapped to
-    (−π, π], statuses of unphysical cycles, the stride re-evaluated with the energy ledger
-    (if the options keep one) and the eigen-analysis of ∇S (eq 6)."""
+    (−π, π], statuses of unphysical cycles, the eigen-analysis of ∇S (eq 6).  The stride is
+    re-evaluated once at the cycle, forward-mode in the direction of the pinned θ_C: that
+    gives ∇S its first column (the iterations differentiate only w.r.t. z) and, if the
+    options keep one, the energy ledger."""
     n = stride_options.state_size
     x, g = _unpack(c.z, c.theta_ct, n)
+    prm = params.replace(gamma=g)
+
+    def f(th):
+        r = stride(x.at[0].set(th), prm, stride_options)
+        return r.state, r
+
+    _, col0, full = jax.jvp(f, (x[0],), (jnp.ones_like(x[0]),), has_aux=True)
     res = c.res
     if stride_options.ledger:
-        full = stride(x, params.replace(gamma=g), stride_options)
         res = eqx.tree_at(lambda r: r.energy, res, full.energy)
     # the slope is an angle: report it in (−π, π]; |γ| ≥ π/2 is not a slope at all
     g = jnp.mod(g + PI, 2 * PI) - PI
@@ -266,9 +305,9 @@ def newton_finish(c: NewtonState, params: RunningParams,
     # needs the ground to pull, is not a physical cycle
     flagged = (res.status == Status.NEGATIVE_IMPULSE) | (res.status == Status.SWING_CLEARANCE)
     status = jnp.where((status == Status.OK) & flagged, res.status, status)
-    jac = c.jac[:, :n]
-    dsdg = c.jac[:, n]
-    ok_jac = jnp.all(jnp.isfinite(c.jac))
+    jac = jnp.concatenate([col0[:, None], c.jac[:, : n - 1]], axis=1)
+    dsdg = c.jac[:, n - 1]
+    ok_jac = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(dsdg))
     m = modes(jnp.where(ok_jac, jac, jnp.eye(n)), jnp.where(ok_jac, dsdg, 1.0))
     return CycleSolution(state=x, gamma=g, jacobian=jac, dS_dgamma=dsdg, stride=res,
                          residual=c.score, iterations=c.k, status=status.astype(jnp.int32),

@@ -123,9 +123,11 @@ def landing_no_impulse(xf, p):
     return jnp.concatenate([q_s, qd_s]), landing_state
 
 
-def friction_stance(xs, p, options: PhaseOptions, max_switches: int = 8, max_time=None):
+def friction_stance(xs, p, options: PhaseOptions, max_switches: int = 8, max_time=None,
+                    dt=None):
     """Integrate a stance with stick/slip switching from stance state ``xs`` (with or without
-    the ledger); ``max_time`` optionally caps the whole stance (traced).
+    the ledger); ``max_time`` optionally caps the whole stance (traced); ``dt`` optionally
+    replaces ``options.dt`` (traced).
 
     **Returns:** ``(x_end, t, status, sequence)`` where ``sequence`` is an int array of
     ``max_switches + 1`` modes (−1 B, 0 S, +1 F; 2 = unused) in the order they occurred.
@@ -140,7 +142,7 @@ def friction_stance(xs, p, options: PhaseOptions, max_switches: int = 8, max_tim
 
     def body(c):
         sol = integrate_phase(STANCE_FRICTION, c["x"], (p, c["mode"]), options,
-                              max_time=None if max_time is None else max_time - c["t"])
+                              max_time=None if max_time is None else max_time - c["t"], dt=dt)
         ev = sol.event
         t = c["t"] + sol.t
         x = sol.x

@@ -67,6 +67,16 @@ class StrideOptions:
     #: :func:`~jaxgait.running.find_cycle` run without it and re-evaluate the converged
     #: stride with it.
     ledger: bool = True
+    #: the RK steps × ``coarse_dt_scale`` still give a usable approximate stride map (at 2:
+    #: ~1e-7 from the cycles at the default steps, for about half the cost), which Newton
+    #: uses to bring a poor guess close (:attr:`NewtonOptions.coarse_tol`); 1: no coarse
+    #: stage (the friction model: its slip phases are stiff, and at μ = 0.3 Newton did not
+    #: converge with the coarse steps)
+    coarse_dt_scale: float = 2.0
+
+    def __post_init__(self):
+        if not (self.coarse_dt_scale >= 1.0):
+            raise ValueError(f"coarse_dt_scale must be >= 1, got {self.coarse_dt_scale}")
 
     @property
     def state_size(self) -> int:
@@ -81,7 +91,7 @@ DEFAULT_OPTIONS = StrideOptions()
 #: ~1e-13 at μ = 0.3 … 2; with dt = 0.05 it did not at μ = 2).
 FRICTION_OPTIONS = StrideOptions(
     stance=PhaseOptions(dt=0.01, max_time=4.0, tableau="dopri8", event_iterations=12),
-    friction=True)
+    friction=True, coarse_dt_scale=1.0)
 
 
 def options_for(params) -> StrideOptions:
@@ -332,8 +342,8 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *
 
 
 def advance_stride(x, params: RunningParams, options: StrideOptions, progress: StrideProgress,
-                   *, max_time=None, max_steps=None,
-                   phases=("flight", "stance")) -> tuple[StrideProgress, StrideResult]:
+                   *, max_time=None, max_steps=None, phases=("flight", "stance"),
+                   dt_scale=None) -> tuple[StrideProgress, StrideResult]:
     """Advance the stride from take-off state ``x`` by at most ``max_steps`` RK steps per
     phase (traced; ``None``: to its end), starting from ``progress`` (:func:`stride_start`
     for a new stride), in the ``phases`` named (static): with ``("flight",)`` a stride
@@ -346,6 +356,9 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     integration exactly.  So a batch of strides can advance a few steps per call and lanes
     that finish early take new work instead of waiting for the batch's longest stride.  (The
     friction model's stance, with its stick/slip switches, runs to its end in one call.)
+    ``dt_scale`` (traced, per lane under ``vmap``) multiplies both phases' RK steps: a
+    coarser, cheaper stride map for the early iterations of a Newton solve (a stride must
+    keep one ``dt_scale`` from start to end).
 
     **Returns:** ``(progress, result)``; ``result`` is final where ``progress.stage == 3``
     (elsewhere its ``status`` is ``RUNNING``).
@@ -360,6 +373,8 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     cap_fl, cap_st = ((options.flight.max_time, options.stance.max_time) if max_time is None
                       else max_time)
     stage = progress.stage
+    dt_fl, dt_st = ((None, None) if dt_scale is None else
+                    (options.flight.dt * dt_scale, options.stance.dt * dt_scale))
 
     # flight (stages 0–1)
     start = stage == 0
@@ -369,7 +384,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     if "flight" in phases:
         fl = integrate_phase(FLIGHT, y_fl, p, options.flight,
                              max_time=jnp.where(in_flight, cap_fl - t_fl, 0.0),
-                             max_steps=max_steps)
+                             max_steps=max_steps, dt=dt_fl)
     else:
         fl = _not_run(y_fl)
     flying = in_flight & (fl.status == Status.RUNNING)
@@ -397,10 +412,10 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
         from ._friction import friction_stance
 
         x_end, t_seg, st_status, seq = friction_stance(
-            y_st, p, options.stance, options.max_switches, max_time=cap_left)
+            y_st, p, options.stance, options.max_switches, max_time=cap_left, dt=dt_st)
     else:
         sol = integrate_phase(STANCE, y_st, p, options.stance, max_time=cap_left,
-                              max_steps=max_steps)
+                              max_steps=max_steps, dt=dt_st)
         x_end, t_seg, st_status = sol.x, sol.t, _phase_status(sol, Status.NO_TAKEOFF)
         seq = jnp.zeros((1,), jnp.int32)
     standing = in_stance & (st_status == Status.RUNNING)

@@ -202,6 +202,28 @@ def test_step_budget_pauses_and_resumes_exactly():
     assert int(c.status) == Status.NO_EVENT
 
 
+def test_traced_step_per_lane():
+    """``dt`` passed traced (one per lane under ``vmap``) gives what the static
+    ``PhaseOptions(dt=…)`` gives, lane by lane (same arithmetic: to rounding), and the step
+    count follows ``max_time / dt``: RK4 integrates the free fall exactly, so every lane's
+    event time is the analytic √(2h/g) whatever its step, with ⌊t*/dt⌋ full steps."""
+    dts = np.array([0.1, 0.05, 0.3])
+    x0 = jnp.array([1.7, 0.0])  # t* = √3.4 ≈ 1.844: no lane's step lands on it
+    lanes = jax.jit(jax.vmap(lambda h: integrate_phase(BALL, x0, 1.0, BALL_OPTS, dt=h)))(dts)
+    t_star = fall_time(1.7, 0.0, 1.0)
+    for i, h in enumerate(dts):
+        one = integrate_phase(BALL, x0, 1.0, PhaseOptions(dt=float(h), max_time=10.0,
+                                                          tableau="rk4"))
+        np.testing.assert_allclose(float(lanes.t[i]), float(one.t), rtol=1e-14)
+        np.testing.assert_allclose(float(lanes.t[i]), t_star, rtol=1e-12)
+        assert int(lanes.num_steps[i]) == int(one.num_steps) == int(t_star // h)
+    capped = jax.jit(lambda h: integrate_phase(BALL, x0, 1.0, BALL_OPTS, dt=h,
+                                               max_time=1.0))(0.3)
+    assert int(capped.status) == Status.NO_EVENT and int(capped.num_steps) == 4  # ⌈1/0.3⌉
+    with pytest.raises(ValueError, match="record"):
+        integrate_phase(BALL, x0, 1.0, BALL_OPTS, dt=0.1, record=True)
+
+
 def test_nonfinite_status():
     blow = Phase(lambda x, a: jnp.stack([x[0] ** 2, 0.0 * x[1]]), lambda x, a: jnp.stack([x[1]]),
                  (-1,), "blow-up")

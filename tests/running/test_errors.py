@@ -173,3 +173,10 @@ def test_converged_slope_is_admissible(default_cycle, solve_fn):
     sol = solve_fn(default_cycle.state, 2 * math.pi, R.default_params())
     if int(sol.status) == Status.OK:
         assert abs(float(sol.gamma)) < math.pi / 2, float(sol.gamma)
+
+
+def test_newton_options_are_validated():
+    with pytest.raises(ValueError, match="coarse_tol"):
+        R.NewtonOptions(tol=1e-6, coarse_tol=1e-7)
+    with pytest.raises(ValueError, match="coarse_dt_scale"):
+        R.StrideOptions(coarse_dt_scale=0.5)

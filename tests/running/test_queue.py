@@ -167,7 +167,7 @@ def test_paused_strides_resume_exactly():
     x = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712]) + rng.normal(0, 0.03, (4, 5))
     g = np.zeros(4)
     one_res, one_jac = jax.jit(jax.vmap(lambda x, g, p: _evaluate(x, g, p, opts)))(x, g, params)
-    prog0, jac0 = _fresh_progress(opts, 5)
+    prog0, jac0 = _fresh_progress(opts, 6)  # ∂/∂(x, γ)
     prog = jax.tree.map(lambda a: jnp.broadcast_to(a, (4,) + a.shape), prog0)
     pjac = tuple(jnp.broadcast_to(a, (4,) + a.shape) for a in jac0)
     part = jax.jit(jax.vmap(lambda x, g, p, pr, pj, b: _evaluate(x, g, p, opts, None, pr, pj, b)))
@@ -188,3 +188,25 @@ def test_paused_strides_resume_exactly():
         np.testing.assert_allclose(np.asarray(getattr(res, name)),
                                    np.asarray(getattr(one_res, name)), rtol=0, atol=1e-13)
     np.testing.assert_allclose(np.asarray(jac), np.asarray(one_jac), rtol=0, atol=1e-12)
+
+
+def test_cycles_are_fixed_points_of_the_fine_map(sweep, stride_fn):
+    """Newton's coarse stage (RK steps × 2 while the residual is ≥ ``coarse_tol`` = 1e-3)
+    only brings a poor guess close.  Each converged cycle is a fixed point of the stride
+    map at the default steps: |S(x) − x| re-evaluated here with a plain ``stride`` is below
+    the Newton tolerance 1e-10 (the coarse map's cycles lie ~1e-7 away, so a lane that
+    stopped on the coarse map fails this), and the default guess's residual is above
+    ``coarse_tol`` (the coarse stage was used)."""
+    params, sol = sweep
+    newton = R.NewtonOptions()
+    assert StrideOptions().coarse_dt_scale == 2.0
+    for i in range(6):
+        p = jaxgait.running.RunningParams.create(**SWEEP[i])
+        x = np.asarray(sol.state[i])
+        p = p.replace(gamma=float(sol.gamma[i]))
+        r = np.abs(np.asarray(stride_fn(x, p).state) - x).max()
+        assert r < newton.tol, (i, r)
+        guess = np.array([0.45, np.pi - 0.45, R.DEFAULT_GUESS_SPEED, -R.DEFAULT_GUESS_SPEED,
+                          R.DEFAULT_GUESS_LDOT])
+        r0 = np.abs(np.asarray(stride_fn(guess, p.replace(gamma=0.0)).state) - guess).max()
+        assert r0 >= newton.coarse_tol
