@@ -291,7 +291,7 @@ def main() -> None:
     ap.add_argument("--use-compile-cache", action="store_true",
                     help="keep jaxgait's persistent XLA cache (compile times then mostly loads)")
     ap.add_argument("--cycles", type=int, default=10_000, help="batch of steady cycles")
-    ap.add_argument("--chunk-size", type=int, default=128, help="find_cycle lanes per worker")
+    ap.add_argument("--chunk-size", type=int, default=64, help="find_cycle lanes per worker")
     ap.add_argument("--baseline-cycles", type=int, default=4)
     ap.add_argument("--unrolled", action="store_true",
                     help="also time cycles with the RK stages unrolled (scan_stages=False)")

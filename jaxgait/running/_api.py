@@ -52,7 +52,7 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
                gamma_guess=0.0, speed_guess: float = DEFAULT_GUESS_SPEED,
                ldot_guess: float = DEFAULT_GUESS_LDOT,
                stride_options: StrideOptions | None = None,
-               newton: NewtonOptions = NewtonOptions(), chunk_size: int = 128,
+               newton: NewtonOptions = NewtonOptions(), chunk_size: int = 64,
                workers: int | None = None, warm_start: bool = False,
                progress: bool | None = None) -> CycleSolution:
     """Steady running cycles (eqs 3–5) for one parameter set or a batch of them.
@@ -68,7 +68,8 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     - ``stride_options``, ``newton``: numerical options (default: the zero-slip model when
       every ``mu`` is infinite, else the finite-friction model with 6 take-off variables
       ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)``).
-    - ``chunk_size``: lanes per worker (at most; small batches round up to a power of two).
+    - ``chunk_size``: lanes per worker (at most; small batches round up to a power of two;
+      on 2 cores 64 lanes solved 3,000 random bipeds 14 % faster than 128, 256 was slower).
       Each worker advances the Newton trial strides (with Jacobians) of all its lanes by
       one phase at a time, a few steps per lane; a lane that finishes takes the next
       unsolved set, so the batch is never held to its slowest member.  One compiled
@@ -182,6 +183,10 @@ FLIGHT_ONLY, STANCE_ONLY = ("flight",), ("stance",)
 NEW_BUDGET = 8
 
 
+#: problems in the pool per worker call's worth of lanes (see ``_solve_queue``)
+POOL_CALLS = 16
+
+
 def _budget(expected, k, pauses):
     b = np.where(k > 0, np.ceil(expected) + 1, NEW_BUDGET) * 2.0 ** np.minimum(pauses, 6)
     return np.clip(b, 1, 1e6).astype(np.int32)
@@ -264,7 +269,7 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
     # a large pool lets a worker find problems of similar cost (10,000 random bipeds on 2
     # cores: 72 s with 4× the lanes of all workers, 63 s with 16×, 61 s with all at once),
     # while problems still finish throughout (progress, interruption, warm starts)
-    pool_size = min(n, 16 * workers * lanes)
+    pool_size = min(n, POOL_CALLS * workers * lanes)
     lock = threading.Lock()
     stop = threading.Event()
     errors = []
@@ -274,7 +279,7 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
         calls run whole trials), if it is like the best stride so far (0 before the first
         trial)."""
         k = carry[leaf["k"]][idx]
-        # (the best stride may have been a coarse one and the trial fine, or vice versa)
+        # the best stride's phase durations, in steps of the trial's own dt (coarse or fine)
         scale = np.where(carry[leaf["coarse"]][idx], stride_options.coarse_dt_scale, 1.0)
         fl = np.ceil(carry[leaf["tau_b"]][idx] / (dt_fl * scale))
         st = np.ceil(carry[leaf["tau_c"]][idx] / (dt_st * scale))

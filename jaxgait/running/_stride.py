@@ -71,7 +71,8 @@ class StrideOptions:
     #: ~1e-7 from the cycles at the default steps, for about half the cost), which Newton
     #: uses to bring a poor guess close (:attr:`NewtonOptions.coarse_tol`); 1: no coarse
     #: stage (the friction model: its slip phases are stiff, and at μ = 0.3 Newton did not
-    #: converge with the coarse steps)
+    #: converge with the coarse steps).  Set 1 when the phases' own steps are already
+    #: coarse (RK4 at dt = 0.2 / 0.1 doubled no longer converges: see tests/running/test_fuzz.py)
     coarse_dt_scale: float = 2.0
 
     def __post_init__(self):

@@ -11,9 +11,11 @@ outside them (but valid for ``RunningParams.create``) — through the batched ``
   to the state to within 1e-8 (Newton's tolerance is 1e-10 on the same map; the margin covers
   lane-order rounding only).
 
-To keep the run short, the fuzz uses a coarse map (dopri8 at dt 0.2 / 0.1, flight ≤ 3,
+To keep the run short, the fuzz uses a coarse map (RK4 at dt 0.2 / 0.1, flight ≤ 3,
 stance ≤ 2 time units) and at most 10 Newton evaluations: the invariants concern the solver's
-bookkeeping, which is the same for any map options.
+bookkeeping, which is the same for any map options.  This map is already coarse, so
+Newton's coarse stage is off (``coarse_dt_scale=1``: with it, at 1.5× or 2× these steps, 10 or
+0 of the 2048 sets converged); its bookkeeping is checked in ``test_queue.py``.
 """
 from __future__ import annotations
 
@@ -34,7 +36,8 @@ from jaxgait.running import _stride as st
 N = 2048
 CHUNK = 256
 OPTIONS = R.StrideOptions(flight=PhaseOptions(dt=0.2, max_time=3.0, tableau="rk4"),
-                          stance=PhaseOptions(dt=0.1, max_time=2.0, tableau="rk4"))
+                          stance=PhaseOptions(dt=0.1, max_time=2.0, tableau="rk4"),
+                          coarse_dt_scale=1.0)
 NEWTON = R.NewtonOptions(max_iterations=10)
 PERIODIC_TOL = 1e-8
 
