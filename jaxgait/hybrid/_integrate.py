@@ -43,12 +43,19 @@ class Phase:
       fire at once — it must first move to the "before" side.
     - ``directions``: tuple of ``k`` ints.
     - ``name``: for messages and plots.
+    - ``dynamic_size``: optional; entries of the state past the first ``dynamic_size`` are
+      *quadratures* — running integrals (an energy ledger, a cost) whose rates the vector
+      field returns but on which no rate depends.  The RK stages then skip them (their stage
+      values are never formed, only their b-weighted rates summed), with the same result:
+      a running-biped stride with its 5-term energy ledger costs about what one without it
+      does, instead of 2.2× (stages in a scan).
     """
 
     vector_field: Callable
     guards: Callable
     directions: tuple[int, ...]
     name: str = "phase"
+    dynamic_size: int | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,7 +135,8 @@ def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations):
     """Bracketed Newton for ``σ ∈ [0, h]`` with ``g_i(Φ_σ(x_k)) = 0``; values only."""
 
     def G(s):
-        return phase.guards(rk_step_scan(phase.vector_field, rk, x_k, args, s), args)[i]
+        return phase.guards(rk_step_scan(phase.vector_field, rk, x_k, args, s,
+                                         phase.dynamic_size), args)[i]
 
     # bracket [lo, hi] with sign(G(lo)) = sign(g0), sign(G(hi)) = sign(g1)
     denom = g0 - g1
@@ -159,7 +167,8 @@ def _event_state(phase, rk, x_k, args, s_bar, i):
     x* = Φ_σ̄(x_k); in tangent dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ and dx* = dΦ + Φ_σ dσ*.
     """
     s_bar = lax.stop_gradient(s_bar)
-    phi, phi_s = jax.jvp(lambda s: rk_step_scan(phase.vector_field, rk, x_k, args, s),
+    phi, phi_s = jax.jvp(lambda s: rk_step_scan(phase.vector_field, rk, x_k, args, s,
+                                                phase.dynamic_size),
                          (s_bar,), (jnp.ones_like(s_bar),))
     phi_s = lax.stop_gradient(phi_s)
     g_all, dg_all = jax.jvp(lambda y: phase.guards(y, args), (phi,), (phi_s,))
@@ -225,7 +234,8 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
 
     def body(carry):
         k, x, g, done, fired_mask, g_next, *rec = carry
-        x_new = (rk_step_scan if options.scan_stages else rk_step)(phase.vector_field, rk, x, args, h)
+        x_new = (rk_step_scan if options.scan_stages else rk_step)(
+            phase.vector_field, rk, x, args, h, phase.dynamic_size)
         g_new = phase.guards(x_new, args)
         crossed = _crossed(g, g_new, directions)
         finite = jnp.all(jnp.isfinite(x_new)) & jnp.all(jnp.isfinite(g_new))

@@ -529,7 +529,8 @@ def stride_trajectory(state, params: RunningParams | None = None, *, samples_per
         out_t, out_x = [ts[0]], [xs[0]]
         from ..hybrid._tableau import rk_step
         step = jax.jit(lambda x, h: rk_step(phase.vector_field, options.flight.rk if phase is FLIGHT
-                                            else options.stance.rk, x, params, h))
+                                            else options.stance.rk, x, params, h,
+                                            phase.dynamic_size))
         for k in range(len(ts) - 1):
             h = (ts[k + 1] - ts[k]) / samples_per_step
             x = xs[k]

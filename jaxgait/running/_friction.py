@@ -100,7 +100,7 @@ def _mode_guards(x, args):
 
 
 STANCE_FRICTION = Phase(_mode_vector_field, _mode_guards, (-1, -1, -1, -1, -1, -1),
-                        "stance (stick/slip)")
+                        "stance (stick/slip)", dynamic_size=8)  # the ledger: quadratures
 
 
 def _mode_after_stop(x, p):

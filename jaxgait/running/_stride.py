@@ -30,9 +30,12 @@ STATE_NAMES = ("theta_c", "theta_f", "omega_c", "omega_f", "ldot_c")
 STATE_SYMBOLS = ("θ_CT", "θ_FT", "Ω_CT", "Ω_FT", "l̇_CT")
 
 # Phase states carry the energy-ledger accumulators (dyn.LEDGER_TERMS) after the 8 chart
-# variables, so the per-stride energy balance is integrated with the motion itself.
-FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS, "flight")
-STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS, "stance")
+# variables, so the per-stride energy balance is integrated with the motion itself; they are
+# quadratures (no rate depends on them: dynamic_size=8), which the RK stages skip.
+FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS, "flight",
+               dynamic_size=8)
+STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS, "stance",
+               dynamic_size=8)
 N_LEDGER = len(dyn.LEDGER_TERMS)
 
 #: below this (signed) landing impulse the ground would have to pull.  Conservative cycles have

@@ -224,6 +224,25 @@ def test_traced_step_per_lane():
         integrate_phase(BALL, x0, 1.0, BALL_OPTS, dt=0.1, record=True)
 
 
+def test_quadrature_entries_skip_the_stages():
+    """A state entry declared a quadrature (``dynamic_size``) is integrated from its rates
+    alone.  The free fall's ∫ y dt = h t − g t³/6 is exact under RK4 (the stage heights are
+    exact and RK4 integrates a cubic exactly, like Simpson's rule), at the event too; and the
+    quadrature path gives what integrating the same entry as an ordinary state gives (to
+    rounding), with stages in a scan or unrolled."""
+    field = lambda x, g: jnp.stack([x[1], -g, x[0]])  # noqa: E731
+    guard = lambda x, g: jnp.stack([x[0]])  # noqa: E731
+    x0 = jnp.array([1.7, 0.0, 0.0])
+    t_star = fall_time(1.7, 0.0, 1.0)
+    for scan in (True, False):
+        opts = PhaseOptions(dt=0.1, max_time=10.0, tableau="rk4", scan_stages=scan)
+        quad = integrate_phase(Phase(field, guard, (-1,), "ball", dynamic_size=2), x0, 1.0, opts)
+        plain = integrate_phase(Phase(field, guard, (-1,), "ball"), x0, 1.0, opts)
+        np.testing.assert_allclose(float(quad.x[2]), 1.7 * t_star - t_star**3 / 6, rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(quad.x), np.asarray(plain.x), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(float(quad.t), float(plain.t), rtol=1e-15)
+
+
 def test_nonfinite_status():
     blow = Phase(lambda x, a: jnp.stack([x[0] ** 2, 0.0 * x[1]]), lambda x, a: jnp.stack([x[1]]),
                  (-1,), "blow-up")
