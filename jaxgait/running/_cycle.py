@@ -3,8 +3,10 @@
 With θ_CT pinned (it sets the energy level, §4), the unknowns are the other four take-off
 variables and the slope, ``z = (θ_FT, Ω_CT, Ω_FT, l̇_CT, γ)``, and the equations are
 ``S(x; γ) − x = 0``.  Each Newton iteration evaluates the stride and its forward-mode
-Jacobian with respect to all five state variables and γ in one ``jax.jacfwd`` (6 tangents), so
-that at convergence ∇S (eq 2) is already available for the stability analysis (eq 6).
+Jacobian with respect to z in one ``jax.jacfwd`` (5 tangents); at convergence one more
+stride, forward-mode in the pinned θ_C, completes ∇S (eq 2) for the stability analysis
+(eq 6).  A poor guess is first brought close on a coarser (cheaper) stride map, then
+converged on the fine one (:class:`NewtonOptions`, :func:`newton_step`).
 
 A step that makes the stride fail, or increases the residual, is halved and retried (up to
 ``max_halvings`` times in a row).  Everything is a ``lax.while_loop``: the solve ``vmap``s over
@@ -94,7 +96,7 @@ def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_
     ``pinned`` w.r.t. (x[1:], γ) only (θ_C pinned, as Newton needs: 5×5, one tangent less).
 
     With ``progress`` (a paused stride, :class:`StrideProgress`) and ``progress_jac`` (the
-    Jacobians of its float fields w.r.t. (x, γ)), the stride resumes from there: each float
+    Jacobians of its float fields w.r.t. the same variables), the stride resumes from there: each float
     field enters as ``a + J·(v − v)`` (value ``a``, tangent ``J``), so forward mode
     carries the derivatives across the pause exactly.  Then also returns the new progress
     and its Jacobians: ``(StrideResult, J, progress, progress_jac)``.

@@ -52,11 +52,10 @@ class StrideOptions:
     stance) were chosen by measurement against a tight reference
     (``benchmarks/bench_accuracy.py``): about 2e-10 stride error at 10 < K_leg < 40, against
     8e-7 for classical RK4 at ``dt = 0.01`` and 4e-8 for Tsit5 at ``dt = 0.02``, at similar
-    cost per stride.  The stages are unrolled (``scan_stages=False``): a stride with its
-    Jacobian runs ~1.5× faster than with the stages in a scan, for ~3× the compile time
-    (~25 s on 2 cores, kept in the on-disk compilation cache).  The friction model keeps the
-    scan (its stance vector field evaluates both stick and slip, so unrolling it compiles
-    much longer).
+    cost per stride.  The stages run in a ``lax.scan`` (the :class:`PhaseOptions` default):
+    unrolled stages (``scan_stages=False``) run a lone stride + Jacobian ~1.5× faster but
+    not the cycle queue (both cores busy), for ~3× the compile time, and with jax 0.10.2
+    some unrolled executables crash when reloaded from the persistent compilation cache.
     """
 
     flight: PhaseOptions = PhaseOptions(dt=0.05, max_time=6.0, tableau="dopri8")
