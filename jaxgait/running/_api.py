@@ -181,15 +181,17 @@ FLIGHT_ONLY, STANCE_ONLY = ("flight",), ("stance",)
 #: in the same phase — so a call waits little for a lane whose trial runs longer than the
 #: others, and that lane comes back with the long ones
 NEW_BUDGET = 8
-
-
 #: problems in the pool per worker call's worth of lanes (see ``_solve_queue``)
 POOL_CALLS = 16
 
 
 def _budget(expected, k, pauses):
+    """Per-lane step budgets of a call (see ``NEW_BUDGET``); ``pauses``: the lane's calls
+    so far in its current phase."""
     b = np.where(k > 0, np.ceil(expected) + 1, NEW_BUDGET) * 2.0 ** np.minimum(pauses, 6)
     return np.clip(b, 1, 1e6).astype(np.int32)
+
+
 #: jitted so that its shape inference (a trace of the stride + Jacobian) runs once per options
 _newton_init = jax.jit(newton_init, static_argnames=("stride_options",))
 
@@ -281,12 +283,12 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
         k = carry[leaf["k"]][idx]
         # the best stride's phase durations, in steps of the trial's own dt (coarse or fine)
         scale = np.where(carry[leaf["coarse"]][idx], stride_options.coarse_dt_scale, 1.0)
-        fl = np.ceil(carry[leaf["tau_b"]][idx] / (dt_fl * scale))
-        st = np.ceil(carry[leaf["tau_c"]][idx] / (dt_st * scale))
+        h_fl, h_st = dt_fl * scale, dt_st * scale
+        fl = np.ceil(carry[leaf["tau_b"]][idx] / h_fl)
+        st = np.ceil(carry[leaf["tau_c"]][idx] / h_st)
         if split:
             stage, t = carry[leaf["stage"]][idx], carry[leaf["t"]][idx]
-            est = np.where(stage == 2, st - t / (dt_st * scale),
-                           np.where(stage == 1, fl - t / (dt_fl * scale), fl))
+            est = np.where(stage == 2, st - t / h_st, np.where(stage == 1, fl - t / h_fl, fl))
         else:
             est = fl + st
         return np.where((k > 0) & np.isfinite(est), np.maximum(est, 0.0), 0.0)
@@ -313,7 +315,7 @@ def _solve_queue(g, gam, pb, stride_options, newton, chunk_size, workers, show,
                 phases = STANCE_ONLY if 2 * stance.sum() > len(free) else FLIGHT_ONLY
                 free = free[stance] if phases == STANCE_ONLY else free[~stance]
             size = lanes if len(free) > small else small
-            # the cheapest first: problems of similar cost travel together
+            # problems of similar cost travel together
             cost = expected_steps(free)
             budget = None
             if split:

@@ -96,13 +96,12 @@ def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_
     ``pinned`` w.r.t. (x[1:], γ) only (θ_C pinned, as Newton needs: 5×5, one tangent less).
 
     With ``progress`` (a paused stride, :class:`StrideProgress`) and ``progress_jac`` (the
-    Jacobians of its float fields w.r.t. the same variables), the stride resumes from there: each float
-    field enters as ``a + J·(v − v)`` (value ``a``, tangent ``J``), so forward mode
-    carries the derivatives across the pause exactly.  Then also returns the new progress
+    Jacobians of its float fields w.r.t. the same variables), the stride resumes from
+    there: each float field enters as ``a + J·(v − v)`` (value ``a``, tangent ``J``), so
+    forward mode carries the derivatives across the pause exactly.  Then also returns the new progress
     and its Jacobians: ``(StrideResult, J, progress, progress_jac)``.
     """
-    n = x.shape[0]
-    head = x[:1] if pinned else x[:0]
+    head, free = (x[:1], x[1:]) if pinned else (x[:0], x)
     resume = progress is not None
     if not resume:
         progress = stride_start(options)
@@ -120,7 +119,6 @@ def _evaluate(x, gamma, params, options, max_time=None, progress=None, progress_
         # (the progress's tangents only when the caller resumes strides: fewer outputs)
         return (r.state, prog.floats()) if resume else r.state, (r, prog)
 
-    free = x[1:] if pinned else x
     jac, (res, prog) = jax.jacfwd(f, has_aux=True)(jnp.concatenate([free, gamma[None]]))
     if resume:
         return res, jac[0], prog, jac[1]
