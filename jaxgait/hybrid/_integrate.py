@@ -4,8 +4,10 @@ A *phase* is a vector field ``f(x, args)`` with guard functions ``g(x, args) -> 
 phase ends when a guard crosses zero in its direction.  The layer steps a fixed-step explicit
 Runge–Kutta method, and when a guard changes sign inside a step it solves for the sub-step
 ``σ ∈ (0, h]`` at which ``g(Φ_σ(x_k)) = 0`` (``Φ_σ`` = one RK step of size σ) by a bracketed
-Newton iteration.  The converged σ is then passed through one implicit-function-theorem
-correction,
+Newton iteration, started from the root of the cubic Hermite interpolant of ``g`` over the
+step (its values and rates ``ġ = ∇g·f`` at both ends: O(h⁴) accurate, so a few iterations
+reach rounding, also for a guard that dips through zero early in the step and turns back).
+The converged σ is then passed through one implicit-function-theorem correction,
 
     σ* = σ̄ − G(σ̄, x_k, args) / ∂_σ G(σ̄),      G(σ, x, a) = g(Φ_σ(x, a), a),
 
@@ -64,7 +66,8 @@ class PhaseOptions:
 
     ``dt`` is the fixed RK step; ``max_time`` caps the phase duration (a lane that reaches it
     reports :attr:`Status.NO_EVENT`); ``tableau`` is a name from :data:`TABLEAUS` or a
-    :class:`Tableau`; ``event_iterations`` bracketed-Newton iterations locate the event;
+    :class:`Tableau`; ``event_iterations`` bracketed-Newton iterations (each one RK step
+    with its σ-derivative) locate the event from the Hermite start;
     ``scan_stages`` runs the RK stages in a ``lax.scan`` (traced once: much less to compile,
     somewhat slower to run) instead of unrolling them.  Unrolled stages run a running-biped
     stride + Jacobian ~1.5× faster for ~3× the compile time; but with jax/jaxlib 0.10.2 on
@@ -131,17 +134,57 @@ def _crossed(g_prev, g_new, directions):
     return jnp.where(d > 0, up, jnp.where(d < 0, down, up | down))
 
 
-def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations):
-    """Bracketed Newton for ``σ ∈ [0, h]`` with ``g_i(Φ_σ(x_k)) = 0``; values only."""
+def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1):
+    """Start of the event search: a root in ``[0, h]`` of the cubic Hermite interpolant of
+    ``g_i`` over the step, from its values and rates ``ġ = ∇g·f`` at both ends (error
+    O(h⁴), against O(h²) for the secant).  The cubic (cheap: scalars) is solved by Newton
+    safeguarded by bisection on its sign-change bracket, so a guard that dips through zero
+    early in the step and turns back is still bracketed."""
+
+    def rate(x):
+        f = phase.vector_field(x, args)
+        return jax.jvp(lambda y: phase.guards(y, args)[i], (x,), (f,))[1]
+
+    d0, d1 = h * rate(x_k), h * rate(x_next)
+
+    def cubic(u):  # Hermite basis on [0, 1], and its derivative
+        u2, u3 = u * u, u * u * u
+        val = ((2 * u3 - 3 * u2 + 1) * g0 + (u3 - 2 * u2 + u) * d0 + (-2 * u3 + 3 * u2) * g1
+               + (u3 - u2) * d1)
+        der = ((6 * u2 - 6 * u) * (g0 - g1) + (3 * u2 - 4 * u + 1) * d0 + (3 * u2 - 2 * u) * d1)
+        return val, der
+
+    denom = g0 - g1
+    u = jnp.clip(jnp.where(denom != 0, g0 / jnp.where(denom != 0, denom, 1.0), 0.5), 0.0, 1.0)
+    lo, hi = jnp.zeros_like(u), jnp.ones_like(u)
+    for _ in range(_HERMITE_ITERATIONS):
+        val, der = cubic(u)
+        before = jnp.sign(val) == jnp.sign(g0)
+        lo, hi = jnp.where(before, u, lo), jnp.where(before, hi, u)
+        u_new = u - val / jnp.where(der != 0, der, 1.0)
+        # (a root at the step's end may land a rounding error outside the bracket: clip)
+        inside = (jnp.isfinite(u_new) & (u_new > lo - _ROUNDING) & (u_new < hi + _ROUNDING)
+                  & (der != 0))
+        u = jnp.where(val == 0, u, jnp.where(inside, jnp.clip(u_new, lo, hi), 0.5 * (lo + hi)))
+    return h * jnp.where(jnp.isfinite(u), u, 0.5)
+
+
+#: safeguarded Newton iterations on the (cheap, scalar) Hermite cubic of :func:`_hermite_root`
+_HERMITE_ITERATIONS = 8
+#: a Newton iterate on the cubic this close (relative to the step) outside the bracket is a
+#: rounding error of a root at the bracket's end: clipped rather than bisected away
+_ROUNDING = 1e-12
+
+
+def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations, s0):
+    """Bracketed Newton for ``σ ∈ [0, h]`` with ``g_i(Φ_σ(x_k)) = 0`` from ``s0``; values
+    only."""
 
     def G(s):
         return phase.guards(rk_step_scan(phase.vector_field, rk, x_k, args, s,
                                          phase.dynamic_size), args)[i]
 
     # bracket [lo, hi] with sign(G(lo)) = sign(g0), sign(G(hi)) = sign(g1)
-    denom = g0 - g1
-    s0 = jnp.where(denom != 0, h * g0 / jnp.where(denom != 0, denom, 1.0), 0.5 * h)
-    s0 = jnp.clip(s0, 0.0, h)
 
     def body(_, carry):
         s, lo, hi = carry
@@ -233,7 +276,7 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
         return (~done) & (k < budget)
 
     def body(carry):
-        k, x, g, done, fired_mask, g_next, *rec = carry
+        k, x, g, done, fired_mask, g_next, x_next, *rec = carry
         x_new = (rk_step_scan if options.scan_stages else rk_step)(
             phase.vector_field, rk, x, args, h, phase.dynamic_size)
         g_new = phase.guards(x_new, args)
@@ -243,7 +286,7 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
         x_out = jnp.where(stop, x, x_new)
         g_out = jnp.where(stop, g, g_new)
         k_out = jnp.where(stop, k, k + 1)
-        out = [k_out, x_out, g_out, stop, crossed, g_new]
+        out = [k_out, x_out, g_out, stop, crossed, g_new, x_new]
         if record:
             ts, xs = rec
             xs = xs.at[k + 1].set(jnp.where(stop, jnp.nan, x_new))
@@ -251,13 +294,13 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
         return tuple(out)
 
     zeros_mask = jnp.zeros(len(directions), dtype=bool)
-    init = [jnp.asarray(0), x0, g_init, jnp.asarray(False), zeros_mask, g_init]
+    init = [jnp.asarray(0), x0, g_init, jnp.asarray(False), zeros_mask, g_init, x0]
     if record:
         xs = jnp.full((n_max + 1,) + x0.shape, jnp.nan, dtype=x0.dtype).at[0].set(x0)
         ts = jnp.arange(n_max + 1, dtype=h.dtype) * h
         init += [ts, xs]
     out = lax.while_loop(cond, body, tuple(init))
-    k, x_k, g_k, stopped, crossed, g_next = out[:6]
+    k, x_k, g_k, stopped, crossed, g_next, x_next = out[:7]
 
     finite_state = jnp.all(jnp.isfinite(x_k))
     event_found = stopped & jnp.any(crossed) & jnp.all(jnp.isfinite(g_next))
@@ -269,8 +312,11 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     denom = jnp.where(g0_sg != g1_sg, g0_sg - g1_sg, 1.0)
     secant = jnp.where(crossed, jnp.clip(g0_sg / denom, 0.0, 1.0), jnp.inf)
     event = jnp.argmin(secant)
-    s_loc = _locate(phase, rk, xk_sg, args_sg, lax.stop_gradient(h), event, g0_sg[event],
-                    g1_sg[event], options.event_iterations)
+    h_sg = lax.stop_gradient(h)
+    s0 = _hermite_root(phase, xk_sg, lax.stop_gradient(x_next), args_sg, h_sg, event,
+                       g0_sg[event], g1_sg[event])
+    s_loc = _locate(phase, rk, xk_sg, args_sg, h_sg, event, g0_sg[event], g1_sg[event],
+                    options.event_iterations, s0)
     s_bar = jnp.where(event_found, s_loc, 0.0)
     s_star, x_event = _event_state(phase, rk, x_k, args, s_bar, event)
     s_star = jnp.where(event_found, s_star, 0.0)
@@ -286,7 +332,7 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     sol = PhaseSolution(x=x_end, t=t_end, event=jnp.where(event_found, event, -1),
                         status=status.astype(jnp.int32), num_steps=k)
     if record:
-        ts, xs = out[6], out[7]
+        ts, xs = out[7], out[8]
         xs = xs.at[k + 1].set(jnp.where(event_found, x_end, jnp.nan))
         ts = ts.at[k + 1].set(jnp.where(event_found, t_end, jnp.nan))
         return PhaseTrajectory(ts=ts, xs=xs, solution=sol)

@@ -58,8 +58,13 @@ class StrideOptions:
     some unrolled executables crash when reloaded from the persistent compilation cache.
     """
 
-    flight: PhaseOptions = PhaseOptions(dt=0.05, max_time=6.0, tableau="dopri8")
-    stance: PhaseOptions = PhaseOptions(dt=0.05, max_time=4.0, tableau="dopri8")
+    #: 3 event iterations from the hybrid layer's Hermite start: on 2,048 random trial
+    #: strides, events within 3e-15 and ∇S within 8e-13 of 12 iterations (the secant start
+    #: with 4 iterations, before: 1e-12 and 8e-5, from guards that dip within a step)
+    flight: PhaseOptions = PhaseOptions(dt=0.05, max_time=6.0, tableau="dopri8",
+                                        event_iterations=3)
+    stance: PhaseOptions = PhaseOptions(dt=0.05, max_time=4.0, tableau="dopri8",
+                                        event_iterations=3)
     #: finite-friction model (§11): 6 take-off variables (v_foot added), stick/slip stance
     friction: bool = False
     #: maximum stick/slip switches within one stance (friction model)

@@ -93,6 +93,33 @@ def test_event_locator_keeps_a_converged_root():
     assert max(errs.values()) < 1e-13, errs
 
 
+def test_guard_that_dips_through_zero_early_in_a_step():
+    """A guard that crosses zero early in a step and turns back up, still negative at the
+    step's end (``y = y0 + v0 t + a t²/2`` with roots t1 = 0.012 inside the first step of
+    h = 0.1 and t2 = 0.12 beyond it).  The secant through the step's end values puts the
+    root at 0.045 and a bracketed Newton from there needs bisections; the Hermite cubic
+    from the end values and rates is exact for this quadratic, so 3 Newton iterations give
+    the root to rounding (from the secant start, 3 iterations left an error of 2e-9).
+    RK4 integrates the quadratic exactly, so the reference is the analytic root and its
+    sensitivities dt1/dy0 = −1/ẏ(t1), dt1/dv0 = −t1/ẏ(t1)."""
+    a, t1, t2 = 20.0, 0.012, 0.12
+    v0, y0 = -a * (t1 + t2) / 2, a * t1 * t2 / 2
+    field = lambda x, acc: jnp.stack([x[1], acc * jnp.ones_like(x[0])])  # noqa: E731
+    phase = Phase(field, lambda x, acc: jnp.stack([x[0]]), (-1,), "dip")
+    opts = PhaseOptions(dt=0.1, max_time=1.0, tableau="rk4", event_iterations=3)
+
+    def event_time(x):
+        return integrate_phase(phase, x, a, opts).t
+
+    x0 = jnp.array([y0, v0])
+    sol = integrate_phase(phase, x0, a, opts)
+    assert int(sol.status) == Status.OK and int(sol.num_steps) == 0
+    assert abs(float(sol.t) - t1) < 1e-14
+    ydot = v0 + a * t1
+    np.testing.assert_allclose(np.asarray(jax.jacfwd(event_time)(x0)),
+                               [-1.0 / ydot, -t1 / ydot], rtol=1e-12)
+
+
 def test_guard_starting_at_zero_does_not_fire(ball):
     """Thrown up from the ground (h = 0, guard = 0 at t = 0): the event is the landing at
     2v/g, not t = 0.  Dropped from the ground moving down, the guard never crosses from the
