@@ -134,12 +134,13 @@ def _crossed(g_prev, g_new, directions):
     return jnp.where(d > 0, up, jnp.where(d < 0, down, up | down))
 
 
-def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1):
+def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1, u):
     """Start of the event search: a root in ``[0, h]`` of the cubic Hermite interpolant of
     ``g_i`` over the step, from its values and rates ``ġ = ∇g·f`` at both ends (error
     O(h⁴), against O(h²) for the secant).  The cubic (cheap: scalars) is solved by Newton
-    safeguarded by bisection on its sign-change bracket, so a guard that dips through zero
-    early in the step and turns back is still bracketed."""
+    from the secant root ``u`` (a fraction of the step), safeguarded by bisection on its
+    sign-change bracket, so a guard that dips through zero early in the step and turns back
+    is still bracketed."""
 
     def rate(x):
         f = phase.vector_field(x, args)
@@ -154,8 +155,6 @@ def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1):
         der = ((6 * u2 - 6 * u) * (g0 - g1) + (3 * u2 - 4 * u + 1) * d0 + (3 * u2 - 2 * u) * d1)
         return val, der
 
-    denom = g0 - g1
-    u = jnp.clip(jnp.where(denom != 0, g0 / jnp.where(denom != 0, denom, 1.0), 0.5), 0.0, 1.0)
     lo, hi = jnp.zeros_like(u), jnp.ones_like(u)
     for _ in range(_HERMITE_ITERATIONS):
         val, der = cubic(u)
@@ -313,8 +312,9 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     secant = jnp.where(crossed, jnp.clip(g0_sg / denom, 0.0, 1.0), jnp.inf)
     event = jnp.argmin(secant)
     h_sg = lax.stop_gradient(h)
+    u_sec = jnp.where(jnp.isfinite(secant[event]), secant[event], 0.5)
     s0 = _hermite_root(phase, xk_sg, lax.stop_gradient(x_next), args_sg, h_sg, event,
-                       g0_sg[event], g1_sg[event])
+                       g0_sg[event], g1_sg[event], u_sec)
     s_loc = _locate(phase, rk, xk_sg, args_sg, h_sg, event, g0_sg[event], g1_sg[event],
                     options.event_iterations, s0)
     s_bar = jnp.where(event_found, s_loc, 0.0)
