@@ -22,7 +22,11 @@ if not _os.environ.get("JAXGAIT_NO_COMPILE_CACHE"):
 
 from . import hybrid as hybrid  # noqa: E402
 from . import running as running  # noqa: E402
+from ._status import SolveError as SolveError  # noqa: E402
 from ._status import Status as Status  # noqa: E402
+from ._status import register_status as register_status  # noqa: E402
+from ._status import status_kind as status_kind  # noqa: E402
+from ._status import all_statuses as all_statuses  # noqa: E402
 from ._status import status_message as status_message  # noqa: E402
 from ._status import status_word as status_word  # noqa: E402
 from ._status import status_words as status_words  # noqa: E402

@@ -25,6 +25,7 @@ from ._params import parameter_table as parameter_table
 from ._stability import MODE_NAMES as MODE_NAMES
 from ._stability import Modes as Modes
 from ._stability import modes as modes
+from ._status import RunningStatus as RunningStatus
 from ._stride import STATE_NAMES as STATE_NAMES
 from ._stride import STATE_SYMBOLS as STATE_SYMBOLS
 from ._stride import StrideOptions as StrideOptions

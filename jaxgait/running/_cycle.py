@@ -23,6 +23,7 @@ from jax import lax
 
 from .._linalg import solve_small
 from .._status import Status, is_fatal
+from ._status import RunningStatus
 from ._params import RunningParams
 from ._stability import Modes, modes
 from ._stride import (DEFAULT_OPTIONS, StrideOptions, StrideProgress, StrideResult,
@@ -303,7 +304,7 @@ def newton_finish(c: NewtonState, params: RunningParams,
                        jnp.where(res.status == Status.OK, Status.NONFINITE, res.status), status)
     # a converged cycle whose swing foot cannot clear at take-off, or whose landing impulse
     # needs the ground to pull, is not a physical cycle
-    flagged = (res.status == Status.NEGATIVE_IMPULSE) | (res.status == Status.SWING_CLEARANCE)
+    flagged = (res.status == RunningStatus.NEGATIVE_IMPULSE) | (res.status == RunningStatus.SWING_CLEARANCE)
     status = jnp.where((status == Status.OK) & flagged, res.status, status)
     jac = jnp.concatenate([col0[:, None], c.jac[:, : n - 1]], axis=1)
     dsdg = c.jac[:, n - 1]

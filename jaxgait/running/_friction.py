@@ -27,6 +27,7 @@ from jax import lax
 
 from .. import _small as sm
 from .._status import Status
+from ._status import RunningStatus
 from ..hybrid import Phase, PhaseOptions, integrate_phase
 from . import _dynamics as dyn
 
@@ -157,9 +158,9 @@ def friction_stance(xs, p, options: PhaseOptions, max_switches: int = 8, max_tim
         k = c["k"] + 1
         switching = ok & ~takeoff & ~fell & ~jam
         status = jnp.where(
-            ~ok, jnp.where(sol.status == Status.NO_EVENT, Status.NO_TAKEOFF, sol.status),
-            jnp.where(takeoff, Status.OK, jnp.where(fell, Status.FELL,
-                      jnp.where(jam, Status.FRICTION_JAM, Status.MAX_SWITCHES))))
+            ~ok, jnp.where(sol.status == Status.NO_EVENT, RunningStatus.NO_TAKEOFF, sol.status),
+            jnp.where(takeoff, Status.OK, jnp.where(fell, RunningStatus.FELL,
+                      jnp.where(jam, RunningStatus.FRICTION_JAM, RunningStatus.MAX_SWITCHES))))
         done = ~switching | (k > max_switches)
         seq = jnp.where(switching & (k <= max_switches),
                         c["seq"].at[jnp.minimum(k, max_switches)].set(new_mode), c["seq"])

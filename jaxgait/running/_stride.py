@@ -21,6 +21,7 @@ import jax.numpy as jnp
 from .. import _small as sm
 from .._linalg import solve_small
 from .._status import Status
+from ._status import RunningStatus
 from ..hybrid import Phase, PhaseOptions, PhaseSolution, integrate_phase
 from . import _dynamics as dyn
 from ._params import RunningParams
@@ -326,7 +327,7 @@ def _not_run(x):
 def _phase_status(sol, fail_code):
     """Guard 0 fired: OK; any other guard: FELL; time limit: ``fail_code``."""
     return jnp.where(sol.status == Status.OK,
-                     jnp.where(sol.event == 0, Status.OK, Status.FELL),
+                     jnp.where(sol.event == 0, Status.OK, RunningStatus.FELL),
                      jnp.where(sol.status == Status.NO_EVENT, fail_code, sol.status))
 
 
@@ -397,7 +398,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
         fl = _not_run(y_fl)
     flying = in_flight & (fl.status == Status.RUNNING)
     landed = in_flight & ~flying
-    flight_status = jnp.where(in_flight, _phase_status(fl, Status.NO_LANDING),
+    flight_status = jnp.where(in_flight, _phase_status(fl, RunningStatus.NO_LANDING),
                               progress.flight_status)
     tau_b = jnp.where(in_flight, t_fl + fl.t, progress.tau_b)
     xs_l, imp_l, loss_l, ls_l = _land(fl.x, p, options)
@@ -424,7 +425,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     else:
         sol = integrate_phase(STANCE, y_st, p, options.stance, max_time=cap_left,
                               max_steps=max_steps, dt=dt_st)
-        x_end, t_seg, st_status = sol.x, sol.t, _phase_status(sol, Status.NO_TAKEOFF)
+        x_end, t_seg, st_status = sol.x, sol.t, _phase_status(sol, RunningStatus.NO_TAKEOFF)
         seq = jnp.zeros((1,), jnp.int32)
     standing = in_stance & (st_status == Status.RUNNING)
     finished = ~flying & ~standing
@@ -458,10 +459,10 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     energy["foot_mass"] = -0.5 * p.m_f * x[4] ** 2
 
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
-    status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, Status.NEGATIVE_IMPULSE, status)
+    status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, RunningStatus.NEGATIVE_IMPULSE, status)
     status = jnp.where(st_status != Status.OK, st_status, status)
     status = jnp.where(flight_status != Status.OK, flight_status, status)
-    status = jnp.where(clearance < 0.0, Status.SWING_CLEARANCE, status)
+    status = jnp.where(clearance < 0.0, RunningStatus.SWING_CLEARANCE, status)
     outputs = (x_next, tau0, tau_c, tau_b, s, impulse, loss, e1 - e0, landing_state)
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
     status = jnp.where((status == Status.OK) & ~finite, Status.NONFINITE, status)

@@ -1,6 +1,7 @@
 """McGeer's walking biped (McGeer 1988, *Stability and control of two-dimensional biped
 walking*): the paper's linearised-stance analysis, energy input and control, torso models,
 stepping-stone control, the synthetic wheel, and an exact nonlinear walker."""
+from ._status import WalkingStatus as WalkingStatus
 from ._control import SteppingStones as SteppingStones
 from ._control import length_change_estimate as length_change_estimate
 from ._control import level_walking_torque as level_walking_torque

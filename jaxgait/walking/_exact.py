@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 
 from .._status import Status
+from ._status import WalkingStatus
 from ..hybrid import Phase, PhaseOptions, integrate_phase
 from . import _bodies, _transfer
 from ._cycle import _linear_cycle_core, _newton
@@ -118,7 +119,7 @@ def exact_step(params: WalkerParams, state, gamma, *, impulse=None,
     Lam = _transfer.transfer_matrix(p, q_old, "stabilised")
     new_state = jnp.concatenate([x[0][None], Lam @ x[2:]])
     status = jnp.where(sol.status != Status.OK, sol.status,
-                       jnp.where(sol.event == 0, Status.OK, Status.FELL))
+                       jnp.where(sol.event == 0, Status.OK, WalkingStatus.FELL))
     return ExactStep(state=new_state, tau=sol.t, x_minus=x, status=status.astype(jnp.int32))
 
 

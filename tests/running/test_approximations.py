@@ -19,6 +19,7 @@ import pytest
 
 import jaxgait  # noqa: F401
 from jaxgait import Status
+from jaxgait.running import RunningStatus
 from jaxgait import running as R
 from jaxgait.running import _approximations as ap
 from jaxgait.running import _dynamics as dyn
@@ -146,7 +147,7 @@ def test_eq21_thrust_vs_exact_conservative_cycles(cycles):
     base = cycles["R"][0][2]
     for d, p, sol in cycles["lA"]:
         lt = d["l_theta"]
-        _ok(sol, allow=(Status.NEGATIVE_IMPULSE,) if lt > 0 else ())
+        _ok(sol, allow=(RunningStatus.NEGATIVE_IMPULSE,) if lt > 0 else ())
         g = float(sol.gamma)
         k = (0.0 - g) / lt
         if abs(lt) <= 0.01:

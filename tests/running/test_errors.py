@@ -14,6 +14,7 @@ import pytest
 
 import jaxgait
 from jaxgait import Status
+from jaxgait.running import RunningStatus
 from jaxgait import running as R
 from jaxgait.running import _stride as st
 from running_helpers import stack_params
@@ -119,13 +120,13 @@ FAIL_STATES = np.array([
     [0.10, np.pi - 0.10, 0.05, -0.05, 0.05],  # creeps onto a very soft leg: collapses
 ])
 FAIL_PARAMS = [{}, {}, {}, {}, {"d_hip": 0.02}, {}, {}, {"K_leg": 0.5}]
-EXPECTED = [Status.OK, Status.NO_LANDING, Status.FELL, Status.SWING_CLEARANCE,
-            Status.NEGATIVE_IMPULSE, Status.NONFINITE, Status.NONFINITE, Status.FELL]
+EXPECTED = [Status.OK, RunningStatus.NO_LANDING, RunningStatus.FELL, RunningStatus.SWING_CLEARANCE,
+            RunningStatus.NEGATIVE_IMPULSE, Status.NONFINITE, Status.NONFINITE, RunningStatus.FELL]
 
 
 def test_stride_failure_statuses(stride_batch):
     res = stride_batch(jnp.asarray(FAIL_STATES), stack_params(FAIL_PARAMS))
-    got = [Status(int(s)) for s in np.asarray(res.status)]
+    got = [int(s) for s in np.asarray(res.status)]
     assert got == EXPECTED, [jaxgait.status_word(s) for s in got]
     # a negative impulse is a flag: the numbers are still valid and the impulse really is < 0
     assert float(res.impulse[4]) < st.NEGATIVE_IMPULSE_TOL
@@ -159,7 +160,7 @@ def test_cycle_statuses(solve_fn):
     p = R.default_params()
     # a guess whose first stride already fails reports that stride's failure (documented)
     bad = solve_fn(jnp.array([0.45, np.pi - 0.45, 1.6, -1.6, 10.0]), 0.0, p)
-    assert int(bad.status) == Status.NO_LANDING
+    assert int(bad.status) == RunningStatus.NO_LANDING
     # hip damping without offset trips the passive cycle (§7.3, fig. 11): no OK cycle
     for d_hip in (0.005, 0.02):
         s = solve_fn(jnp.array([0.45, np.pi - 0.45, 1.6, -1.6, 0.8]), 0.0, p.replace(d_hip=d_hip))

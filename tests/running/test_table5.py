@@ -38,6 +38,7 @@ import pytest
 
 import jaxgait  # noqa: F401
 from jaxgait import Status
+from jaxgait.running import RunningStatus
 from jaxgait import running as R
 from jaxgait.running import constant_scissor_k_hip
 
@@ -132,7 +133,7 @@ def _solve(cycle):
     for i in range(0, len(var), 2):
         row = var[i][0]
         d = ROWS[row][2]
-        ok = (Status.OK, Status.NEGATIVE_IMPULSE) if (cycle == "A" and row in NONCONSERVATIVE) \
+        ok = (Status.OK, RunningStatus.NEGATIVE_IMPULSE) if (cycle == "A" and row in NONCONSERVATIVE) \
             else (Status.OK,)
         assert status[i] in ok and status[i + 1] in ok, (cycle, row, status[i], status[i + 1])
         diff = {c: vals[c][i] - vals[c][i + 1] for c in COLS}
