@@ -4,23 +4,15 @@ Models from McGeer 1989 (*Passive bipedal running*, :mod:`jaxgait.running`) and 
 (*Stability and control of two-dimensional biped walking*, :mod:`jaxgait.walking`) on a
 model-agnostic hybrid-system layer (:mod:`jaxgait.hybrid`).  float64 throughout.
 """
-import os as _os
-
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
-if not _os.environ.get("JAXGAIT_NO_COMPILE_CACHE"):
-    # JAX's persistent compilation cache: the stride/Newton functions take tens of seconds to
-    # compile; later processes reuse them.  Set JAXGAIT_NO_COMPILE_CACHE=1 to disable.
-    _cache = _os.environ.get("JAXGAIT_COMPILE_CACHE",
-                             _os.path.join(_os.path.expanduser("~"), ".cache", "jaxgait", "xla"))
-    try:
-        _jax.config.update("jax_compilation_cache_dir", _cache)
-        _jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-    except Exception:  # pragma: no cover - cache is an optimisation only
-        pass
+# JAX's persistent compilation cache is not turned on by the import: call
+# jaxgait.enable_compile_cache() (the command line does).
+from ._config import enable_compile_cache as enable_compile_cache  # noqa: E402
 
 from . import hybrid as hybrid  # noqa: E402
+from . import gait as gait  # noqa: E402
 from . import running as running  # noqa: E402
 from ._status import SolveError as SolveError  # noqa: E402
 from ._status import Status as Status  # noqa: E402

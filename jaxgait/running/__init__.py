@@ -3,17 +3,15 @@
 Public API: parameters (:class:`RunningParams`), the stride function :func:`stride` (eq 1) and
 its exact Jacobian, steady cycles :func:`find_cycle` (eqs 3–5), stability :func:`modes` (§6).
 """
-from ._api import DEFAULT_GUESS_LDOT as DEFAULT_GUESS_LDOT
-from ._api import DEFAULT_GUESS_SPEED as DEFAULT_GUESS_SPEED
+from ._model import DEFAULT_GUESS_LDOT as DEFAULT_GUESS_LDOT
+from ._model import DEFAULT_GUESS_SPEED as DEFAULT_GUESS_SPEED
+from ._model import RunningModel as RunningModel
+from ._model import running_model as running_model
 from ._api import CycleTrajectory as CycleTrajectory
 from ._api import find_cycle as find_cycle
 from ._api import stride_trajectory as stride_trajectory
 from ._cycle import CycleSolution as CycleSolution
 from ._cycle import NewtonOptions as NewtonOptions
-from ._cycle import NewtonState as NewtonState
-from ._cycle import newton_finish as newton_finish
-from ._cycle import newton_init as newton_init
-from ._cycle import newton_step as newton_step
 from ._cycle import paper_guess as paper_guess
 from ._cycle import solve_cycle as solve_cycle
 from ._cycle import stride_and_jacobian as stride_and_jacobian

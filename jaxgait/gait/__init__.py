@@ -1,0 +1,30 @@
+"""The periodic-gait layer: what every gait model shares.
+
+A model implements :class:`GaitModel` (state names, pinned coordinate, solved parameter,
+stride map, default guess, mode labels); the layer gives it the cycle problem
+``S(x; p) − x = 0`` (:func:`pack`/:func:`unpack`), one Newton iteration in
+``init / step / finish`` form, stability (:func:`modes`), drivers for batches
+(:func:`find_cycle` with ``driver="queue"`` or ``"while"``), families and root loci through
+:mod:`continuation` (:func:`trace_family`), mode tracking along a branch and saving/loading
+of branches.
+"""
+from ._model import GaitModel as GaitModel
+from ._model import WholeStride as WholeStride
+from ._newton import CycleSolution as CycleSolution
+from ._newton import NewtonOptions as NewtonOptions
+from ._newton import NewtonState as NewtonState
+from ._newton import evaluate as evaluate
+from ._newton import newton_finish as newton_finish
+from ._newton import newton_init as newton_init
+from ._newton import newton_step as newton_step
+from ._newton import solve_cycle as solve_cycle
+from ._newton import stride_and_jacobian as stride_and_jacobian
+from ._problem import pack as pack
+from ._problem import unpack as unpack
+from ._stability import Modes as Modes
+from ._stability import family_tangent as family_tangent
+from ._stability import modes as modes
+from ._stability import normalise_eigenvectors as normalise_eigenvectors
+from ._api import DRIVERS as DRIVERS
+from ._api import batch_size as batch_size
+from ._api import find_cycle as find_cycle

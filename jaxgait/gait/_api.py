@@ -1,0 +1,228 @@
+"""The front door of the gait layer: validated, batched steady cycles for any model."""
+from __future__ import annotations
+
+import numbers
+import os
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._progress import progress_bar
+from .._status import Status, check_throw
+from ._model import GaitModel
+from ._newton import CycleSolution, NewtonOptions, solve_cycle
+from ._queue import _bucket, solve_queue
+
+DRIVERS = ("queue", "while")
+
+
+def _positive_int(name, v):
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral) or int(v) < 1:
+        raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def batch_size(params) -> int | None:
+    """Leading batch length of a parameter pytree (``None``: unbatched).  Leaves must be
+    scalars or 1-D arrays of one common length."""
+    sizes = set()
+    for a in jax.tree.leaves(params):
+        nd = np.ndim(a)
+        if nd > 1:
+            raise ValueError(f"params must be unbatched or have one leading batch axis; a field "
+                             f"has shape {np.shape(a)}")
+        if nd == 1:
+            sizes.add(np.shape(a)[0])
+    if len(sizes) > 1:
+        raise ValueError(f"params fields have different batch lengths {sorted(sizes)}")
+    if 0 in sizes:
+        raise ValueError("params fields must not be empty arrays")
+    return sizes.pop() if sizes else None
+
+
+def _broadcast_params(params, n):
+    return jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
+
+
+def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solved_guess=None,
+               driver: str = "queue", newton: NewtonOptions = NewtonOptions(),
+               chunk_size: int = 64, workers: int | None = None, warm_start: bool = False,
+               progress: bool | None = None, throw: bool = False) -> CycleSolution:
+    """Steady cycles of ``model`` for one parameter set or a batch of them.
+
+    **Arguments:**
+
+    - ``model``: a :class:`GaitModel`; ``params``: its parameters, unbatched or with a
+      leading batch axis ``(B,)`` on any fields.
+    - ``pinned_value``: the pinned coordinate's value (scalar or ``(B,)``; e.g. θ_CT); default
+      ``model.default_pinned``, or the guess's entry when a ``guess`` is given.
+    - ``guess``: initial state(s) ``(n,)`` or ``(B, n)`` (its pinned entry is replaced by
+      ``pinned_value``); ``solved_guess``: the solved parameter's guess (scalar or ``(B,)``).
+      Default: ``model.default_guess``.
+    - ``driver``: ``"queue"`` (worker threads over a pool of problems; finished lanes take new
+      problems, so a batch is not held to its slowest member) or ``"while"`` (one vmapped
+      ``lax.while_loop`` per chunk of ``chunk_size``: simple, every lane runs to the slowest
+      lane's iteration count).
+    - ``newton``: :class:`NewtonOptions`; ``chunk_size``: lanes per call (at most);
+      ``workers``: threads of the queue (default: the CPU count, at most 8).
+    - ``warm_start``: queue only; a set that starts after others have converged starts from
+      its nearest converged neighbour's cycle (so its result depends on the batch; off by
+      default).
+    - ``progress``: a progress bar (default: for more than one set).
+    - ``throw``: raise :class:`~jaxgait.SolveError` with the status message if any element
+      did not converge (as optimistix's ``throw=True``); off: read ``status`` per element.
+
+    **Returns:** :class:`CycleSolution`, with a leading batch axis if any input was batched
+    (a batch of one is a batch).  Ctrl-C stops after the calls in progress and returns every
+    cycle already solved, the rest marked ``INTERRUPTED`` (with a warning).
+    """
+    if not isinstance(model, GaitModel):
+        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
+    if driver not in DRIVERS:
+        raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
+    params = model.validate(params)
+    chunk_size = _positive_int("chunk_size", chunk_size)
+    n_state = model.state_size
+
+    sizes = {}
+    bp = batch_size(params)
+    if bp is not None:
+        sizes["params"] = bp
+    if pinned_value is not None:
+        if model.pinned is None:
+            raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value "
+                             "must be None")
+        pv = np.asarray(pinned_value, dtype=np.float64)
+        if pv.ndim > 1 or pv.size == 0:
+            raise ValueError(f"{model.pinned_name} must be a scalar or a non-empty 1-D array, "
+                             f"got shape {pv.shape}")
+        if pv.ndim == 1:
+            sizes[model.pinned_name] = pv.shape[0]
+        lo, hi = model.pinned_range
+        if np.any(~np.isfinite(pv)) or np.any(pv <= lo) or np.any(pv >= hi):
+            raise ValueError(f"{model.pinned_name} must lie in ({lo:g}, {hi:g}); got "
+                             f"{np.ravel(pv)[:5].tolist()}")
+    if guess is not None:
+        g_arr = np.asarray(guess, np.float64)
+        if g_arr.ndim not in (1, 2) or g_arr.shape[-1] != n_state:
+            raise ValueError(f"guess must have shape ({n_state},) or (B, {n_state}) "
+                             f"({', '.join(model.state_names)}), got {g_arr.shape}")
+        if not np.all(np.isfinite(g_arr)):
+            raise ValueError("guess must be finite")
+        if g_arr.ndim == 2:
+            sizes["guess"] = g_arr.shape[0]
+    if solved_guess is not None:
+        if model.solved is None:
+            raise ValueError(f"{type(model).__name__} solves no parameter; solved_guess must "
+                             "be None")
+        sg = np.asarray(solved_guess, np.float64)
+        name = f"{model.solved}_guess"
+        if sg.ndim > 1 or sg.size == 0:
+            raise ValueError(f"{name} must be a scalar or a non-empty 1-D array, got shape "
+                             f"{sg.shape}")
+        if not np.all(np.isfinite(sg)):
+            raise ValueError(f"{name} must be finite")
+        if sg.ndim == 1:
+            sizes[name] = sg.shape[0]
+    batched = bool(sizes)
+    n = max(sizes.values()) if sizes else 1
+    wrong = {k: v for k, v in sizes.items() if v not in (1, n)}
+    if wrong:
+        raise ValueError(f"batch sizes disagree: {sizes}")
+
+    pb = _broadcast_params(params, n)
+    if pinned_value is None and model.pinned is not None:
+        pv = (np.broadcast_to(np.asarray(guess, np.float64), (n, n_state))[:, model.pinned]
+              if guess is not None else np.full(n, model.default_pinned))
+    pv = np.broadcast_to(np.asarray(pv if model.pinned is not None else 0.0, np.float64), (n,))
+    if guess is None:
+        g, s = jax.vmap(model.default_guess)(jax.tree.map(jnp.asarray, pb), jnp.asarray(pv))
+        g, s = np.array(g), np.array(s)
+    else:
+        g = np.array(np.broadcast_to(np.asarray(guess, np.float64), (n, n_state)))
+        s = np.zeros(n)
+    if model.pinned is not None:
+        g[:, model.pinned] = pv
+    if solved_guess is not None:
+        s = np.array(np.broadcast_to(np.asarray(solved_guess, np.float64), (n,)))
+    elif model.solved is None:
+        s = np.zeros(n)
+
+    show = progress if progress is not None else n > 1
+    if driver == "queue":
+        if workers is None:
+            workers = min(os.cpu_count() or 1, 8)
+        workers = max(1, min(_positive_int("workers", workers), n))
+        out, done = solve_queue(model, g, s, pb, newton, chunk_size=chunk_size,
+                                workers=workers, show=show, warm_start=warm_start)
+    else:
+        if warm_start:
+            raise ValueError("warm_start needs driver='queue'")
+        out, done = solve_while(model, g, s, pb, newton, chunk_size=chunk_size, show=show)
+    if not done.all():
+        warnings.warn(f"interrupted: {int(done.sum())} of {n} cycles computed; the rest are "
+                      "marked 'interrupted'", stacklevel=2)
+    out = jax.tree.map(jnp.asarray, out)
+    if not batched:
+        out = jax.tree.map(lambda a: a[0], out)
+    check_throw(out.status, throw, "cycle solve")
+    return out
+
+
+_WHILE = {}
+
+
+def _while_executable(model, newton, lanes, example):
+    key = (model, newton, lanes)
+    if key not in _WHILE:
+        fn = jax.vmap(lambda x, s, p: solve_cycle(model, x, s, p, newton))
+        _WHILE[key] = jax.jit(fn).lower(*example).compile()
+    return _WHILE[key]
+
+
+def solve_while(model, x0, solved0, params, newton, *, chunk_size=64, show=False):
+    """The ``"while"`` driver: chunks of ``chunk_size`` lanes, each one vmapped
+    ``lax.while_loop`` Newton solve (:func:`~jaxgait.gait.solve_cycle`).  Ctrl-C stops
+    between chunks.  **Returns** ``(CycleSolution of numpy arrays, done)``."""
+    n = x0.shape[0]
+    lanes = _bucket(n, chunk_size)
+    p_leaves, p_def = jax.tree.flatten(params)
+    parts, done = [], np.zeros(n, bool)
+    bar = progress_bar(None, desc="steady cycles", unit="cycle", disable=not show, total=n)
+    try:
+        for start in range(0, n, lanes):
+            idx = np.arange(start, min(n, start + lanes))
+            pad = np.concatenate([idx, np.full(lanes - len(idx), idx[0])])
+            args = (x0[pad], solved0[pad], jax.tree.unflatten(p_def, [a[pad] for a in p_leaves]))
+            fn = _while_executable(model, newton, lanes, args)
+            parts.append((idx, jax.tree.map(lambda a: np.asarray(a)[: len(idx)], fn(*args))))
+            done[idx] = True
+            bar.update(len(idx))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bar.close()
+    if not parts:
+        one = jax.tree.unflatten(p_def, [a[0] for a in p_leaves])
+        shape = jax.eval_shape(lambda: solve_cycle(model, x0[0], solved0[0], one, newton))
+        out = jax.tree.map(lambda s: np.zeros((n,) + s.shape, s.dtype), shape)
+    else:
+        out = jax.tree.map(lambda a: np.zeros((n,) + a.shape[1:], a.dtype), parts[0][1])
+    leaves, odef = jax.tree.flatten(out)
+    for idx, part in parts:
+        for a, b in zip(leaves, jax.tree.leaves(part)):
+            a[idx] = b
+    for a in leaves:
+        if a.dtype.kind in "fc":
+            a[~done] = np.nan
+    out = jax.tree.unflatten(odef, leaves)
+    if not done.all():
+        st = np.array(out.status)
+        st[~done] = int(Status.INTERRUPTED)
+        import equinox as eqx
+
+        out = eqx.tree_at(lambda c: c.status, out, st)
+    return out, done
+

@@ -1,0 +1,169 @@
+"""The interface a periodic-gait model implements for the gait layer.
+
+A model is a small, immutable :class:`equinox.Module` whose fields are its *numerical options*
+(static: two models compare equal when their options do, so compiled functions are shared).
+It tells the layer
+
+- the names of its take-off (or apex, or start-of-step) state, :attr:`GaitModel.state_names`;
+- which state coordinate is **pinned** while a cycle is solved (``None``: none) — for McGeer's
+  runner θ_CT, which sets the energy level and the speed (1989 §4); for his walker α0;
+- which **parameter is solved** as an unknown alongside the free state entries (``None``:
+  none) — the slope γ for both of McGeer's models (1989 eq 5; 1988 eq 41);
+- the stride map ``(x, params) → (x⁺, outputs, status)`` (:meth:`GaitModel.stride`);
+- a default initial guess and the labelling of its stride-to-stride modes.
+
+The cycle equations are ``S(x; p) − x = 0`` over the *unknowns* ``z = (x[free], p_solved)``;
+a model is well posed for the layer when the number of unknowns equals the state size.
+
+Optional, for speed (the work-queue driver, :mod:`jaxgait.gait`): a model whose strides can
+pause and resume exactly lists its :attr:`GaitModel.phases` and implements
+:meth:`GaitModel.stride_start` / :meth:`GaitModel.advance`; one that supports a coarser map
+for the first Newton trials sets :attr:`GaitModel.coarse_dt_scale`; one whose iterates can
+skip work (an energy ledger) returns a lighter model from :meth:`GaitModel.for_iterations`.
+"""
+from __future__ import annotations
+
+import abc
+import math
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+
+class WholeStride(eqx.Module):
+    """Progress of a model without resumable phases: 0 not started, 1 finished."""
+
+    stage: jax.Array
+
+
+class GaitModel(eqx.Module):
+    """Abstract periodic-gait model (see the module docstring).
+
+    Subclasses define the class attributes ``state_names``, ``pinned``, ``solved``,
+    ``pinned_name``, ``mode_names``, ``neutral_modes`` and ``param_names`` and the methods
+    :meth:`stride`, :meth:`default_guess`; the rest have defaults.
+    """
+
+    #: names of the state entries (``x``), e.g. ``("theta_c", "theta_f", …)``
+    state_names: ClassVar[tuple] = ()
+    #: index of the pinned state coordinate, or ``None``
+    pinned: ClassVar[int | None] = None
+    #: the name the pinned coordinate goes by as a continuation parameter (e.g. ``"theta_ct"``)
+    pinned_name: ClassVar[str | None] = None
+    #: open interval of admissible pinned values, and the default one
+    pinned_range: ClassVar[tuple] = (-math.inf, math.inf)
+    default_pinned: ClassVar[float | None] = None
+    #: name of the parameter solved as an unknown (e.g. ``"gamma"``), or ``None``
+    solved: ClassVar[str | None] = None
+    #: names of the continuable model parameters
+    param_names: ClassVar[tuple] = ()
+    #: names of the mode labels returned by :meth:`label_modes` (label ``i`` → name ``i``)
+    mode_names: ClassVar[tuple] = ()
+    #: labels whose eigenvalue does not count for stability (the neutral speed mode)
+    neutral_modes: ClassVar[tuple] = ()
+    #: names of the phases a stride can pause in (``()``: strides run whole)
+    phases: ClassVar[tuple] = ()
+    #: RK steps × this give a coarser stride map for the first Newton trials (1: none)
+    coarse_dt_scale: ClassVar[float] = 1.0
+
+    # ------------------------------------------------------------------ required
+    @abc.abstractmethod
+    def stride(self, x, params):
+        """One stride: ``(x⁺, outputs, status)`` — next state, a pytree of outputs (any),
+        and an int32 status code (see :mod:`jaxgait._status`).  Pure, jittable, vmappable,
+        forward-mode differentiable in ``x`` and ``params``."""
+
+    @abc.abstractmethod
+    def default_guess(self, params, pinned_value=None):
+        """Default initial guess ``(x0, solved0)`` for one parameter set (``solved0`` is
+        ignored when the model solves no parameter)."""
+
+    # ------------------------------------------------------------------ defaults
+    @property
+    def state_size(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def free(self) -> tuple:
+        """Indices of the state entries that are unknowns."""
+        return tuple(i for i in range(self.state_size) if i != self.pinned)
+
+    @property
+    def n_unknowns(self) -> int:
+        return len(self.free) + (self.solved is not None)
+
+    def validate(self, params):
+        """Check ``params`` at the API boundary (raise ``ValueError``); return them."""
+        return params
+
+    def get_param(self, params, name):
+        return getattr(params, name)
+
+    def set_param(self, params, name, value):
+        """``params`` with ``name`` set to ``value`` (traceable)."""
+        if hasattr(params, "replace"):
+            return params.replace(**{name: value})
+        return eqx.tree_at(lambda q: getattr(q, name), params, value)
+
+    def label_modes(self, eigenvalues, eigenvectors, tangent):
+        """Integer label per eigenvalue (into :attr:`mode_names`).  ``tangent`` is the unit
+        tangent ``dx*/d(pinned)`` of the cycle family (``None`` without a pinned coordinate
+        and a solved parameter).  Default: every mode 0."""
+        return jnp.zeros(eigenvalues.shape, jnp.int32)
+
+    def finish(self, x, solved, outputs, status):
+        """Model-specific post-processing of a converged or failed cycle: returns
+        ``(x, solved, status)`` (e.g. wrap a slope to (−π, π], refuse |γ| ≥ π/2)."""
+        return x, solved, status
+
+    def for_iterations(self) -> "GaitModel":
+        """The model Newton iterates with (e.g. without an energy ledger); its strides must
+        give the same next state.  :func:`newton_finish` re-evaluates with ``self``."""
+        return self
+
+    def phase_durations(self, outputs):
+        """Durations of the phases of a finished stride (one per :attr:`phases`), used to
+        cap and budget trial strides; ``None``: no caps."""
+        return None
+
+    def phase_dt(self) -> tuple:
+        """The RK step of each phase (for step budgets)."""
+        return ()
+
+    def max_time(self) -> tuple:
+        """The time limit of each phase."""
+        return ()
+
+    # -------------------------------------------------------- resumable strides
+    def stride_start(self):
+        """Progress of a stride not started (a pytree whose float leaves are differentiable
+        functions of the stride's inputs)."""
+        return WholeStride(stage=jnp.asarray(0, jnp.int32))
+
+    def stage(self, progress):
+        """0 not started, ``i`` in phase ``i − 1``, ``len(phases) + 1`` finished."""
+        return progress.stage
+
+    def phase_time(self, progress):
+        """Time spent so far in the current phase of a paused stride."""
+        return jnp.zeros(())
+
+    def advance(self, x, params, progress, *, max_steps=None, phases=None, dt_scale=None,
+                max_time=None):
+        """Advance a stride by at most ``max_steps`` RK steps per phase (``None``: to its
+        end) in the ``phases`` named: ``(progress, (x⁺, outputs, status))``.  The default runs
+        whole strides (models without :attr:`phases` ignore the budget)."""
+        out = self.stride(x, params)
+        return WholeStride(stage=jnp.asarray(1, jnp.int32)), out
+
+    def __check_init__(self):
+        if self.pinned is not None and not (0 <= self.pinned < self.state_size):
+            raise ValueError(f"pinned must index the state ({self.state_size} entries), got "
+                             f"{self.pinned}")
+        if self.n_unknowns != self.state_size:
+            raise ValueError(
+                f"{type(self).__name__}: {self.n_unknowns} unknowns (free state entries + "
+                f"solved parameter) for {self.state_size} cycle equations; pin a coordinate "
+                "or solve a parameter so that they match")

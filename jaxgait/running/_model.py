@@ -1,0 +1,141 @@
+"""The running biped as a :class:`jaxgait.gait.GaitModel` (McGeer 1989).
+
+State: the take-off variables ``x = (θ_C, θ_F, Ω_C, Ω_F, l̇_C[, v_foot])`` (§4; ``v_foot`` with
+finite friction).  θ_CT is pinned (it sets the energy level and the speed, §4), the slope γ is
+solved (eq 5: ``S(x; γ) − x = 0``; SR = γ for a passive cycle, eq 7).  Modes (§6): *speed*
+(the eigenvector most parallel to the family tangent ``dx*/dθ_CT``; eigenvalue exactly 1 for a
+conservative cycle, neutral for stability), then of the rest the two of largest modulus
+*totter*, the others *swing*; with friction, *slip* is the remaining eigenvector most aligned
+with ``v_foot``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .._status import Status
+from ..gait import GaitModel
+from ._params import PARAM_NAMES, RunningParams, validate
+from ._stride import (DEFAULT_OPTIONS, STATE_NAMES, StrideOptions, advance_stride, stride,
+                      stride_start)
+
+PI = jnp.pi
+MODE_NAMES = ("speed", "swing", "totter", "slip")
+#: default initial estimate (§4 form: θ_F = π − θ_C, Ω_C = −Ω_F = V, γ = 0).  V = 1.6 and
+#: l̇_C = 0.8 converged to the half-scissor cycle most often in a survey of 200 random bipeds
+#: (10 < K_leg < 40, 0.1 < K_hip < 0.5, 0.3 < θ_CT < 0.6); the paper's l̇_C ≈ 1 also works
+#: for the default biped but falls over more often elsewhere.
+DEFAULT_GUESS_SPEED = 1.6
+DEFAULT_GUESS_LDOT = 0.8
+
+
+class RunningModel(GaitModel):
+    """McGeer's running biped for the gait layer; ``options`` are its :class:`StrideOptions`
+    (contact model, integrators, energy ledger)."""
+
+    options: StrideOptions = eqx.field(static=True, default=DEFAULT_OPTIONS)
+
+    pinned: ClassVar[int] = 0
+    pinned_name: ClassVar[str] = "theta_ct"
+    pinned_range: ClassVar[tuple] = (0.0, math.pi / 2)
+    default_pinned: ClassVar[float] = 0.45
+    solved: ClassVar[str] = "gamma"
+    param_names: ClassVar[tuple] = tuple(n for n in PARAM_NAMES if n != "gamma")
+    mode_names: ClassVar[tuple] = MODE_NAMES
+    neutral_modes: ClassVar[tuple] = (0,)
+    phases: ClassVar[tuple] = ("flight", "stance")
+
+    @property
+    def state_names(self):
+        return STATE_NAMES + (("v_foot",) if self.options.state_size == 6 else ())
+
+    @property
+    def coarse_dt_scale(self):
+        return self.options.coarse_dt_scale
+
+    def validate(self, params):
+        return validate(params)
+
+    def stride(self, x, params):
+        r = stride(x, params, self.options)
+        return r.state, r, r.status
+
+    def default_guess(self, params, pinned_value=0.45):
+        th = jnp.asarray(pinned_value, jnp.float64)
+        v = DEFAULT_GUESS_SPEED
+        cols = [th, PI - th, jnp.full_like(th, v), jnp.full_like(th, -v),
+                jnp.full_like(th, DEFAULT_GUESS_LDOT)]
+        if self.options.state_size == 6:
+            cols.append(jnp.zeros_like(th))
+        return jnp.stack(cols), jnp.zeros_like(th)
+
+    def for_iterations(self):
+        # Newton iterates without the energy ledger (it does not feed back into the motion)
+        return RunningModel(dataclasses.replace(self.options, ledger=False))
+
+    def phase_durations(self, outputs):
+        return (outputs.tau_b, outputs.tau_c)
+
+    def phase_dt(self):
+        return (self.options.flight.dt, self.options.stance.dt)
+
+    def max_time(self):
+        return (self.options.flight.max_time, self.options.stance.max_time)
+
+    def stride_start(self):
+        return stride_start(self.options)
+
+    def phase_time(self, progress):
+        return progress.t
+
+    def advance(self, x, params, progress, *, max_steps=None, phases=None, dt_scale=None,
+                max_time=None):
+        prog, r = advance_stride(x, params, self.options, progress, max_time=max_time,
+                                 max_steps=max_steps, phases=self.phases if phases is None
+                                 else phases, dt_scale=dt_scale)
+        return prog, (r.state, r, r.status)
+
+    def finish(self, x, solved, outputs, status):
+        # the slope is an angle: report it in (−π, π]; |γ| ≥ π/2 is not a slope at all
+        g = jnp.mod(solved + PI, 2 * PI) - PI
+        g = jnp.where(g == -PI, PI, g)
+        status = jnp.where((status == Status.OK) & (jnp.abs(g) >= PI / 2), Status.NO_CYCLE,
+                           status)
+        return x, g, status
+
+    def label_modes(self, z, v, t):
+        overlap = jnp.abs(jnp.conj(v).T @ t)
+        speed = jnp.argmax(overlap)
+        n = z.shape[0]
+        idx_n = jnp.arange(n)
+        if n == 6:
+            # finite friction: the "slip" mode is the other eigenvector most aligned with v_foot
+            slip = jnp.argmax(jnp.where(idx_n == speed, -1.0, jnp.abs(v[5])))
+        else:
+            slip = -1
+        taken = (idx_n == speed) | (idx_n == slip)
+        mag = jnp.where(taken, -jnp.inf, jnp.abs(z))
+        order = jnp.argsort(-mag)  # descending; speed/slip last
+        rank = jnp.zeros(n, dtype=jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
+        return jnp.where(idx_n == speed, 0,
+                         jnp.where(idx_n == slip, 3, jnp.where(rank < 2, 2, 1))).astype(jnp.int32)
+
+
+def running_model(params: RunningParams | None = None,
+                  stride_options: StrideOptions | None = None) -> RunningModel:
+    """The :class:`RunningModel` for ``stride_options`` (default: the zero-slip model when every
+    ``mu`` of ``params`` is infinite, else the finite-friction model)."""
+    if stride_options is None:
+        from ._stride import options_for
+
+        stride_options = DEFAULT_OPTIONS if params is None else options_for(params)
+    return RunningModel(stride_options)
+
+
+def _is_zero_slip(params) -> bool:
+    return bool(np.all(np.isinf(np.asarray(params.mu))))
