@@ -16,6 +16,7 @@ from ._events import TestFunction as TestFunction  # noqa: E402
 from ._fixed_point import NS_MODULUS_TOL as NS_MODULUS_TOL  # noqa: E402
 from ._fixed_point import compound2 as compound2  # noqa: E402
 from ._fixed_point import fixed_point_problem as fixed_point_problem  # noqa: E402
+from ._fixed_point import fixed_point_tests as fixed_point_tests  # noqa: E402
 from ._palc import ContinuationError as ContinuationError  # noqa: E402
 from ._palc import trace as trace  # noqa: E402
 from ._twoparam import trace_codim1 as trace_codim1  # noqa: E402

@@ -54,6 +54,12 @@ def neimark_sacker_test(u, p, extras, *args):
     return jnp.real(jnp.prod(lam[i] * lam[j] - 1.0))
 
 
+def stability_boundary_test(u, p, extras, *args):
+    """``max |lambda| - 1``: changes sign where the fixed point gains or loses stability."""
+    lam = extras["multipliers"]
+    return jnp.max(jnp.abs(lam)) - 1.0
+
+
 def is_neimark_sacker(u, p, extras) -> bool:
     """Host check: a complex multiplier pair of modulus 1 (within :data:`NS_MODULUS_TOL`)."""
     lam = np.asarray(extras["multipliers"])
@@ -90,6 +96,22 @@ class FixedPointResidual:
         return self.g(u, p, *args) - u
 
 
+def fixed_point_tests(stability_boundary: bool = False) -> dict:
+    """The map bifurcation test functions on ``extras["multipliers"]`` (see
+    :func:`fixed_point_problem`), for problems that compute the multipliers themselves; with
+    `stability_boundary` also ``"stability_boundary"`` (``max |lambda| - 1``).  A multiplier
+    set to 0 contributes a constant factor to every test (how a caller excludes a neutral
+    multiplier that is 1 along the whole branch)."""
+    tests = {
+        "branch_point": TestFunction(branch_point_test, skip_at_fold=True),
+        "flip": TestFunction(flip_test),
+        "neimark_sacker": TestFunction(neimark_sacker_test, validate=is_neimark_sacker),
+    }
+    if stability_boundary:
+        tests["stability_boundary"] = TestFunction(stability_boundary_test)
+    return tests
+
+
 def fixed_point_problem(g: Callable):
     """Turn a map ``u_next = g(u, p, *args)`` into its fixed-point continuation problem.
 
@@ -105,12 +127,4 @@ def fixed_point_problem(g: Callable):
     :data:`NS_MODULUS_TOL`).  The returned objects compare equal for the same `g`, so repeated
     calls reuse compilations.
     """
-    return (
-        FixedPointResidual(g),
-        Multipliers(g),
-        {
-            "branch_point": TestFunction(branch_point_test, skip_at_fold=True),
-            "flip": TestFunction(flip_test),
-            "neimark_sacker": TestFunction(neimark_sacker_test, validate=is_neimark_sacker),
-        },
-    )
+    return FixedPointResidual(g), Multipliers(g), fixed_point_tests()

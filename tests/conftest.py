@@ -1,6 +1,10 @@
-"""Strict test configuration: float64 everywhere, and rank promotion raises.
+"""Strict test configuration (float64 everywhere, rank promotion raises) and the session
+fixtures shared by every test folder.
 
-A persistent compilation cache keeps the suite's JAX compile time down when tests are rerun.
+Compilation dominates the cost of the tests (one jit of the vmapped Newton solve takes ~20 s on
+a 2-core CPU, a stride ~5 s, a stride plus its Jacobian ~15 s), so every jitted function is
+built once per session here and reused with *traced* parameters (new parameter values never
+recompile; only new shapes or static options do).
 """
 import os
 
@@ -10,3 +14,59 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import jaxgait  # noqa: E402
+from jaxgait import running as R  # noqa: E402
+
+from running_helpers import BATCH, CONSERVATIVE_CASES, stack_params  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def conservative_cycles():
+    """``(params (4,), theta (4,), CycleSolution (4,))`` from one batched ``find_cycle``."""
+    theta = np.array([c[0] for c in CONSERVATIVE_CASES])
+    params = stack_params([c[1] for c in CONSERVATIVE_CASES])
+    sol = R.find_cycle(params, theta)
+    assert np.all(np.asarray(sol.status) == 0), [jaxgait.status_word(s) for s in sol.status]
+    return params, theta, sol
+
+
+@pytest.fixture(scope="session")
+def default_cycle(conservative_cycles):
+    """The default biped's cycle (element 0 of :func:`conservative_cycles`)."""
+    _, _, sol = conservative_cycles
+    return jax.tree.map(lambda a: a[0], sol)
+
+
+@pytest.fixture(scope="session")
+def stride_fn():
+    """``jit(stride)`` with the default options (params traced)."""
+    return jax.jit(R.stride)
+
+
+@pytest.fixture(scope="session")
+def stride_batch():
+    """``jit(vmap(stride))`` over (state, params) for batches of exactly :data:`BATCH`."""
+    f = jax.jit(jax.vmap(R.stride))
+
+    def call(x, params):
+        assert x.shape[0] == BATCH, "use pad_batch: one batch size, one compilation"
+        return f(jnp.asarray(x, jnp.float64), params)
+
+    return call
+
+
+@pytest.fixture(scope="session")
+def stride_jac_fn():
+    """``jit(stride_and_jacobian)``."""
+    return jax.jit(R.stride_and_jacobian)
+
+
+@pytest.fixture(scope="session")
+def solve_fn():
+    """``jit(solve_cycle)`` for one parameter set (no vmap)."""
+    return jax.jit(R.solve_cycle)

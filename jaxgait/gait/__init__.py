@@ -28,3 +28,10 @@ from ._stability import normalise_eigenvectors as normalise_eigenvectors
 from ._api import DRIVERS as DRIVERS
 from ._api import batch_size as batch_size
 from ._api import find_cycle as find_cycle
+from ._family import FamilyExtras as FamilyExtras
+from ._family import FamilyProblem as FamilyProblem
+from ._family import GaitFamily as GaitFamily
+from ._family import family_from_branch as family_from_branch
+from ._family import family_problem as family_problem
+from ._family import trace_family as trace_family
+from ._family import track_modes as track_modes

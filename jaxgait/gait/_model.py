@@ -118,6 +118,16 @@ class GaitModel(eqx.Module):
         ``(x, solved, status)`` (e.g. wrap a slope to (−π, π], refuse |γ| ≥ π/2)."""
         return x, solved, status
 
+    def family_outputs(self, outputs, params) -> dict:
+        """Scalars recorded at every point of a family (traceable), e.g. the speed and the
+        period; default none."""
+        return {}
+
+    def family_stop(self, extras: dict) -> str | None:
+        """Host-side: a reason (words) to end a family at a point whose stride is otherwise
+        fine (``extras``: the point's recorded values, NumPy), or ``None``."""
+        return None
+
     def for_iterations(self) -> "GaitModel":
         """The model Newton iterates with (e.g. without an energy ledger); its strides must
         give the same next state.  :func:`newton_finish` re-evaluates with ``self``."""

@@ -32,6 +32,8 @@ MODE_NAMES = ("speed", "swing", "totter", "slip")
 #: for the default biped but falls over more often elsewhere.
 DEFAULT_GUESS_SPEED = 1.6
 DEFAULT_GUESS_LDOT = 0.8
+#: flight times below this end a branch ("the flight phase vanishes", figure 4)
+MIN_FLIGHT_TIME = 1e-3
 
 
 class RunningModel(GaitModel):
@@ -73,6 +75,17 @@ class RunningModel(GaitModel):
         if self.options.state_size == 6:
             cols.append(jnp.zeros_like(th))
         return jnp.stack(cols), jnp.zeros_like(th)
+
+    def family_outputs(self, outputs, params):
+        return {"speed": outputs.speed, "tau0": outputs.tau0, "tau_c": outputs.tau_c,
+                "tau_b": outputs.tau_b, "s": outputs.s, "impulse": outputs.impulse,
+                "K_hip": jnp.asarray(params.K_hip, jnp.float64),
+                "friction_work": outputs.energy["friction"]}
+
+    def family_stop(self, extras):
+        if float(extras["tau_b"]) < MIN_FLIGHT_TIME:
+            return "the flight phase vanishes"
+        return None
 
     def for_iterations(self):
         # Newton iterates without the energy ledger (it does not feed back into the motion)

@@ -13,8 +13,8 @@ import pytest
 
 import jaxgait
 from jaxgait import running as R
-from jaxgait.running import _api
-from jaxgait.running._stride import StrideOptions
+from jaxgait.gait import _queue
+from jaxgait.running import StrideOptions
 
 from running_helpers import stack_params
 
@@ -121,8 +121,8 @@ class _InterruptingBar:
 
 def test_interrupt_keeps_what_was_solved(sweep, monkeypatch):
     params, full = sweep
-    monkeypatch.setattr(_api, "_EXECUTABLES", _SlowSteps(_api._EXECUTABLES))
-    monkeypatch.setattr(_api, "progress_bar", _InterruptingBar)
+    monkeypatch.setattr(_queue, "EXECUTABLES", _SlowSteps(_queue.EXECUTABLES))
+    monkeypatch.setattr(_queue, "progress_bar", _InterruptingBar)
     with pytest.warns(UserWarning, match="interrupted"):
         sol = R.find_cycle(params, 0.45, chunk_size=2, workers=1, progress=True)
     status = np.asarray(sol.status)
@@ -158,23 +158,31 @@ def test_paused_strides_resume_exactly():
     import jax
     import jax.numpy as jnp
 
-    from jaxgait.running._cycle import _evaluate, _fresh_progress, _iteration_options
+    from jaxgait.gait import evaluate
+    from jaxgait.gait._newton import _fresh_progress
 
-    opts = _iteration_options(StrideOptions())
+    model = R.RunningModel(StrideOptions(ledger=False))
     rng = np.random.default_rng(3)
     params = stack_params([{"K_leg": float(k), "K_hip": float(h)}
                            for k, h in zip(rng.uniform(10, 40, 4), rng.uniform(0.1, 0.5, 4))])
     x = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712]) + rng.normal(0, 0.03, (4, 5))
-    g = np.zeros(4)
-    one_res, one_jac = jax.jit(jax.vmap(lambda x, g, p: _evaluate(x, g, p, opts)))(x, g, params)
-    prog0, jac0 = _fresh_progress(opts, 6)  # ∂/∂(x, γ)
+    z = np.concatenate([x[:, 1:], np.zeros((4, 1))], axis=1)  # (θ_F, Ω_C, Ω_F, l̇_C, γ)
+    th = x[:, 0]
+    _, _, one_res, _, one_jac = jax.jit(jax.vmap(lambda z, t, p: evaluate(model, z, t, p)))(
+        z, th, params)
+    prog0, jac0 = _fresh_progress(model, 5)  # ∂/∂z
     prog = jax.tree.map(lambda a: jnp.broadcast_to(a, (4,) + a.shape), prog0)
     pjac = tuple(jnp.broadcast_to(a, (4,) + a.shape) for a in jac0)
-    part = jax.jit(jax.vmap(lambda x, g, p, pr, pj, b: _evaluate(x, g, p, opts, None, pr, pj, b)))
+
+    def resume(z, t, p, pr, pj, b):
+        pr, _, r, _, j, pj = evaluate(model, z, t, p, progress=pr, progress_jac=pj, max_steps=b)
+        return r, j, pr, pj
+
+    part = jax.jit(jax.vmap(resume))
     res = jac = None
     for calls in range(1, 40):
         prev = np.asarray(prog.stage)
-        r, j, prog, pjac = part(x, g, params, prog, pjac, np.full(4, 3, np.int32))
+        r, j, prog, pjac = part(z, th, params, prog, pjac, np.full(4, 3, np.int32))
         ended = (np.asarray(prog.stage) == 3) & (prev != 3)
         if res is None:
             res, jac = r, j
