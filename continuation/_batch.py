@@ -34,6 +34,7 @@ def trace_batch(
     locate_tol: float = 1e-10,
     q=None,
     args: tuple = (),
+    regime_fn: Callable | None = None,
 ) -> list[Branch]:
     """Trace ``B`` branches together with the corrector ``vmap``-ped over branches.
 
@@ -51,7 +52,8 @@ def trace_batch(
       ``extras``.
     - `p_min`, `p_max`, `direction`: scalars or shape ``(B,)``.
     - `callback`: ``callback(list_of_branches_so_far)`` after each sweep that accepted a step.
-    - the other arguments are as in :func:`trace` (`status_fn` is called per branch).
+    - the other arguments are as in :func:`trace` (`status_fn` and `regime_fn` are called per
+      branch).
 
     **Returns:** list of ``B`` :class:`Branch`.  A branch whose start cannot be corrected gets a
     single uncorrected point and ``stop_reason = "initial_correction_failed"`` (no exception).
@@ -112,7 +114,7 @@ def trace_batch(
         def point_fn(x0, c, b, t_ref, _i=i):
             return to_host(step_1(x0, c, b, t_ref, tol, bargs_of(_i), args))
 
-        tr = Tracer(out, settings[i], problem.tests, point_fn, status_fn)
+        tr = Tracer(out, settings[i], problem.tests, point_fn, status_fn, regime_fn)
         if not tr._ok(out):
             tr.stop("left_domain", "status_fn rejects the corrected start point")
         tracers.append(tr)

@@ -199,7 +199,8 @@ class Tracer:
     """
 
     def __init__(self, first: dict, settings: Settings, tests: tuple, point_fn: Callable,
-                 status_fn: Callable | None):
+                 status_fn: Callable | None, regime_fn: Callable | None = None):
+        self.regime_fn = regime_fn
         self.settings = settings
         self.tests = tests
         self.point_fn = point_fn  # (x0, c, b, t_ref) -> host output (unbatched corrector)
@@ -239,6 +240,53 @@ class Tracer:
         x = np.asarray(out["x"])
         return bool(self.status_fn(x[:-1], x[-1], out["extras"]))
 
+    def _regime(self, out: dict):
+        x = np.asarray(out["x"])
+        return self.regime_fn(x[:-1], x[-1], out["extras"])
+
+    def _natural_restart(self) -> dict:
+        """Corrector at fixed ``p`` (natural parameter) at the predicted point: across a kink
+        of a piecewise-smooth branch the pseudo-arclength hyperplane of the old tangent can
+        miss the new piece, a fixed-``p`` Newton from the prediction lands on it."""
+        last = self.points[-1].out
+        x, t = np.asarray(last["x"]), np.asarray(last["t"])
+        x_pred = x + self.ds * t
+        e = np.zeros_like(x_pred)
+        e[-1] = 1.0
+        return self.point_fn(x_pred, e, np.float64(x_pred[-1]), t)
+
+    def _locate_regime_change(self, last: dict, out: dict, index: int):
+        """Bisection between two points of different regimes on hyperplanes normal to their
+        chord (the tangent's hyperplanes are not monotone across a sharp kink: one of them can
+        cut both pieces); **returns** a :class:`SpecialPoint` of kind ``"regime_change"`` at
+        the last corrected point of the old regime, ``bracket`` (distance along the chord)
+        from the first point of the new one."""
+        from ._branch import SpecialPoint
+
+        st = self.settings
+        x0, x1 = np.asarray(last["x"]), np.asarray(out["x"])
+        chord = x1 - x0
+        length = float(np.linalg.norm(chord))
+        c = chord / length
+        ra, rb = self._regime(last), self._regime(out)
+        lo, hi = 0.0, length
+        o_lo = last
+        for _ in range(60):
+            if hi - lo <= st.locate_tol:
+                break
+            mid = 0.5 * (lo + hi)
+            guess = x0 + mid * c
+            o = self.point_fn(guess, c, np.float64(np.dot(c, guess)), np.asarray(last["t"]))
+            if bool(o["converged"]) and self._regime(o) == ra:
+                lo, o_lo = mid, o
+            else:
+                hi = mid
+        x = np.asarray(o_lo["x"])
+        return SpecialPoint(kind="regime_change", p=float(x[-1]), u=x[:-1].copy(), index=index,
+                            test_value=0.0, extras={"from": ra, "to": rb,
+                                                    "point": o_lo["extras"]},
+                            tangent=np.asarray(o_lo["t"]), bracket=hi - lo)
+
     # --- consume ---------------------------------------------------------------------------
     def consume(self, out: dict) -> bool:
         """Advance with the corrector output of :meth:`proposal`; **returns** True if accepted."""
@@ -246,8 +294,15 @@ class Tracer:
         last = self.points[-1].out
         t_old = np.asarray(last["t"])
         converged = bool(out["converged"])
+        if not converged and self.regime_fn is not None:
+            restart = self._natural_restart()
+            if bool(restart["converged"]) and self._regime(restart) != self._regime(last):
+                out, converged = restart, True
         cos = float(np.dot(np.asarray(out["t"]), t_old)) if converged else -1.0
-        if not converged or (cos < _COS_MIN and self.ds * 0.5 >= st.ds_min):
+        # a kink where the regime changes turns the tangent by design: step across it
+        kink = (converged and self.regime_fn is not None
+                and self._regime(out) != self._regime(last))
+        if not converged or (cos < _COS_MIN and self.ds * 0.5 >= st.ds_min and not kink):
             self.ds *= 0.5
             if self.ds < st.ds_min:
                 why = "did not converge" if not converged else "turned too sharply"
@@ -285,6 +340,14 @@ class Tracer:
             return False
         specials = find_special_points(self._along, last, out, ds_used, index, self.tests,
                                        st.locate_tol)
+        if kink:
+            sp = self._locate_regime_change(last, out, index)
+            specials.append(sp)
+            # the tangent of the new piece was oriented by the old one; across a kink that can
+            # point back: orient it away from the switch (the chord switch → new point)
+            chord = np.asarray(out["x"]) - np.concatenate([sp.u, [sp.p]])
+            if float(np.dot(np.asarray(out["t"]), chord)) < 0:
+                out = dict(out, t=-np.asarray(out["t"]))
         self.points.append(_Point(out, ds_used))
         self.specials.extend(sp for sp in specials if self._ok_sp(sp))
         self.steps += 1
@@ -375,6 +438,7 @@ def trace(
     callback: Callable | None = None,
     locate_tol: float = 1e-10,
     args: tuple = (),
+    regime_fn: Callable | None = None,
 ) -> Branch:
     """Trace the solution branch of ``f(u, p) = 0`` by pseudo-arclength continuation.
 
@@ -411,6 +475,14 @@ def trace(
     - `callback`: ``callback(branch_so_far)`` after every accepted step (e.g. checkpointing).
     - `locate_tol`: arclength tolerance of special-point location (> 0).
     - `args`: extra positional arguments passed to `f`, `extras_fn` and test functions.
+    - `regime_fn`: for piecewise-smooth problems (e.g. a hybrid system whose sequence of
+      phases changes along the branch): host-side ``regime_fn(u, p, extras) -> label`` (any
+      value comparable with ``==``).  Where the label changes between two points the
+      branch may have a kink: the step is taken across it even if the tangent turns sharply,
+      a corrector failure is retried once at fixed ``p`` from the prediction (which lands on
+      the new piece), and the switch is located by bisection on the arclength and reported
+      as a special point of kind ``"regime_change"`` (its ``extras`` hold ``from``, ``to``
+      and the extras at the point).
 
     **Returns:** a :class:`Branch`; ``stop_reason`` is ``"p_max"``, ``"p_min"``, ``"max_steps"``,
     ``"corrector_failed"``, ``"left_domain"`` or ``"interrupted"`` (Ctrl-C returns the branch so
@@ -438,7 +510,9 @@ def trace(
             f"max_newton={max_newton} iterations (last residual {float(first['residual'])!r}); "
             "give a better u0 or raise max_newton/newton_tol"
         )
-    tracer = Tracer(first, settings, problem.tests, point_fn, status_fn)
+    if regime_fn is not None and not callable(regime_fn):
+        raise ValueError(f"regime_fn must be callable regime_fn(u, p, extras), got {regime_fn!r}")
+    tracer = Tracer(first, settings, problem.tests, point_fn, status_fn, regime_fn)
     if not tracer._ok(first):
         raise ValueError("status_fn rejects the corrected start point (u0, p0)")
     bar = None

@@ -46,6 +46,10 @@ class StatusInfo:
     message: str
     kind: str
 
+    @property
+    def word(self) -> str:
+        return self.message.split(":")[0]
+
 
 _REGISTRY: dict[int, StatusInfo] = {}
 _KINDS = ("ok", "flag", "fatal", "pending")
@@ -63,7 +67,10 @@ def register_status(enum_cls, messages: dict, kinds: dict | None = None):
         if kind not in _KINDS:
             raise ValueError(f"kind must be one of {_KINDS}, got {kind!r}")
         old = _REGISTRY.get(int(member))
-        if old is not None and old.member is not member:
+        # the same enum defined again (a notebook cell or a script run twice) re-registers
+        same = old is not None and (type(old.member).__name__, old.member.name) == (
+            enum_cls.__name__, member.name)
+        if old is not None and old.member is not member and not same:
             raise ValueError(f"status code {int(member)} of {enum_cls.__name__}.{member.name} "
                              f"is taken by {type(old.member).__name__}.{old.member.name}")
         _REGISTRY[int(member)] = StatusInfo(member, messages[member], kind)
