@@ -315,6 +315,11 @@ def trace_family(model: GaitModel, param: str, p_from: float, p_to: float, param
             return False
         return True
 
+    regime_fn = None
+    if type(model).regime is not GaitModel.regime:
+        def regime_fn(u, p, ex):
+            return model.regime({k: np.asarray(v) for k, v in ex.items()})
+
     span = abs(p_to - p_from)
     ds = span / 40 if ds is None else ds
     lo, hi = min(p_from, p_to), max(p_from, p_to)
@@ -324,7 +329,7 @@ def trace_family(model: GaitModel, param: str, p_from: float, p_to: float, param
         ds_max=max(span / 10, ds) if ds_max is None else ds_max, ds_min=ds * 1e-4,
         newton_tol=newton_tol, max_newton=10, extras_fn=extras,
         test_functions=continuation.fixed_point_tests(stability_boundary=True),
-        status_fn=status_fn, progress=progress, callback=callback,
+        status_fn=status_fn, progress=progress, callback=callback, regime_fn=regime_fn,
         args=(params, jnp.asarray(0.0 if pv is None else pv, jnp.float64)))
     return family_from_branch(model, param, br, end_info["end"])
 

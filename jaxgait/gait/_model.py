@@ -128,6 +128,13 @@ class GaitModel(eqx.Module):
         fine (``extras``: the point's recorded values, NumPy), or ``None``."""
         return None
 
+    def regime(self, extras: dict):
+        """Host-side: a label of the point's piecewise-smooth regime (e.g. the sequence of
+        contact phases), or ``None`` for a smooth model.  Where it changes along a family the
+        branch may have a kink: continuation steps across and reports a ``"regime_change"``
+        special point (``continuation.trace``'s ``regime_fn``)."""
+        return None
+
     def for_iterations(self) -> "GaitModel":
         """The model Newton iterates with (e.g. without an energy ledger); its strides must
         give the same next state.  :func:`newton_finish` re-evaluates with ``self``."""

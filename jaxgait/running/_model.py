@@ -80,12 +80,21 @@ class RunningModel(GaitModel):
         return {"speed": outputs.speed, "tau0": outputs.tau0, "tau_c": outputs.tau_c,
                 "tau_b": outputs.tau_b, "s": outputs.s, "impulse": outputs.impulse,
                 "K_hip": jnp.asarray(params.K_hip, jnp.float64),
-                "friction_work": outputs.energy["friction"]}
+                "friction_work": outputs.energy["friction"],
+                "slip_sequence": outputs.slip_sequence}
 
     def family_stop(self, extras):
         if float(extras["tau_b"]) < MIN_FLIGHT_TIME:
             return "the flight phase vanishes"
         return None
+
+    def regime(self, extras):
+        # finite friction: the sequence of stance boundary conditions ("F S", "F B S" …)
+        if self.options.state_size != 6:
+            return None
+        from ._friction import slip_sequence_string
+
+        return slip_sequence_string(extras["slip_sequence"])
 
     def for_iterations(self):
         # Newton iterates without the energy ledger (it does not feed back into the motion)
