@@ -15,6 +15,12 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
+import jaxgait  # noqa: E402
+
+# importing jaxgait no longer turns the persistent compilation cache on; the suite asks for it
+# (JAXGAIT_NO_COMPILE_CACHE=1 still disables it, JAXGAIT_COMPILE_CACHE=DIR moves it)
+jaxgait.enable_compile_cache()
+
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

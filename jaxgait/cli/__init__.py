@@ -1,0 +1,154 @@
+"""The ``jaxgait`` command line: a thin layer over the public API, for both bipeds.
+
+    jaxgait cycle [--model running|walking] [--set NAME=VALUE ...] [--theta-ct 0.45]
+                  [--exact] [--json] [--plot FILE]
+    jaxgait locus [--model running|walking] --param NAME --from A --to B [--set ...]
+                  [--theta-ct 0.45] [--steps N] [--out DIR] [--json]
+    jaxgait --version
+
+Statuses are printed in words.  Exit codes: 0 a converged cycle (or family), 1 no cycle (the
+solve failed: the status, why, and what to try are printed), 2 a usage error (one line on
+stderr: a bad option, an unknown ``--set`` name or a value outside its allowed range, an
+option that has no effect for the chosen model, an output path that cannot be written).
+``jaxgait cycle --help`` (with ``--model walking`` for the walker) lists the parameters.
+The command turns on JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`;
+``JAXGAIT_NO_COMPILE_CACHE=1`` disables it, ``JAXGAIT_COMPILE_CACHE=DIR`` moves it).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import textwrap
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (exit code 2)."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _cycle_epilog(model: str) -> str:
+    from ._tables import format_table, params_for
+
+    rows = params_for(model)
+    if model == "running":
+        head = ("parameters of the running biped (McGeer 1989; defaults: Table 1), "
+                "--set NAME=VALUE:")
+        tail = ("gamma is solved for by `cycle` (θ_CT is pinned); --theta-ct sets θ_CT in "
+                "(0, π/2), default 0.45.  The walker's parameters: "
+                "jaxgait cycle --model walking --help")
+    else:
+        head = "parameters of the walking biped (McGeer 1988), --set NAME=VALUE:"
+        tail = ("the slope gamma is solved for, given the step angle alpha0.  --exact needs "
+                "delta_l = 0.  The running biped's parameters: jaxgait cycle --help")
+    return f"{head}\n{format_table(rows)}\n\n{textwrap.fill(tail, 88)}"
+
+
+def _locus_epilog(model: str) -> str:
+    if model == "running":
+        from jaxgait.running import CONTINUABLE
+
+        text = (f"--param (running): one of {', '.join(CONTINUABLE)}.  The family starts from "
+                "the cycle at --from (solved first) and writes branch.npz, family.npz, "
+                "family.json, root_locus.png and cycle_outputs.png into --out.  Parameter "
+                "ranges: jaxgait cycle --help")
+    else:
+        from jaxgait.walking import PARAMETER_NAMES
+
+        text = ("--param (walking): gamma (the slope; the family starts from the cycle at the "
+                "step angle alpha0, whose slope must lie in [--from, --to]) or one of "
+                f"{', '.join(PARAMETER_NAMES)}.  Writes branch.npz, root_locus.png and "
+                "cycle_outputs.png into --out.  Parameter ranges: jaxgait cycle --model "
+                "walking --help")
+    return textwrap.fill(text, 88)
+
+
+def build_parser(model: str = "running") -> argparse.ArgumentParser:
+    """The argument parser; ``model`` chooses which parameter table ``--help`` shows."""
+    from jaxgait import __version__
+
+    text = __doc__.replace(":func:`jaxgait.enable_compile_cache`",
+                           "jaxgait.enable_compile_cache()").replace("``", "")
+    ap = _Parser(prog="jaxgait", description=text, allow_abbrev=False,
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus}",
+                            parser_class=_Parser)
+    fmt = argparse.RawDescriptionHelpFormatter
+    c = sub.add_parser("cycle", help="find the steady cycle of a biped and its stability",
+                       description="Find the steady cycle of a biped and its stability.",
+                       epilog=_cycle_epilog(model), formatter_class=fmt, allow_abbrev=False)
+    c.add_argument("--model", choices=("running", "walking"), default="running",
+                   help="which biped (default: running)")
+    c.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="change a parameter (repeatable), e.g. --set K_hip=0.3; see below")
+    c.add_argument("--theta-ct", type=float, default=None,
+                   help="running: take-off stance angle θ_CT (default 0.45)")
+    c.add_argument("--exact", action="store_true", help="walking: the exact nonlinear walker")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.add_argument("--plot", metavar="FILE",
+                   help="running: draw the cycle (figure 2 style); the extension picks the "
+                        "format (.png, .pdf, .svg, …)")
+    lo = sub.add_parser("locus", help="trace a cycle family and its root locus in a parameter",
+                        description="Trace a family of steady cycles and its root locus.",
+                        epilog=_locus_epilog(model), formatter_class=fmt, allow_abbrev=False)
+    lo.add_argument("--model", choices=("running", "walking"), default="running",
+                    help="which biped (default: running)")
+    lo.add_argument("--param", required=True, help="parameter to vary (e.g. K_hip, theta_ct)")
+    lo.add_argument("--from", dest="p_from", type=float, required=True, metavar="A",
+                    help="start value (the family starts from the cycle there)")
+    lo.add_argument("--to", dest="p_to", type=float, required=True, metavar="B",
+                    help="end value")
+    lo.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="change another parameter (repeatable)")
+    lo.add_argument("--theta-ct", type=float, default=None,
+                    help="running: take-off stance angle θ_CT (default 0.45)")
+    lo.add_argument("--steps", type=int, default=200, help="maximum continuation steps")
+    lo.add_argument("--out", default="locus_out",
+                    help="output directory (created if missing; its parent must exist)")
+    lo.add_argument("--json", action="store_true", help="print a JSON summary")
+    return ap
+
+
+def _model_in(argv) -> str:
+    """The ``--model`` on the command line (for ``--help``), default running."""
+    for i, a in enumerate(argv):
+        if a == "--model" and i + 1 < len(argv):
+            return argv[i + 1] if argv[i + 1] in ("running", "walking") else "running"
+        if a.startswith("--model="):
+            v = a.split("=", 1)[1]
+            return v if v in ("running", "walking") else "running"
+    return "running"
+
+
+def main(argv=None) -> int:
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    from ._common import UsageError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = build_parser(_model_in(argv))
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # --help, --version (0) and usage errors (2)
+        return int(e.code or 0) if not isinstance(e.code, str) else 2
+    try:
+        from jaxgait import enable_compile_cache
+
+        enable_compile_cache()
+    except Exception:  # pragma: no cover - the cache is an optimisation only
+        pass
+    try:
+        if args.command == "cycle":
+            from ._cycle import run
+        else:
+            from ._locus import run
+        return run(args)
+    except UsageError as e:
+        print(f"jaxgait {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("jaxgait: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,192 @@
+"""Shared pieces of the command line: usage errors, ``--set`` parsing, output-path checks,
+JSON conversion, failure reports."""
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import numpy as np
+
+
+class UsageError(Exception):
+    """A bad command line: printed as one line on stderr, exit code 2."""
+
+
+# ------------------------------------------------------------------ --set
+def parse_sets(items, model: str) -> dict[str, float]:
+    """``["K_hip=0.3", ...]`` -> ``{"K_hip": 0.3}``, each name known to ``model`` and each value
+    a number inside its allowed range (checked by the library's own parameter classes)."""
+    from ._tables import params_for
+
+    known = {p.name: p for p in params_for(model)}
+    out: dict[str, float] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UsageError(f"--set expects NAME=VALUE, got {item!r}")
+        name, raw = (s.strip() for s in item.split("=", 1))
+        if name not in known:
+            raise UsageError(f"--set {name}: unknown {model} parameter; known: "
+                             f"{', '.join(known)}")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise UsageError(f"--set {name}={raw}: not a number; allowed {name} in "
+                             f"{known[name].allowed}") from None
+        _check_value(model, name, value, raw, known[name].allowed)
+        out[name] = value
+    return out
+
+
+def _check_value(model, name, value, raw, allowed):
+    try:
+        check_params(model, {name: value})
+    except UsageError as e:
+        msg = str(e)
+        if "lie in" not in msg and "must be <" not in msg:
+            msg += f" (allowed {name} in {allowed})"
+        raise UsageError(f"--set {name}={raw}: {msg}") from None
+
+
+def check_params(model: str, sets: dict):
+    """Build the model's parameters from ``sets`` (raises :class:`UsageError` with the
+    library's one-line message); returns them (``RunningParams`` or ``(WalkerParams, α0)``)."""
+    try:
+        if model == "running":
+            from jaxgait.running import RunningParams
+
+            return RunningParams.create(**sets)
+        from jaxgait.walking import WalkerParams
+
+        from ._tables import WALKER_RANGES, range_string
+
+        fields = {k: v for k, v in sets.items() if k != "alpha0"}
+        alpha0 = sets.get("alpha0", 0.3)
+        lo, hi, _, _ = WALKER_RANGES["alpha0"]
+        if not (lo < alpha0 < hi):
+            raise ValueError(f"alpha0 must lie in {range_string(*WALKER_RANGES['alpha0'])}, "
+                             f"got {alpha0!r}")
+        return WalkerParams(**fields), alpha0
+    except (ValueError, TypeError) as e:
+        raise UsageError(" ".join(str(e).split())) from None
+
+
+# ------------------------------------------------------------------ output paths
+def figure_formats() -> dict[str, str]:
+    """Extensions matplotlib can write (``{"png": "Portable Network Graphics", ...}``)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return FigureCanvasBase.get_supported_filetypes()
+
+
+def check_plot_path(path: str, option: str = "--plot"):
+    """Refuse, before any computing, a figure path that cannot be written."""
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    formats = figure_formats()
+    if not ext:
+        raise UsageError(f"{option} {path}: give the file an extension, one of "
+                         f"{', '.join('.' + k for k in formats)}")
+    if ext not in formats:
+        raise UsageError(f"{option} {path}: unsupported figure format .{ext}; matplotlib writes "
+                         f"{', '.join('.' + k for k in formats)}")
+    if os.path.isdir(path):
+        raise UsageError(f"{option} {path}: is a directory; give a file name")
+    _check_parent(path, option)
+    if os.path.exists(path):
+        if not os.access(path, os.W_OK):
+            raise UsageError(f"{option} {path}: the file exists and is not writable")
+        return
+    try:  # create it (and remove it again): the only sure test of a location
+        with open(path, "xb"):
+            pass
+        os.remove(path)
+    except OSError as e:
+        raise UsageError(f"{option} {path}: cannot write there ({e.strerror})") from None
+
+
+def check_out_dir(path: str, option: str = "--out"):
+    """Refuse, before any computing, an output directory that cannot be written (an existing
+    directory, or a new one in an existing, writable directory)."""
+    if os.path.exists(path):
+        if not os.path.isdir(path):
+            raise UsageError(f"{option} {path}: exists and is not a directory")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise UsageError(f"{option} {path}: the directory is not writable")
+        return
+    _check_parent(path, option)
+    try:  # create it (and remove it again): the only sure test of a location
+        os.mkdir(path)
+        os.rmdir(path)
+    except OSError as e:
+        raise UsageError(f"{option} {path}: cannot create the directory ({e.strerror})") from None
+
+
+def _check_parent(path, option):
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise UsageError(f"{option} {path}: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{option} {path}: the directory {parent} is not writable")
+
+
+# ------------------------------------------------------------------ numbers
+def check_finite(option: str, value: float):
+    if not math.isfinite(value):
+        raise UsageError(f"{option} must be a finite number, got {value}")
+
+
+def complex_pairs(z):
+    return [[float(np.real(v)), float(np.imag(v))] for v in np.ravel(z)]
+
+
+def jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return str(obj)  # "inf" / "nan": JSON has no infinities
+    return obj
+
+
+def stable_ranges(p, deciding_abs):
+    """``[(p_a, p_b), ...]`` where ``deciding_abs`` (N,) (the largest |z| of the modes that
+    decide stability) is below 1."""
+    stable = np.asarray(deciding_abs) < 1.0
+    ranges, start = [], None
+    for i, s in enumerate(stable):
+        if s and start is None:
+            start = i
+        if (not s or i == len(stable) - 1) and start is not None:
+            end = i if s else i - 1
+            ranges.append((float(p[start]), float(p[end])))
+            start = None
+    return ranges
+
+
+# ------------------------------------------------------------------ failures
+def failure_text(code, hints: list[str], why: str | None = None) -> list[str]:
+    """Lines saying what went wrong (the status in words), why, and what to try."""
+    from jaxgait import status_kind, status_message, status_word
+
+    word, message = status_word(code), status_message(code)
+    if why is None:
+        why = message.split(":", 1)[1].strip() if ":" in message else None
+    if status_kind(code) == "flag":
+        lines = [f"status: {word} — the solve converged, but the cycle is not physical"]
+    elif "cycle" in word:
+        lines = [f"status: {word}"]
+    else:
+        lines = [f"status: {word} — no steady cycle found"]
+    if why:
+        lines.append(f"why: {why}")
+    for i, h in enumerate(hints):
+        lines.append(("what to try: " if i == 0 else "         or: ") + h)
+    return lines
+
+
+def print_lines(lines, file=None):
+    for line in lines:
+        print(line, file=file or sys.stdout)

@@ -1,0 +1,204 @@
+"""The ``jaxgait`` command line, called in-process (``jaxgait.cli.main``) so that its JAX
+compilations are shared: one running solve (with its figure) and one walking solve serve every
+test that needs a cycle; the usage errors exit before computing anything."""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+
+import jaxgait
+from jaxgait.cli import main
+
+# keys the README documents for `jaxgait cycle --json` (running), and the shape both share
+README_KEYS = {"status", "state", "gamma", "s", "tau0", "tau_c", "tau_b", "speed",
+               "omega_sc_tau0", "impulse", "eigenvalues", "modes", "energy", "slip_sequence",
+               "specific_resistance", "residual", "iterations", "params"}
+COMMON_KEYS = {"biped", "status", "message", "state", "gamma", "tau0", "speed", "eigenvalues",
+               "modes", "stable", "max_abs_z", "params"}
+WALKING_KEYS = {"model", "alpha0", "omega", "omega_F", "s"}  # the walking report's own
+
+
+def _run(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def _no_nan(obj):
+    if isinstance(obj, dict):
+        return all(_no_nan(v) for v in obj.values())
+    if isinstance(obj, list):
+        return all(_no_nan(v) for v in obj)
+    if isinstance(obj, float):
+        return math.isfinite(obj)
+    return obj != "nan"
+
+
+@pytest.fixture(scope="module")
+def running(tmp_path_factory):
+    png = tmp_path_factory.mktemp("cli") / "cycle.png"
+    rc, out, err = _run(["cycle", "--json", "--plot", str(png)])
+    return rc, json.loads(out), png
+
+
+@pytest.fixture(scope="module")
+def walking():
+    rc, out, err = _run(["cycle", "--model", "walking", "--json"])
+    return rc, json.loads(out)
+
+
+def test_running_cycle_json(running):
+    rc, r, _ = running
+    assert rc == 0 and r["status"] == "converged" and r["biped"] == "running"
+    assert README_KEYS | COMMON_KEYS <= set(r)
+    assert list(r["state"]) == ["theta_c", "theta_f", "omega_c", "omega_f", "ldot_c"]
+    assert len(r["eigenvalues"]) == len(r["modes"]) == 5 and "speed" in r["modes"]
+    assert r["params"]["mu"] == "inf"  # JSON has no infinity
+    assert r["stable"] == (r["max_abs_z"] < 1)
+    assert _no_nan({k: v for k, v in r.items() if k != "params"})
+
+
+def test_walking_cycle_json_same_shape(walking):
+    rc, r = walking
+    assert rc == 0 and r["status"] == "converged" and r["biped"] == "walking"
+    assert COMMON_KEYS | WALKING_KEYS <= set(r)
+    assert list(r["state"]) == ["alpha", "omega_c", "omega_f"]
+    assert r["modes"] == ["z1", "z2", "z3"] and len(r["eigenvalues"]) == 3
+    assert r["stable"] and r["speed"] > 0 and r["model"] == "linearised"
+    assert _no_nan(r)
+
+
+def test_plot_writes_png(running):
+    png = running[2]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_failed_solve_exit_1_no_eigenvalues(running):
+    rc, out, err = _run(["cycle", "--set", "K_leg=1"])
+    assert rc == 1
+    assert "status: max iterations" in out and "why:" in out and "what to try:" in out
+    for word in ("eigenvalue", "stab", "nan", "|z|"):
+        assert word not in out.lower()
+    rc, out, _ = _run(["cycle", "--set", "K_leg=1", "--json"])
+    r = json.loads(out)
+    assert rc == 1 and r["status"] == "max iterations"
+    assert not {"eigenvalues", "modes", "stable"} & set(r) and _no_nan(r)
+
+
+def test_walking_no_cycle_exit_1(walking):
+    rc, out, _ = _run(["cycle", "--model", "walking", "--set", "T_C=0.5"])
+    assert rc == 1 and "status: no cycle" in out and "eigenvalue" not in out
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["cycle", "--set", "K_lg=3"], ["K_lg", "K_leg"]),  # unknown name: lists the known ones
+    (["cycle", "--set", "K_leg=-1"], ["K_leg", "(0, inf)"]),  # out of range: names the range
+    (["cycle", "--set", "K_leg=abc"], ["K_leg", "(0, inf)"]),
+    (["cycle", "--set", "K_leg=nan"], ["K_leg", "(0, inf)"]),
+    (["cycle", "--model", "walking", "--set", "R=1"], ["R", "[0.0, 1.0)"]),
+    (["cycle", "--model", "walking", "--set", "K_leg=3"], ["K_leg", "m_H"]),
+    (["cycle", "--set", "gamma=0.1"], ["gamma"]),  # solved for: no effect
+    (["cycle", "--exact"], ["--exact"]),
+    (["cycle", "--model", "walking", "--theta-ct", "0.5"], ["--theta-ct"]),
+    (["cycle", "--theta-ct", "2"], ["--theta-ct"]),
+    (["cycle", "--plot", "cycle.xyz"], [".xyz", ".png"]),
+    (["cycle", "--plot", "no_such_dir/cycle.png"], ["no_such_dir", "does not exist"]),
+    (["locus", "--param", "K_hip", "--from", "0.1", "--to", "0.3", "--out", "no_such_dir/x"],
+     ["no_such_dir"]),
+    (["locus", "--param", "K_hip", "--from", "0.1", "--to", "-1"], ["K_hip", "[0, inf)"]),
+    (["locus", "--param", "nope", "--from", "0", "--to", "1"], ["nope", "theta_ct"]),
+    (["cycle", "--no-such-option"], ["--no-such-option"]),
+])
+def test_usage_errors_exit_2(argv, words, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = _run(argv)
+    assert rc == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1, err
+    for w in words:
+        assert w in err, (w, err)
+    assert os.listdir(tmp_path) == []  # checked before anything was computed or written
+
+
+def test_help_lists_parameters():
+    rc, out, _ = _run(["cycle", "--help"])
+    assert rc == 0
+    for name, default, allowed, _ in jaxgait.running.parameter_table():
+        assert any(line.split()[:1] == [name] and allowed in line for line in out.splitlines())
+    assert "l_θ" in out and "μ" in out
+    rc, out, _ = _run(["cycle", "--model", "walking", "--help"])
+    assert rc == 0
+    for name in ("alpha0",) + tuple(jaxgait.walking.PARAMETER_NAMES):
+        assert any(line.split()[:1] == [name] for line in out.splitlines()), name
+    assert "(-0.5, 0.5)" in out  # w's allowed range
+
+
+def test_walker_ranges_match_walkerparams():
+    """The CLI's mirror of the walker's ranges (the library has no public table) agrees with
+    what ``WalkerParams`` accepts and refuses."""
+    from jaxgait.cli._tables import WALKER_RANGES
+    from jaxgait.walking import WalkerParams
+
+    def ok(name, v):
+        others = {"m_H": 0.0} if name == "m_T" else {}  # m_H + m_T < 1 (default m_H = 0.7)
+        try:
+            WalkerParams(**{name: v}, **others)
+            return True
+        except ValueError:
+            return False
+
+    for name, (lo, hi, lo_inc, hi_inc) in WALKER_RANGES.items():
+        if name == "alpha0":
+            continue
+        for bound, inc, step in ((lo, lo_inc, 1e-9), (hi, hi_inc, -1e-9)):
+            if math.isfinite(bound):
+                assert ok(name, bound) == inc, (name, bound)
+                assert ok(name, bound + step) and not ok(name, bound - step), (name, bound)
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"jaxgait {jaxgait.__version__}"
+
+
+def test_enable_compile_cache(tmp_path, monkeypatch):
+    import jax
+
+    old = jax.config.jax_compilation_cache_dir
+    try:
+        monkeypatch.setenv("JAXGAIT_NO_COMPILE_CACHE", "1")
+        assert jaxgait.enable_compile_cache(tmp_path) is None
+        assert jax.config.jax_compilation_cache_dir == old
+        monkeypatch.delenv("JAXGAIT_NO_COMPILE_CACHE")
+        monkeypatch.setenv("JAXGAIT_COMPILE_CACHE", str(tmp_path / "env"))
+        assert jaxgait.enable_compile_cache() == str(tmp_path / "env")
+        assert jaxgait.enable_compile_cache(tmp_path / "arg") == str(tmp_path / "arg")
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "arg")
+    finally:
+        jax.config.update("jax_compilation_cache_dir", old)
+
+
+def test_python_m_and_a_clean_import():
+    """One subprocess: importing jaxgait changes no JAX option but x64 (the compile cache
+    is off until asked for), and ``python -m jaxgait.cli --version`` runs."""
+    code = ("import jax, runpy, sys\n"
+            "before = dict(jax.config.values)\n"
+            "import jaxgait\n"
+            "after = dict(jax.config.values)\n"
+            "changed = sorted(k for k in after if after[k] != before.get(k))\n"
+            "assert changed == ['jax_enable_x64'], changed\n"
+            "sys.argv = ['jaxgait', '--version']\n"
+            "runpy.run_module('jaxgait.cli', run_name='__main__', alter_sys=True)\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX")}
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       cwd=root, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == f"jaxgait {jaxgait.__version__}"
