@@ -24,6 +24,7 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 import jaxgait
+jaxgait.enable_compile_cache()  # reuse compilations across processes
 from jaxgait.running import RunningParams, find_cycle, trace_family
 from jaxgait.plotting import plot_root_locus, plot_cycle_outputs
 
