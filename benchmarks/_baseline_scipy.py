@@ -180,7 +180,7 @@ def _jax_rhs():
     import jax.numpy as jnp
 
     from jaxgait.running import RunningParams
-    from jaxgait.running import _dynamics as dyn
+    from jaxgait.running import dynamics as dyn
 
     fl = jax.jit(dyn.flight_vector_field)
     st8 = jax.jit(dyn.stance_vector_field)

@@ -13,7 +13,8 @@ rtol=atol=1e-13)`` on the independently derived NumPy equations of motion
 Reported per configuration: max |Δ next state|, max |Δτ_b|, max |Δτ_c| (over lanes whose
 stride succeeded in both), split K_leg ≤ 40 / > 40; µs per stride at the batch size
 (best of several runs); compile seconds.  The step size is used in both phases; the library's
-current ``DEFAULT_OPTIONS`` are run as an extra row (whatever they are when the benchmark runs).
+current default ``StrideOptions()`` are run as an extra row (whatever they are when the
+benchmark runs).
 
 Usage: ``python benchmarks/bench_accuracy.py [--batch 500] [--quick]``.
 Writes ``benchmarks/results/accuracy.json``.  Timings are on a shared machine: best of
@@ -45,12 +46,16 @@ import optimistix as optx  # noqa: E402
 
 from jaxgait.hybrid import PhaseOptions  # noqa: E402
 from jaxgait.running import RunningParams, StrideOptions, stride  # noqa: E402
-from jaxgait.running import _dynamics as dyn  # noqa: E402
-from jaxgait.running._stride import (DEFAULT_OPTIONS, landing, stance_to_flight,  # noqa: E402
-                                     stance_to_takeoff, takeoff_to_stance)
+import jaxgait  # noqa: E402
+from jaxgait.running import dynamics as dyn  # noqa: E402
+from jaxgait.running.dynamics import (landing, stance_to_flight, stance_to_takeoff,  # noqa: E402
+                                      takeoff_to_stance)
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import _baseline_scipy as base  # noqa: E402
+
+#: the library's default stride options
+DEFAULT_OPTIONS = StrideOptions()
 
 #: cap on the adaptive step: the event is located on diffrax's dense output, whose error at
 #: the unconstrained steps (~0.02) was ~1e-10 in the state; capped at 2e-3 the reference agrees
@@ -127,6 +132,8 @@ def main() -> None:
     ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results" /
                                          "accuracy.json"))
     a = ap.parse_args()
+    if a.use_compile_cache:
+        jaxgait.enable_compile_cache()
 
     params, k_leg = make_batch(a.batch)
     xs = jnp.broadcast_to(jnp.asarray(X_CYCLE), (a.batch, 5))

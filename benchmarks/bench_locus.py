@@ -6,8 +6,8 @@
    ``continuation.trace_batch`` versus the same branches traced one at a time with
    ``continuation.trace`` — same problem, same settings, results compared.
 
-Prints a table and writes ``benchmarks/results/locus.json``.  Compile time is reported
-separately (first call) from the warm runs.  ``--quick`` uses 20 branches and 50 points.
+Prints a table and writes ``benchmarks/results/locus.json`` (or ``--out``).  Compile time is
+reported separately (first call) from the warm runs.  ``--quick`` uses 20 branches and 50 points.
 """
 from __future__ import annotations
 
@@ -22,6 +22,8 @@ import numpy as np
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                  "results", "locus.json"))
     a = ap.parse_args()
     import continuation
     from jaxgait.running import family_problem, find_cycle, trace_family
@@ -67,9 +69,10 @@ def main():
                      "one_at_a_time_s": t_single, "ratio": t_single / t_batch,
                      "max_abs_difference": diff},
            "note": "2-core CPU shared with other jobs; compile included only in first_call_s"}
-    os.makedirs(os.path.join(os.path.dirname(__file__), "results"), exist_ok=True)
-    with open(os.path.join(os.path.dirname(__file__), "results", "locus.json"), "w") as fh:
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+    with open(a.out, "w") as fh:
         json.dump(out, fh, indent=2)
+    print(f"wrote {a.out}")
 
 
 if __name__ == "__main__":

@@ -25,8 +25,16 @@ Newton) and the IFT correction; guards and resets are not counted (small).  "use
 each lane's own steps, "executed" the batch's slowest lane for every lane (a ``vmap``ped
 while loop runs until its slowest lane is done).
 
-Usage: ``python benchmarks/bench_running.py [--quick]``.  Writes
-``benchmarks/results/running.json``.  Timings on a shared 2-core machine: best of repeats.
+With ``--compare PATH`` the steady-cycle batch (library defaults) is also timed with another
+checkout of the library (e.g. a copy of the previous main), in the same run: this checkout
+(A) and that one (B) each in a worker process (``_compare_worker.py``, which calls only
+``jaxgait.running.find_cycle`` on the same random bipeds), after one warm-up call each,
+alternately A B A B …; both medians and their ratio go into the table and the JSON
+(``compare``).
+
+Usage: ``python benchmarks/bench_running.py [--quick] [--compare PATH] [--out FILE]``.  Writes
+``benchmarks/results/running.json`` (``running_quick.json`` with ``--quick``).  Timings on a
+shared 2-core machine: best of repeats.
 """
 from __future__ import annotations
 
@@ -37,7 +45,9 @@ import math
 import os
 import pathlib
 import platform
+import subprocess
 import sys
+import tempfile
 import time
 
 # Compile times are part of the report: measure them cold, without jaxgait's persistent
@@ -51,18 +61,23 @@ import numpy as np  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxgait._linalg import solve_small  # noqa: E402
-from jaxgait._status import is_fatal  # noqa: E402
+import jaxgait  # noqa: E402
+from jaxgait import gait  # noqa: E402
 from jaxgait.hybrid import integrate_phase  # noqa: E402
-from jaxgait.running import (NewtonOptions, RunningParams, find_cycle, stride,  # noqa: E402
-                             stride_and_jacobian)
-from jaxgait.running import _dynamics as dyn  # noqa: E402
-from jaxgait.running._cycle import _evaluate  # noqa: E402
-from jaxgait.running._stride import (DEFAULT_OPTIONS, FLIGHT, STANCE, landing,  # noqa: E402
-                                     stance_to_flight, takeoff_to_stance)
+from jaxgait.running import (NewtonOptions, RunningModel, RunningParams, StrideOptions,  # noqa: E402
+                             find_cycle, stride, stride_and_jacobian)
+from jaxgait.running import dynamics as dyn  # noqa: E402
+from jaxgait.running.dynamics import (FLIGHT, STANCE, landing, stance_to_flight,  # noqa: E402
+                                      takeoff_to_stance)
 
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
 import _baseline_scipy as base  # noqa: E402
+from _compare_worker import PREFIX as _WORKER_PREFIX  # noqa: E402
+from _compare_worker import random_bipeds  # noqa: E402
+
+#: the library's default stride options
+DEFAULT_OPTIONS = StrideOptions()
 
 X_CYCLE = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])  # default cycle, θ_CT = 0.45
 THETA_CT = 0.45
@@ -73,8 +88,8 @@ PEAK_FLOPS_CONSERVATIVE = 32e9
 
 
 def make_params(n, seed=0):
-    rng = np.random.default_rng(seed)
-    return RunningParams.create(K_leg=rng.uniform(10, 40, n), K_hip=rng.uniform(0.1, 0.5, n))
+    k_leg, k_hip = random_bipeds(n, seed)  # the same bipeds as the --compare workers
+    return RunningParams.create(K_leg=k_leg, K_hip=k_hip)
 
 
 def best_time(f, *args, repeat=3, inner=1):
@@ -143,62 +158,235 @@ def stride_flops(n_fl, n_st, costs, options, jacobian):
 
 
 # ------------------------------------------------------------------ Newton profile
+def _fatal_codes():
+    """Host-side ``is_fatal``: the codes whose stride numbers cannot be used are the
+    registered codes of kind "fatal" and any code nobody registered."""
+    usable = np.array([int(s.member) for s in jaxgait.all_statuses() if s.kind != "fatal"])
+    return lambda code: ~np.isin(np.asarray(code), usable)
+
+
 def newton_profile(params, chunk, options, newton=NewtonOptions()):
-    """Host replica of ``solve_cycle``'s loop on one chunk: per iteration, the lanes still
-    iterating, the slowest lane's step counts and the time of the (fixed-size) vmapped stride +
-    Jacobian.  Same acceptance/halving rules as the library."""
+    """Host replica of the while-loop Newton (``find_cycle(driver="while")``, i.e.
+    :func:`jaxgait.gait.newton_step` under ``lax.while_loop``) on one chunk: per iteration,
+    the lanes still iterating, the slowest lane's step counts and the time of the
+    (fixed-size) vmapped stride + Jacobian, :func:`jaxgait.gait.evaluate` on the running
+    model.  Same trials, acceptance, halving, coarse first stage and trial-time caps as
+    ``newton_step``: unknowns ``z = (θ_F, Ω_C, Ω_F, l̇_C, γ)`` with θ_C pinned."""
     B = chunk
     th = THETA_CT
-    ev = jax.jit(jax.vmap(lambda x, g, p: _evaluate(x, g, p, options)))
-    solve = jax.jit(jax.vmap(solve_small))
-    z = np.tile([np.pi - th, 1.6, -1.6, 0.8, 0.0], (B, 1))
+    model = RunningModel(options)
+    it = model.for_iterations()  # no energy ledger while iterating, as newton_step
+    free = list(model.free)
+    n = model.state_size
+    two_stage = model.coarse_dt_scale != 1.0
+    fatal = _fatal_codes()
+
+    def one(z, p, scale, cap_b, cap_c):
+        _, xn, out, st, jac = gait.evaluate(it, z, jnp.asarray(th), p,
+                                            dt_scale=scale if two_stage else None,
+                                            max_time=(cap_b, cap_c))
+        return xn, out.tau_b, out.tau_c, st, jac
+
+    ev = jax.jit(jax.vmap(one))
+    solve = jax.jit(jax.vmap(jnp.linalg.solve))
+    # ∂(S(x) − x)/∂z: the identity enters the columns of the free state entries only
+    ident = np.zeros((n, n))
+    ident[free, np.arange(len(free))] = 1.0
+    x0, g0 = model.default_guess(None, th)
+    z = np.tile(np.asarray(gait.pack(model, x0, g0)), (B, 1))
     score = np.full(B, np.inf)
-    step = np.zeros((B, 5))
+    step = np.zeros((B, n))
     lam = np.ones(B)
     halv = np.zeros(B, int)
+    k = np.zeros(B, int)
     done = np.zeros(B, bool)
+    coarse = np.zeros(B, bool)
+    tau = np.zeros((B, 2))  # phase durations (flight, stance) of the best point's stride
 
-    def call(zt):
-        x = np.c_[np.full(B, th), zt[:, :4]]
-        return ev(jnp.asarray(x), jnp.asarray(zt[:, 4]), params)
+    def to_x(zt):
+        x = np.empty((B, n))
+        x[:, model.pinned] = th
+        x[:, free] = zt[:, :len(free)]
+        return x
 
+    def call(zt, scale, caps):
+        return ev(jnp.asarray(zt), params, jnp.asarray(scale), jnp.asarray(caps[:, 0]),
+                  jnp.asarray(caps[:, 1]))
+
+    inf_caps = np.full((B, 2), np.inf)
     t0 = time.perf_counter()
-    jax.block_until_ready(call(z))
+    jax.block_until_ready(call(z, np.ones(B), inf_caps))
     compile_s = time.perf_counter() - t0
     rows = []
-    for k in range(newton.max_iterations):
+    for _ in range(newton.max_iterations):
         if done.all():
             break
+        first = k == 0
         zt = z + lam[:, None] * step
+        t = newton.trial_time_factor * tau + newton.trial_time_margin
+        caps = np.where(done[:, None], 0.0,
+                        np.where(first[:, None] | ~np.isfinite(t), np.inf, t))
+        lane_coarse = coarse & two_stage
+        scale = np.where(lane_coarse, model.coarse_dt_scale, 1.0)
         t0 = time.perf_counter()
-        res, jac = call(zt)
-        jax.block_until_ready(jac)
+        xn, tb, tc, st, jac = jax.block_until_ready(call(zt, scale, caps))
         dt = time.perf_counter() - t0
-        x = np.c_[np.full(B, th), zt[:, :4]]
-        r = np.asarray(res.state) - x
-        bad = np.asarray(is_fatal(res.status)) | ~np.all(np.isfinite(r), 1)
+        r = np.asarray(xn) - to_x(zt)
+        bad = fatal(st) | ~np.all(np.isfinite(r), 1)
         sc = np.where(bad, np.inf, np.max(np.abs(r), 1))
-        jac = np.asarray(jac)
-        jz = np.concatenate([jac[:, :, 1:5] - np.eye(5)[None, :, 1:5], jac[:, :, 5:6]], 2)
-        stp = np.asarray(solve(jnp.asarray(jz), jnp.asarray(-r)))
+        stp = np.asarray(solve(jnp.asarray(np.asarray(jac) - ident), jnp.asarray(-r)))
         act = ~done
-        acc = ((sc < score) | (k == 0)) & act
-        z[acc], score[acc], step[acc] = zt[acc], sc[acc], stp[acc]
-        lam = np.where(acc, 1.0, 0.5 * lam)
-        halv = np.where(acc, 0, halv + 1)
-        nfl = np.floor(np.asarray(res.tau_b) / options.flight.dt + 1e-9)
-        nst = np.floor(np.asarray(res.tau_c) / options.stance.dt + 1e-9)
-        nfl = np.where(np.isfinite(nfl), nfl, options.flight.max_steps)
-        nst = np.where(np.isfinite(nst), nst, options.stance.max_steps)
-        rows.append(dict(iteration=k, active=int(act.sum()), seconds=dt,
-                         max_flight_steps=float(nfl[act].max()),
-                         max_stance_steps=float(nst[act].max()),
-                         median_flight_steps=float(np.median(nfl[act])),
-                         median_stance_steps=float(np.median(nst[act])),
+        acc = ((sc < score) | first) & act
+        k = np.where(done, k, k + 1)
+        halv = np.where(acc, 0, np.where(done, halv, halv + 1))
+        switch = lane_coarse & acc & (sc < newton.coarse_tol)
+        poor_guess = two_stage & first & acc & (sc >= newton.coarse_tol)
+        score = np.where(switch, newton.coarse_tol, np.where(acc, sc, score))
+        step = np.where(acc[:, None], stp, step)
+        z = np.where(acc[:, None], zt, z)
+        tau = np.where(acc[:, None], np.c_[np.asarray(tb), np.asarray(tc)], tau)
+        lam = np.where(acc, 1.0, np.where(done, lam, 0.5 * lam))
+        converged = score < newton.tol
+        failed_start = first & ~np.isfinite(sc)
+        singular = ~np.all(np.isfinite(step), 1) & ~converged & ~failed_start
+        out_of_iter = (k >= newton.max_iterations) | (halv > newton.max_halvings)
+        # accepted RK steps of the trial strides (the step that crosses the guard excluded)
+        dts = np.c_[options.flight.dt * scale, options.stance.dt * scale]
+        nst = np.floor(np.c_[np.asarray(tb), np.asarray(tc)] / dts + 1e-9)
+        nst = np.where(np.isfinite(nst), nst,
+                       np.array([options.flight.max_steps, options.stance.max_steps]))
+        rows.append(dict(iteration=len(rows), active=int(act.sum()), seconds=dt,
+                         coarse_trials=int((lane_coarse & act).sum()),
+                         max_flight_steps=float(nst[act, 0].max()),
+                         max_stance_steps=float(nst[act, 1].max()),
+                         median_flight_steps=float(np.median(nst[act, 0])),
+                         median_stance_steps=float(np.median(nst[act, 1])),
                          failed_trials=int((bad & act).sum())))
-        done |= (score < newton.tol) | (halv > newton.max_halvings) | ((k == 0) & ~np.isfinite(sc))
+        done = done | converged | singular | out_of_iter | failed_start
+        coarse = (lane_coarse & ~switch) | poor_guess
     return dict(chunk=B, compile_s=compile_s, iterations=rows,
-                converged=int((score < newton.tol).sum()))
+                converged=int((score < newton.tol).sum()), lane_iterations=k.tolist(),
+                lane_converged=(score < newton.tol).tolist())
+
+
+# ------------------------------------------------------------------ --compare
+def _git_describe(root):
+    """``commit[+dirty]`` of a checkout, or ``None`` if it is not a git work tree."""
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+dirty" if dirty else "")
+
+
+class _Worker:
+    """One ``_compare_worker.py`` process timing ``find_cycle`` of the checkout at ``root``."""
+
+    def __init__(self, label, root, args):
+        self.label, self.root = label, str(pathlib.Path(root).resolve())
+        env = dict(os.environ, PYTHONPATH=self.root)  # that checkout's jaxgait, continuation
+        self._err = tempfile.TemporaryFile(mode="w+")
+        cmd = [sys.executable, str(HERE / "_compare_worker.py"), "--root", self.root, *args]
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self._err, text=True, cwd=self.root, env=env)
+
+    def _read(self):
+        for line in self.proc.stdout:
+            if line.startswith(_WORKER_PREFIX):
+                msg = json.loads(line[len(_WORKER_PREFIX):])
+                if "error" in msg:
+                    raise RuntimeError(f"{self.label} worker: {msg['error']}")
+                return msg
+        self.proc.wait()
+        self._err.seek(0)
+        tail = self._err.read()[-4000:]
+        raise RuntimeError(f"{self.label} worker ({self.root}) exited with status "
+                           f"{self.proc.returncode}:\n{tail}")
+
+    def ready(self):
+        return self._read()
+
+    def run(self, result=False):
+        self.proc.stdin.write("run+result\n" if result else "run\n")
+        self.proc.stdin.flush()
+        return self._read()
+
+    def close(self):
+        if self.proc.poll() is None:
+            try:
+                self.proc.stdin.write("quit\n")
+                self.proc.stdin.close()
+                self.proc.wait(timeout=60)
+            except (OSError, subprocess.TimeoutExpired):
+                self.proc.kill()
+                self.proc.wait()
+        self._err.close()
+
+
+def compare_cycles(other_root, n, chunk, rounds, use_compile_cache, population):
+    """The steady-cycle benchmark (``find_cycle``, library defaults, the first ``n`` of
+    ``population`` random bipeds, as :func:`make_params` draws them) with this checkout (A)
+    and the one at ``other_root`` (B), each in its own worker process, timed alternately
+    A B A B … ``rounds`` times after one warm-up call each."""
+    workers = os.cpu_count() or 1
+    n_warm = min(n, 4 * workers * chunk)
+    args = ["--cycles", str(n), "--chunk-size", str(chunk), "--theta-ct", str(THETA_CT),
+            "--warm-cycles", str(n_warm), "--population", str(population)]
+    if use_compile_cache:
+        args.append("--use-compile-cache")
+    out = dict(cycles=n, chunk_size=chunk, rounds=rounds, order=" ".join(["A B"] * rounds),
+               theta_ct=THETA_CT, note="each checkout in its own process (same Python, same "
+               "environment, that checkout first on sys.path); find_cycle(params, theta_ct, "
+               "chunk_size, progress=False) with the library's default options; one warm-up "
+               "call each (compiles), then the timed calls alternate")
+    sides = {}
+    ws = []
+    try:
+        for key, root in (("this", HERE.parent), ("other", other_root)):
+            w = _Worker(key, root, args)
+            ws.append(w)
+            info = w.ready()  # one at a time: the warm-ups (compiles) do not overlap
+            info.pop("ready", None)
+            sides[key] = dict(root=w.root, git=_git_describe(w.root), seconds=[], **info)
+            print(f"  {key:5s} {w.root} ({sides[key]['git']}): first call "
+                  f"{info['first_call_s']:.1f} s (batch {info['first_call_batch']})", flush=True)
+        runs = {}
+        for i in range(rounds):
+            for w in ws:
+                r = w.run(result=(i == 0))
+                sides[w.label]["seconds"].append(r["seconds"])
+                if i == 0:
+                    runs[w.label] = r
+                print(f"  round {i + 1}/{rounds} {w.label:5s}: {r['seconds']:8.2f} s  "
+                      f"({n / r['seconds']:,.1f} cycles/s, converged {r['converged']}/{n})",
+                      flush=True)
+    finally:
+        for w in ws:
+            w.close()
+    for key, side in sides.items():
+        r = runs[key]
+        side.update(median_s=float(np.median(side["seconds"])),
+                    min_s=float(np.min(side["seconds"])), converged=r["converged"],
+                    status_counts=r["status_counts"],
+                    iterations_converged_mean=r["iterations_converged_mean"])
+        side["cycles_per_second"] = n / side["median_s"]
+    # the same cycles? (lanes converged in both)
+    a, b = runs["this"], runs["other"]
+    both = (np.asarray(a["status"]) == 0) & (np.asarray(b["status"]) == 0)
+    sa, sb = np.atleast_2d(a["state"]), np.atleast_2d(b["state"])
+    out["converged_in_both"] = int(both.sum())
+    out["max_state_diff"] = float(np.max(np.abs(sa - sb)[both])) if both.any() else None
+    out["max_gamma_diff"] = (float(np.max(np.abs(np.subtract(a["gamma"], b["gamma"])[both])))
+                             if both.any() else None)
+    out.update(this=sides["this"], other=sides["other"])
+    #: < 1: this checkout is faster
+    out["time_ratio"] = sides["this"]["median_s"] / sides["other"]["median_s"]
+    out["no_slower"] = out["time_ratio"] <= 1.0
+    return out
 
 
 # ------------------------------------------------------------------ baseline
@@ -298,7 +486,20 @@ def main() -> None:
     ap.add_argument("--profile", action="store_true",
                     help="also profile one chunk of the vmapped while-loop Newton (solve_cycle)")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--compare", metavar="PATH", default=None,
+                    help="also time the same steady-cycle batch with the checkout at PATH "
+                         "(e.g. a copy of the previous main), this checkout and that one each "
+                         "in a worker process, alternately; reports both medians and the ratio")
+    ap.add_argument("--compare-rounds", type=int, default=None,
+                    help="timed calls per checkout with --compare (default 5 with --quick, "
+                         "else 3)")
+    ap.add_argument("--compare-cycles", type=int, default=None,
+                    help="batch for --compare (default: the steady-cycle batch)")
     a = ap.parse_args()
+    if a.use_compile_cache:
+        jaxgait.enable_compile_cache()
+    if a.compare and not (pathlib.Path(a.compare) / "jaxgait" / "__init__.py").is_file():
+        ap.error(f"--compare {a.compare}: no jaxgait package there")
     batches = (1, 100) if a.quick else (1, 100, 10_000)
     n_cyc = 16 if a.quick else a.cycles
     n_base = 1 if a.quick else a.baseline_cycles
@@ -410,6 +611,23 @@ def main() -> None:
             res["cycles"] = cyc_rows
             _save(out_path, res)
 
+    # ---------------------------------------------------------------- --compare
+    cmp = None
+    if a.compare is not None:
+        n_cmp = a.compare_cycles or n_cyc
+        rounds = a.compare_rounds or (5 if a.quick else 3)
+        print(f"steady cycles, this checkout (A) vs {a.compare} (B): {n_cmp} bipeds, "
+              f"{rounds} rounds A B ...", flush=True)
+        cmp = compare_cycles(a.compare, n_cmp, a.chunk_size, rounds, a.use_compile_cache,
+                             population=max(max(batches), n_cyc, n_cmp))
+        res["compare"] = cmp
+        _save(out_path, res)
+        print(f"  median A {cmp['this']['median_s']:.2f} s, B {cmp['other']['median_s']:.2f} s: "
+              f"A/B time ratio {cmp['time_ratio']:.3f} "
+              f"({'no slower' if cmp['no_slower'] else 'SLOWER'}); same cycles: max |Δx| "
+              f"{cmp['max_state_diff']}, |Δγ| {cmp['max_gamma_diff']} over "
+              f"{cmp['converged_in_both']} lanes converged in both", flush=True)
+
     # ---------------------------------------------------------------- baseline
     print(f"SciPy baseline on {n_base} bipeds ...", flush=True)
     bl = baseline(pmax, n_base, sol_big, repeat=a.repeat)
@@ -431,7 +649,15 @@ def main() -> None:
         lane_its = sum(r["active"] for r in prof["iterations"])
         exec_its = len(prof["iterations"]) * a.chunk_size
         print(f"  {len(prof['iterations'])} iterations, {tot:.1f} s; lanes still iterating: "
-              f"{lane_its}/{exec_its} lane-iterations ({lane_its / exec_its:.0%})")
+              f"{lane_its}/{exec_its} lane-iterations ({lane_its / exec_its:.0%}); converged "
+              f"{prof['converged']}/{a.chunk_size}")
+        # the replica against the library (the same first bipeds, default cycle batch)
+        m = min(a.chunk_size, n_cyc)
+        lib_its = np.atleast_1d(np.asarray(sol_big.iterations))[:m]
+        same = int(np.sum(np.asarray(prof["lane_iterations"][:m]) == lib_its))
+        prof["lanes_same_iterations_as_find_cycle"] = [same, m]
+        print(f"  replica vs find_cycle on the first {m} bipeds: the same number of trials on "
+              f"{same}/{m} lanes", flush=True)
         for r in prof["iterations"]:
             print(f"   it {r['iteration']:2d}: active {r['active']:4d}  {r['seconds'] * 1e3:7.0f} ms"
                   f"  steps max {r['max_flight_steps']:4.0f}+{r['max_stance_steps']:4.0f}"
@@ -469,6 +695,11 @@ def main() -> None:
         jacobian_speedup={B: jrow[B]["per_second"] * bl["stride_fd_jacobian_s"] for B in jrow},
         peak_flops_assumed=PEAK_FLOPS, peak_flops_conservative=PEAK_FLOPS_CONSERVATIVE,
     )
+    if cmp is not None:
+        summary.update(compare_path=cmp["other"]["root"], compare_time_ratio=cmp["time_ratio"],
+                       compare_no_slower=cmp["no_slower"],
+                       compare_median_s={"this": cmp["this"]["median_s"],
+                                         "other": cmp["other"]["median_s"]})
     res["summary"] = summary
     res["wall_seconds"] = time.perf_counter() - t_start
     res.update(device=jax.devices()[0].device_kind, platform=platform.platform(),
@@ -491,6 +722,15 @@ def main() -> None:
               f"{r['cycles_per_second'] / rate_base:8.1f}× {r['compile_s']:9.1f} "
               f"{r['useful_flop_rate'] / 1e9:14.2f} {'':>7s} "
               f"{100 * r['useful_flop_rate'] / PEAK_FLOPS:6.2f}%")
+    if cmp is not None:
+        for key, tag in (("this", "A this checkout"), ("other", "B --compare")):
+            c = cmp[key]
+            print(f"{'cycles: ' + tag:22s} {cmp['cycles']:6d} {_fmt_rate(c['cycles_per_second'])} "
+                  f"{c['cycles_per_second'] / rate_base:8.1f}×  median {c['median_s']:.2f} s of "
+                  f"{len(c['seconds'])} ({c['git']})")
+        print(f"{'cycles: A/B time':22s} {cmp['cycles']:6d} {cmp['time_ratio']:12.3f}  "
+              f"({'A no slower than B' if cmp['no_slower'] else 'A SLOWER than B'}; B = "
+              f"{cmp['other']['root']})")
     print(f"{'SciPy stride':22s} {1:6d} {_fmt_rate(1 / bl['stride_dop853_s'])} "
           f"({bl['settings']['rhs']} RHS, DOP853 1e-11)")
     print(f"{'SciPy stride+FD jac':22s} {1:6d} {_fmt_rate(1 / bl['stride_fd_jacobian_s'])}")
