@@ -13,5 +13,5 @@ class WalkingStatus(enum.IntEnum):
 
 
 register_status(WalkingStatus, {
-    WalkingStatus.FELL: "fell: the stance leg passed |θ_C| = 1.2 rad before heel strike",
+    WalkingStatus.FELL: "fell: the stance leg passed θ_C = ±1.2 rad before heel strike",
 })

@@ -156,3 +156,17 @@ def test_family_locates_the_flip_and_round_trips(tmp_path):
     assert back.end == fam.end and back.mode_names == fam.mode_names
     assert [sp.kind for sp in back.branch.special_points] == [
         sp.kind for sp in fam.branch.special_points]
+
+
+def test_readme_lists_every_status_word():
+    """The README's status table is the registry's: every registered word appears in it."""
+    import pathlib
+
+    import jaxgait.running  # noqa: F401  (registers the models' codes)
+    import jaxgait.walking  # noqa: F401
+
+    readme = (pathlib.Path(__file__).parents[2] / "README.md").read_text()
+    table = readme[readme.index("| status | kind |"):]
+    table = table[:table.index("\n\n")]
+    for info in jaxgait.all_statuses():
+        assert f"| {info.word} | {info.kind} ({type(info.member).__name__})" in table, info
