@@ -36,6 +36,7 @@ class Status(enum.IntEnum):
     INTERRUPTED = 13  #: not computed: the run was interrupted before this element
     RUNNING = 14  #: a phase or stride paused by its step budget, to be resumed by the caller
     DIVERGED = 15  #: the state or an event time left the model's sane region (blew up)
+    OTHER_GAIT = 16  #: flag: converged, but to a gait the caller did not ask for
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +91,10 @@ register_status(Status, {
     Status.RUNNING: "running: the integration was paused by its step budget (resume it)",
     Status.DIVERGED: "diverged: the state left the model's sane region (it blew up within a "
     "step; try smaller steps or a gentler guess)",
-}, {Status.OK: "ok", Status.RUNNING: "pending", Status.INTERRUPTED: "fatal"})
+    Status.OTHER_GAIT: "other gait: converged to a cycle of a gait that was not asked for "
+    "(see the solution's gait label; widen gaits= or try another guess)",
+}, {Status.OK: "ok", Status.RUNNING: "pending", Status.INTERRUPTED: "fatal",
+    Status.OTHER_GAIT: "flag"})
 
 
 def status_info(code) -> StatusInfo:

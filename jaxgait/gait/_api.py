@@ -5,6 +5,7 @@ import numbers
 import os
 import warnings
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -49,7 +50,8 @@ def _broadcast_params(params, n):
 def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solved_guess=None,
                driver: str = "queue", newton: NewtonOptions = NewtonOptions(),
                chunk_size: int = 64, workers: int | None = None, warm_start: bool = False,
-               progress: bool | None = None, throw: bool = False) -> CycleSolution:
+               progress: bool | None = None, throw: bool = False,
+               gaits=None) -> CycleSolution:
     """Steady cycles of ``model`` for one parameter set or a batch of them.
 
     **Arguments:**
@@ -73,6 +75,9 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
     - ``progress``: a progress bar (default: for more than one set).
     - ``throw``: raise :class:`~jaxgait.SolveError` with the status message if any element
       did not converge (as optimistix's ``throw=True``); off: read ``status`` per element.
+    - ``gaits``: names from ``model.gait_names`` to keep (e.g. ``("forward running",)``); a
+      converged cycle of another gait gets the flag ``Status.OTHER_GAIT`` (its numbers and
+      its ``gait`` label are kept).  Default: every gait.
 
     **Returns:** :class:`CycleSolution`, with a leading batch axis if any input was batched
     (a batch of one is a batch).  Ctrl-C stops after the calls in progress and returns every
@@ -84,6 +89,11 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
         raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
     params = model.validate(params)
     chunk_size = _positive_int("chunk_size", chunk_size)
+    if gaits is not None:
+        gaits = (gaits,) if isinstance(gaits, str) else tuple(gaits)
+        unknown = [g for g in gaits if g not in model.gait_names]
+        if unknown or not gaits:
+            raise ValueError(f"gaits must name some of {model.gait_names}, got {gaits!r}")
     n_state = model.state_size
 
     sizes = {}
@@ -164,6 +174,11 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
     if not done.all():
         warnings.warn(f"interrupted: {int(done.sum())} of {n} cycles computed; the rest are "
                       "marked 'interrupted'", stacklevel=2)
+    if gaits is not None:
+        keep = np.isin(np.asarray(out.gait), [model.gait_names.index(g) for g in gaits])
+        st = np.array(out.status)
+        st[(st == Status.OK) & ~keep] = int(Status.OTHER_GAIT)
+        out = eqx.tree_at(lambda c: c.status, out, st)
     out = jax.tree.map(jnp.asarray, out)
     if not batched:
         out = jax.tree.map(lambda a: a[0], out)
@@ -221,8 +236,6 @@ def solve_while(model, x0, solved0, params, newton, *, chunk_size=64, show=False
     if not done.all():
         st = np.array(out.status)
         st[~done] = int(Status.INTERRUPTED)
-        import equinox as eqx
-
         out = eqx.tree_at(lambda c: c.status, out, st)
     return out, done
 

@@ -63,6 +63,8 @@ class GaitModel(eqx.Module):
     mode_names: ClassVar[tuple] = ()
     #: labels whose eigenvalue does not count for stability (the neutral speed mode)
     neutral_modes: ClassVar[tuple] = ()
+    #: names of the kinds of gait :meth:`classify` tells apart (e.g. forward / backward running)
+    gait_names: ClassVar[tuple] = ("periodic gait",)
     #: names of the phases a stride can pause in (``()``: strides run whole)
     phases: ClassVar[tuple] = ()
     #: RK steps × this give a coarser stride map for the first Newton trials (1: none)
@@ -127,6 +129,10 @@ class GaitModel(eqx.Module):
         """Host-side: a reason (words) to end a family at a point whose stride is otherwise
         fine (``extras``: the point's recorded values, NumPy), or ``None``."""
         return None
+
+    def classify(self, x, solved, outputs):
+        """Which of :attr:`gait_names` a converged cycle is (int32, traceable); default 0."""
+        return jnp.asarray(0, jnp.int32)
 
     def regime(self, extras: dict):
         """Host-side: a label of the point's piecewise-smooth regime (e.g. the sequence of

@@ -74,7 +74,8 @@ class CycleSolution(eqx.Module):
     - ``stride``: the model's stride outputs at the cycle (for the runner a
       :class:`~jaxgait.running.StrideResult`: τ0, τ_c, τ_b, s, V, impulse …);
     - ``residual``: max|S(x) − x|; ``iterations`` (stride evaluations); ``status``;
-    - ``modes``: eigen-analysis of ∇S (:class:`Modes`).
+    - ``modes``: eigen-analysis of ∇S (:class:`Modes`);
+    - ``gait``: which of the model's ``gait_names`` the cycle is (−1 if it did not converge).
 
     A converged cycle may carry a model's *flag* status (e.g. swing clearance); a cycle that
     did not converge never does, and its numbers are those of the best iterate.
@@ -89,6 +90,7 @@ class CycleSolution(eqx.Module):
     iterations: jax.Array
     status: jax.Array
     modes: Modes
+    gait: jax.Array
 
     @property
     def gamma(self):
@@ -320,9 +322,11 @@ def newton_finish(model: GaitModel, c: NewtonState, params) -> CycleSolution:
     status = jnp.where((status == Status.OK) & is_flag(st), st, status)
     ok_jac = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(dsds))
     m = modes(model, jnp.where(ok_jac, jac, jnp.eye(jac.shape[0])), jnp.where(ok_jac, dsds, 1.0))
+    converged = (status == Status.OK) | is_flag(status)
+    gait = jnp.where(converged, model.classify(x, solved, out), -1).astype(jnp.int32)
     return CycleSolution(state=x, solved=solved, jacobian=jac, dS_dsolved=dsds, stride=out,
                          residual=c.score, iterations=c.k, status=status.astype(jnp.int32),
-                         modes=m)
+                         modes=m, gait=gait)
 
 
 def solve_cycle(model: GaitModel, x0, solved0, params,

@@ -23,11 +23,16 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
                stride_options: StrideOptions | None = None,
                newton: NewtonOptions = NewtonOptions(), driver: str = "queue",
                chunk_size: int = 64, workers: int | None = None, warm_start: bool = False,
-               progress: bool | None = None, throw: bool = False) -> CycleSolution:
+               progress: bool | None = None, throw: bool = False,
+               gaits=None) -> CycleSolution:
     """Steady running cycles (eqs 3–5) for one parameter set or a batch of them.
 
     :func:`jaxgait.gait.find_cycle` on :class:`RunningModel` (see there for ``driver``,
-    ``chunk_size``, ``workers``, ``warm_start``, ``progress`` and ``throw``).
+    ``chunk_size``, ``workers``, ``warm_start``, ``progress``, ``throw`` and ``gaits``).
+    Each converged cycle's ``gait`` labels it (``RunningModel.gait_names``): 0 forward
+    running (V > 0), 1 backward running (V < 0), 2 hopping in place (|V| < 1e-6, the
+    degenerate fixed points of the README's known limitations); ``gaits=("forward
+    running",)`` flags the others ``OTHER_GAIT``.
 
     **Arguments:**
 
@@ -65,7 +70,7 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     return gait_find_cycle(model, params, theta_ct, guess=guess, solved_guess=gamma_guess,
                            driver=driver, newton=newton, chunk_size=chunk_size,
                            workers=workers, warm_start=warm_start, progress=progress,
-                           throw=throw)
+                           throw=throw, gaits=gaits)
 
 
 class CycleTrajectory:

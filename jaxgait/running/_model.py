@@ -32,6 +32,11 @@ MODE_NAMES = ("speed", "swing", "totter", "slip")
 #: for the default biped but falls over more often elsewhere.
 DEFAULT_GUESS_SPEED = 1.6
 DEFAULT_GUESS_LDOT = 0.8
+#: the gaits a converged cycle can be (:meth:`RunningModel.classify`)
+GAIT_NAMES = ("forward running", "backward running", "hopping in place")
+#: |V| below this is hopping in place (the degenerate fixed points of the README's limitations:
+#: legs on one line, no rotation, V = 0 to rounding; running cycles have |V| ≳ 0.1)
+HOP_SPEED_TOL = 1e-6
 #: flight times below this end a branch ("the flight phase vanishes", figure 4)
 MIN_FLIGHT_TIME = 1e-3
 
@@ -51,6 +56,7 @@ class RunningModel(GaitModel):
     mode_names: ClassVar[tuple] = MODE_NAMES
     neutral_modes: ClassVar[tuple] = (0,)
     phases: ClassVar[tuple] = ("flight", "stance")
+    gait_names: ClassVar[tuple] = GAIT_NAMES
 
     @property
     def state_names(self):
@@ -75,6 +81,10 @@ class RunningModel(GaitModel):
         if self.options.state_size == 6:
             cols.append(jnp.zeros_like(th))
         return jnp.stack(cols), jnp.zeros_like(th)
+
+    def classify(self, x, solved, outputs):
+        v = outputs.speed
+        return jnp.where(jnp.abs(v) < HOP_SPEED_TOL, 2, jnp.where(v > 0, 0, 1)).astype(jnp.int32)
 
     def family_outputs(self, outputs, params):
         return {"speed": outputs.speed, "tau0": outputs.tau0, "tau_c": outputs.tau_c,

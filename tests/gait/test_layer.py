@@ -83,8 +83,9 @@ def test_cycles_and_multipliers_of_an_affine_map(driver):
         np.testing.assert_allclose(np.asarray(sol.state[i]), fixed_point(pi), atol=1e-12)
         np.testing.assert_allclose(np.sort_complex(np.asarray(sol.modes.eigenvalues[i])),
                                    np.sort_complex(np.array([pi.a, pi.q], complex)), atol=1e-14)
-    # a model without a solved parameter reports NaN for it
+    # a model without a solved parameter reports NaN for it; the default gait label is 0
     assert np.all(np.isnan(np.asarray(sol.solved)))
+    assert np.all(np.asarray(sol.gait) == 0)
 
 
 def test_pinned_coordinate_and_solved_parameter():

@@ -218,3 +218,20 @@ def test_cycles_are_fixed_points_of_the_fine_map(sweep, stride_fn):
                           R.DEFAULT_GUESS_LDOT])
         r0 = np.abs(np.asarray(stride_fn(guess, p.replace(gamma=0.0)).state) - guess).max()
         assert r0 >= newton.coarse_tol
+
+
+def test_gait_labels_and_keeping_one_gait(sweep):
+    """The converged half-scissor cycles run forward (V > 0: label 0); asking for backward
+    running only flags them OTHER_GAIT and keeps their numbers; failures carry no label."""
+    params, sol = sweep
+    status = np.asarray(sol.status)
+    assert np.all(np.asarray(sol.gait)[status == 0] == 0)
+    assert np.all(np.asarray(sol.stride.speed)[status == 0] > 0.1)
+    assert np.all(np.asarray(sol.gait)[status != 0] == -1)
+    back = _solve(params, workers=2, gaits=("backward running",))
+    bs = np.asarray(back.status)
+    assert np.all(bs[status == 0] == jaxgait.Status.OTHER_GAIT)
+    np.testing.assert_array_equal(np.asarray(back.state)[status == 0],
+                                  np.asarray(sol.state)[status == 0])
+    with pytest.raises(ValueError, match="gaits must name"):
+        _solve(params, gaits=("galloping",))
