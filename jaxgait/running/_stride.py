@@ -8,6 +8,11 @@ the swing foot strikes at its relaxed length → landing impulse normal to the n
     x = (θ_C, θ_F, Ω_C, Ω_F, l̇_C)          (§4, items 1–3; v_foot = 0 without slip)
 
 and the stance leg's length at take-off follows from F_leg = 0 (eq 31).
+
+The contact model (landing, stance, take-off state) is a strategy,
+``StrideOptions(contact=...)``: :class:`~jaxgait.running.ZeroSlip` (the default, above) or
+:class:`~jaxgait.running.Coulomb` (finite friction, §11: 6 take-off variables with
+``v_foot``); see ``_contact.py``.
 """
 from __future__ import annotations
 
@@ -18,26 +23,33 @@ import numpy as np
 import jax
 import jax.numpy as jnp
 
-from .. import _small as sm
-from .._linalg import solve_small
 from .._status import Status
 from ._status import RunningStatus
 from ..hybrid import Phase, PhaseOptions, PhaseSolution, integrate_phase
 from . import _dynamics as dyn
+from ._contact import (FLIGHT_LEDGER, FLIGHT_PLAIN, STANCE_LEDGER,  # noqa: F401
+                       STANCE_PLAIN, STATE_NAMES, Coulomb, ZeroSlip, flight_phase, landing,
+                       landing_no_impulse, phase_status as _phase_status, relabel,
+                       strike_configuration)
 from ._params import RunningParams
 
 PI = jnp.pi
-STATE_NAMES = ("theta_c", "theta_f", "omega_c", "omega_f", "ldot_c")
 STATE_SYMBOLS = ("θ_CT", "θ_FT", "Ω_CT", "Ω_FT", "l̇_CT")
 
 # Phase states carry the energy-ledger accumulators (dyn.LEDGER_TERMS) after the 8 chart
-# variables, so the per-stride energy balance is integrated with the motion itself; they are
-# quadratures (no rate depends on them: dynamic_size=8), which the RK stages skip.
-FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS, "flight",
-               dynamic_size=8)
-STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS, "stance",
-               dynamic_size=8)
+# variables when StrideOptions.ledger is set, so the per-stride energy balance is integrated
+# with the motion itself: the stride picks the phase variant from the options
+# (``_contact.flight_phase(ledger)``, the contact model's stance).
 N_LEDGER = len(dyn.LEDGER_TERMS)
+
+#: for callers outside the stride map (stride_trajectory, tests, benchmarks): phases that
+#: accept a chart state with (13) or without (8) the ledger — the one place left where the
+#: ledger follows from the state's length; the stride itself uses FLIGHT_LEDGER/FLIGHT_PLAIN
+#: and STANCE_LEDGER/STANCE_PLAIN (same vector fields)
+FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIRECTIONS,
+               "flight", dynamic_size=8)
+STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS,
+               "stance", dynamic_size=8)
 
 #: below this (signed) landing impulse the ground would have to pull.  Conservative cycles have
 #: zero impulse in theory; the allowance covers integration error (~1e-9 at the defaults,
@@ -66,10 +78,10 @@ class StrideOptions:
                                         event_iterations=3)
     stance: PhaseOptions = PhaseOptions(dt=0.05, max_time=4.0, tableau="dopri8",
                                         event_iterations=3)
-    #: finite-friction model (§11): 6 take-off variables (v_foot added), stick/slip stance
-    friction: bool = False
-    #: maximum stick/slip switches within one stance (friction model)
-    max_switches: int = 8
+    #: the contact model (landing, stance, take-off state): :class:`ZeroSlip` (rolling,
+    #: impulsive landing; 5 take-off variables) or :class:`Coulomb` (finite friction, §11:
+    #: stick/slip stance, 6 take-off variables with v_foot)
+    contact: ZeroSlip | Coulomb = ZeroSlip()
     #: integrate the energy ledger with the motion (5 extra states); without it the ledger
     #: entries of :attr:`StrideResult.energy` are NaN.  Newton iterations of
     #: :func:`~jaxgait.running.find_cycle` run without it and re-evaluate the converged
@@ -86,10 +98,23 @@ class StrideOptions:
     def __post_init__(self):
         if not (self.coarse_dt_scale >= 1.0):
             raise ValueError(f"coarse_dt_scale must be >= 1, got {self.coarse_dt_scale}")
+        if not isinstance(self.contact, (ZeroSlip, Coulomb)):
+            raise ValueError(f"contact must be ZeroSlip() or Coulomb(), got {self.contact!r}")
 
     @property
     def state_size(self) -> int:
-        return 6 if self.friction else 5
+        """Take-off variables of the contact model (5 zero-slip, 6 Coulomb)."""
+        return self.contact.state_size
+
+    @property
+    def friction(self) -> bool:
+        """Whether the contact model is the finite-friction one (:class:`Coulomb`)."""
+        return isinstance(self.contact, Coulomb)
+
+    @property
+    def max_switches(self) -> int:
+        """Stick/slip switches allowed per stance (:attr:`Coulomb.max_switches`; 0 zero-slip)."""
+        return getattr(self.contact, "max_switches", 0)
 
 
 DEFAULT_OPTIONS = StrideOptions()
@@ -100,14 +125,12 @@ DEFAULT_OPTIONS = StrideOptions()
 #: ~1e-13 at μ = 0.3 … 2; with dt = 0.05 it did not at μ = 2).
 FRICTION_OPTIONS = StrideOptions(
     stance=PhaseOptions(dt=0.01, max_time=4.0, tableau="dopri8", event_iterations=12),
-    friction=True, coarse_dt_scale=1.0)
+    contact=Coulomb(), coarse_dt_scale=1.0)
 
 
 def options_for(params) -> StrideOptions:
     """Default options for ``params``: the zero-slip model if every μ is infinite, else the
     finite-friction model."""
-    import numpy as np
-
     mu = np.asarray(params.mu)
     return DEFAULT_OPTIONS if np.all(np.isinf(mu)) else FRICTION_OPTIONS
 
@@ -132,7 +155,8 @@ class StrideResult(eqx.Module):
       tolerance; plus ``foot_mass`` = −½ m_f l̇_CT² (eq 10, an estimate *not* fed back into the
       dynamics, where the feet are massless) and ``closure`` = energy_change − Σ (ledger);
     - ``landing_state``: ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)`` of the new stance leg just before the
-      impulse (time-reversal symmetry: it mirrors the take-off state);
+      impulse (time-reversal symmetry: it mirrors the take-off state), and the foot's
+      tangential speed ``v_foot`` with the :class:`Coulomb` contact;
     - ``slip_sequence``: stance boundary conditions in order (−1 backward slip, 0 stick,
       +1 forward slip, 2 unused); :func:`slip_sequence_string` turns it into ``"F B S"``;
     - ``status``: :class:`~jaxgait.Status` code.
@@ -175,67 +199,12 @@ def stance_to_flight(xs, p):
 
 def stance_to_takeoff(xs, p, friction: bool = False):
     """Stance-chart state at take-off → take-off state ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C)``
-    (and ``v_foot = ẏ_c − R Ω_C`` with friction)."""
-    base = [xs[1], xs[2], xs[5], xs[6], xs[7]]
-    if friction:
-        base.append(xs[4] - p.R * xs[5])
-    return jnp.stack(base)
-
-
-def relabel(xf):
-    """Exchange leg roles in a flight state: new C = old F (θ_C' = θ_F − π, θ_F' = θ_C + π)."""
-    return jnp.stack([xf[0], xf[1], xf[3] - PI, xf[2] + PI, xf[4], xf[5], xf[7], xf[6]])
+    (and ``v_foot = ẏ_c − R Ω_C`` with friction): ``takeoff_state`` of the contact model."""
+    return (Coulomb() if friction else ZeroSlip()).takeoff_state(xs, p)
 
 
 def _with_ledger(x, acc):
     return jnp.concatenate([x, acc])
-
-
-def strike_configuration(xf, p: RunningParams):
-    """At the swing foot's strike: relabel (new C = old F) and place the new stance chart.
-
-    The striking leg is at its relaxed length ``l_zf`` (16); ``y_c`` puts its foot centre
-    under the contact.  **Returns:** ``(q_f, qd_f, q_s, Φ)`` — the relabelled flight
-    coordinates and velocities, the stance coordinates and ``Φ = ∂(flight)/∂(stance)``.
-    """
-    xf = relabel(xf[:8])
-    q_f, qd_f = xf[:4], xf[4:]
-    th_c, th_f = q_f[2], q_f[3]
-    l_c = dyn.leg_free_length(th_c, p)
-    y_c = q_f[1] - (l_c - p.R) * jnp.sin(th_c)
-    q_s = jnp.stack([y_c, th_c, th_f, l_c])
-    phi, _ = dyn.stance_chart_jacobian(q_s, jnp.zeros(4), p)
-    return q_f, qd_f, q_s, phi
-
-
-def landing(xf, p: RunningParams):
-    """Foot strike of the swing leg: relabel, then the landing impulse (appendix F).
-
-    The impulse is normal to the new stance leg (a spring transmits no axial impulse, eq 88)
-    and stops the foot (no slip).  Projecting momentum conservation onto the stance chart
-    gives eq 90 with the rolling constraint as a bordered system:
-
-        [[Φᵀ M_f Φ, −Aᵀ], [A, 0]] [q̇_s⁺; P_y] = [Φᵀ M_f q̇_f⁻; 0],   Φ = ∂(chart_stance)/∂q_s.
-
-    **Returns:** ``(stance_state, impulse, impulse_loss, landing_state)``.
-    """
-    q_f, qd_f, q_s, phi = strike_configuration(xf, p)
-    th_c, th_f = q_s[1], q_s[2]
-    m_f, _, _ = dyn.flight_terms(q_f, qd_f, p)
-    # eq 90 on the rolling constraint: (Tᵀ Φᵀ M Φ T) u⁺ = Tᵀ Φᵀ M q̇_f⁻, q̇_s⁺ = T u⁺
-    T = dyn.rolling_basis(p)
-    pt = phi @ T
-    u_plus = sm.solve_spd([list(r) for r in pt.T @ m_f @ pt], list(pt.T @ (m_f @ qd_f)))
-    qd_s = T @ jnp.stack(u_plus)  # the same unrolled Cholesky as the stance vector field
-    # impulse = change of mass-centre momentum (total mass 1), eq 41 integrated
-    qd_f_plus = phi @ qd_s
-    impulse_vec = (dyn.mass_centre_velocity(q_f, qd_f_plus, p)
-                   - dyn.mass_centre_velocity(q_f, qd_f, p))
-    impulse = jnp.linalg.norm(impulse_vec) * jnp.sign(impulse_vec[0])
-    loss = 0.5 * (qd_f @ m_f @ qd_f - qd_f_plus @ m_f @ qd_f_plus)
-    qd_s_minus = solve_small(phi, qd_f)
-    landing_state = jnp.stack([th_c, th_f, qd_s_minus[1], qd_s_minus[2], qd_s_minus[3]])
-    return jnp.concatenate([q_s, qd_s]), impulse, loss, landing_state
 
 
 def _takeoff_energy(x, p):
@@ -287,48 +256,11 @@ def stride_start(options: StrideOptions = DEFAULT_OPTIONS) -> StrideProgress:
         landing_state=jnp.zeros(options.state_size, f), shift=zero)
 
 
-def _check_model(x, p, options):
-    if options.friction:
-        if x.shape[0] != 6:
-            raise ValueError("the friction model's take-off state has 6 entries "
-                             "(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)")
-        return
-    mu = p.mu
-    if not isinstance(mu, jax.core.Tracer) and bool(np.any(np.isfinite(np.asarray(mu)))):
-        raise ValueError("mu is finite but the stride options are the zero-slip model; "
-                         "pass stride options with friction=True (e.g. FRICTION_OPTIONS)")
-    if x.shape[0] != 5:
-        raise ValueError("the zero-slip take-off state has 5 entries (θ_C, θ_F, Ω_C, Ω_F, "
-                         "l̇_C); use StrideOptions(friction=True) for 6")
-
-
-def _land(xf, p, options):
-    """Foot strike → ``(stance_state, impulse, loss, landing_state)`` for either model."""
-    if not options.friction:
-        return landing(xf, p)
-    from ._friction import MU_CAP, landing_no_impulse
-
-    # μ = inf lanes keep the impulsive zero-slip landing (appendix F) and then stick
-    xs_f, ls_f = landing_no_impulse(xf, p)
-    xs_i, imp_i, loss_i, ls_i = landing(xf, p)
-    inf_mu = p.mu >= MU_CAP
-    return (jnp.where(inf_mu, xs_i, xs_f), jnp.where(inf_mu, imp_i, 0.0),
-            jnp.where(inf_mu, loss_i, 0.0),
-            jnp.where(inf_mu, jnp.concatenate([ls_i, jnp.zeros(1)]), ls_f))
-
-
 def _not_run(x):
     """Stand-in for a phase this call does not integrate: paused where it was."""
     return PhaseSolution(x=x, t=jnp.zeros(()), event=jnp.asarray(-1),
                          status=jnp.asarray(Status.RUNNING, jnp.int32),
                          num_steps=jnp.asarray(0))
-
-
-def _phase_status(sol, fail_code):
-    """Guard 0 fired: OK; any other guard: FELL; time limit: ``fail_code``."""
-    return jnp.where(sol.status == Status.OK,
-                     jnp.where(sol.event == 0, Status.OK, RunningStatus.FELL),
-                     jnp.where(sol.status == Status.NO_EVENT, fail_code, sol.status))
 
 
 def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *,
@@ -374,7 +306,8 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     """
     p = params
     x = jnp.asarray(x, dtype=jnp.float64)
-    _check_model(x, p, options)
+    contact = options.contact
+    contact.check(x, p)
     xs0 = takeoff_to_stance(x, p)
     xf0 = stance_to_flight(xs0, p)
     clearance = dyn.swing_foot_height(xf0, p)
@@ -391,7 +324,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     y_fl = jnp.where(start, _with_ledger(xf0, zeros), progress.y)
     t_fl = jnp.where(start, 0.0, progress.t)
     if "flight" in phases:
-        fl = integrate_phase(FLIGHT, y_fl, p, options.flight,
+        fl = integrate_phase(flight_phase(options.ledger), y_fl, p, options.flight,
                              max_time=jnp.where(in_flight, cap_fl - t_fl, 0.0),
                              max_steps=max_steps, dt=dt_fl)
     else:
@@ -401,7 +334,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     flight_status = jnp.where(in_flight, _phase_status(fl, RunningStatus.NO_LANDING),
                               progress.flight_status)
     tau_b = jnp.where(in_flight, t_fl + fl.t, progress.tau_b)
-    xs_l, imp_l, loss_l, ls_l = _land(fl.x, p, options)
+    xs_l, imp_l, loss_l, ls_l = contact.land(fl.x, p)
     impulse = jnp.where(landed, imp_l, progress.impulse)
     loss = jnp.where(landed, loss_l, progress.impulse_loss)
     landing_state = jnp.where(landed, ls_l, progress.landing_state)
@@ -416,17 +349,11 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     cap_left = jnp.where(in_stance, cap_st - t_st, 0.0)
     if "stance" not in phases:
         x_end, t_seg, st_status = y_st, jnp.zeros_like(t_st), jnp.asarray(Status.RUNNING)
-        seq = jnp.zeros((options.max_switches + 1 if options.friction else 1,), jnp.int32)
-    elif options.friction:
-        from ._friction import friction_stance
-
-        x_end, t_seg, st_status, seq = friction_stance(
-            y_st, p, options.stance, options.max_switches, max_time=cap_left, dt=dt_st)
+        seq = jnp.zeros((contact.sequence_size,), jnp.int32)
     else:
-        sol = integrate_phase(STANCE, y_st, p, options.stance, max_time=cap_left,
-                              max_steps=max_steps, dt=dt_st)
-        x_end, t_seg, st_status = sol.x, sol.t, _phase_status(sol, RunningStatus.NO_TAKEOFF)
-        seq = jnp.zeros((1,), jnp.int32)
+        x_end, t_seg, st_status, seq = contact.stance(
+            y_st, p, options.stance, ledger=options.ledger, max_time=cap_left,
+            max_steps=max_steps, dt=dt_st)
     standing = in_stance & (st_status == Status.RUNNING)
     finished = ~flying & ~standing
     tau_c = t_st + t_seg
@@ -436,7 +363,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
         tau_b=tau_b, flight_status=flight_status.astype(jnp.int32), impulse=impulse,
         impulse_loss=loss, landing_state=landing_state, shift=shift)
 
-    x_next = stance_to_takeoff(x_end, p, options.friction)
+    x_next = contact.takeoff_state(x_end, p)
     hip_y0 = xf0[1]
     hip_y1 = stance_to_flight(x_end, p)[1]
     # the flight chart's y continues into stance (y_c is in the same frame)

@@ -1,7 +1,8 @@
 """Finite friction (McGeer 1989 §11, appendices D–E): stick/slip stance, 6-state stride map.
 
-One batched cycle solve (μ = 0.3, 0.6 and ∞ in the friction model) and one jitted
-stride+Jacobian are compiled once per module and shared by the tests.
+One batched cycle solve (μ = 0.3, 0.6, ∞ and the range 0.25 … 1000 in the Coulomb contact
+model), one jitted stride and one jitted stride+Jacobian are compiled once per module and
+shared by the tests.
 """
 import jax
 import jax.numpy as jnp
@@ -9,10 +10,24 @@ import numpy as np
 import pytest
 
 from jaxgait import Status
-from jaxgait.running import (FRICTION_OPTIONS, RunningParams, find_cycle, slip_sequence_string,
-                             solve_cycle, stride, stride_and_jacobian)
+from jaxgait.running import (FRICTION_OPTIONS, Coulomb, RunningParams, StrideOptions, ZeroSlip,
+                             find_cycle, slip_sequence_string, solve_cycle, stride,
+                             stride_and_jacobian)
+from jaxgait.running._contact import landing
 
-MUS = np.array([0.3, 0.6, np.inf])
+#: lanes 0–2: the original μ = 0.3, 0.6, ∞; lanes 3–: the range test (RANGE)
+RANGE = np.array([0.25, 1.0, 2.05, 3.0, 10.0, 1000.0])
+MUS = np.concatenate([[0.3, 0.6, np.inf], RANGE])
+#: at F_leg = 0 (landing and take-off) the sticking force is normal to the leg (the massless
+#: leg carries no axial force), so |F_y/F_x| = |cot θ_C|: the zero-slip cycle (θ_CT = 0.45)
+#: is a Coulomb cycle exactly when μ ≥ cot 0.45 ≈ 2.07
+MU_STICK = 1.0 / np.tan(0.45)
+
+
+@pytest.fixture(scope="module")
+def friction_stride():
+    """``jit(stride)`` with the friction options, params traced (compiled once)."""
+    return jax.jit(lambda x, p: stride(x, p, FRICTION_OPTIONS))
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +50,10 @@ def test_cycles_converge_with_slip(friction_cycles):
     seqs = [slip_sequence_string(s) for s in np.asarray(sol.stride.slip_sequence)]
     # finite μ: the foot slides after landing (no impulse is possible), then sticks
     assert "S" in seqs[0] and ("F" in seqs[0] or "B" in seqs[0])
-    assert seqs[2] == "S"  # μ = ∞ inside the friction model: impulsive landing, stick
+    # μ = ∞ inside the friction model: the foot sticks; it lands (to Newton tolerance) at
+    # rest, either with an impulse (landing speed < 0) or after a forward slip of a few
+    # nanoseconds (landing speed > 0, no impulse: the ground cannot pull)
+    assert seqs[2] in ("S", "F S"), seqs[2]
 
 
 def test_mu_to_infinity_recovers_zero_slip(friction_cycles, zero_slip_cycle):
@@ -43,7 +61,7 @@ def test_mu_to_infinity_recovers_zero_slip(friction_cycles, zero_slip_cycle):
     friction model *is* the zero-slip model (to Newton tolerance, 1e-9)."""
     _, sol = friction_cycles
     ref = np.asarray(zero_slip_cycle.state)
-    d = np.abs(np.asarray(sol.state)[:, :5] - ref).max(axis=1)
+    d = np.abs(np.asarray(sol.state)[:3, :5] - ref).max(axis=1)
     assert d[0] > d[1] > d[2]
     assert d[2] < 1e-9
     assert abs(float(np.asarray(sol.state)[2, 5])) < 1e-12  # no slip at take-off
@@ -57,7 +75,8 @@ def test_energy_ledger_closes_with_friction(friction_cycles):
     e = sol.stride.energy
     assert np.all(np.abs(np.asarray(e["closure"])) < 1e-8)
     fr = np.asarray(e["friction"])
-    assert np.all(fr[:2] < 0) and fr[2] == 0
+    # μ = ∞: no slip but possibly a landing slip of ~1e-9 s at ~1e-10 speed (work ~1e-25)
+    assert np.all(fr[:2] < 0) and abs(fr[2]) < 1e-15
     np.testing.assert_allclose(np.asarray(e["gravity"])[:2], -fr[:2], rtol=1e-3, atol=1e-9)
     assert np.all(np.asarray(sol.gamma)[:2] > 0)
 
@@ -69,7 +88,7 @@ def test_slip_mode_labelled(friction_cycles):
     assert np.all(np.sum(labels == 0, axis=1) == 1)  # and one speed mode
 
 
-def test_jacobian_matches_finite_differences_with_switching():
+def test_jacobian_matches_finite_differences_with_switching(friction_stride):
     """∇S (6×6) through stick/slip switches vs central differences, away from grazing.
 
     The state is chosen so that the foot lands sliding forward clearly (v_foot ≈ 0.22 with hip
@@ -80,7 +99,7 @@ def test_jacobian_matches_finite_differences_with_switching():
     """
     p = RunningParams.create(mu=0.3, d_hip=0.02)
     x = jnp.array([0.45, 2.6359, 1.648, -1.2177, 0.8971, 0.0])
-    full = jax.jit(lambda x, p: stride(x, p, FRICTION_OPTIONS))
+    full = friction_stride
     seq = slip_sequence_string(full(x, p).slip_sequence)
     assert seq == "F S F"
     for e in np.eye(6):
@@ -104,3 +123,144 @@ def test_bad_friction_input():
         RunningParams.create(d_leg=-0.1)
     with pytest.raises(ValueError, match="6 entries"):
         stride(jnp.zeros(5), RunningParams.create(mu=0.5), FRICTION_OPTIONS)
+    # the zero-slip contact model refuses a finite μ
+    with pytest.raises(ValueError, match="mu is finite"):
+        stride(jnp.zeros(5), RunningParams.create(mu=0.5), StrideOptions(contact=ZeroSlip()))
+    with pytest.raises(ValueError, match="contact"):
+        StrideOptions(contact="coulomb")
+    with pytest.raises(ValueError, match="max_switches"):
+        Coulomb(max_switches=0)
+
+
+def test_contact_options():
+    """The contact model is the strategy; the old flags read through it."""
+    assert StrideOptions().contact == ZeroSlip() and not StrideOptions().friction
+    assert StrideOptions().state_size == 5 and FRICTION_OPTIONS.state_size == 6
+    assert FRICTION_OPTIONS.contact == Coulomb() and FRICTION_OPTIONS.friction
+    assert Coulomb().state_names[-1] == "v_foot" and len(ZeroSlip().state_names) == 5
+    assert hash(StrideOptions(contact=Coulomb())) == hash(StrideOptions(contact=Coulomb()))
+
+
+# ----------------------------------------------------------------------- the whole μ range
+def test_cycles_across_mu_range(friction_cycles, zero_slip_cycle):
+    """Steady cycles for μ = 0.25 … 1000 (one batched solve from the zero-slip cycle's
+    take-off state): converged (residual < 1e-10, the Newton tolerance), the slip sequence
+    reported, the take-off state approaching the zero-slip cycle's as μ grows, and the
+    energy ledger closing.
+
+    Independent reference: the zero-slip model (another stance integrator and landing).  For
+    μ ≥ cot θ_CT the zero-slip cycle is itself a Coulomb cycle (MU_STICK), so the distance
+    is then only the two models' discretisation error (zero-slip dt = 0.05: ~2e-10) plus
+    Newton tolerance, far below the required 1e-6; below MU_STICK the foot must slip just
+    before take-off (the sticking force leaves the cone), so the sequence ends in "F" and
+    the distance (3e-2 at μ = 0.25, ~1e-4 at 2.05, where both ends of the stance slip next
+    to a friction jam) decreases with μ.
+    """
+    _, sol = friction_cycles
+    r = slice(3, 3 + len(RANGE))
+    assert np.all(np.asarray(sol.status)[r] == Status.OK), np.asarray(sol.status)[r]
+    assert np.all(np.asarray(sol.residual)[r] < 1e-10)
+    seqs = [slip_sequence_string(s) for s in np.asarray(sol.stride.slip_sequence)[r]]
+    ref = np.asarray(zero_slip_cycle.state)
+    d = np.abs(np.asarray(sol.state)[r, :5] - ref).max(axis=1)
+    slips = RANGE < MU_STICK
+    for mu, seq, di in zip(RANGE, seqs, d):
+        assert seq and set(seq.split()) <= {"F", "B", "S"}, (mu, seq)
+        if mu < MU_STICK:
+            assert seq.endswith("S F") and di > 1e-6, (mu, seq, di)
+        else:
+            assert seq.split()[-1] == "S" and di < 1e-8, (mu, seq, di)
+    assert np.all(np.diff(d[slips]) < 0) and d[slips][-1] > d[~slips].max()
+    assert d[-1] < 1e-6
+    # take-off foot speed: slipping below MU_STICK, at rest above (1e-12: rounding of a
+    # stick phase, whose rolling constraint keeps v_foot at its start value)
+    v_to = np.abs(np.asarray(sol.state)[r, 5])
+    assert np.all(v_to[slips] > 1e-6) and np.all(v_to[~slips] < 1e-12)
+    # the ledger closes (1e-8: see test_energy_ledger_closes_with_friction); friction only
+    # dissipates, and on a cycle the slope's gravity work pays for it (γ ≥ 0); sticking
+    # cycles are conservative (γ within Newton tolerance of 0)
+    e = sol.stride.energy
+    assert np.all(np.abs(np.asarray(e["closure"])[r]) < 1e-8)
+    fr = np.asarray(e["friction"])[r]
+    assert np.all(fr[slips] < 0) and np.all(np.abs(fr[~slips]) < 1e-12)
+    gamma = np.asarray(sol.gamma)[r]
+    # (on a cycle ΔE = 0 and the only other terms are 0 here (no damping, no impulse), so
+    # gravity = −friction − closure: atol 1e-12 covers closure ~5e-14 and γ's Newton error
+    # where the friction work itself is small, 6e-10 at μ = 2.05)
+    np.testing.assert_allclose(np.asarray(e["gravity"])[r][slips], -fr[slips], rtol=1e-3,
+                               atol=1e-12)
+    assert np.all(gamma[slips] > 0) and np.all(np.abs(gamma[~slips]) < 1e-9)
+
+
+def test_slip_reversing_within_one_step_is_found(friction_stride, zero_slip_cycle):
+    """At μ = 1 near the zero-slip cycle (Ω_F raised by 1e-4) the foot lands at 6.6e-5
+    forward speed: a forward slip of ~1e-5, then (sticking force outside the cone,
+    |F_y/F_x| = cot θ ≈ 2.07 > μ) a backward slip that starts at rest and stops again
+    after ~0.005, inside the first RK step (0.01).  That stop must be found (before the fix
+    it was missed: "F B", the foot "slipping backward" while moving forward until take-off,
+    friction work +0.16).  Independent checks: Coulomb friction does no positive work
+    (through the ledger, which closes to 1e-8), and the stride is continuous across the
+    landing speed's sign (Ω_F lowered by 1e-4 instead: lands backward, "B S F"; states
+    within 1e-3 of each other, the size of the ±1e-4 perturbation's own effect)."""
+    p = RunningParams.create(mu=1.0)
+    x = jnp.concatenate([zero_slip_cycle.state, jnp.zeros(1)])
+    e = jnp.zeros(6).at[3].set(1e-4)
+    up, down = friction_stride(x + e, p), friction_stride(x - e, p)
+    assert int(up.status) == Status.OK and int(down.status) == Status.OK
+    assert float(up.landing_state[5]) > 0 > float(down.landing_state[5])
+    assert slip_sequence_string(up.slip_sequence) == "F B S F"
+    assert slip_sequence_string(down.slip_sequence) == "B S F"
+    for r in (up, down):
+        assert float(r.energy["friction"]) < 0 and abs(float(r.energy["closure"])) < 1e-8
+    np.testing.assert_allclose(np.asarray(up.state), np.asarray(down.state), atol=1e-3)
+
+
+def test_slips_next_to_a_jam(friction_stride, zero_slip_cycle):
+    """Just below MU_STICK = cot θ_CT both ends of the stance slip with the normal-force
+    denominator cos θ ∓ μ sin θ near zero (the jam angles ∓atan(1/μ) lie just outside
+    ±θ_CT): the normal force F_leg/denominator changes on a time scale ≪ the RK step.
+    From the zero-slip cycle's take-off state the stride must stay physical — friction
+    dissipates, the ledger closes (1e-8) — and continuous in μ: S(x) − x shrinks to 0 as μ
+    rises to MU_STICK (above it the zero-slip cycle is a Coulomb cycle, S(x) = x; measured
+    |S(x) − x| 1.1e-4, 1.3e-5, ~1e-13 for the three μ below, and before the fix garbage
+    strides with friction work of either sign at 2.065 … 2.0701, ledger closure up to 5e2
+    at 2.05)."""
+    x = jnp.concatenate([zero_slip_cycle.state, jnp.zeros(1)])
+    gaps = []
+    for mu in (2.05, 2.068, MU_STICK - 1e-5):
+        r = friction_stride(x, RunningParams.create(mu=mu))
+        assert int(r.status) == Status.OK, mu
+        assert float(r.energy["friction"]) <= 0 and abs(float(r.energy["closure"])) < 1e-8
+        gaps.append(float(np.abs(np.asarray(r.state) - np.asarray(x)).max()))
+    assert gaps[0] > gaps[1] > gaps[2] and gaps[0] < 1e-3 and gaps[2] < 1e-8, gaps
+
+
+def test_landing_against_a_jammed_slip_is_impulsive():
+    """The Coulomb landing: a foot landing backward (v_foot < 0) with the leg ahead of the
+    hip (θ_C < 0) slides with normal force F_leg/(cos θ + μ sin θ), which has no solution
+    for μ ≥ |cot θ|: the foot then stops with the zero-slip impulse (appendix F, normal to
+    the leg: |P_y/P_x| = |cot θ| ≤ μ, inside the cone).  Below |cot θ|, and for a foot
+    landing forward at any μ (its stopping impulse would pull), there is no impulse.
+    Checked against the zero-slip landing (an independent formula: the bordered momentum
+    balance) and against the impulse's direction (normal to the leg, pushing)."""
+    th = -0.45  # new stance leg at strike (θ_C); old swing leg θ_F = θ_C + π before relabel
+    xf = lambda om: jnp.array([np.cos(th), 0.0, 0.3, th + np.pi, 0.0, 0.0, 0.0, om])  # noqa
+    cot = 1 / np.tan(-th)
+    land = jax.jit(lambda x, p: Coulomb().land(x, p))
+    for om in (+0.5, -0.5):  # the new stance foot moves backward (om > 0) / forward
+        _, ls = land(xf(om), RunningParams.create(mu=1.0))[::3]
+        v0 = float(ls[5])
+        assert np.sign(v0) == -np.sign(om)
+        for mu in (0.5 * cot, 1.01 * cot, np.inf):
+            xs, imp, loss, _ = land(xf(om), RunningParams.create(mu=mu))
+            xs_i, imp_i, loss_i, _ = landing(xf(om), RunningParams.create())
+            if v0 < 0 and mu > cot:
+                np.testing.assert_allclose(np.asarray(xs), np.asarray(xs_i), rtol=0, atol=1e-14)
+                # (same formula, compiled apart: rounding only)
+                np.testing.assert_allclose([float(imp), float(loss)],
+                                           [float(imp_i), float(loss_i)], rtol=1e-13)
+                assert float(imp) > 0 and float(loss) > 0
+                assert abs(float(xs[4])) < 1e-14  # the foot stopped (R = 0: v_foot = ẏ_c)
+            else:
+                assert float(imp) == 0.0 and float(loss) == 0.0
+                assert abs(float(xs[4]) - v0) < 1e-14  # velocities carried over
