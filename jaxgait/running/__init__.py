@@ -5,6 +5,7 @@ its exact Jacobian, steady cycles :func:`find_cycle` (eqs 3–5), stability :fun
 """
 from ._model import DEFAULT_GUESS_LDOT as DEFAULT_GUESS_LDOT
 from ._model import DEFAULT_GUESS_SPEED as DEFAULT_GUESS_SPEED
+from ._model import GAIT_NAMES as GAIT_NAMES
 from ._model import RunningModel as RunningModel
 from ._model import running_model as running_model
 from ._api import CycleTrajectory as CycleTrajectory
@@ -16,6 +17,7 @@ from ._cycle import paper_guess as paper_guess
 from ._cycle import solve_cycle as solve_cycle
 from ._cycle import stride_and_jacobian as stride_and_jacobian
 from ._dynamics import scissor_frequency as scissor_frequency
+from . import dynamics as dynamics
 from ._params import PARAM_NAMES as PARAM_NAMES
 from ._params import RunningParams as RunningParams
 from ._params import default_params as default_params
@@ -56,3 +58,5 @@ from ._approximations import torso_lean_angle as torso_lean_angle
 from ._approximations import torso_lean_for_slope as torso_lean_for_slope
 from ._approximations import torso_torque as torso_torque
 from ._approximations import torso_torque_estimate as torso_torque_estimate
+from ._contact import ZeroSlip as ZeroSlip
+from ._contact import Coulomb as Coulomb
