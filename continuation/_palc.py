@@ -282,10 +282,12 @@ class Tracer:
             else:
                 hi = mid
         x = np.asarray(o_lo["x"])
+        extras = o_lo["extras"]
+        if extras is None or isinstance(extras, dict):
+            extras = dict(extras or {}, regime_from=ra, regime_to=rb)
         return SpecialPoint(kind="regime_change", p=float(x[-1]), u=x[:-1].copy(), index=index,
-                            test_value=0.0, extras={"from": ra, "to": rb,
-                                                    "point": o_lo["extras"]},
-                            tangent=np.asarray(o_lo["t"]), bracket=hi - lo)
+                            test_value=0.0, extras=extras, tangent=np.asarray(o_lo["t"]),
+                            bracket=hi - lo)
 
     # --- consume ---------------------------------------------------------------------------
     def consume(self, out: dict) -> bool:
@@ -481,8 +483,8 @@ def trace(
       branch may have a kink: the step is taken across it even if the tangent turns sharply,
       a corrector failure is retried once at fixed ``p`` from the prediction (which lands on
       the new piece), and the switch is located by bisection on the arclength and reported
-      as a special point of kind ``"regime_change"`` (its ``extras`` hold ``from``, ``to``
-      and the extras at the point).
+      as a special point of kind ``"regime_change"`` (its ``extras``: those of the point,
+      with ``regime_from`` and ``regime_to`` added when they are a dict or ``None``).
 
     **Returns:** a :class:`Branch`; ``stop_reason`` is ``"p_max"``, ``"p_min"``, ``"max_steps"``,
     ``"corrector_failed"``, ``"left_domain"`` or ``"interrupted"`` (Ctrl-C returns the branch so

@@ -21,7 +21,7 @@ import numpy as np
 from .._status import Status
 from ..gait import GaitModel
 from ._params import PARAM_NAMES, RunningParams, validate
-from ._stride import (DEFAULT_OPTIONS, STATE_NAMES, StrideOptions, advance_stride, stride,
+from ._stride import (DEFAULT_OPTIONS, StrideOptions, advance_stride, stride,
                       stride_start)
 
 PI = jnp.pi
@@ -60,7 +60,7 @@ class RunningModel(GaitModel):
 
     @property
     def state_names(self):
-        return STATE_NAMES + (("v_foot",) if self.options.state_size == 6 else ())
+        return self.options.contact.state_names
 
     @property
     def coarse_dt_scale(self):

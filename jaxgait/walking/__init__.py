@@ -26,6 +26,10 @@ from ._exact import exact_steady_cycle as exact_steady_cycle
 from ._exact import exact_steady_cycle_at_slope as exact_steady_cycle_at_slope
 from ._exact import mechanical_energy as mechanical_energy
 from ._exact import simplest_walker_params as simplest_walker_params
+from ._model import MODE_NAMES as EXACT_MODE_NAMES
+from ._model import ExactWalker as ExactWalker
+from ._model import ExactWalkerAtSlope as ExactWalkerAtSlope
+from ._model import ExactWalkerParams as ExactWalkerParams
 from ._linear import equilibrium_terms as equilibrium_terms
 from ._linear import reference_inertia as reference_inertia
 from ._linear import static_equilibrium as static_equilibrium

@@ -17,7 +17,6 @@ import numpy as np
 
 from .._status import Status, status_word
 from ._cycle import cycle_residual, steady_cycle
-from ._exact import exact_steady_cycle
 from ._params import PARAMETER_NAMES, WalkerParams
 
 _EXTRA = ("alpha0",)
@@ -51,8 +50,13 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
-_jit_linear = jax.jit(lambda p, a: steady_cycle(p, a))
-_jit_exact = jax.jit(lambda p, a: exact_steady_cycle(p, a))
+_jit = jax.jit(lambda p, a: steady_cycle(p, a))
+
+
+def _jit_linear(p, alpha0):
+    # α0 as a float64 array (not a weakly typed Python float), so that every caller — the
+    # reports, the locus and the tests' shared fixture — uses one compiled solve
+    return _jit(p, jnp.asarray(alpha0, jnp.float64))
 
 
 def walking_cycle_report(overrides: dict, exact: bool = False) -> dict:
@@ -64,7 +68,10 @@ def walking_cycle_report(overrides: dict, exact: bool = False) -> dict:
 
     **Returns:** ``{"status": word ("converged" on success), "alpha0", "tau0", "omega": [Ω_C,
     Ω_F], "gamma", "eigenvalues": [[re, im], …], "max_abs_z", "omega_F", "model", "params":
-    {...}}``; non-finite numbers become ``None``.
+    {...}}``; non-finite numbers become ``None``.  The exact cycle comes from
+    :func:`jaxgait.gait.find_cycle` on :class:`~jaxgait.walking.ExactWalker` started from the
+    linearised cycle (without one, the report carries the linearised solve's status); its
+    eigenvalues are listed speed mode first, then the swing modes (``omega_F`` is ``None``).
 
     **Raises:** ``ValueError`` for an unknown name, a non-numeric value or a value out of range.
     """
@@ -73,21 +80,37 @@ def walking_cycle_report(overrides: dict, exact: bool = False) -> dict:
         raise ValueError("the exact walker does not model delta_l; use exact=False")
     fp = jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), params)
     if exact:
-        c = _jit_exact(fp, alpha0)
+        # the gait layer on the ExactWalker model (α0 pinned, γ solved), from the linearised
+        # cycle (the model's default guess, here by the linear report's compiled solve)
+        from ..gait import find_cycle
+        from ._model import ExactWalker, ExactWalkerParams
+
+        lin = _jit_linear(fp, alpha0)
+        if int(lin.status) != Status.OK:  # no starting point: report why
+            nan = np.full(2, np.nan)
+            status, gamma, tau0, omega, eig = lin.status, np.nan, np.nan, nan, nan + 0j
+            max_abs_z = np.nan
+        else:
+            c = find_cycle(ExactWalker(), ExactWalkerParams(walker=fp), alpha0,
+                           guess=np.concatenate([[alpha0], np.asarray(lin.omega)]),
+                           solved_guess=float(lin.gamma), progress=False)
+            status, gamma, tau0, omega = c.status, c.gamma, c.stride.tau, c.state[1:]
+            eig, max_abs_z = c.modes.eigenvalues, c.modes.max_magnitude
         omega_F = float("nan")
     else:
         c = _jit_linear(fp, alpha0)
-        omega_F = float(c.omega_F)
-    eig = np.asarray(c.eigenvalues)
+        status, gamma, tau0, omega = c.status, c.gamma, c.tau0, c.omega
+        eig, max_abs_z, omega_F = c.eigenvalues, c.max_abs_z, float(c.omega_F)
+    eig = np.asarray(eig)
     return {
-        "status": status_word(int(c.status)),
+        "status": status_word(int(status)),
         "model": "exact" if exact else "linearised",
         "alpha0": float(alpha0),
-        "tau0": _num(c.tau0),
-        "omega": [_num(v) for v in np.asarray(c.omega)],
-        "gamma": _num(c.gamma),
+        "tau0": _num(tau0),
+        "omega": [_num(v) for v in np.asarray(omega)],
+        "gamma": _num(gamma),
         "eigenvalues": [[_num(z.real), _num(z.imag)] for z in eig],
-        "max_abs_z": _num(c.max_abs_z),
+        "max_abs_z": _num(max_abs_z),
         "omega_F": _num(omega_F),
         "params": {k: float(getattr(params, k)) for k in PARAMETER_NAMES},
     }

@@ -40,7 +40,7 @@ def test_regime_change_is_crossed_and_located():
     # so allow 1e-6) of the kink at p = 1, u = 1; it solves F = 0 to the corrector tolerance
     assert 1.0 - 1e-6 < sp.p <= 1.0 and abs(float(sp.u[0]) - sp.p) < 1e-12
     assert sp.bracket < 1e-6
-    assert sp.extras["from"] is False and sp.extras["to"] is True
+    assert sp.extras["regime_from"] is False and sp.extras["regime_to"] is True
     # ordinary steps on both sides, no crawl towards the kink: the arclength is
     # 0.5·√2 + √10 ≈ 3.87, i.e. ≥ 39 points at ds_max = 0.1; allow 10 more for the start
     assert len(br.p) < 50

@@ -177,3 +177,30 @@ def test_reduces_to_simplest_walking_model(exact_cycle, linear_cycle):
     gam_small = float(exact_cycle(p, 0.1, jnp.concatenate([lin.gamma[None], lin.omega])).gamma)
     slope = np.log(float(ex.gamma) / gam_small) / np.log(theta / 0.1)
     assert abs(slope - 3.0) < 0.1
+
+
+def test_accelerations_match_bodies():
+    """The stance accelerations use hand-written position derivatives; they must equal
+    jax.jacfwd / nested jvp of _bodies.positions and M⁻¹(Q_g + T − bias) built from _bodies'
+    AD functions (the same quantities by another route: agreement to rounding, 1e-13)."""
+    rng = np.random.default_rng(3)
+    for p in (P_DEFAULT, W.WalkerParams(R=0.3, c=0.6, r_gyr=0.2, w=0.03, m_H=0.3, m_T=0.3,
+                                        c_T=0.4, theta_T=0.1, T_C=0.01, T_H=-0.02)):
+        for _ in range(3):
+            q = jnp.asarray(rng.normal([0.0, np.pi], 0.3))
+            v = jnp.asarray(rng.normal(0.0, 0.5, 2))
+            g = float(rng.uniform(-0.05, 0.05))
+            q3 = jnp.stack([q[0], q[1], jnp.asarray(p.theta_T, float)])
+            v3 = jnp.concatenate([v, jnp.zeros(1)])
+            pos = lambda qq: _bodies.positions(p, qq)  # noqa: E731
+            J, acc0 = W._exact._position_derivatives(p, q, v)
+            np.testing.assert_allclose(J, jax.jacfwd(pos)(q3), rtol=0, atol=1e-14)
+            acc_ad = jax.jvp(lambda qq: jax.jvp(pos, (qq,), (v3,))[1], (q3,), (v3,))[1]
+            np.testing.assert_allclose(acc0, acc_ad, rtol=0, atol=1e-14)
+            M = _bodies.mass_matrix(p, q3)
+            rhs = (_bodies.gravity_forces(p, q3, g) + _bodies.applied_torques(p)
+                   - _bodies.bias_forces(p, q3, v3))
+            rows = _bodies.STABILISED_ROWS
+            ref = np.linalg.solve(rows @ M[:, :2], rows @ rhs)
+            np.testing.assert_allclose(W.exact_accelerations(p, q, v, g), ref, rtol=0,
+                                       atol=1e-13)
