@@ -258,9 +258,10 @@ class Tracer:
     def _locate_regime_change(self, last: dict, out: dict, index: int):
         """Bisection between two points of different regimes on hyperplanes normal to their
         chord (the tangent's hyperplanes are not monotone across a sharp kink: one of them can
-        cut both pieces); **returns** a :class:`SpecialPoint` of kind ``"regime_change"`` at
-        the last corrected point of the old regime, ``bracket`` (distance along the chord)
-        from the first point of the new one."""
+        cut both pieces).  **Returns** ``(SpecialPoint, o_hi)``: a point of kind
+        ``"regime_change"`` at the last corrected point of the old regime, ``bracket`` (distance
+        along the chord) from ``o_hi``, the nearest corrected point past the switch (``out`` if
+        none converged closer)."""
         from ._branch import SpecialPoint
 
         st = self.settings
@@ -268,9 +269,9 @@ class Tracer:
         chord = x1 - x0
         length = float(np.linalg.norm(chord))
         c = chord / length
-        ra, rb = self._regime(last), self._regime(out)
+        ra = self._regime(last)
         lo, hi = 0.0, length
-        o_lo = last
+        o_lo, o_hi = last, out
         for _ in range(60):
             if hi - lo <= st.locate_tol:
                 break
@@ -281,13 +282,29 @@ class Tracer:
                 lo, o_lo = mid, o
             else:
                 hi = mid
+                if bool(o["converged"]):
+                    o_hi = o
         x = np.asarray(o_lo["x"])
         extras = o_lo["extras"]
         if extras is None or isinstance(extras, dict):
-            extras = dict(extras or {}, regime_from=ra, regime_to=rb)
-        return SpecialPoint(kind="regime_change", p=float(x[-1]), u=x[:-1].copy(), index=index,
-                            test_value=0.0, extras=extras, tangent=np.asarray(o_lo["t"]),
-                            bracket=hi - lo)
+            extras = dict(extras or {}, regime_from=ra, regime_to=self._regime(o_hi))
+        sp = SpecialPoint(kind="regime_change", p=float(x[-1]), u=x[:-1].copy(), index=index,
+                          test_value=0.0, extras=extras, tangent=np.asarray(o_lo["t"]),
+                          bracket=hi - lo)
+        return sp, o_hi
+
+    def _locate_regime_changes(self, last: dict, out: dict, index: int) -> list:
+        """Every regime change inside one step, in order (several can lie within one step:
+        each located switch is followed by a search from the first point past it)."""
+        found = []
+        start = last
+        for _ in range(8):
+            sp, o_hi = self._locate_regime_change(start, out, index)
+            found.append(sp)
+            if o_hi is out or self._regime(o_hi) == self._regime(out):
+                break
+            start = o_hi
+        return found
 
     # --- consume ---------------------------------------------------------------------------
     def consume(self, out: dict) -> bool:
@@ -343,8 +360,9 @@ class Tracer:
         specials = find_special_points(self._along, last, out, ds_used, index, self.tests,
                                        st.locate_tol)
         if kink:
-            sp = self._locate_regime_change(last, out, index)
-            specials.append(sp)
+            changes = self._locate_regime_changes(last, out, index)
+            specials.extend(changes)
+            sp = changes[-1]
             # the tangent of the new piece was oriented by the old one; across a kink that can
             # point back: orient it away from the switch (the chord switch → new point)
             chord = np.asarray(out["x"]) - np.concatenate([sp.u, [sp.p]])

@@ -89,7 +89,7 @@ def test_fuzz_find_cycle():
                        stride_options=OPTIONS, newton=NEWTON, progress=False)
     t_solve = time.perf_counter() - t0
     status = np.asarray(sol.status)
-    known = {int(s) for s in Status}
+    known = {int(info.member) for info in jaxgait.all_statuses()}
     assert status.shape == (N,)
     assert set(np.unique(status).tolist()) <= known
     hist = collections.Counter(jaxgait.status_word(s) for s in status)

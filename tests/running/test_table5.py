@@ -183,9 +183,9 @@ def _cases():
 @pytest.mark.parametrize("cycle,row,col,entry", list(_cases()))
 def test_table5_entry(effects, cycle, row, col, entry):
     if row == "mu":
-        pytest.skip("μ row: not checked yet — finite-friction cycles near the zero-slip limit (μ ≳ 1) "
-                    "do not converge (grazing landing switch), so there is no representative cycle "
-                    "to difference in μ")
+        pytest.skip("μ row: not checked yet — the finite-friction cycles now converge (μ = 0.25 … "
+                    "1000), but for μ ≥ cot θ_CT the cycle is the zero-slip one (no μ "
+                    "dependence) and which μ the table differentiates at is not stated")
     if entry == "±":
         pytest.skip("± is not a definite sign")
     if cycle == "A":
