@@ -36,7 +36,7 @@ import continuation
 
 from .._status import Status, status_word
 from ._model import GaitModel
-from ._problem import unpack
+from ._problem import pack, unpack
 from ._stability import modes
 
 
@@ -75,8 +75,6 @@ class FamilyProblem:
         m = self.model
         if self.kind == "solved":
             return jnp.asarray(x, jnp.float64)
-        from ._problem import pack
-
         return pack(m, x, solved)
 
     def __call__(self, u, p, params, pinned_value):
