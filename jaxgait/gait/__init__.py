@@ -25,6 +25,7 @@ from ._stability import Modes as Modes
 from ._stability import family_tangent as family_tangent
 from ._stability import modes as modes
 from ._stability import normalise_eigenvectors as normalise_eigenvectors
+from ._implicit import steady_cycle as steady_cycle
 from ._api import DRIVERS as DRIVERS
 from ._api import batch_size as batch_size
 from ._api import find_cycle as find_cycle

@@ -7,13 +7,14 @@ Runge–Kutta method, and when a guard changes sign inside a step it solves for 
 Newton iteration, started from the root of the cubic Hermite interpolant of ``g`` over the
 step (its values and rates ``ġ = ∇g·f`` at both ends: O(h⁴) accurate, so a few iterations
 reach rounding, also for a guard that dips through zero early in the step and turns back).
-The converged σ is then passed through one implicit-function-theorem correction,
+From the converged σ̄ (held constant, ``stop_gradient``) two Newton steps
 
-    σ* = σ̄ − G(σ̄, x_k, args) / ∂_σ G(σ̄),      G(σ, x, a) = g(Φ_σ(x, a), a),
+    σ ← σ − G(σ, x_k, args) / ∂_σ G(σ, x_k, args),      G(σ, x, a) = g(Φ_σ(x, a), a),
 
-with σ̄ and ∂_σG held constant (``stop_gradient``), so that forward-mode derivatives of the event
-time and of the event state ``Φ_σ*(x_k)`` are exact derivatives of the discrete map — the
-event-time sensitivity ``dσ* = −(G_x dx + G_a da)/G_σ`` is included automatically.
+are taken *with* ``x_k`` and ``args`` live, and the event state is ``Φ_σ*(x_k)``: forward-mode
+derivatives of the event time and state are then exact derivatives of the discrete map to
+second order — the event-time sensitivity ``dσ* = −(G_x dx + G_a da)/G_σ`` comes from the first
+step, the second-order terms (``G_σσ``, ``G_σx``) from the second.
 
 Everything is pure JAX: it works under ``jit``, ``vmap`` and ``jax.jacfwd`` (forward mode; the
 loops are ``lax.while_loop`` so reverse mode is not supported).
@@ -201,23 +202,36 @@ def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations, s0):
     return s
 
 
-def _event_state(phase, rk, x_k, args, s_bar, i):
-    """Event time and state with exact forward-mode tangents (one IFT correction).
+#: Newton steps on ``G(σ) = g(Φ_σ(x_k))`` taken, *differentiated through*, from the located
+#: root σ̄ (held constant): step ``j`` makes the derivatives of order < 2^j of the event time
+#: exact (the root of a Newton iteration started at the root), so two give exact first and
+#: second derivatives — the second are what derivatives of ∇S with respect to the design
+#: (eigenvalue sensitivities, McGeer 1989 eq 6) need.
+_EVENT_NEWTON_STEPS = 2
 
-    ``Φ, Φ_σ = jvp(σ ↦ Φ_σ(x_k))`` at the located σ̄; ``σ* = σ̄ − G/G_σ`` and
-    ``x* = Φ + Φ_σ (σ* − σ̄)``, with σ̄, G_σ and Φ_σ held constant: in value σ* = σ̄ and
-    x* = Φ_σ̄(x_k); in tangent dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ and dx* = dΦ + Φ_σ dσ*.
+
+def _event_state(phase, rk, x_k, args, s_bar, i):
+    """Event time and state with exact forward-mode tangents of first and second order.
+
+    From the located σ̄ (``stop_gradient``), :data:`_EVENT_NEWTON_STEPS` Newton steps
+    ``σ ← σ − G(σ)/G_σ(σ)`` on ``G(σ) = g_i(Φ_σ(x_k, args), args)`` are taken with ``x_k``
+    and ``args`` live, then ``x* = Φ_σ*(x_k)``.  In value σ* = σ̄ to rounding (G(σ̄) ≈ 0); in
+    tangent the first step gives ``dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ`` (the implicit-
+    function theorem) and the second makes the second derivatives exact as well (the
+    curvature ``G_σσ`` of the guard along the step enters only there).
     """
-    s_bar = lax.stop_gradient(s_bar)
-    phi, phi_s = jax.jvp(lambda s: rk_step_scan(phase.vector_field, rk, x_k, args, s,
-                                                phase.dynamic_size),
-                         (s_bar,), (jnp.ones_like(s_bar),))
-    phi_s = lax.stop_gradient(phi_s)
-    g_all, dg_all = jax.jvp(lambda y: phase.guards(y, args), (phi,), (phi_s,))
-    dG_ds = lax.stop_gradient(dg_all[i])
-    safe = jnp.where(dG_ds != 0, dG_ds, 1.0)
-    s_star = s_bar - g_all[i] / safe
-    return s_star, phi + phi_s * (s_star - s_bar)
+    s = lax.stop_gradient(s_bar)
+
+    def phi(s):
+        return rk_step_scan(phase.vector_field, rk, x_k, args, s, phase.dynamic_size)
+
+    def G(s):
+        return phase.guards(phi(s), args)[i]
+
+    for _ in range(_EVENT_NEWTON_STEPS):
+        g, dg = jax.jvp(G, (s,), (jnp.ones_like(s),))
+        s = s - g / jnp.where(dg != 0, dg, 1.0)
+    return s, phi(s)
 
 
 def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions(), *,

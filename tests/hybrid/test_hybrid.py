@@ -81,6 +81,25 @@ def test_falling_ball_exact_event_sensitivities(ball, h, v, g):
     np.testing.assert_allclose(np.asarray(dx_dg), [0.0, -h / D], atol=1e-12)
 
 
+@pytest.mark.parametrize("h, v", [(1.0, 0.0), (2.3, 1.7), (0.4, -0.9)])
+def test_falling_ball_exact_second_order_event_sensitivities(h, v):
+    """Second derivatives (jacfwd∘jacfwd, as derivatives of ∇S with respect to a design
+    need) against the analytic ones, g = 1, D = √(v² + 2h): t* = v + D gives
+    ∂²t*/∂h² = −1/D³, ∂²t*/∂h∂v = −v/D³, ∂²t*/∂v² = 2h/D³; v* = −D gives
+    ∂²v*/∂h² = 1/D³, ∂²v*/∂h∂v = v/D³, ∂²v*/∂v² = −2h/D³.  The guard is quadratic along a
+    step (G_σσ = −g ≠ 0): an event correction exact only to first order misses these
+    terms (measured: errors of order 1)."""
+
+    def out(x):
+        s = integrate_phase(BALL, x, 1.0, BALL_OPTS)
+        return jnp.stack([s.t, s.x[1]])
+
+    H = np.asarray(jax.jit(jax.jacfwd(jax.jacfwd(out)))(jnp.array([h, v])))
+    D3 = np.sqrt(v**2 + 2 * h) ** 3
+    np.testing.assert_allclose(H[0], [[-1 / D3, -v / D3], [-v / D3, 2 * h / D3]], atol=1e-11)
+    np.testing.assert_allclose(H[1], [[1 / D3, v / D3], [v / D3, -2 * h / D3]], atol=1e-11)
+
+
 def test_event_locator_keeps_a_converged_root():
     """The minimal demonstration: a ball dropped from h = 1 (g = 1) hits at √2, and RK4 is
     exact for it, so for *every* number of event iterations the located time must be √2 to

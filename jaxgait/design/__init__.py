@@ -1,0 +1,24 @@
+"""Gradient-based design optimisation through the steady cycle (any gait model), on optax.
+
+- :class:`DesignSpace`: design variables (model parameters and the pinned coordinate) in a
+  box, reparametrised to unconstrained coordinates;
+- :func:`optimise`: multi-start augmented-Lagrangian optimisation with optax steps, each
+  iterate's cycle re-solved warm from the previous one, steps that lose the cycle refused and
+  shortened; :class:`DesignResult` (history, save/load);
+- :func:`equal`, :func:`at_most`, :func:`at_least`: constraint terms;
+- :func:`soft_spectral_radius` (smooth upper bound of max |z| over the modes that count),
+  :func:`max_abs_z`, :func:`deflated_jacobian`.
+
+Derivatives come from :func:`jaxgait.gait.steady_cycle` (implicit function theorem at the
+cycle, forward mode through the stride; exact).
+"""
+from ._objectives import deflated_jacobian as deflated_jacobian
+from ._objectives import max_abs_z as max_abs_z
+from ._objectives import soft_spectral_radius as soft_spectral_radius
+from ._optimise import Constraint as Constraint
+from ._optimise import DesignResult as DesignResult
+from ._optimise import at_least as at_least
+from ._optimise import at_most as at_most
+from ._optimise import equal as equal
+from ._optimise import optimise as optimise
+from ._space import DesignSpace as DesignSpace
