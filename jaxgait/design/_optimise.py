@@ -32,7 +32,7 @@ import optax
 
 from .._progress import progress_bar
 from .._status import Status, status_word
-from ..gait import NewtonOptions, find_cycle, steady_cycle
+from ..gait import NewtonOptions, steady_cycle
 from ._space import DesignSpace
 
 
@@ -177,7 +177,8 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     - ``constraints``: :func:`equal`, :func:`at_most`, :func:`at_least` terms.
     - ``starts``: the number of starts (Latin hypercube of the box, from ``seed``) or an
       array (N, d) of initial designs.  Starts whose first cycle does not converge from the
-      model's default guess are dropped (listed with their status in ``meta``).
+      model's default guess are dropped (listed with their status in ``meta``); the rest
+      run together (one ``vmap``), each lane's cycle re-solved from its previous one.
     - ``steps``: optimiser steps; ``optimizer``: an ``optax.GradientTransformation``
       (default ``optax.adam(0.05)`` on the unconstrained coordinates).
     - ``rho``, ``multiplier_every``: the augmented Lagrangian's penalty and multiplier update
@@ -217,22 +218,6 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     opt = optax.adam(0.05) if optimizer is None else optimizer
     kinds = tuple(c.kind for c in constraints)
 
-    # first cycles of every start: the batched driver from the model's default guesses
-    p_all, pin_all = jax.vmap(space.params)(jnp.asarray(u))
-    first = find_cycle(model, p_all, pin_all if model.pinned is not None else None,
-                       newton=newton, progress=progress)
-    keep = np.asarray(first.status) == Status.OK
-    dropped = [{"theta": dict(zip(space.names, map(float, theta0[i]))),
-                "status": status_word(int(first.status[i]))} for i in np.flatnonzero(~keep)]
-    if not keep.any():
-        raise ValueError(f"none of the {n_starts} starts has a cycle from the model's default "
-                         f"guess (first: {dropped[0]['status']}); narrow the bounds")
-    u, theta0 = u[keep], theta0[keep]
-    n_starts = u.shape[0]
-    guess = np.asarray(first.state)[keep]
-    solved_guess = np.asarray(first.solved)[keep]
-    alive = np.ones(n_starts, bool)
-
     def loss_one(u1, x0, s0, lam):
         prm, pin = space.params(u1)
         sol = steady_cycle(model, prm, pin, guess=x0,
@@ -249,20 +234,36 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     value_grad = jax.jit(jax.vmap(jax.value_and_grad(loss_one, has_aux=True)))
     update = jax.jit(jax.vmap(opt.update))
 
+    # first cycles of every start, from the model's default guesses, by the same compiled
+    # (vmapped) loss and gradient as the steps
+    p_all, pin_all = jax.vmap(space.params)(jnp.asarray(u))
+    guess, solved_guess = jax.vmap(model.default_guess)(
+        p_all, pin_all if model.pinned is not None else None)
+    guess, solved_guess = np.asarray(guess), np.asarray(solved_guess, np.float64)
     lam = np.zeros((n_starts, len(constraints)))
     (loss, aux), grad = value_grad(jnp.asarray(u), guess, solved_guess, lam)
     loss, grad = np.asarray(loss), np.asarray(grad)
     st = np.asarray(aux["status"])
-    alive &= st == Status.OK
-    bad_grad = alive & ~np.all(np.isfinite(grad), axis=1)
-    if bad_grad.any():
+    keep = st == Status.OK
+    dropped = [{"theta": dict(zip(space.names, map(float, theta0[i]))),
+                "status": status_word(int(st[i]))} for i in np.flatnonzero(~keep)]
+    if not keep.any():
+        raise ValueError(f"none of the {n_starts} starts has a cycle from the model's default "
+                         f"guess (first: {dropped[0]['status']}); narrow the bounds")
+    # lanes without a cycle become copies of the first start that has one (same compiled
+    # batch shape, no Newton work wasted on them) and are left out of the result
+    clone = np.where(keep, np.arange(n_starts), np.flatnonzero(keep)[0])
+    u, loss, grad = u[clone], loss[clone], grad[clone]
+    guess, solved_guess = np.asarray(aux["state"])[clone], np.asarray(aux["solved"])[clone]
+    aux = {k: np.asarray(v)[clone] for k, v in aux.items()}
+    alive = np.ones(n_starts, bool)
+    if not np.all(np.isfinite(grad)):
         raise ValueError("the loss has a non-finite gradient at a converged cycle; if it "
                          "uses ∇S or eigenvalues, use order=2")
     opt_state = jax.vmap(opt.init)(jnp.asarray(u))
     delta, opt_state = update(jnp.asarray(grad), opt_state, jnp.asarray(u))
     delta = np.asarray(delta)
     scale = np.ones(n_starts)
-    guess, solved_guess = np.asarray(aux["state"]), np.asarray(aux["solved"])
     rec = {k: [] for k in ("theta", "objective", "constraints", "max_abs_z", "loss",
                            "accepted", "step_scale")}
 
@@ -287,8 +288,9 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
         return DesignResult(
             names=space.names, bounds=space.bounds,
             constraint_names=tuple(c.name for c in constraints), constraint_kinds=kinds,
-            **{k: np.asarray(v) for k, v in rec.items()}, status=status.astype(np.int32),
-            state=guess, solved=solved_guess, meta=dict(meta, steps_done=len(rec["loss"]) - 1))
+            **{k: np.asarray(v)[:, keep] for k, v in rec.items()},
+            status=status[keep].astype(np.int32), state=guess[keep],
+            solved=solved_guess[keep], meta=dict(meta, steps_done=len(rec["loss"]) - 1))
 
     show = progress if progress is not None else True
     bar = progress_bar(range(steps), desc="design steps", unit="step", disable=not show)

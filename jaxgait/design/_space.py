@@ -49,12 +49,12 @@ class DesignSpace:
         if not self.bounds:
             raise ValueError("bounds must name at least one design variable")
         for name, b in self.bounds.items():
-            if name not in allowed:
-                raise ValueError(f"unknown design variable {name!r}; allowed: "
-                                 f"{sorted(allowed)}")
             if name == m.solved:
                 raise ValueError(f"{name!r} is solved for by the cycle; it cannot be a design "
                                  "variable")
+            if name not in allowed:
+                raise ValueError(f"unknown design variable {name!r}; allowed: "
+                                 f"{sorted(allowed)}")
             lo, hi = (float(b[0]), float(b[1]))
             if not (lo < hi) or math.isnan(lo) or math.isnan(hi):
                 raise ValueError(f"bounds of {name} must satisfy lo < hi, got {b!r}")
