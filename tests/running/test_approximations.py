@@ -51,7 +51,9 @@ def cycles():
     keys = sorted({k for _, d, _ in CASES for k in d})
     kw = {k: np.array([d.get(k, float(getattr(base, k))) for _, d, _ in CASES]) for k in keys}
     params = R.RunningParams.create(**kw)
-    sol = R.find_cycle(params, THETA, guess=np.array([g for *_, g in CASES]))
+    # chunk_size=2: the lane count of the session's conservative_cycles, so the compiled
+    # queue executables are shared
+    sol = R.find_cycle(params, THETA, guess=np.array([g for *_, g in CASES]), chunk_size=2)
     out = {}
     for i, (tag, d, _) in enumerate(CASES):
         out.setdefault(tag, []).append((d, params[i], jax.tree.map(lambda a: a[i], sol)))

@@ -3,14 +3,15 @@
 - along a conservative θ_CT family the speed eigenvalue stays at 1 (neighbouring cycles are
   fixed points: an exact property, so the tolerance 1e-6 only covers integration error);
 - the K_hip root locus of the default biped shows totter and swing as separate continuous
-  curves (the complex totter pair collides on the negative real axis and splits, fig. 7);
-- a batched continuation equals the same branches traced one by one.
+  curves (the complex totter pair collides on the negative real axis and splits, fig. 7).
+
+(That a batched continuation equals the branches traced one by one is a property of
+:mod:`continuation` alone: tests/continuation/test_batch_io.py.)
 """
 import numpy as np
 import pytest
 
-import continuation
-from jaxgait.running import family_problem, find_cycle, trace_family
+from jaxgait.running import trace_family
 
 
 @pytest.fixture(scope="module")
@@ -56,17 +57,3 @@ def test_k_hip_locus_totter_and_swing_are_separate_continuous_curves(k_hip_famil
     # the stability boundary is located where the totter modulus crosses 1
     kinds = {sp.kind for sp in fam.branch.special_points}
     assert "stability_boundary" in kinds
-
-
-def test_batched_continuation_equals_one_by_one():
-    thetas = [0.45, 0.5]
-    cyc = find_cycle(theta_ct=np.array(thetas))
-    F, args = family_problem("theta_ct")
-    u0s = np.concatenate([np.asarray(cyc.state)[:, 1:], np.asarray(cyc.gamma)[:, None]], axis=1)
-    kw = dict(ds=0.02, max_steps=4, p_min=0.3, p_max=0.7, args=args)
-    batch = continuation.trace_batch(F, u0s, np.array(thetas), **kw)
-    for b, u0, p0 in zip(batch, u0s, thetas):
-        one = continuation.trace(F, u0, p0, **kw)
-        assert len(one.p) == len(b.p)
-        np.testing.assert_allclose(b.u, one.u, atol=1e-9)
-        np.testing.assert_allclose(b.p, one.p, atol=1e-9)

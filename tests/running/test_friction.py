@@ -266,21 +266,6 @@ def test_landing_against_a_jammed_slip_is_impulsive():
                 assert abs(float(xs[4]) - v0) < 1e-14  # velocities carried over
 
 
-def test_mu_family_crosses_the_slip_sequence_changes():
-    """Continuation in μ across the stick/slip transitions at ordinary steps.  At take-off
-    F_leg = 0 and the sticking force becomes normal to the leg, |F_y/F_x| → cot θ_CT, so the
-    forward slip just before take-off ("… F" at the end of the sequence) exists exactly for
-    μ < cot θ_CT (= 2.0702 at the pinned θ_CT = 0.45): the located change to "F S" must sit
-    there (tolerance 1e-4: the cycle's stride map is discretised, dt = 0.01 in stance, and
-    the switch is located to 1e-10 in arclength).  Each change is a ``regime_change`` special
-    point and the branch reaches the end of the range without crawling (≤ 15 points)."""
-    from jaxgait.running import trace_family
-
-    fam = trace_family("mu", 2.0, 2.15, max_steps=15, ds=0.02)
-    assert fam.stop_reason == "p_max", fam.end
-    assert len(fam.p) <= 15
-    seqs = [slip_sequence_string(q) for q in fam.outputs["slip_sequence"]]
-    assert seqs[0] == "F B S F" and seqs[-1] == "F S", seqs
-    changes = [sp for sp in fam.branch.special_points if sp.kind == "regime_change"]
-    assert [str(sp.extras["regime_to"]) for sp in changes][-1] == "F S"
-    assert abs(changes[-1].p - 1.0 / np.tan(0.45)) < 1e-4, changes[-1].p
+# The continuation in μ across the slip-sequence changes (the change to 'F S' located at
+# μ = cot θ_CT) is a long study (~5 min of compilation and tracing on 2 cores):
+# benchmarks/bench_friction_family.py runs and checks it.

@@ -124,7 +124,8 @@ def _solve(cycle):
     kw = {k: np.array([v[3].get(k, float(getattr(base, k))) for v in var]) for k in keys}
     params = R.RunningParams.create(**kw)
     theta = np.array([v[2] for v in var])
-    sol = R.find_cycle(params, theta, guess=np.tile(GUESS[cycle], (len(var), 1)))
+    sol = R.find_cycle(params, theta, guess=np.tile(GUESS[cycle], (len(var), 1)),
+                       chunk_size=2)  # the session's lane count: executables shared
     vals = {c: np.asarray(getattr(sol.stride, c)) for c in COLS[:4]}
     vals["gamma"] = np.asarray(sol.gamma)
     status = np.asarray(sol.status)
