@@ -51,6 +51,14 @@ FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIR
 STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS,
                "stance", dynamic_size=8)
 
+#: the sane region of a stride: every output (take-off and landing state, times, s, V,
+#: impulse, energies) within ±DIVERGENCE_BOUND (units of leg length, body mass and g; a
+#: running cycle's entries are O(1), those of the wildest fuzzed cycles O(10²)).  A stride
+#: whose explicit fixed-step integration blew up (1e97 … 1e274 within one RK step on stiff
+#: or collapsing legs) lands outside it and fails with ``Status.DIVERGED``, like a
+#: non-finite one fails with ``Status.NONFINITE`` — never with a flag.
+DIVERGENCE_BOUND = 1e6
+
 #: below this (signed) landing impulse the ground would have to pull.  Conservative cycles have
 #: zero impulse in theory; the allowance covers integration error (~1e-9 at the defaults,
 #: growing for stiff hips, K_hip ≳ 0.5).
@@ -275,9 +283,11 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *
     ``max_time``: optional traced caps ``(flight, stance)`` on the phase durations, below
     the options' (a phase that reaches its cap fails with ``NO_LANDING``/``NO_TAKEOFF``).
 
-    **Returns:** :class:`StrideResult`.  Failures (no landing, no take-off, fell, swing foot
-    below ground at take-off, non-finite) are reported in ``status``; a negative landing
-    impulse is flagged with ``NEGATIVE_IMPULSE`` while the numbers stay valid.
+    **Returns:** :class:`StrideResult`.  Failures (no landing, no take-off, fell, non-finite,
+    diverged: an output beyond ±:data:`DIVERGENCE_BOUND`) are reported in ``status``; a
+    stride without failure whose swing foot starts below the ground is flagged
+    ``SWING_CLEARANCE``, and one whose landing impulse is negative ``NEGATIVE_IMPULSE``,
+    while the numbers stay valid.
     """
     return advance_stride(x, params, options, stride_start(options), max_time=max_time)[1]
 
@@ -340,9 +350,8 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     landing_state = jnp.where(landed, ls_l, progress.landing_state)
     shift = jnp.where(landed, xs_l[0] - p.R * xs_l[1], progress.shift)
 
-    # stance (stage 2, or just landed).  It also follows a failed flight: the stride's status
-    # then reports the flight's failure — unless the swing-clearance flag overrides it, which
-    # Newton treats as a valid (flagged) stride, so its numbers must be those of a full stride
+    # stance (stage 2, or just landed).  It also follows a failed flight (a lane of a batch
+    # cannot skip it); the stride's status then reports the flight's failure
     in_stance = landed | (stage == 2)
     y_st = jnp.where(landed, _with_ledger(xs_l, fl.x[8:]), progress.y)
     t_st = jnp.where(landed, 0.0, progress.t)
@@ -385,14 +394,21 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     energy["closure"] = (e1 - e0) - total
     energy["foot_mass"] = -0.5 * p.m_f * x[4] ** 2
 
+    # statuses, born here in order of precedence: a phase's failure; then, for a stride whose
+    # phases succeeded, non-finite or diverged numbers (fatal); only then the flags (the
+    # numbers are valid, the stride is not physical), swing clearance before negative impulse
+    ledger_terms = energy if options.ledger else {}
+    outputs = (x_next, tau0, tau_c, tau_b, s, s / tau0, impulse, loss, e1 - e0,
+               landing_state, *ledger_terms.values())
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
+    bounded = jnp.all(jnp.stack([jnp.all(jnp.abs(o) <= DIVERGENCE_BOUND) for o in outputs]))
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
     status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, RunningStatus.NEGATIVE_IMPULSE, status)
+    status = jnp.where(clearance < 0.0, RunningStatus.SWING_CLEARANCE, status)
+    status = jnp.where(~bounded, Status.DIVERGED, status)
+    status = jnp.where(~finite, Status.NONFINITE, status)
     status = jnp.where(st_status != Status.OK, st_status, status)
     status = jnp.where(flight_status != Status.OK, flight_status, status)
-    status = jnp.where(clearance < 0.0, RunningStatus.SWING_CLEARANCE, status)
-    outputs = (x_next, tau0, tau_c, tau_b, s, impulse, loss, e1 - e0, landing_state)
-    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
-    status = jnp.where((status == Status.OK) & ~finite, Status.NONFINITE, status)
     status = jnp.where(finished, status, Status.RUNNING)
     return new_progress, StrideResult(
         state=x_next, tau0=tau0, tau_c=tau_c, tau_b=tau_b, s=s, speed=s / tau0,

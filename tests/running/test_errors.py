@@ -14,10 +14,11 @@ import pytest
 
 import jaxgait
 from jaxgait import Status
+from jaxgait._status import is_fatal
 from jaxgait.running import RunningStatus
 from jaxgait import running as R
 from jaxgait.running import _stride as st
-from running_helpers import stack_params
+from running_helpers import BATCH, stack_params
 
 
 # ------------------------------------------------------------------ host-side validation
@@ -113,7 +114,9 @@ FAIL_STATES = np.array([
     [0.45, 2.63587, 1.64802, -1.21773, 0.89712],  # OK (the cycle)
     [0.45, np.pi - 0.45, 1.0, -1.0, 10.0],  # shot upward: no landing within max_time = 6
     [0.45, 1.0, 0.0, 0.0, -3.0],  # swing foot above the hip, falling: the hip lands first
-    [0.45, np.pi - 0.45 + 0.2, 1.6, -1.2, 0.9],  # θ_F > π − θ_C: swing foot below ground
+    # θ_F > π − θ_C: swing foot 0.02 below ground at take-off, stride otherwise complete
+    # (at θ_F = π − θ_C + 0.2 the hip then reaches the ground: that stride fails, 'fell')
+    [0.45, np.pi - 0.45 + 0.05, 1.6, -1.2, 0.9],
     [0.45, 2.63587, 1.64802, -1.21773, 0.89712],  # + hip damping: lands with forward speed
     [0.45, 2.63587, 1.64802, np.nan, 0.89712],  # NaN
     [0.45, 2.63587, 1.64802, -1.21773, np.inf],  # inf
@@ -133,6 +136,49 @@ def test_stride_failure_statuses(stride_batch):
     assert np.all(np.isfinite(np.asarray(res.state[4])))
     for s in got:
         assert isinstance(jaxgait.status_word(s), str) and jaxgait.status_message(s)
+
+
+def _stride_outputs(res):
+    """Every float output of a batch of strides, as (B, k) NumPy columns."""
+    leaves = [res.state, res.tau0, res.tau_c, res.tau_b, res.s, res.speed, res.impulse,
+              res.impulse_loss, res.energy_change, res.gravity_work, res.landing_state,
+              *res.energy.values()]
+    return np.concatenate([np.asarray(a).reshape(len(np.asarray(res.status)), -1)
+                           for a in leaves], axis=1)
+
+
+def test_exploded_strides_fail(stride_batch):
+    """Item 2: a stride whose numbers left a sane region — any output non-finite or beyond
+    1e6 (a cycle's entries are O(1)) — carries a fatal status, never a flag or OK.  Random
+    take-off states far from any cycle (|Ω|, |l̇| up to 20 on the Table 1 biped) drive the
+    fixed-step stance into blow-ups of 1e3 … 1e21 within a stride; before the fix, 2 of
+    these 256 came back "swing foot touches down" or "converged"."""
+    rng = np.random.default_rng(1)
+    n = 256
+    x = np.stack([rng.uniform(0.01, 1.56, n), rng.uniform(-10, 10, n),
+                  rng.uniform(-20, 20, n), rng.uniform(-20, 20, n),
+                  rng.uniform(-20, 20, n)], axis=1)
+    params = stack_params([{}] * BATCH)
+    outs, codes = [], []
+    for i in range(0, n, BATCH):
+        res = stride_batch(jnp.asarray(x[i:i + BATCH]), params)
+        outs.append(_stride_outputs(res))
+        codes.append(np.asarray(res.status))
+    out, code = np.concatenate(outs), np.concatenate(codes)
+    insane = ~np.all(np.isfinite(out), axis=1) | np.any(np.abs(out) > 1e6, axis=1)
+    fatal = np.asarray(is_fatal(code))
+    assert insane.sum() >= 5, "the sample should contain blown-up strides"
+    bad = np.flatnonzero(insane & ~fatal)
+    assert bad.size == 0, [(int(i), jaxgait.status_word(code[i])) for i in bad]
+    # and the converse: what is not fatal is finite and inside the bound
+    assert np.all(np.isfinite(out[~fatal])) and np.all(np.abs(out[~fatal]) <= 1e6)
+    # non-finite numbers without a phase failure are NONFINITE, finite blow-ups DIVERGED
+    nonfinite = ~np.all(np.isfinite(out), axis=1)
+    phase_ok = ~np.isin(code, [RunningStatus.NO_LANDING, RunningStatus.NO_TAKEOFF,
+                               RunningStatus.FELL])
+    assert np.all(code[insane & nonfinite & phase_ok] == Status.NONFINITE)
+    assert np.all(code[insane & ~nonfinite & phase_ok] == Status.DIVERGED)
+    assert np.any(code == Status.DIVERGED)
 
 
 def test_negative_impulse_sign_convention():
