@@ -26,7 +26,7 @@ register_status(RunningStatus, {
     RunningStatus.FELL: "fell: the hip reached the ground or the stance leg collapsed onto its "
     "foot",
     RunningStatus.SWING_CLEARANCE: "swing foot touches down before lift-off: the swing foot is "
-    "below the ground at take-off, in a stride that otherwise "
+    "below the ground at take-off, by more than 1e-9 leg lengths, in a stride that otherwise "
     "completed (the failure of the paper's figure 4)",
     RunningStatus.NEGATIVE_IMPULSE: "negative impulse: stopping the landing foot would need "
     "the ground to pull on it (physically impossible; see §7.3 and §11 of McGeer 1989)",

@@ -51,6 +51,13 @@ FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIR
 STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS,
                "stance", dynamic_size=8)
 
+#: the swing foot counts as below the ground at take-off (the ``SWING_CLEARANCE`` flag) only
+#: when its height is below −SWING_CLEARANCE_TOL (in leg lengths, l = 1).  Legs along one line
+#: (the hop in place, θ_F = θ_C + π) put it exactly on the ground, where the height computed is
+#: rounding (±1e-14 at the Table 1 biped); 1e-9 is far above rounding (≤ 1e-13 for |θ| < 10)
+#: and far below any clearance that matters physically (the smallest feet, R, are ~1e-2).
+SWING_CLEARANCE_TOL = 1e-9
+
 #: the sane region of a stride: every output (take-off and landing state, times, s, V,
 #: impulse, energies) within ±DIVERGENCE_BOUND (units of leg length, body mass and g; a
 #: running cycle's entries are O(1), those of the wildest fuzzed cycles O(10²)).  A stride
@@ -285,9 +292,9 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *
 
     **Returns:** :class:`StrideResult`.  Failures (no landing, no take-off, fell, non-finite,
     diverged: an output beyond ±:data:`DIVERGENCE_BOUND`) are reported in ``status``; a
-    stride without failure whose swing foot starts below the ground is flagged
-    ``SWING_CLEARANCE``, and one whose landing impulse is negative ``NEGATIVE_IMPULSE``,
-    while the numbers stay valid.
+    stride without failure whose swing foot starts below the ground (by more than
+    :data:`SWING_CLEARANCE_TOL`) is flagged ``SWING_CLEARANCE``, and one whose landing
+    impulse is negative ``NEGATIVE_IMPULSE``, while the numbers stay valid.
     """
     return advance_stride(x, params, options, stride_start(options), max_time=max_time)[1]
 
@@ -404,7 +411,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     bounded = jnp.all(jnp.stack([jnp.all(jnp.abs(o) <= DIVERGENCE_BOUND) for o in outputs]))
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
     status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, RunningStatus.NEGATIVE_IMPULSE, status)
-    status = jnp.where(clearance < 0.0, RunningStatus.SWING_CLEARANCE, status)
+    status = jnp.where(clearance < -SWING_CLEARANCE_TOL, RunningStatus.SWING_CLEARANCE, status)
     status = jnp.where(~bounded, Status.DIVERGED, status)
     status = jnp.where(~finite, Status.NONFINITE, status)
     status = jnp.where(st_status != Status.OK, st_status, status)

@@ -181,6 +181,48 @@ def test_exploded_strides_fail(stride_batch):
     assert np.any(code == Status.DIVERGED)
 
 
+def _clearance(x, p):
+    """The swing foot's height at take-off (leg lengths), from the model's own geometry."""
+    from jaxgait.running import _dynamics as dyn
+    xf = st.stance_to_flight(st.takeoff_to_stance(jnp.asarray(x, jnp.float64), p), p)
+    return float(dyn.swing_foot_height(xf, p))
+
+
+def test_swing_clearance_has_a_tolerance(stride_batch):
+    """Item 5: the hop in place of the Table 1 biped (γ = −θ_CT = −0.45, legs along one line
+    θ_F = θ_C + π, no rotation; a fixed point for every l̇_C) has its swing foot exactly on
+    the ground at take-off.  Legs a rounding off parallel (|δ| ≤ 1e-11, as Newton leaves
+    them) put it ±1e-12 off; that must not decide the status.  Below −1e-9 leg lengths
+    (δ = −1e-6: −4e-7) it is the flag, as before."""
+    p = R.default_params().replace(gamma=-0.45)
+    deltas = np.array([-1e-3, -1e-6, -1e-11, -1e-13, 0.0, 1e-13, 1e-11, 1e-6])
+    x = np.array([[0.45, 0.45 + np.pi + d, 0.0, 0.0, 0.8] for d in deltas])
+    heights = np.array([_clearance(xi, p) for xi in x])
+    assert np.any((heights < 0) & (np.abs(deltas) <= 1e-11)), heights  # old code: flag
+    res = stride_batch(jnp.asarray(x), stack_params([{"gamma": -0.45}] * BATCH))
+    code = np.asarray(res.status)
+    expected = np.where(heights < -1e-9, RunningStatus.SWING_CLEARANCE, Status.OK)
+    np.testing.assert_array_equal(code, expected, [jaxgait.status_word(c) for c in code])
+    assert list(expected[:2]) == [RunningStatus.SWING_CLEARANCE] * 2
+    # the near-parallel hops are fixed points (independent of the status)
+    near = np.abs(deltas) <= 1e-11
+    assert np.max(np.abs(np.asarray(res.state)[near] - x[near])) < 1e-10
+
+
+def test_hop_in_place_converges_unflagged(solve_fn):
+    """Item 5 at the solver: Newton from near the hop converges to it (a rounding off
+    parallel legs) and reports it converged, not "swing foot touches down"."""
+    p = R.default_params()
+    sol = solve_fn(jnp.array([0.45, 0.45 + np.pi + 0.01, 0.01, -0.01, 0.8]), -0.44, p)
+    x = np.asarray(sol.state)
+    # it is the hop: γ = −θ_CT, legs parallel, no rotation (checked from the state)
+    assert abs(float(sol.gamma) + 0.45) < 1e-9
+    assert abs(x[1] - x[0] - np.pi) < 1e-9 and np.all(np.abs(x[2:4]) < 1e-9)
+    assert abs(_clearance(x, p.replace(gamma=float(sol.gamma)))) < 1e-9
+    assert int(sol.status) == Status.OK, jaxgait.status_word(int(sol.status))
+    assert R.RunningModel.gait_names[int(sol.gait)] == "hopping in place"
+
+
 def test_negative_impulse_sign_convention():
     """Directly: the impulse that stops the landing foot is normal to the new stance leg, so
     it is ∓|P| ŷ_C with ŷ_C = (−sin θ_C, cos θ_C) (up-and-forward for a leg ahead of the hip).
