@@ -329,8 +329,14 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     xf0 = stance_to_flight(xs0, p)
     clearance = dyn.swing_foot_height(xf0, p)
     zeros = jnp.zeros(N_LEDGER if options.ledger else 0, dtype=x.dtype)
-    cap_fl, cap_st = ((options.flight.max_time, options.stance.max_time) if max_time is None
-                      else max_time)
+    # the caps bound each phase's *total* duration: clip them to the options' limits before
+    # the time already spent is taken off (integrate_phase clips only what it is given, so an
+    # infinite cap resumed after a pause would get the full limit again: a batch, whose
+    # strides pause, then ran phases longer than a lone stride, which does not)
+    cap_fl, cap_st = (options.flight.max_time, options.stance.max_time)
+    if max_time is not None:
+        cap_fl = jnp.minimum(max_time[0], cap_fl)
+        cap_st = jnp.minimum(max_time[1], cap_st)
     stage = progress.stage
     dt_fl, dt_st = ((None, None) if dt_scale is None else
                     (options.flight.dt * dt_scale, options.stance.dt * dt_scale))

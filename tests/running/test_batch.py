@@ -15,7 +15,9 @@ import numpy as np
 
 import jaxgait  # noqa: F401
 from jaxgait import running as R
+from jaxgait.running import _stride as st
 from running_helpers import BATCH, stack_params
+from test_fuzz import OPTIONS as FUZZ_OPTIONS, fuzz_inputs
 
 STATES = np.array([
     [0.45, 2.63587, 1.64802, -1.21773, 0.89712],
@@ -23,7 +25,7 @@ STATES = np.array([
     [0.45, np.pi - 0.45, 1.0, -1.0, 10.0],  # no landing within max_time
     [0.45, 2.63587, np.nan, -1.21773, 0.89712],  # non-finite
     [0.50, 2.55, 1.60, -1.10, 0.85],
-    [0.45, np.pi - 0.25, 1.6, -1.2, 0.9],  # swing foot below ground at take-off
+    [0.45, np.pi - 0.40, 1.6, -1.2, 0.9],  # swing foot below ground at take-off
     [0.42, 2.68, 1.55, -1.10, 0.85],
     [0.48, 2.62, 1.75, -1.25, 1.00],
 ])
@@ -72,3 +74,70 @@ def test_find_cycle_broadcasts_scalar_theta_and_batched_guess(conservative_cycle
     assert np.all(np.asarray(again.status) == 0)
     np.testing.assert_allclose(np.asarray(again.state), guess, atol=1e-9)
     assert np.all(np.asarray(again.iterations) <= 2)
+
+
+def test_paused_stride_equals_whole_stride():
+    """A stride advanced a few RK steps per call (as the cycle queue runs a batch) ends as the
+    whole stride does, under the same caps on the phase durations.  The caps are those of a
+    Newton solve's first trial (infinite: the options' max_time applies).  Before the fix,
+    each resumed call clipped the *remaining* infinite cap to the full max_time again, so a
+    paused flight that never lands ran past max_time = 6 (and fell) instead of ending
+    "no landing" at 6, as it does in one piece."""
+    caps = (jnp.inf, jnp.inf)
+    adv = jax.jit(lambda x, p, prog, b: st.advance_stride(x, p, st.DEFAULT_OPTIONS, prog,
+                                                          max_time=caps, max_steps=b))
+    whole = jax.jit(lambda x, p: R.stride(x, p, max_time=caps))
+    p = R.default_params()
+    for x in (STATES[0], STATES[2]):  # the cycle; shot upward (no landing within 6)
+        ref = whole(jnp.asarray(x), p)
+        prog = st.stride_start()
+        for _ in range(200):
+            prog, res = adv(jnp.asarray(x), p, prog, 16)
+            if int(prog.stage) == 3:
+                break
+        assert int(res.status) == int(ref.status), (jaxgait.status_word(int(res.status)),
+                                                     jaxgait.status_word(int(ref.status)))
+        assert float(res.tau_b) <= st.DEFAULT_OPTIONS.flight.max_time
+        np.testing.assert_allclose(float(res.tau_b), float(ref.tau_b), rtol=1e-12)
+    assert int(ref.status) == R.RunningStatus.NO_LANDING
+
+
+def _batch_independence_inputs():
+    """8 sets from the fuzz ranges: 4 physical ones from the default guess (most converge),
+    4 from the fuzz's random guesses (whose first strides include flights that reach the
+    time limit: the ones a batch used to run longer)."""
+    kw_a, th_a, _, _, wild_a = fuzz_inputs(64)
+    a = np.flatnonzero(~wild_a)[[0, 3, 13, 14]]
+    kw_b, th_b, guess_b, gg_b, _ = fuzz_inputs(16)
+    b = np.array([1, 6, 12, 15])
+    kw = {k: np.concatenate([kw_a[k][a], kw_b[k][b]]) for k in kw_a}
+    theta = np.concatenate([th_a[a], th_b[b]])
+    guess_a = np.stack([th_a[a], np.pi - th_a[a], np.full(4, R.DEFAULT_GUESS_SPEED),
+                        np.full(4, -R.DEFAULT_GUESS_SPEED), np.full(4, R.DEFAULT_GUESS_LDOT)],
+                       axis=1)
+    guess = np.concatenate([guess_a, guess_b[b]])
+    gamma = np.concatenate([np.zeros(4), gg_b[b]])
+    return R.RunningParams.create(**kw), theta, guess, gamma
+
+
+def test_batch_solve_equals_one_by_one():
+    """Item 1 of issue 13: a set's status and numbers do not depend on the batch it was solved
+    in (without warm_start).  The batch runs the queue's phase-split calls (2 workers × 4
+    lanes, strides paused and resumed); one by one, single lanes run whole trials."""
+    params, theta, guess, gamma = _batch_independence_inputs()
+    kw = dict(stride_options=FUZZ_OPTIONS, newton=R.NewtonOptions(max_iterations=20),
+              progress=False, workers=2)
+    whole = R.find_cycle(params, theta, guess=guess, gamma_guess=gamma, **kw)
+    codes = np.asarray(whole.status)
+    for i in range(theta.size):
+        one = R.find_cycle(jax.tree.map(lambda a: np.asarray(a)[i:i + 1], params),
+                           theta[i:i + 1], guess=guess[i:i + 1], gamma_guess=gamma[i:i + 1],
+                           **kw)
+        assert int(one.status[0]) == codes[i], (i, jaxgait.status_word(int(one.status[0])),
+                                                jaxgait.status_word(codes[i]))
+        if codes[i] == 0:
+            np.testing.assert_allclose(np.asarray(one.state[0]), np.asarray(whole.state[i]),
+                                       atol=1e-9, rtol=0, err_msg=f"set {i}")
+            assert abs(float(one.gamma[0]) - float(whole.gamma[i])) < 1e-9
+    assert np.sum(codes == 0) >= 2, [jaxgait.status_word(c) for c in codes]
+    assert np.any(codes == R.RunningStatus.NO_LANDING)
