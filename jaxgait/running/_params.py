@@ -80,12 +80,11 @@ class RunningParams(eqx.Module):
             raise ValueError(
                 f"unknown running-biped parameter(s) {sorted(unknown)}; "
                 f"allowed: {', '.join(PARAM_NAMES)} (and zeta)")
-        values = {k: np.asarray(kwargs.get(k, spec[0]), dtype=np.float64)
-                  for k, spec in _SPEC.items()}
+        values = {k: _as_float_array(k, kwargs.get(k, spec[0])) for k, spec in _SPEC.items()}
         if zeta is not None:
             if "d_leg" in kwargs:
                 raise ValueError("give either zeta or d_leg, not both")
-            zeta = np.asarray(zeta, dtype=np.float64)
+            zeta = _as_float_array("zeta", zeta)
             _check_range("zeta", zeta, 0.0, math.inf, True, False)
             values["d_leg"] = zeta * np.sqrt(4.0 * values["K_leg"])
         shapes = {v.shape for v in values.values() if v.ndim > 0}
@@ -125,6 +124,23 @@ class RunningParams(eqx.Module):
     def __getitem__(self, idx) -> "RunningParams":
         """Element(s) of a batch."""
         return RunningParams(**{k: jnp.asarray(getattr(self, k))[idx] for k in PARAM_NAMES})
+
+
+def _as_float_array(name, v):
+    """``v`` as a float64 array, or ``ValueError`` naming the parameter (``None``, a string,
+    an empty array: caught here, not as "NaN" or an ``IndexError`` later)."""
+    if v is None:
+        raise ValueError(f"{name} must be a number or a 1-D array of numbers, got None "
+                         f"(leave it out for its default)")
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or a 1-D array of numbers, got "
+                         f"{v!r:.60}") from None
+    if a.size == 0:
+        raise ValueError(f"{name} must not be empty (got shape {a.shape}); give a number or "
+                         f"a non-empty 1-D array")
+    return a
 
 
 def _check_range(name, v, lo, hi, lo_incl, hi_incl):

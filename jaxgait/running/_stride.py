@@ -278,6 +278,23 @@ def _not_run(x):
                          num_steps=jnp.asarray(0))
 
 
+def _check_unbatched(x, params):
+    """``stride`` is the map of one state and one parameter set; a batch is ``vmap``'s job
+    (shapes are static, so this holds under ``jit``/``vmap`` too, at trace time)."""
+    batched = {f.name: jnp.shape(getattr(params, f.name)) for f in dataclasses.fields(params)
+               if jnp.ndim(getattr(params, f.name)) > 0}
+    if batched:
+        name, shape = next(iter(batched.items()))
+        raise ValueError(
+            f"stride takes one parameter set, but params are a batch ({name} has shape "
+            f"{shape}); use jax.vmap, e.g. jax.vmap(stride)(xs, params) for one state per set "
+            f"or jax.vmap(stride, in_axes=(None, 0))(x, params)")
+    if x.ndim != 1:
+        raise ValueError(
+            f"stride takes one take-off state of shape (n,), got shape {x.shape}; for a batch "
+            f"of states use jax.vmap, e.g. jax.vmap(stride, in_axes=(0, None))(xs, params)")
+
+
 def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *,
            max_time=None) -> StrideResult:
     """The stride function S (eq 1) for one take-off state and one parameter set.
@@ -323,6 +340,7 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     """
     p = params
     x = jnp.asarray(x, dtype=jnp.float64)
+    _check_unbatched(x, p)
     contact = options.contact
     contact.check(x, p)
     xs0 = takeoff_to_stance(x, p)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -93,6 +94,51 @@ def test_find_cycle_rejects_non_finite_guess_and_bad_chunk():
 def test_find_cycle_rejects_wrong_guess_length():
     with pytest.raises(ValueError, match="guess"):
         R.find_cycle(guess=[0.45, 2.6, 1.6, -1.2])
+
+
+@pytest.mark.parametrize("kw, name", [
+    ({"K_leg": []}, "K_leg"),  # was accepted, then IndexError inside find_cycle
+    ({"K_hip": None}, "K_hip"),  # was "K_hip must not be NaN"
+    ({"m_T": "heavy"}, "m_T"),  # was numpy's "could not convert string to float"
+])
+def test_create_names_unusable_values(kw, name):
+    with pytest.raises(ValueError, match=name) as err:
+        R.RunningParams.create(**kw)
+    assert "NaN" not in str(err.value)
+
+
+def test_stride_refuses_batches_and_points_to_vmap():
+    """``stride`` maps one state with one parameter set; a batch is refused up front (before
+    tracing the phases) with the way to do it, under jit too."""
+    x = jnp.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])
+    batch = R.RunningParams.create(K_leg=[10.0, 20.0])
+    with pytest.raises(ValueError, match="vmap"):
+        R.stride(x, batch)
+    with pytest.raises(ValueError, match="vmap"):
+        jax.jit(R.stride)(x, batch)
+    with pytest.raises(ValueError, match="vmap"):
+        R.stride(jnp.stack([x, x]), R.default_params())
+
+
+@pytest.mark.parametrize("kw, name", [
+    ({"gamma_guess": float("nan")}, "gamma_guess"),
+    ({"gamma_guess": [0.0, float("nan")]}, "gamma_guess"),
+    ({"speed_guess": float("nan")}, "speed_guess"),
+    ({"ldot_guess": float("inf")}, "ldot_guess"),
+])
+def test_find_cycle_refuses_non_finite_guesses(kw, name):
+    with pytest.raises(ValueError, match=name):
+        R.find_cycle(**kw)
+
+
+def test_find_cycle_takes_numpy_integer_chunk_size():
+    """``chunk_size=np.int64(64)`` is an integer: it passes validation (the error raised is
+    the later one, about the guess), while a float or a bool is refused."""
+    with pytest.raises(ValueError, match="guess must be finite"):
+        R.find_cycle(chunk_size=np.int64(64), guess=[0.45, np.nan, 1.6, -1.2, 0.9])
+    for bad in (64.0, True, np.float64(64)):
+        with pytest.raises(ValueError, match="chunk_size"):
+            R.find_cycle(chunk_size=bad)
 
 
 def test_replace_validates_concrete_values():
