@@ -153,7 +153,8 @@ def jsonable(obj):
 
 def stable_ranges(p, deciding_abs):
     """``[(p_a, p_b), ...]`` where ``deciding_abs`` (N,) (the largest |z| of the modes that
-    decide stability) is below 1."""
+    decide stability) is below 1: each interval with ``p_a ≤ p_b``, in increasing order
+    (whichever way the branch ran)."""
     stable = np.asarray(deciding_abs) < 1.0
     ranges, start = [], None
     for i, s in enumerate(stable):
@@ -161,9 +162,10 @@ def stable_ranges(p, deciding_abs):
             start = i
         if (not s or i == len(stable) - 1) and start is not None:
             end = i if s else i - 1
-            ranges.append((float(p[start]), float(p[end])))
+            a, b = float(p[start]), float(p[end])
+            ranges.append((min(a, b), max(a, b)))
             start = None
-    return ranges
+    return sorted(ranges)
 
 
 # ------------------------------------------------------------------ failures

@@ -2,6 +2,7 @@
 branch and two figures (root locus, cycle outputs), and summarise where the gait is stable."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -200,9 +201,20 @@ def _walking(args, sets, params) -> int:
                          f"outside [{lo:g}, {hi:g}]; widen the range or start at another step "
                          f"angle (--set alpha0=...)")
     span = hi - lo
-    direction = 1 if args.p_to >= p0 else -1
-    br = continuation.trace(F, u0, p0, ds=span / 40, ds_max=span / 10, max_steps=args.steps,
-                            p_min=lo, p_max=hi, direction=direction, progress=True)
+    # the starting cycle (α0 fixed) can lie anywhere in the range: trace both ways from it
+    # (toward --to first), then join the two halves into one branch running from --from to --to
+    toward_to = 1 if args.p_to >= args.p_from else -1
+    halves = {}
+    for direction in (toward_to, -toward_to):
+        end = hi if direction > 0 else lo
+        if abs(end - p0) <= 1e-12 * max(1.0, span):
+            continue  # the start is at this end already
+        if any(h.stop_reason == "interrupted" for h in halves.values()):
+            break
+        halves[direction] = continuation.trace(
+            F, u0, p0, ds=span / 40, ds_max=span / 10, max_steps=args.steps, p_min=lo,
+            p_max=hi, direction=direction, progress=True)
+    br = _join_branches(halves.get(-toward_to), halves.get(toward_to))
     alphas = np.asarray(br.u)[:, 0]
 
     def cycle_at(a, pv):
@@ -222,9 +234,11 @@ def _walking(args, sets, params) -> int:
     margin = np.abs(z).max(axis=1)
     p = np.asarray(br.p)
     ranges = stable_ranges(p, margin)
+    covered, coverage = _coverage(args.param, p, lo, hi, halves)
     summary = {"biped": "walking", "model": "walking", "param": args.param,
                "from": float(p[0]), "to": float(p[-1]), "points": int(len(p)),
-               "end": br.stop_reason, "alpha0": [float(alphas[0]), float(alphas[-1])],
+               "end": br.stop_reason, "start": p0, "covered": covered,
+               "alpha0": [float(alphas[0]), float(alphas[-1])],
                "max_abs_z": [float(margin[0]), float(margin[-1])],
                "special_points": _special_points(br, args.param),
                "stable_ranges": ranges,
@@ -233,7 +247,77 @@ def _walking(args, sets, params) -> int:
     text = _summary_text(
         "walking", args, summary, ranges, margin, args.out,
         f"Root locus of the walking biped versus {args.param}: {len(p)} cycles "
-        f"({args.param} {p[0]:.4g} → {p[-1]:.4g}, α0 {alphas[0]:.4g} → {alphas[-1]:.4g}); "
-        f"stopped: {br.stop_reason}")
+        f"({args.param} {p[0]:.4g} → {p[-1]:.4g}, α0 {alphas[0]:.4g} → {alphas[-1]:.4g}), "
+        f"traced both ways from the starting cycle at {args.param} = {p0:.4g}", [coverage])
     _emit(args, summary, text)
     return 0
+
+
+def _join_branches(low, high):
+    """One :class:`continuation.Branch` from two traced from the same start, ``low`` toward
+    smaller and ``high`` toward larger parameter values (either may be ``None``): ``low``
+    reversed, then ``high`` without its (shared) start point.  Tangents, the fold test and
+    special points of the reversed half are re-oriented and re-indexed; ``stop_reason``
+    names both ends (``"p_min | p_max"``: low end | high end)."""
+    import jax
+
+    import continuation
+
+    if low is None or high is None:
+        br = high if low is None else low
+        return br if low is None else _reverse(br)
+    m = len(low) - 1  # the reversed low half has indices 0 … m, the start at m
+    rl = _reverse(low)
+
+    def cat(a, b):
+        return np.concatenate([np.asarray(a), np.asarray(b)[1:]])
+
+    sps = list(rl.special_points) + [
+        dataclasses.replace(sp, index=sp.index + m) for sp in high.special_points]
+    return continuation.Branch(
+        u=cat(rl.u, high.u), p=cat(rl.p, high.p), tangents=cat(rl.tangents, high.tangents),
+        ds=cat(rl.ds, high.ds), newton_iterations=cat(rl.newton_iterations,
+                                                      high.newton_iterations),
+        extras=None if rl.extras is None else jax.tree.map(cat, rl.extras, high.extras),
+        test_values={k: cat(v, high.test_values[k]) for k, v in rl.test_values.items()},
+        special_points=sps, stop_reason=f"{low.stop_reason} | {high.stop_reason}",
+        message=f"low end: {low.message or low.stop_reason}; high end: "
+                f"{high.message or high.stop_reason}")
+
+
+def _reverse(br):
+    """``br`` run backwards (points, tangents and fold test flipped; special points
+    re-indexed; ``ds[k]`` still the step that produced point k)."""
+    import jax
+
+    import continuation
+
+    n = len(br)
+    rev = lambda a: np.asarray(a)[::-1]  # noqa: E731
+    ds = np.concatenate([[0.0], rev(br.ds)[:-1]]) if n else np.asarray(br.ds)
+    sps = [dataclasses.replace(sp, index=n - 2 - sp.index,
+                               tangent=None if sp.tangent is None else -np.asarray(sp.tangent))
+           for sp in reversed(br.special_points)]
+    return continuation.Branch(
+        u=rev(br.u), p=rev(br.p), tangents=-rev(br.tangents), ds=ds,
+        newton_iterations=rev(br.newton_iterations),
+        extras=None if br.extras is None else jax.tree.map(rev, br.extras),
+        test_values={k: (-rev(v) if k == "fold" else rev(v)) for k, v in br.test_values.items()},
+        special_points=sps, stop_reason=br.stop_reason, message=br.message)
+
+
+def _coverage(param, p, lo, hi, halves):
+    """``([p_low, p_high], line)``: the part of ``[lo, hi]`` the branch covers, and why an end
+    was not reached."""
+    a, b = float(np.min(p)), float(np.max(p))
+    tol = 1e-9 * max(1.0, hi - lo)
+    missed = []
+    for end, value, reached, direction in (("low", lo, a <= lo + tol, -1),
+                                           ("high", hi, b >= hi - tol, 1)):
+        if not reached:
+            half = halves.get(direction)
+            why = half.stop_reason.replace("_", " ") if half is not None else "not traced"
+            missed.append(f"the {end} end {param} = {value:g} was not reached ({why})")
+    line = (f"covered {param} = {a:.4g} … {b:.4g} of the range {lo:g} … {hi:g}"
+            + (": the whole range" if not missed else "; " + "; ".join(missed)))
+    return [a, b], line

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import jaxgait
@@ -202,3 +203,36 @@ def test_python_m_and_a_clean_import():
                        cwd=root, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == f"jaxgait {jaxgait.__version__}"
+
+
+def test_stable_ranges_increasing_whichever_way_the_branch_ran():
+    """A locus traced downward (--from 0.5 --to 0.303) used to print "0.5 ≤ K_hip ≤ 0.303"."""
+    from jaxgait.cli._common import stable_ranges
+
+    p = [0.5, 0.45, 0.4, 0.35, 0.303]
+    margin = [0.9, 0.95, 1.1, 0.8, 0.9]
+    assert stable_ranges(p, margin) == [(0.303, 0.35), (0.45, 0.5)]
+    assert stable_ranges(p[::-1], margin[::-1]) == [(0.303, 0.35), (0.45, 0.5)]
+
+
+def test_walking_locus_traces_both_ways_from_its_start(tmp_path):
+    """Item 9: the walker's starting cycle (α0 = 0.3) sits at γ ≈ 0.0112, inside the range
+    asked for; the locus covers the whole range on both sides of it (it used to trace only
+    toward --to, from the start) and says what it covered.  A reversed range: the branch
+    runs from --from to --to, the stable intervals are printed in increasing order."""
+    import continuation
+
+    out_dir = tmp_path / "locus"
+    rc, out, err = _run(["locus", "--model", "walking", "--param", "gamma", "--from", "0.013",
+                         "--to", "0.009", "--json", "--out", str(out_dir)])
+    assert rc == 0, err
+    r = json.loads(out)
+    assert (r["from"], r["to"]) == pytest.approx((0.013, 0.009), abs=1e-12)
+    assert 0.009 < r["start"] < 0.013  # both directions were needed
+    assert r["covered"] == pytest.approx([0.009, 0.013], abs=1e-12)
+    br = continuation.Branch.load(out_dir / "branch.npz")
+    p = np.asarray(br.p)
+    assert len(p) == r["points"] and np.all(np.diff(p) < 0)  # --from → --to, no fold here
+    assert np.min(np.abs(p - r["start"])) < 1e-12  # the start point is on it, once
+    assert all(a <= b for a, b in r["stable_ranges"])
+    assert r["stable_ranges"] == sorted(r["stable_ranges"])
