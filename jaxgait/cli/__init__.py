@@ -9,7 +9,8 @@
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family), 1 no cycle (the
 solve failed: the status, why, and what to try are printed), 2 a usage error (one line on
 stderr: a bad option, an unknown ``--set`` name or a value outside its allowed range, an
-option that has no effect for the chosen model, an output path that cannot be written).
+option that has no effect for the chosen model, an output path that cannot be written),
+130 interrupted (Ctrl-C, at any moment: what was computed is kept and one line says so).
 ``jaxgait cycle --help`` (with ``--model walking`` for the walker) lists the parameters.
 The command turns on JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`;
 ``JAXGAIT_NO_COMPILE_CACHE=1`` disables it, ``JAXGAIT_COMPILE_CACHE=DIR`` moves it).
@@ -140,15 +141,24 @@ def main(argv=None) -> int:
         enable_compile_cache()
     except Exception:  # pragma: no cover - the cache is an optimisation only
         pass
-    try:
-        if args.command == "cycle":
-            from ._cycle import run
-        else:
-            from ._locus import run
-        return run(args)
-    except UsageError as e:
-        print(f"jaxgait {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("jaxgait: interrupted", file=sys.stderr)
-        return 130
+    import warnings
+
+    from ._interrupt import EXIT_CODE, Interrupts
+
+    with Interrupts(args.command) as intr, warnings.catch_warnings():
+        # the library's "interrupted: k of n cycles computed" warning: the command says it
+        warnings.filterwarnings("ignore", message="interrupted:")
+        args.interrupts = intr
+        try:
+            if args.command == "cycle":
+                from ._cycle import run
+            else:
+                from ._locus import run
+            return run(args)
+        except UsageError as e:
+            print(f"jaxgait {args.command}: error: {e}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            intr.acknowledge()
+            print(intr.line(intr.kept), file=sys.stderr)
+            return EXIT_CODE

@@ -192,3 +192,32 @@ def failure_text(code, hints: list[str], why: str | None = None) -> list[str]:
 def print_lines(lines, file=None):
     for line in lines:
         print(line, file=file or sys.stdout)
+
+
+# ------------------------------------------------------------------ long work, Ctrl-C
+def working(args, what: str):
+    """One line on stderr as the work starts: a cold run spends its first 20–90 s compiling,
+    and says so rather than printing nothing."""
+    import sys
+
+    print(f"jaxgait {args.command}: {what} — compiling … (a first run compiles for up to a "
+          f"minute or two; later runs reuse the compilation cache; Ctrl-C stops)",
+          file=sys.stderr, flush=True)
+
+
+def interrupted(args) -> bool:
+    """Whether a Ctrl-C came during the last library call (which then returned what it had);
+    if so the command has control again: it acknowledges it and keeps what it has."""
+    intr = getattr(args, "interrupts", None)
+    if intr is None or not intr.requested:
+        return False
+    intr.acknowledge()
+    return True
+
+
+def stop_if_interrupted(args, kept: str | None = None):
+    """After a library call: a Ctrl-C during it ends the command here (exit 130, one line)."""
+    if interrupted(args):
+        if kept is not None:
+            args.interrupts.kept = kept
+        raise KeyboardInterrupt

@@ -14,7 +14,8 @@ import sys
 import numpy as np
 
 from ._common import (UsageError, check_params, check_plot_path, complex_pairs,
-                      failure_text, jsonable, parse_sets, print_lines)
+                      failure_text, jsonable, parse_sets, print_lines, stop_if_interrupted,
+                      working)
 
 _RUNNING_SYMBOLS = ("θ_C", "θ_F", "Ω_C", "Ω_F", "l̇_C", "v_foot")
 
@@ -59,10 +60,12 @@ def check(args):
 
 def run(args) -> int:
     sets, params = check(args)
+    working(args, "solving the steady cycle")
     if args.model == "running":
         result, code = _running(args, sets, params)
     else:
         result, code = _walking(args, sets)
+    stop_if_interrupted(args)
     ok = result["status"] == "converged"
     text = result.pop("_text", [])
     if args.json:
@@ -70,6 +73,7 @@ def run(args) -> int:
     else:
         print_lines(text)
     if args.plot:
+        args.interrupts.kept = "the cycle was printed; the figure was not written"
         if ok:
             _plot_running(args.plot, params, result)
             if not args.json:

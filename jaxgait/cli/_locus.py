@@ -10,7 +10,8 @@ import os
 import numpy as np
 
 from ._common import (UsageError, check_finite, check_out_dir, check_params, failure_text,
-                      parse_sets, print_lines, stable_ranges)
+                      interrupted, parse_sets, print_lines, stable_ranges,
+                      stop_if_interrupted, working)
 
 
 def check(args):
@@ -75,6 +76,7 @@ def check(args):
 
 def run(args) -> int:
     sets, params = check(args)
+    working(args, "solving the starting cycle, then tracing the family")
     if args.model == "running":
         return _running(args, sets, params)
     return _walking(args, sets, params)
@@ -132,6 +134,7 @@ def _running(args, sets, params) -> int:
         **{args.param: args.p_from})
     opts = FRICTION_OPTIONS if args.param == "mu" else None
     start = find_cycle(start_params, theta_ct=theta0, progress=False, stride_options=opts)
+    stop_if_interrupted(args)
     if status_word(start.status) != "converged":
         where = f"{args.param} = {args.p_from:g}"
         print_lines([f"Running biped (McGeer 1989): no cycle to start the family from "
@@ -142,7 +145,9 @@ def _running(args, sets, params) -> int:
         fam = trace_family(args.param, args.p_from, args.p_to, params, theta_ct=args.theta_ct,
                            start=start, max_steps=args.steps, progress=True)
     except ValueError as e:
+        stop_if_interrupted(args)
         raise UsageError(" ".join(str(e).split())) from None
+    stopped = interrupted(args)  # the family traced so far is kept
     out = fam.save(args.out)
     outputs = dict(fam.outputs)
     outputs["gamma"] = fam.gamma
@@ -163,8 +168,24 @@ def _running(args, sets, params) -> int:
         "running", args, summary, ranges, margin, out,
         f"Root locus of the running biped versus {args.param}: {len(fam.p)} cycles from "
         f"{args.param} = {fam.p[0]:.4g} to {fam.p[-1]:.4g}", [f"the family ends: {fam.end}"])
+    if stopped:
+        summary["interrupted"] = True
     _emit(args, summary, text)
+    if stopped:
+        return _interrupted_exit(args, len(fam.p), fam.p, out)
     return 0
+
+
+def _interrupted_exit(args, n, p, where, extra=""):
+    import sys
+
+    from ._interrupt import EXIT_CODE
+
+    print(args.interrupts.line(
+        f"kept the {n} cycle{'s' if n != 1 else ''} traced so far "
+        f"({args.param} = {float(np.min(p)):.4g} … "
+        f"{float(np.max(p)):.4g}) in {where}{extra}"), file=sys.stderr)
+    return EXIT_CODE
 
 
 # ------------------------------------------------------------------ walking
@@ -183,6 +204,7 @@ def _walking(args, sets, params) -> int:
         base[args.param] = args.p_from
         walker = walker.replace(**{args.param: args.p_from})
     rep = walking_cycle_report(base)  # the starting cycle (same compiled solve as the locus)
+    stop_if_interrupted(args)
     if rep["status"] != "converged":
         code = _code_of(rep["status"])
         lines = (failure_text(code, _walking_hints(base), _walking_why(code))
@@ -209,12 +231,20 @@ def _walking(args, sets, params) -> int:
         end = hi if direction > 0 else lo
         if abs(end - p0) <= 1e-12 * max(1.0, span):
             continue  # the start is at this end already
-        if any(h.stop_reason == "interrupted" for h in halves.values()):
-            break
         halves[direction] = continuation.trace(
             F, u0, p0, ds=span / 40, ds_max=span / 10, max_steps=args.steps, p_min=lo,
             p_max=hi, direction=direction, progress=True)
+        if args.interrupts.requested:
+            break
     br = _join_branches(halves.get(-toward_to), halves.get(toward_to))
+    if interrupted(args):
+        # keep the branch traced so far; its eigenvalues and figures would need another
+        # compilation, so they are left out
+        os.makedirs(args.out, exist_ok=True)
+        path = os.path.join(args.out, "branch.npz")
+        br.save(path)
+        return _interrupted_exit(args, len(br), br.p, path,
+                                 " (no figures: rerun to finish)")
     alphas = np.asarray(br.u)[:, 0]
 
     def cycle_at(a, pv):

@@ -236,3 +236,87 @@ def test_walking_locus_traces_both_ways_from_its_start(tmp_path):
     assert np.min(np.abs(p - r["start"])) < 1e-12  # the start point is on it, once
     assert all(a <= b for a, b in r["stable_ranges"])
     assert r["stable_ranges"] == sorted(r["stable_ranges"])
+
+
+# ------------------------------------------------------------------ Ctrl-C (items 10, 11)
+_LOCUS = ["locus", "--model", "walking", "--param", "gamma", "--from", "0.005", "--to", "0.02"]
+#: the command line with a SIGINT sent to itself (a real signal, through the real handler)
+#: once the continuation has accepted 10 points: the trace takes well under a second when
+#: warm, too short a window to hit from outside
+_SELF_INTERRUPT = (
+    "import os, signal, sys\n"
+    "import continuation\n"
+    "orig = continuation.trace\n"
+    "def trace(*a, **k):\n"
+    "    def cb(br):\n"
+    "        if len(br) == 10:\n"
+    "            os.kill(os.getpid(), signal.SIGINT)\n"
+    "    return orig(*a, **dict(k, callback=cb))\n"
+    "continuation.trace = trace\n"
+    "from jaxgait.cli import main\n"
+    "sys.exit(main(sys.argv[1:]))\n")
+
+
+def _cli_process(args, code=None):
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, PYTHONUNBUFFERED="1", MPLBACKEND="Agg")
+    head = ["-c", code] if code else ["-m", "jaxgait.cli"]
+    return subprocess.Popen([sys.executable] + head + args, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=root)
+
+
+def _interrupt_lines(err):
+    lines = [ln for ln in err.replace("\r", "\n").splitlines() if "interrupted" in ln]
+    assert "Traceback" not in err, err[-2000:]
+    assert len(lines) == 1, err[-2000:]
+    return lines[0]
+
+
+def test_sigint_during_compilation_exits_130(tmp_path):
+    """Ctrl-C one second after the command said "compiling …" (the starting cycle's
+    compilation): exit 130, one line saying so, no traceback, nothing written."""
+    import signal
+    import threading
+    import time
+
+    out_dir = tmp_path / "locus"
+    p = _cli_process(_LOCUS + ["--out", str(out_dir)])
+    err = []
+    first = threading.Event()
+
+    def read():
+        for line in p.stderr:
+            err.append(line)
+            if "compiling …" in line:
+                first.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert first.wait(60), "".join(err)
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    rc = p.wait(30)
+    reader.join(5)
+    err = "".join(err)
+    assert rc == 130, err[-2000:]
+    line = _interrupt_lines(err)
+    assert line.startswith("jaxgait locus: interrupted") and "nothing written" in line
+    assert not out_dir.exists()
+
+
+def test_sigint_during_the_trace_keeps_the_branch(tmp_path):
+    """Ctrl-C during the continuation: exit 130 (it used to exit 0), the branch traced so
+    far written, one line saying what was kept."""
+    import continuation
+
+    out_dir = tmp_path / "locus"
+    p = _cli_process(_LOCUS + ["--out", str(out_dir)], code=_SELF_INTERRUPT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err[-2000:]
+    line = _interrupt_lines(err)
+    assert "kept the 10 cycles" in line and "branch.npz" in line, line
+    br = continuation.Branch.load(out_dir / "branch.npz")
+    assert len(br) == 10 and br.stop_reason == "interrupted"
+    assert sorted(os.listdir(out_dir)) == ["branch.npz"]
