@@ -29,6 +29,7 @@ import numpy as np
 
 import jaxgait
 from jaxgait import Status
+from jaxgait._status import is_fatal, is_flag
 from jaxgait import running as R
 from jaxgait.hybrid import PhaseOptions
 from jaxgait.running import _stride as st
@@ -99,6 +100,18 @@ def test_fuzz_find_cycle():
           f"{np.sum((status == 0) & (np.abs(np.asarray(sol.gamma)) >= math.pi / 2))}")
     ok = status == 0
     assert ok.sum() >= 20, "the fuzz should also produce some converged cycles"
+    # issue 13: a flag only on a converged cycle; every non-finite number carries a failure
+    fatal = np.asarray(is_fatal(status))
+    flagged = np.asarray(is_flag(status))
+    assert np.all(np.asarray(sol.residual)[flagged] < NEWTON.tol)
+    numbers = np.concatenate([np.asarray(sol.state), np.asarray(sol.gamma)[:, None],
+                              np.asarray(sol.residual)[:, None],
+                              *[np.asarray(a).reshape(N, -1) for a in (
+                                  sol.stride.tau0, sol.stride.speed, sol.stride.impulse,
+                                  sol.stride.energy_change, sol.modes.eigenvalues)]], axis=1)
+    nonfinite = ~np.all(np.isfinite(numbers), axis=1)
+    assert np.all(fatal[nonfinite]), collections.Counter(
+        jaxgait.status_word(c) for c in status[nonfinite & ~fatal])
     assert not np.any(status == Status.INTERRUPTED)
 
     x = np.asarray(sol.state)[ok]
