@@ -51,6 +51,21 @@ FLIGHT = Phase(dyn.flight_vector_field_ledger, dyn.flight_guards, dyn.FLIGHT_DIR
 STANCE = Phase(dyn.stance_vector_field_ledger, dyn.stance_guards, dyn.STANCE_DIRECTIONS,
                "stance", dynamic_size=8)
 
+#: the swing foot counts as below the ground at take-off (the ``SWING_CLEARANCE`` flag) only
+#: when its height is below −SWING_CLEARANCE_TOL (in leg lengths, l = 1).  Legs along one line
+#: (the hop in place, θ_F = θ_C + π) put it exactly on the ground, where the height computed is
+#: rounding (±1e-14 at the Table 1 biped); 1e-9 is far above rounding (≤ 1e-13 for |θ| < 10)
+#: and far below any clearance that matters physically (the smallest feet, R, are ~1e-2).
+SWING_CLEARANCE_TOL = 1e-9
+
+#: the sane region of a stride: every output (take-off and landing state, times, s, V,
+#: impulse, energies) within ±DIVERGENCE_BOUND (units of leg length, body mass and g; a
+#: running cycle's entries are O(1), those of the wildest fuzzed cycles O(10²)).  A stride
+#: whose explicit fixed-step integration blew up (1e97 … 1e274 within one RK step on stiff
+#: or collapsing legs) lands outside it and fails with ``Status.DIVERGED``, like a
+#: non-finite one fails with ``Status.NONFINITE`` — never with a flag.
+DIVERGENCE_BOUND = 1e6
+
 #: below this (signed) landing impulse the ground would have to pull.  Conservative cycles have
 #: zero impulse in theory; the allowance covers integration error (~1e-9 at the defaults,
 #: growing for stiff hips, K_hip ≳ 0.5).
@@ -263,6 +278,23 @@ def _not_run(x):
                          num_steps=jnp.asarray(0))
 
 
+def _check_unbatched(x, params):
+    """``stride`` is the map of one state and one parameter set; a batch is ``vmap``'s job
+    (shapes are static, so this holds under ``jit``/``vmap`` too, at trace time)."""
+    batched = {f.name: jnp.shape(getattr(params, f.name)) for f in dataclasses.fields(params)
+               if jnp.ndim(getattr(params, f.name)) > 0}
+    if batched:
+        name, shape = next(iter(batched.items()))
+        raise ValueError(
+            f"stride takes one parameter set, but params are a batch ({name} has shape "
+            f"{shape}); use jax.vmap, e.g. jax.vmap(stride)(xs, params) for one state per set "
+            f"or jax.vmap(stride, in_axes=(None, 0))(x, params)")
+    if x.ndim != 1:
+        raise ValueError(
+            f"stride takes one take-off state of shape (n,), got shape {x.shape}; for a batch "
+            f"of states use jax.vmap, e.g. jax.vmap(stride, in_axes=(0, None))(xs, params)")
+
+
 def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *,
            max_time=None) -> StrideResult:
     """The stride function S (eq 1) for one take-off state and one parameter set.
@@ -275,9 +307,11 @@ def stride(x, params: RunningParams, options: StrideOptions = DEFAULT_OPTIONS, *
     ``max_time``: optional traced caps ``(flight, stance)`` on the phase durations, below
     the options' (a phase that reaches its cap fails with ``NO_LANDING``/``NO_TAKEOFF``).
 
-    **Returns:** :class:`StrideResult`.  Failures (no landing, no take-off, fell, swing foot
-    below ground at take-off, non-finite) are reported in ``status``; a negative landing
-    impulse is flagged with ``NEGATIVE_IMPULSE`` while the numbers stay valid.
+    **Returns:** :class:`StrideResult`.  Failures (no landing, no take-off, fell, non-finite,
+    diverged: an output beyond ±:data:`DIVERGENCE_BOUND`) are reported in ``status``; a
+    stride without failure whose swing foot starts below the ground (by more than
+    :data:`SWING_CLEARANCE_TOL`) is flagged ``SWING_CLEARANCE``, and one whose landing
+    impulse is negative ``NEGATIVE_IMPULSE``, while the numbers stay valid.
     """
     return advance_stride(x, params, options, stride_start(options), max_time=max_time)[1]
 
@@ -306,14 +340,21 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     """
     p = params
     x = jnp.asarray(x, dtype=jnp.float64)
+    _check_unbatched(x, p)
     contact = options.contact
     contact.check(x, p)
     xs0 = takeoff_to_stance(x, p)
     xf0 = stance_to_flight(xs0, p)
     clearance = dyn.swing_foot_height(xf0, p)
     zeros = jnp.zeros(N_LEDGER if options.ledger else 0, dtype=x.dtype)
-    cap_fl, cap_st = ((options.flight.max_time, options.stance.max_time) if max_time is None
-                      else max_time)
+    # the caps bound each phase's *total* duration: clip them to the options' limits before
+    # the time already spent is taken off (integrate_phase clips only what it is given, so an
+    # infinite cap resumed after a pause would get the full limit again: a batch, whose
+    # strides pause, then ran phases longer than a lone stride, which does not)
+    cap_fl, cap_st = (options.flight.max_time, options.stance.max_time)
+    if max_time is not None:
+        cap_fl = jnp.minimum(max_time[0], cap_fl)
+        cap_st = jnp.minimum(max_time[1], cap_st)
     stage = progress.stage
     dt_fl, dt_st = ((None, None) if dt_scale is None else
                     (options.flight.dt * dt_scale, options.stance.dt * dt_scale))
@@ -340,9 +381,8 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     landing_state = jnp.where(landed, ls_l, progress.landing_state)
     shift = jnp.where(landed, xs_l[0] - p.R * xs_l[1], progress.shift)
 
-    # stance (stage 2, or just landed).  It also follows a failed flight: the stride's status
-    # then reports the flight's failure — unless the swing-clearance flag overrides it, which
-    # Newton treats as a valid (flagged) stride, so its numbers must be those of a full stride
+    # stance (stage 2, or just landed).  It also follows a failed flight (a lane of a batch
+    # cannot skip it); the stride's status then reports the flight's failure
     in_stance = landed | (stage == 2)
     y_st = jnp.where(landed, _with_ledger(xs_l, fl.x[8:]), progress.y)
     t_st = jnp.where(landed, 0.0, progress.t)
@@ -385,14 +425,21 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     energy["closure"] = (e1 - e0) - total
     energy["foot_mass"] = -0.5 * p.m_f * x[4] ** 2
 
+    # statuses, born here in order of precedence: a phase's failure; then, for a stride whose
+    # phases succeeded, non-finite or diverged numbers (fatal); only then the flags (the
+    # numbers are valid, the stride is not physical), swing clearance before negative impulse
+    ledger_terms = energy if options.ledger else {}
+    outputs = (x_next, tau0, tau_c, tau_b, s, s / tau0, impulse, loss, e1 - e0,
+               landing_state, *ledger_terms.values())
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
+    bounded = jnp.all(jnp.stack([jnp.all(jnp.abs(o) <= DIVERGENCE_BOUND) for o in outputs]))
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
     status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, RunningStatus.NEGATIVE_IMPULSE, status)
+    status = jnp.where(clearance < -SWING_CLEARANCE_TOL, RunningStatus.SWING_CLEARANCE, status)
+    status = jnp.where(~bounded, Status.DIVERGED, status)
+    status = jnp.where(~finite, Status.NONFINITE, status)
     status = jnp.where(st_status != Status.OK, st_status, status)
     status = jnp.where(flight_status != Status.OK, flight_status, status)
-    status = jnp.where(clearance < 0.0, RunningStatus.SWING_CLEARANCE, status)
-    outputs = (x_next, tau0, tau_c, tau_b, s, impulse, loss, e1 - e0, landing_state)
-    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
-    status = jnp.where((status == Status.OK) & ~finite, Status.NONFINITE, status)
     status = jnp.where(finished, status, Status.RUNNING)
     return new_progress, StrideResult(
         state=x_next, tau0=tau0, tau_c=tau_c, tau_b=tau_b, s=s, speed=s / tau0,

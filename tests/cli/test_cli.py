@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import jaxgait
@@ -202,3 +203,120 @@ def test_python_m_and_a_clean_import():
                        cwd=root, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == f"jaxgait {jaxgait.__version__}"
+
+
+def test_stable_ranges_increasing_whichever_way_the_branch_ran():
+    """A locus traced downward (--from 0.5 --to 0.303) used to print "0.5 ≤ K_hip ≤ 0.303"."""
+    from jaxgait.cli._common import stable_ranges
+
+    p = [0.5, 0.45, 0.4, 0.35, 0.303]
+    margin = [0.9, 0.95, 1.1, 0.8, 0.9]
+    assert stable_ranges(p, margin) == [(0.303, 0.35), (0.45, 0.5)]
+    assert stable_ranges(p[::-1], margin[::-1]) == [(0.303, 0.35), (0.45, 0.5)]
+
+
+def test_walking_locus_traces_both_ways_from_its_start(tmp_path):
+    """Item 9: the walker's starting cycle (α0 = 0.3) sits at γ ≈ 0.0112, inside the range
+    asked for; the locus covers the whole range on both sides of it (it used to trace only
+    toward --to, from the start) and says what it covered.  A reversed range: the branch
+    runs from --from to --to, the stable intervals are printed in increasing order."""
+    import continuation
+
+    out_dir = tmp_path / "locus"
+    rc, out, err = _run(["locus", "--model", "walking", "--param", "gamma", "--from", "0.013",
+                         "--to", "0.009", "--json", "--out", str(out_dir)])
+    assert rc == 0, err
+    r = json.loads(out)
+    assert (r["from"], r["to"]) == pytest.approx((0.013, 0.009), abs=1e-12)
+    assert 0.009 < r["start"] < 0.013  # both directions were needed
+    assert r["covered"] == pytest.approx([0.009, 0.013], abs=1e-12)
+    br = continuation.Branch.load(out_dir / "branch.npz")
+    p = np.asarray(br.p)
+    assert len(p) == r["points"] and np.all(np.diff(p) < 0)  # --from → --to, no fold here
+    assert np.min(np.abs(p - r["start"])) < 1e-12  # the start point is on it, once
+    assert all(a <= b for a, b in r["stable_ranges"])
+    assert r["stable_ranges"] == sorted(r["stable_ranges"])
+
+
+# ------------------------------------------------------------------ Ctrl-C (items 10, 11)
+_LOCUS = ["locus", "--model", "walking", "--param", "gamma", "--from", "0.005", "--to", "0.02"]
+#: the command line with a SIGINT sent to itself (a real signal, through the real handler)
+#: once the continuation has accepted 10 points: the trace takes well under a second when
+#: warm, too short a window to hit from outside
+_SELF_INTERRUPT = (
+    "import os, signal, sys\n"
+    "import continuation\n"
+    "orig = continuation.trace\n"
+    "def trace(*a, **k):\n"
+    "    def cb(br):\n"
+    "        if len(br) == 10:\n"
+    "            os.kill(os.getpid(), signal.SIGINT)\n"
+    "    return orig(*a, **dict(k, callback=cb))\n"
+    "continuation.trace = trace\n"
+    "from jaxgait.cli import main\n"
+    "sys.exit(main(sys.argv[1:]))\n")
+
+
+def _cli_process(args, code=None):
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, PYTHONUNBUFFERED="1", MPLBACKEND="Agg")
+    head = ["-c", code] if code else ["-m", "jaxgait.cli"]
+    return subprocess.Popen([sys.executable] + head + args, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=root)
+
+
+def _interrupt_lines(err):
+    lines = [ln for ln in err.replace("\r", "\n").splitlines() if "interrupted" in ln]
+    assert "Traceback" not in err, err[-2000:]
+    assert len(lines) == 1, err[-2000:]
+    return lines[0]
+
+
+def test_sigint_during_compilation_exits_130(tmp_path):
+    """Ctrl-C one second after the command said "compiling …" (the starting cycle's
+    compilation): exit 130, one line saying so, no traceback, nothing written."""
+    import signal
+    import threading
+    import time
+
+    out_dir = tmp_path / "locus"
+    p = _cli_process(_LOCUS + ["--out", str(out_dir)])
+    err = []
+    first = threading.Event()
+
+    def read():
+        for line in p.stderr:
+            err.append(line)
+            if "compiling …" in line:
+                first.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert first.wait(60), "".join(err)
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    rc = p.wait(30)
+    reader.join(5)
+    err = "".join(err)
+    assert rc == 130, err[-2000:]
+    line = _interrupt_lines(err)
+    assert line.startswith("jaxgait locus: interrupted") and "nothing written" in line
+    assert not out_dir.exists()
+
+
+def test_sigint_during_the_trace_keeps_the_branch(tmp_path):
+    """Ctrl-C during the continuation: exit 130 (it used to exit 0), the branch traced so
+    far written, one line saying what was kept."""
+    import continuation
+
+    out_dir = tmp_path / "locus"
+    p = _cli_process(_LOCUS + ["--out", str(out_dir)], code=_SELF_INTERRUPT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err[-2000:]
+    line = _interrupt_lines(err)
+    assert "kept the 10 cycles" in line and "branch.npz" in line, line
+    br = continuation.Branch.load(out_dir / "branch.npz")
+    assert len(br) == 10 and br.stop_reason == "interrupted"
+    assert sorted(os.listdir(out_dir)) == ["branch.npz"]
