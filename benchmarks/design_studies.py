@@ -25,7 +25,7 @@ import time
 import numpy as np
 import optax
 
-import jaxgait
+
 from jaxgait import design, running, status_word, walking
 
 RESULTS = pathlib.Path(__file__).parent / "results"
@@ -70,13 +70,35 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--lr", type=float, default=0.05)
+    ap.add_argument("--near-default", type=float, default=None, metavar="FRACTION",
+                    help="start from the model's default design and Latin-hypercube samples "
+                         "within ±FRACTION of the box width around it (random designs in the "
+                         "whole box mostly have no cycle from the default guess)")
     a = ap.parse_args(argv)
-    jaxgait.enable_compile_cache()
+    # no persistent compilation cache here: with jax 0.10.2 the second-order executables
+    # segfault when reloaded from it (stack overflow in libjax_common; README, limitations)
     space, objective, constraints = study(a.study)
     RESULTS.mkdir(exist_ok=True)
     path = str(RESULTS / f"design_{a.study}")
+    starts = a.starts
+    if a.near_default is not None:
+        m = space.model
+        d0 = np.array([space.pinned_value if n == m.pinned_name and space.pinned_value is not None
+                       else (m.default_pinned if n == m.pinned_name
+                             else float(m.get_param(space.base, n))) for n in space.names])
+        lo = np.array([b[0] for b in space.bounds.values()])
+        hi = np.array([b[1] for b in space.bounds.values()])
+        half = a.near_default * (hi - lo)
+        d0 = np.clip(d0, lo + 0.01 * (hi - lo), hi - 0.01 * (hi - lo))
+        near = design.DesignSpace(m, space.base, {n: (max(lo[j] + 1e-3 * (hi[j] - lo[j]),
+                                                          d0[j] - half[j]),
+                                                      min(hi[j] - 1e-3 * (hi[j] - lo[j]),
+                                                          d0[j] + half[j]))
+                                                  for j, n in enumerate(space.names)},
+                                  pinned_value=space.pinned_value)
+        starts = np.concatenate([d0[None], near.sample(a.starts - 1, a.seed)])
     t0 = time.perf_counter()
-    res = design.optimise(space, objective, constraints=constraints, starts=a.starts,
+    res = design.optimise(space, objective, constraints=constraints, starts=starts,
                           seed=a.seed, steps=a.steps, optimizer=optax.adam(a.lr), rho=20.0,
                           multiplier_every=10, order=2, history=path)
     wall = time.perf_counter() - t0

@@ -34,7 +34,7 @@ import jaxgait  # noqa: E402
 from jaxgait import design, gait, walking  # noqa: E402
 from jaxgait.plotting import plot_root_locus  # noqa: E402
 
-jaxgait.enable_compile_cache()
+# (no persistent compilation cache: jax 0.10.2 can crash reloading second-order executables)
 RESULTS = pathlib.Path("..") / "benchmarks" / "results"
 if not RESULTS.exists():
     RESULTS = pathlib.Path("benchmarks") / "results"

@@ -75,7 +75,9 @@ class DesignResult:
     - ``objective`` (T, N), ``constraints`` (T, N, c) (``q − target``: 0 for equalities,
       ≤ 0 when an inequality holds), ``max_abs_z`` (T, N) the true stability margin;
     - ``loss`` (T, N), ``accepted`` (T, N) whether the step's trial was accepted,
-      ``step_scale`` (T, N), ``status`` (N,) of each start's last cycle;
+      ``step_scale`` (T, N), ``trial_status`` (T, N) the status of each step's trial cycle
+      (``Status.NONFINITE`` for a converged one with a non-finite loss or gradient; −1 for a
+      lane that did not move), ``status`` (N,) of each start's last cycle;
     - ``state`` (N, n) and ``solved`` (N,) the final cycles; ``meta`` (seed, optimiser, …).
     """
 
@@ -90,6 +92,7 @@ class DesignResult:
     loss: np.ndarray
     accepted: np.ndarray
     step_scale: np.ndarray
+    trial_status: np.ndarray
     status: np.ndarray
     state: np.ndarray
     solved: np.ndarray
@@ -123,7 +126,8 @@ class DesignResult:
         base = path[:-4] if path.endswith(".npz") else path
         arrays = {k: getattr(self, k) for k in ("theta", "objective", "constraints",
                                                  "max_abs_z", "loss", "accepted",
-                                                 "step_scale", "status", "state", "solved")}
+                                                 "step_scale", "trial_status", "status",
+                                                 "state", "solved")}
         np.savez(base + ".npz", **arrays)
         meta = dict(self.meta, names=list(self.names), bounds=self.bounds,
                     constraint_names=list(self.constraint_names),
@@ -140,6 +144,8 @@ class DesignResult:
             meta = json.load(fh)
         with np.load(base + ".npz") as d:
             arrays = {k: d[k] for k in d.files}
+        # histories written before refusal reasons were recorded
+        arrays.setdefault("trial_status", np.full(arrays["accepted"].shape, -1, np.int32))
         names = tuple(meta.pop("names"))
         bounds = {k: tuple(v) for k, v in meta.pop("bounds").items()}
         cn = tuple(meta.pop("constraint_names"))
@@ -265,9 +271,9 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     delta = np.asarray(delta)
     scale = np.ones(n_starts)
     rec = {k: [] for k in ("theta", "objective", "constraints", "max_abs_z", "loss",
-                           "accepted", "step_scale")}
+                           "accepted", "step_scale", "trial_status")}
 
-    def record(acc):
+    def record(acc, trial_status):
         rec["theta"].append(np.asarray(space.values(jnp.asarray(u))))
         rec["objective"].append(np.where(alive, np.asarray(aux_u["f"]), np.nan))
         rec["constraints"].append(np.asarray(aux_u["c"]).reshape(n_starts, len(constraints)))
@@ -275,9 +281,10 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
         rec["loss"].append(loss)
         rec["accepted"].append(acc)
         rec["step_scale"].append(scale.copy())
+        rec["trial_status"].append(trial_status)
 
     aux_u = {k: np.asarray(v) for k, v in aux.items()}
-    record(alive.copy())
+    record(alive.copy(), np.asarray(aux_u["status"]).astype(np.int32))
     meta = dict(seed=int(seed), steps=int(steps), starts=int(n_starts), rho=float(rho),
                 multiplier_every=int(multiplier_every), order=int(order),
                 optimizer=repr(opt) if optimizer is not None else "optax.adam(0.05)",
@@ -303,8 +310,12 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
             (t_loss, t_aux), t_grad = value_grad(jnp.asarray(trial), guess, solved_guess, lam)
             t_loss, t_grad = np.asarray(t_loss), np.asarray(t_grad)
             t_st = np.asarray(t_aux["status"])
-            acc = (moving & (t_st == Status.OK) & np.isfinite(t_loss)
-                   & np.all(np.isfinite(t_grad), axis=1))
+            finite = np.isfinite(t_loss) & np.all(np.isfinite(t_grad), axis=1)
+            acc = moving & (t_st == Status.OK) & finite
+            # why a trial was refused: its cycle's status, or NONFINITE for a converged cycle
+            # whose loss or gradient is not finite (−1: the lane did not move)
+            why = np.where(moving, np.where((t_st == Status.OK) & ~finite, int(Status.NONFINITE),
+                                            t_st), -1).astype(np.int32)
             u = np.where(acc[:, None], trial, u)
             loss = np.where(acc, t_loss, loss)
             grad = np.where(acc[:, None], t_grad, grad)
@@ -337,7 +348,7 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
                     s_new, opt_state)
                 if history:
                     result().save(history)
-            record(acc)
+            record(acc, why)
             if show and alive.any():
                 bar.set_postfix(best=f"{np.nanmin(np.where(alive, aux_u['f'], np.nan)):.4g}",
                                 accepted=f"{acc.sum()}/{moving.sum()}")
