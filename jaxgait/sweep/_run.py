@@ -1,0 +1,290 @@
+"""Running a sweep: chunk by chunk through :func:`jaxgait.gait.find_cycle` into a zarr store,
+resumable, with warm-started grids."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._status import Status, codes_of_kind
+from ..gait import GaitModel, NewtonOptions, find_cycle
+from ..gait._api import DRIVERS, _positive_int, batch_size
+from . import _store
+from ._define import SweepDefinition
+
+#: statuses whose numbers are a converged cycle (kind ok or flag): warm starts come from these
+CONVERGED = codes_of_kind("ok") + codes_of_kind("flag")
+
+
+def _check_names(model: GaitModel, d: SweepDefinition):
+    allowed = tuple(model.param_names) + ((model.pinned_name,) if model.pinned_name else ())
+    for name in d.names:
+        if model.solved is not None and name == model.solved:
+            raise ValueError(f"parameter {name!r} is solved for by {type(model).__name__} and "
+                             f"cannot be swept; sweep one of {', '.join(allowed)}")
+        if name not in allowed:
+            raise ValueError(f"unknown parameter {name!r} for {type(model).__name__}; known: "
+                             f"{', '.join(allowed)}")
+    if len(set(d.names)) != len(d.names):
+        raise ValueError(f"a parameter is swept twice: {d.names}")
+
+
+def _jsonable(v):
+    a = np.asarray(v)
+    if a.dtype.kind in "biuf":
+        return a.tolist()
+    return repr(v)
+
+
+def _identity(model, params, pinned, d, chunk, warm, retry, newton, driver):
+    leaves = jax.tree_util.tree_flatten_with_path(params)[0]
+    return {"definition": json.loads(d.to_json()),
+            "model": f"{type(model).__module__}.{type(model).__qualname__}",
+            "model_options": repr(model),
+            "params": {jax.tree_util.keystr(k): _jsonable(v) for k, v in leaves},
+            "pinned_value": pinned, "chunk": chunk, "warm_start": warm, "retry_cold": retry,
+            "newton": dataclasses.asdict(newton), "driver": driver}
+
+
+def _batch_params(model, params, d, pts):
+    n = pts.shape[0]
+    p = jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)).copy(), params)
+    for j, name in enumerate(d.names):
+        if name != model.pinned_name:
+            p = model.set_param(p, name, pts[:, j].copy())
+    return p
+
+
+def _pinned_values(model, d, pts, pinned):
+    if model.pinned is None:
+        return None
+    if model.pinned_name in d.names:
+        return pts[:, d.names.index(model.pinned_name)].copy()
+    return np.full(pts.shape[0], pinned)
+
+
+def _scalar_outputs(model, stride, params) -> dict:
+    """The model's family outputs (or every float scalar leaf of the stride outputs) that are
+    one float per point."""
+    fo = jax.vmap(model.family_outputs)(stride, jax.tree.map(jnp.asarray, params))
+    if fo:
+        items = list(fo.items())
+    else:
+        items = [(jax.tree_util.keystr(k), v)
+                 for k, v in jax.tree_util.tree_flatten_with_path(stride)[0]]
+    out = {}
+    for k, v in items:
+        v = np.asarray(v)
+        if v.ndim == 1 and v.dtype.kind == "f":
+            name = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in str(k)).strip("_")
+            out[name or "output"] = v.astype(np.float64)
+    return out
+
+
+class _Interrupted(Exception):
+    pass
+
+
+def _solve(model, params, pv, guess, solved_guess, kw):
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="interrupted:")
+        sol = find_cycle(model, params, pv, guess=guess,
+                         solved_guess=solved_guess if model.solved is not None else None,
+                         progress=False, **kw)
+    sol = jax.tree.map(np.asarray, sol)
+    if np.any(sol.status == Status.INTERRUPTED):
+        raise _Interrupted
+    return sol
+
+
+def _take(tree, idx):
+    return jax.tree.map(lambda a: a[idx], tree)
+
+
+def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw):
+    """Solve the points ``idx``: warm-started from the store's rows ``k − 1``, ``k − 2``
+    (grid index along the first axis) where those converged."""
+    p = _batch_params(model, params, d, pts[idx])
+    pv = _pinned_values(model, d, pts[idx], pinned)
+    g0, s0 = jax.vmap(model.default_guess)(jax.tree.map(jnp.asarray, p),
+                                           jnp.zeros(len(idx)) if pv is None else jnp.asarray(pv))
+    g0, s0 = np.array(g0, np.float64), np.array(s0, np.float64)
+    guess, sguess = g0.copy(), s0.copy()
+    start = np.zeros(len(idx), np.int32)
+    if warm:
+        k = idx // row
+        v = pts[:, 0]
+        i1, i2 = idx - row, idx - 2 * row
+        x1, s1, st1 = _store.read_points(g, i1[k >= 1])
+        ok1 = np.zeros(len(idx), bool)
+        ok1[k >= 1] = np.isin(st1, CONVERGED) & (i1[k >= 1] < idx[0])
+        ok2 = np.zeros(len(idx), bool)
+        if np.any(k >= 2):
+            _, _, st2 = _store.read_points(g, i2[k >= 2])
+            ok2[k >= 2] = np.isin(st2, CONVERGED) & (i2[k >= 2] < idx[0])
+        ok2 &= ok1
+        X1 = np.zeros_like(guess)
+        S1 = np.zeros(len(idx))
+        X1[k >= 1], S1[k >= 1] = x1, s1
+        guess[ok1], sguess[ok1] = X1[ok1], S1[ok1]
+        start[ok1] = 1
+        if np.any(ok2):
+            x2, s2, _ = _store.read_points(g, i2[ok2])
+            t = ((v[idx[ok2]] - v[i1[ok2]]) / (v[i1[ok2]] - v[i2[ok2]]))[:, None]
+            guess[ok2] = X1[ok2] + t * (X1[ok2] - x2)
+            sguess[ok2] = S1[ok2] + t[:, 0] * (S1[ok2] - s2)
+            start[ok2] = 2
+        if model.solved is None:
+            sguess = s0
+        bad = ~np.all(np.isfinite(guess), axis=1) | ~np.isfinite(sguess)
+        guess[bad], sguess[bad], start[bad] = g0[bad], s0[bad], 0
+    sol = _solve(model, p, pv, guess, sguess, kw)
+    iters = np.asarray(sol.iterations, np.int32).copy()
+    if warm and retry:
+        again = (start > 0) & ~np.isin(sol.status, CONVERGED)
+        if np.any(again):
+            cold = _solve(model, _take(p, again), None if pv is None else pv[again], g0[again],
+                          s0[again], kw)
+            leaves, tdef = jax.tree.flatten(sol)
+            leaves = [np.array(a) for a in leaves]
+            for a, b in zip(leaves, jax.tree.leaves(cold)):
+                a[again] = b
+            sol = jax.tree.unflatten(tdef, leaves)
+            iters[again] += np.asarray(cold.iterations, np.int32)
+            start[again] = 3
+    res = {"state": sol.state, "solved": sol.solved, "residual": sol.residual,
+           "max_magnitude": sol.modes.max_magnitude, "eigenvalues": sol.modes.eigenvalues,
+           "mode_labels": sol.modes.labels.astype(np.int32), "status": sol.status.astype(np.int32),
+           "iterations": iters, "gait": sol.gait.astype(np.int32), "start": start}
+    return res, _scalar_outputs(model, sol.stride, p)
+
+
+def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
+              pinned_value=None, chunk_size: int = 64, warm_start: bool | None = None,
+              retry_cold: bool = True, driver: str = "queue",
+              newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
+              workers: int | None = None, progress: bool | None = None, callback=None,
+              overwrite: bool = False):
+    """Solve the steady cycles of ``model`` at every point of ``definition`` into the zarr
+    store at ``path``, chunk by chunk; **returns** the store as an :class:`xarray.Dataset`
+    (:func:`open_sweep`).
+
+    **Arguments:**
+
+    - ``model``: any :class:`~jaxgait.gait.GaitModel`; ``params``: its parameters (unbatched),
+      the base of every point (swept names overwritten); ``pinned_value``: the pinned
+      coordinate's value where it is not swept (default ``model.default_pinned``).
+    - ``definition``: :func:`grid`, :func:`latin_hypercube` or :func:`random_sample` over
+      names from ``model.param_names`` and ``model.pinned_name``.
+    - ``chunk_size``: points per chunk (one ``find_cycle`` call, one zarr chunk, the unit of
+      resumption).
+    - ``warm_start`` (grids of two or more axes; default on there): the grid is solved in rows
+      along its first axis; a point of row ``k`` starts from its row-``(k − 1)`` neighbour's
+      cycle, extrapolated by a secant from row ``k − 2`` when both converged, else from the
+      model's default guess.  The chunk size is capped at the row length (the product of the
+      other axes) so that every neighbour is solved first.  ``retry_cold``: a point whose
+      warm start did not converge is solved again from the default guess (its iterations
+      count both).
+    - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``workers``: as
+      :func:`~jaxgait.gait.find_cycle`.
+    - ``progress``: a progress bar (points done, rate, time left; default: more than one
+      chunk); ``callback(info)`` after each chunk is stored (``info``: ``chunk``,
+      ``n_chunks``, ``points_done``, ``points``).
+    - ``overwrite``: replace a store of another sweep at ``path``.
+
+    A store that already holds this sweep (same definition, model, parameters and options) is
+    resumed: finished chunks are kept, the rest computed, and the finished store equals that
+    of an uninterrupted run.  Ctrl-C stops after the chunk in progress is abandoned; the
+    finished chunks stay in the store (a warning says how many points are done).
+    """
+    from .. import __version__
+
+    if not isinstance(model, GaitModel):
+        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
+    if not isinstance(definition, SweepDefinition):
+        raise ValueError("definition must be a SweepDefinition (jaxgait.sweep.grid, "
+                         "latin_hypercube or random_sample)")
+    if driver not in DRIVERS:
+        raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
+    _check_names(model, definition)
+    path = _store.check_path(path)
+    chunk = _positive_int("chunk_size", chunk_size)
+    if batch_size(params) is not None:
+        raise ValueError("params must be unbatched: the sweep definition gives the batch")
+    is_grid = definition.kind == "grid"
+    if warm_start is None:
+        warm_start = is_grid and len(definition.names) >= 2
+    if warm_start and not is_grid:
+        raise ValueError("warm_start needs a grid (samples have no neighbours to start from)")
+    row = int(np.prod(definition.shape[1:])) if is_grid else 1
+    if warm_start:
+        chunk = min(chunk, row)
+    if model.pinned is None:
+        if pinned_value is not None:
+            raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value "
+                             "must be None")
+        pinned = None
+    else:
+        pinned = float(model.default_pinned if pinned_value is None else pinned_value)
+    pts = definition.points()
+    # the whole sweep's parameters through the model's checks, before anything is written
+    model.validate(_batch_params(model, params, definition, pts))
+    pv = _pinned_values(model, definition, pts, pinned)
+    if pv is not None:
+        lo, hi = model.pinned_range
+        if np.any(pv <= lo) or np.any(pv >= hi):
+            raise ValueError(f"{model.pinned_name} must lie in ({lo:g}, {hi:g}); the sweep "
+                             f"reaches {pv.min():g} … {pv.max():g}")
+    identity = _identity(model, params, pinned, definition, chunk, bool(warm_start),
+                         bool(retry_cold), newton, driver)
+    meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
+            "model": identity["model"], "state_names": list(model.state_names),
+            "solved_name": model.solved, "pinned_name": model.pinned_name,
+            "mode_names": list(model.mode_names), "gait_names": list(model.gait_names)}
+    g = _store.open_for_writing(path, identity, meta, pts, definition.names, chunk,
+                                model.state_size, overwrite)
+    n, n_chunks = pts.shape[0], -(-pts.shape[0] // chunk)
+    done = np.asarray(g["done"][:], bool)
+    kw = {"driver": driver, "newton": newton, "workers": workers}
+    if lanes is not None:
+        kw["chunk_size"] = lanes
+    from tqdm.auto import tqdm
+
+    points_done = int(sum(min(chunk, n - c * chunk) for c in np.flatnonzero(done)))
+    show = progress if progress is not None else n_chunks > 1
+    bar = tqdm(total=n, initial=points_done, desc="sweep", unit="point", disable=not show,
+               leave=False, smoothing=0.1)
+    interrupted = False
+    try:
+        for c in range(n_chunks):
+            if done[c]:
+                continue
+            idx = np.arange(c * chunk, min(n, (c + 1) * chunk))
+            try:
+                res, outs = _solve_chunk(model, g, definition, pts, idx, params, pinned,
+                                         warm_start, retry_cold, row, kw)
+            except _Interrupted:
+                interrupted = True
+                break
+            _store.write_chunk(g, c, chunk, res, outs)
+            done[c] = True
+            points_done += len(idx)
+            bar.update(len(idx))
+            if callback is not None:
+                callback({"chunk": c, "n_chunks": n_chunks, "points_done": points_done,
+                          "points": n})
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    if done.all():
+        g.attrs["complete"] = True
+    if interrupted:
+        warnings.warn(f"sweep interrupted: {points_done} of {n} points done and kept in "
+                      f"{path!r}; run the same sweep again to resume", stacklevel=2)
+    return _store.open_sweep(path)
+
