@@ -1,0 +1,224 @@
+"""Sweeps into a zarr store (:mod:`jaxgait.sweep`), on cheap toy models (``sweep_models``).
+
+The store is checked against an independent route (``find_cycle`` on the same points, built
+by hand); an interrupted sweep — Ctrl-C from a callback, or a subprocess killed with SIGKILL
+after leaving a chunk half written — resumed, against an uninterrupted one; a warm-started
+grid against cold point-by-point solves.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import xarray as xr
+import zarr
+
+import jaxgait
+from jaxgait import Status, sweep
+from jaxgait.gait import find_cycle
+
+from sweep_models import Affine, B, Bent, P, PinnedAffine
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+BASE = P(a=0.3, q=0.5, b0=1.0, b1=-2.0)
+
+
+def _direct(model, params, pinned=None):
+    return find_cycle(model, params, pinned, progress=False)
+
+
+def test_grid_store_equals_direct_find_cycle(tmp_path):
+    """A cold grid sweep (with a column of failures, q ≥ 1) equals find_cycle on the points
+    built by hand, value for value; the Dataset is labelled by the swept parameters."""
+    a, q = np.array([-0.5, 0.0, 0.3, 0.7]), np.array([0.2, 0.6, 1.5])
+    d = sweep.grid(a=a, q=q)
+    ds = sweep.run_sweep(Affine(), BASE, d, tmp_path / "s.zarr", chunk_size=5, warm_start=False)
+    assert ds.state.dims == ("a", "q", "state_name") and ds.status.dims == ("a", "q")
+    np.testing.assert_array_equal(ds.a, a)
+    np.testing.assert_array_equal(ds.q, q)
+    assert list(ds.state_name.values) == ["x0", "x1"]
+    assert ds.attrs["complete"] and ds.attrs["jaxgait_version"] == jaxgait.__version__
+    assert sweep.SweepDefinition.from_json(ds.attrs["definition"]) == d
+    A, Q = np.meshgrid(a, q, indexing="ij")
+    ref = _direct(Affine(), BASE._replace(a=A.ravel(), q=Q.ravel()))
+    np.testing.assert_array_equal(ds.state.values.reshape(-1, 2), np.asarray(ref.state))
+    np.testing.assert_array_equal(ds.eigenvalues.values.reshape(-1, 2),
+                                  np.asarray(ref.modes.eigenvalues))
+    for name, v in [("status", ref.status), ("iterations", ref.iterations), ("gait", ref.gait),
+                    ("max_magnitude", ref.modes.max_magnitude), ("norm", ref.stride["norm"]),
+                    ("mode_labels", ref.modes.labels)]:
+        np.testing.assert_array_equal(ds[name].values.reshape(np.shape(v)), np.asarray(v), name)
+    assert np.all(ds.status.sel(q=1.5) == Status.NO_EVENT)
+    assert "no event" in ds.attrs["status_words"]
+    assert np.all(ds.start == 0)
+    # reopening gives the same Dataset
+    xr.testing.assert_identical(sweep.open_sweep(tmp_path / "s.zarr"), ds)
+
+
+def test_pinned_coordinate_is_a_dimension_and_the_solved_parameter_a_variable(tmp_path):
+    x0, a = np.array([0.2, 0.5, 0.8]), np.array([-0.5, 0.0, 0.5, 0.9])
+    ds = sweep.run_sweep(PinnedAffine(), BASE, sweep.grid(x0=x0, a=a), tmp_path / "p.zarr")
+    assert ds.b0.dims == ("x0", "a")
+    np.testing.assert_allclose(ds.b0, (1 - a[None, :]) * x0[:, None], atol=1e-12)
+    np.testing.assert_allclose(ds.state.sel(state_name="x0"), np.repeat(x0[:, None], 4, 1),
+                               atol=0)
+    np.testing.assert_allclose(ds.state.sel(state_name="x1"), -4.0, atol=1e-12)
+    np.testing.assert_allclose(ds["sum"], ds.state.sum("state_name"), atol=1e-12)
+    assert "pair" not in ds  # only one float per point is recorded
+    # warm-started along x0 (the first axis): rows 1, 2 from neighbour / secant
+    np.testing.assert_array_equal(ds.start.values[:, 0], [0, 1, 2])
+
+
+@pytest.mark.parametrize("kind", ["latin_hypercube", "random_sample"])
+def test_samples_have_a_point_dimension_with_parameter_coordinates(tmp_path, kind):
+    d = getattr(sweep, kind)(8, a=(-0.5, 0.5), b0=(0.0, 2.0), seed=7)
+    ds = sweep.run_sweep(Affine(), BASE, d, tmp_path / "r.zarr")
+    assert ds.state.dims == ("point", "state_name") and ds.sizes["point"] == 8
+    pts = d.points()
+    np.testing.assert_array_equal(ds.a, pts[:, 0])
+    np.testing.assert_array_equal(ds.b0, pts[:, 1])
+    assert np.all((pts[:, 0] >= -0.5) & (pts[:, 0] < 0.5) & (pts[:, 1] < 2.0))
+    np.testing.assert_allclose(ds.state.sel(state_name="x0"), ds.b0 / (1 - ds.a), atol=1e-12)
+    if kind == "latin_hypercube":  # one point in each of the 8 bins of each range
+        for j, (lo, hi) in enumerate(d.bounds):
+            assert sorted(np.floor((pts[:, j] - lo) / (hi - lo) * 8).astype(int)) == list(range(8))
+    assert sweep.random_sample(8, a=(0, 1), seed=7) != sweep.random_sample(8, a=(0, 1), seed=8)
+
+
+def _bent_grid():
+    return sweep.grid(a=np.linspace(-0.4, 0.4, 7), b=np.linspace(0.5, 2.0, 6))
+
+
+def test_warm_grid_agrees_with_cold_solves_in_fewer_iterations(tmp_path):
+    d = _bent_grid()
+    ds = sweep.run_sweep(Bent(), B(0.0, 1.0), d, tmp_path / "w.zarr")
+    A, Bv = np.meshgrid(*d.axes, indexing="ij")
+    cold = _direct(Bent(), B(a=A.ravel(), b=Bv.ravel()))
+    assert np.all(ds.status == 0) and np.all(np.asarray(cold.status) == 0)
+    np.testing.assert_allclose(ds.state.values.reshape(-1, 2), np.asarray(cold.state),
+                               atol=1e-8, rtol=0)
+    warm_it, cold_it = int(ds.iterations.sum()), int(np.sum(cold.iterations))
+    assert warm_it < 0.8 * cold_it, (warm_it, cold_it)
+    np.testing.assert_array_equal(ds.start.values[0], 0)  # the first row: default guess
+    assert np.all(ds.start.values[2:] == 2)  # then secants from two converged rows
+
+
+def test_failed_neighbours_fall_back_to_the_default_guess(tmp_path):
+    """Rows along q: the q ≥ 1 row fails (fatal), so the row after it starts cold."""
+    d = sweep.grid(q=[0.2, 0.5, 1.5, 0.7, 0.8], a=[0.1, 0.4])
+    ds = sweep.run_sweep(Affine(), BASE, d, tmp_path / "f.zarr")
+    np.testing.assert_array_equal(ds.start.values[:, 0], [0, 1, 3, 0, 1])
+    np.testing.assert_array_equal(ds.status.values[:, 0], [0, 0, Status.NO_EVENT, 0, 0])
+    ok = ds.status.values[:, 0] == 0
+    x1 = ds.state.sel(state_name="x1").values[:, 0]
+    np.testing.assert_allclose(x1[ok], -2 / (1 - np.array(d.axes[0])[ok]), atol=1e-10)
+
+
+def test_ctrl_c_keeps_finished_chunks_and_resume_equals_uninterrupted(tmp_path):
+    d, prm = _bent_grid(), B(0.0, 1.0)
+    full = sweep.run_sweep(Bent(), prm, d, tmp_path / "full.zarr")
+
+    def stop(info):
+        if info["chunk"] == 0:
+            raise KeyboardInterrupt
+
+    with pytest.warns(UserWarning, match="sweep interrupted: 6 of 42 points"):
+        part = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", callback=stop)
+    assert not part.attrs["complete"] and part.attrs["points_done"] == 6
+    assert np.all(part.status.values[1:] == Status.INTERRUPTED)
+    assert np.all(np.isnan(part.state.values[1:]))
+    xr.testing.assert_identical(part.isel(a=0), full.isel(a=0).assign_attrs(part.attrs))
+    seen = []
+    resumed = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", callback=seen.append)
+    assert [s["chunk"] for s in seen] == list(range(1, 7))  # chunk 0 was not recomputed
+    xr.testing.assert_identical(resumed, full)
+
+
+KILLED = textwrap.dedent("""
+    import os, signal, sys
+    import numpy as np
+    import zarr
+    from jaxgait import sweep
+    from sweep_models import B, Bent
+
+    path = sys.argv[1]
+
+    def kill(info):
+        if info["chunk"] == 2:  # chunk 3 half written (its state, not its flag), then SIGKILL
+            zarr.open_group(path, mode="r+")["state"][18:24] = 1e300
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    d = sweep.grid(a=np.linspace(-0.4, 0.4, 7), b=np.linspace(0.5, 2.0, 6))
+    sweep.run_sweep(Bent(), B(0.0, 1.0), d, path, callback=kill)
+""")
+
+
+def test_a_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
+    path = str(tmp_path / "killed.zarr")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, HERE]), JAX_PLATFORMS="cpu")
+    r = subprocess.run([sys.executable, "-c", KILLED, path], env=env, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == -9, r.stderr[-2000:]
+    g = zarr.open_group(path, mode="r")
+    np.testing.assert_array_equal(g["done"][:], [True] * 3 + [False] * 4)
+    assert np.all(g["state"][18:24] == 1e300)  # the half-written chunk is in the store …
+    part = sweep.open_sweep(path)
+    assert part.attrs["points_done"] == 18 and np.all(np.isnan(part.state.values[3]))  # … unread
+    resumed = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path)
+    full = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "full.zarr")
+    xr.testing.assert_identical(resumed, full)
+
+
+def test_progress_bar_shows_points_and_rate(tmp_path, capsys):
+    sweep.run_sweep(Affine(), BASE, sweep.grid(a=[0.1, 0.2, 0.3], b0=[1.0, 2.0]),
+                    tmp_path / "b.zarr", progress=True)
+    err = capsys.readouterr().err
+    assert "0/6 [" in err and "point/s" in err  # points done of all, rate, time left
+
+
+def test_bad_requests_raise_value_errors_naming_the_problem(tmp_path):
+    g = sweep.grid(a=[0.1, 0.2])
+    with pytest.raises(ValueError, match="unknown parameter 'K_hip'.*known: a, q, b0, b1"):
+        sweep.run_sweep(Affine(), BASE, sweep.grid(K_hip=[0.1, 0.2]), tmp_path / "x.zarr")
+    with pytest.raises(ValueError, match="'b0' is solved for"):
+        sweep.run_sweep(PinnedAffine(), BASE, sweep.grid(b0=[0.1]), tmp_path / "x.zarr")
+    with pytest.raises(ValueError, match="grid axis 'a' must be a non-empty"):
+        sweep.grid(a=[], q=[0.1])
+    with pytest.raises(ValueError, match="grid axis 'q' has repeated"):
+        sweep.grid(q=[0.1, 0.1])
+    with pytest.raises(ValueError, match="at least one parameter"):
+        sweep.grid()
+    with pytest.raises(ValueError, match="range of 'a' must be finite with low < high"):
+        sweep.latin_hypercube(4, a=(1.0, 0.0))
+    with pytest.raises(ValueError, match="positive integer"):
+        sweep.random_sample(0, a=(0.0, 1.0))
+    with pytest.raises(ValueError, match="x0 must lie in"):
+        sweep.run_sweep(PinnedAffine(), BASE, sweep.grid(x0=[0.5, 1.5]), tmp_path / "x.zarr")
+    with pytest.raises(ValueError, match="parent directory"):
+        sweep.run_sweep(Affine(), BASE, g, tmp_path / "missing" / "x.zarr")
+    (tmp_path / "file").write_text("not a store")
+    with pytest.raises(ValueError, match="is a file"):
+        sweep.run_sweep(Affine(), BASE, g, tmp_path / "file")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "data.txt").write_text("x")
+    with pytest.raises(ValueError, match="not a jaxgait sweep store"):
+        sweep.run_sweep(Affine(), BASE, g, tmp_path / "other")
+    with pytest.raises(ValueError, match="warm_start needs a grid"):
+        sweep.run_sweep(Affine(), BASE, sweep.random_sample(3, a=(0, 0.5)), tmp_path / "y.zarr",
+                        warm_start=True)
+    assert not (tmp_path / "x.zarr").exists() and not (tmp_path / "y.zarr").exists()
+    sweep.run_sweep(Affine(), BASE, g, tmp_path / "s.zarr")
+    with pytest.raises(ValueError, match="holds a different sweep .*definition"):
+        sweep.run_sweep(Affine(), BASE, sweep.grid(a=[0.1, 0.3]), tmp_path / "s.zarr")
+    with pytest.raises(ValueError, match="holds a different sweep .*params"):
+        sweep.run_sweep(Affine(), BASE._replace(b1=3.0), g, tmp_path / "s.zarr")
+    ds = sweep.run_sweep(Affine(), BASE, sweep.grid(a=[0.1, 0.3]), tmp_path / "s.zarr",
+                         overwrite=True)
+    np.testing.assert_array_equal(ds.a, [0.1, 0.3])
+    with pytest.raises(ValueError, match="not a jaxgait sweep store"):
+        sweep.open_sweep(tmp_path / "other")
