@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import warnings
 
 import jax
@@ -13,8 +14,10 @@ import numpy as np
 from .._status import Status, codes_of_kind
 from ..gait import GaitModel, NewtonOptions, find_cycle
 from ..gait._api import DRIVERS, _positive_int, batch_size
+from ..gait._queue import _bucket
 from . import _store
 from ._define import SweepDefinition
+from ._sharded import device_lanes, solve_sharded
 
 #: statuses whose numbers are a converged cycle (kind ok or flag): warm starts come from these
 CONVERGED = codes_of_kind("ok") + codes_of_kind("flag")
@@ -89,23 +92,46 @@ class _Interrupted(Exception):
     pass
 
 
-def _solve(model, params, pv, guess, solved_guess, kw):
+def _solve(model, params, pv, guess, solved_guess, kw, size):
+    """``find_cycle`` on ``size`` problems at least (the rest: copies of the first, results
+    dropped), so that every call of a sweep runs the same compiled executables."""
+    n = guess.shape[0]
+    if kw["driver"] == "sharded":
+        size = device_lanes(max(size, n))
+    pad = np.concatenate([np.arange(n), np.zeros(max(0, size - n), int)])
+    if kw["driver"] == "sharded":
+        x0 = guess[pad].copy()
+        if pv is not None:  # the pinned entry of the guess is the point's pinned value
+            x0[:, model.pinned] = pv[pad]
+        s = solved_guess if model.solved is not None else np.zeros(n)
+        sol = solve_sharded(model, x0, s[pad], _take(params, pad), kw["newton"])
+        return jax.tree.map(lambda a: a[:n], sol)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="interrupted:")
-        sol = find_cycle(model, params, pv, guess=guess,
-                         solved_guess=solved_guess if model.solved is not None else None,
+        sol = find_cycle(model, _take(params, pad), None if pv is None else pv[pad],
+                         guess=guess[pad],
+                         solved_guess=solved_guess[pad] if model.solved is not None else None,
                          progress=False, **kw)
-    sol = jax.tree.map(np.asarray, sol)
+    sol = jax.tree.map(lambda a: np.asarray(a)[:n], sol)
     if np.any(sol.status == Status.INTERRUPTED):
         raise _Interrupted
     return sol
+
+
+def _lanes(driver, chunk, lanes, workers):
+    """The lanes of ``find_cycle``'s calls on a chunk (as its drivers choose them)."""
+    cap = 64 if lanes is None else lanes
+    if driver == "while":
+        return _bucket(chunk, cap)
+    w = max(1, min(workers if workers is not None else min(os.cpu_count() or 1, 8), chunk))
+    return _bucket(-(-chunk // w), cap)
 
 
 def _take(tree, idx):
     return jax.tree.map(lambda a: a[idx], tree)
 
 
-def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw):
+def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw, chunk):
     """Solve the points ``idx``: warm-started from the store's rows ``k − 1``, ``k − 2``
     (grid index along the first axis) where those converged."""
     p = _batch_params(model, params, d, pts[idx])
@@ -142,13 +168,16 @@ def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw):
             sguess = s0
         bad = ~np.all(np.isfinite(guess), axis=1) | ~np.isfinite(sguess)
         guess[bad], sguess[bad], start[bad] = g0[bad], s0[bad], 0
-    sol = _solve(model, p, pv, guess, sguess, kw)
+    sol = _solve(model, p, pv, guess, sguess, kw, chunk)
     iters = np.asarray(sol.iterations, np.int32).copy()
     if warm and retry:
         again = (start > 0) & ~np.isin(sol.status, CONVERGED)
         if np.any(again):
+            # one worker on the chunk's lane count: the executables already compiled
+            lanes = (chunk if kw["driver"] == "sharded" else
+                     _lanes(kw["driver"], chunk, kw.get("chunk_size"), kw.get("workers")))
             cold = _solve(model, _take(p, again), None if pv is None else pv[again], g0[again],
-                          s0[again], kw)
+                          s0[again], dict(kw, workers=1, chunk_size=lanes), lanes)
             leaves, tdef = jax.tree.flatten(sol)
             leaves = [np.array(a) for a in leaves]
             for a, b in zip(leaves, jax.tree.leaves(cold)):
@@ -190,7 +219,9 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       warm start did not converge is solved again from the default guess (its iterations
       count both).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``workers``: as
-      :func:`~jaxgait.gait.find_cycle`.
+      :func:`~jaxgait.gait.find_cycle`; or ``driver="sharded"``: each chunk's batch split over
+      every local device with :mod:`jax.sharding` (the ``"while"`` kernel, one
+      ``lax.while_loop`` per lane; the results equal those on one device).
     - ``progress``: a progress bar (points done, rate, time left; default: more than one
       chunk); ``callback(info)`` after each chunk is stored (``info``: ``chunk``,
       ``n_chunks``, ``points_done``, ``points``).
@@ -208,8 +239,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     if not isinstance(definition, SweepDefinition):
         raise ValueError("definition must be a SweepDefinition (jaxgait.sweep.grid, "
                          "latin_hypercube or random_sample)")
-    if driver not in DRIVERS:
-        raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
+    if driver not in DRIVERS + ("sharded",):
+        raise ValueError(f"driver must be one of {DRIVERS + ('sharded',)}, got {driver!r}")
     _check_names(model, definition)
     path = _store.check_path(path)
     chunk = _positive_int("chunk_size", chunk_size)
@@ -266,7 +297,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
             idx = np.arange(c * chunk, min(n, (c + 1) * chunk))
             try:
                 res, outs = _solve_chunk(model, g, definition, pts, idx, params, pinned,
-                                         warm_start, retry_cold, row, kw)
+                                         warm_start, retry_cold, row, kw, chunk)
             except _Interrupted:
                 interrupted = True
                 break

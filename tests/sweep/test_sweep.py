@@ -222,3 +222,37 @@ def test_bad_requests_raise_value_errors_naming_the_problem(tmp_path):
     np.testing.assert_array_equal(ds.a, [0.1, 0.3])
     with pytest.raises(ValueError, match="not a jaxgait sweep store"):
         sweep.open_sweep(tmp_path / "other")
+
+
+SHARDED = textwrap.dedent("""
+    import sys
+    import jax
+    import numpy as np
+    from jaxgait import sweep
+    from jaxgait.sweep import _sharded
+    from sweep_models import B, Bent
+
+    assert jax.local_device_count() == 4, jax.devices()
+    d = sweep.grid(a=np.linspace(-0.4, 0.4, 7), b=np.linspace(0.5, 2.0, 6))
+    sweep.run_sweep(Bent(), B(0.0, 1.0), d, sys.argv[1], driver="sharded")
+    (fn, spec), = _sharded._EXEC.values()
+    print("mesh devices", spec.mesh.size)
+""")
+
+
+def test_sharded_over_four_host_devices_equals_one_device(tmp_path):
+    """The chunk's batch split over 4 forced host devices (a subprocess: the device count is
+    fixed when JAX starts) gives the same store as this process's single device."""
+    path = str(tmp_path / "four.zarr")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, HERE]), JAX_PLATFORMS="cpu",
+               XLA_FLAGS="--xla_force_host_platform_device_count=4")
+    r = subprocess.run([sys.executable, "-c", SHARDED, path], env=env, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "mesh devices 4" in r.stdout
+    one = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "one.zarr",
+                          driver="sharded")
+    xr.testing.assert_identical(sweep.open_sweep(path), one)
+    queue = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "queue.zarr")
+    np.testing.assert_allclose(one.state, queue.state, atol=1e-12, rtol=0)
+    np.testing.assert_array_equal(one.iterations, queue.iterations)
