@@ -4,6 +4,8 @@
                   [--exact] [--json] [--plot FILE]
     jaxgait locus [--model running|walking] --param NAME --from A --to B [--set ...]
                   [--theta-ct 0.45] [--steps N] [--out DIR] [--json]
+    jaxgait sweep [--model running|walking] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
+                  --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
     jaxgait --version
 
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family), 1 no cycle (the
@@ -76,7 +78,7 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     ap = _Parser(prog="jaxgait", description=text, allow_abbrev=False,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus}",
+    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus,sweep}",
                             parser_class=_Parser)
     fmt = argparse.RawDescriptionHelpFormatter
     c = sub.add_parser("cycle", help="find the steady cycle of a biped and its stability",
@@ -111,6 +113,40 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     lo.add_argument("--out", default="locus_out",
                     help="output directory (created if missing; its parent must exist)")
     lo.add_argument("--json", action="store_true", help="print a JSON summary")
+    sw = sub.add_parser("sweep", help="steady cycles over a grid or sample of parameters, "
+                        "into a resumable zarr store",
+                        description="Solve the steady cycles of a biped over a grid, a Latin "
+                        "hypercube or a random sample of its parameters (and θ_CT or the "
+                        "walker's step angle alpha0) into a zarr store, chunk by chunk.  "
+                        "Interrupted (Ctrl-C, kill), the same command resumes where it "
+                        "stopped.  Read the store with jaxgait.sweep.open_sweep(STORE) "
+                        "(an xarray Dataset).", formatter_class=fmt, allow_abbrev=False)
+    sw.add_argument("--model", choices=("running", "walking"), default="running",
+                    help="which biped (default: running; walking: the exact walker)")
+    sw.add_argument("--grid", action="append", metavar="NAME=LOW:HIGH:N",
+                    help="a grid axis (repeatable; or NAME=V1,V2,...); the first axis is the "
+                         "one a warm-started grid steps along")
+    sw.add_argument("--lhs", type=int, metavar="N", help="N points of a Latin hypercube")
+    sw.add_argument("--random", type=int, metavar="N", help="N uniform random points")
+    sw.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
+                    help="a sampled parameter's range (with --lhs / --random; repeatable)")
+    sw.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    sw.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="change a parameter that is not swept (repeatable)")
+    sw.add_argument("--theta-ct", type=float, default=None,
+                    help="running: θ_CT where it is not swept (default 0.45)")
+    sw.add_argument("--chunk-size", type=int, default=64,
+                    help="points per chunk: one solve call, one unit of resumption")
+    sw.add_argument("--cold", action="store_true",
+                    help="solve every grid point from the default guess (no warm start)")
+    sw.add_argument("--driver", choices=("queue", "while", "sharded"), default="queue",
+                    help="queue (default), while, or sharded (the batch over all local "
+                         "devices)")
+    sw.add_argument("--out", required=True, metavar="STORE",
+                    help="the zarr store (a directory; its parent must exist)")
+    sw.add_argument("--overwrite", action="store_true",
+                    help="replace a store of another sweep at --out")
+    sw.add_argument("--json", action="store_true", help="print a JSON summary")
     return ap
 
 
@@ -152,6 +188,8 @@ def main(argv=None) -> int:
         try:
             if args.command == "cycle":
                 from ._cycle import run
+            elif args.command == "sweep":
+                from ._sweep import run
             else:
                 from ._locus import run
             return run(args)

@@ -256,3 +256,24 @@ def test_sharded_over_four_host_devices_equals_one_device(tmp_path):
     queue = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "queue.zarr")
     np.testing.assert_allclose(one.state, queue.state, atol=1e-12, rtol=0)
     np.testing.assert_array_equal(one.iterations, queue.iterations)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--grid", "K_hip=0.1:0.3:2", "--grid", "foo=1:2:2"], "unknown parameter 'foo'"),
+    (["--lhs", "4"], "--lhs needs --range"),
+    (["--grid", "K_hip=0.1:0.3:0"], "N must be >= 1"),
+    (["--grid", "K_hip=0.1:0.3:2", "--lhs", "3"], "exactly one of"),
+    (["--grid", "theta_ct=0.3:0.5:2", "--theta-ct", "0.4"], "--theta-ct has no effect"),
+    (["--grid", "K_hip=0.1:0.3:2", "--set", "K_hip=0.2"], "--set K_hip has no effect"),
+    (["--model", "walking", "--grid", "gamma=0.1:0.2:2"], "'gamma' is solved for"),
+    (["--random", "3", "--range", "K_hip=0.3:0.1"], "low < high"),
+])
+def test_cli_refuses_bad_sweeps_in_one_line(tmp_path, capsys, argv, message):
+    from jaxgait.cli import main
+
+    assert main(["sweep", *argv, "--out", str(tmp_path / "c.zarr")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and err[0].startswith("jaxgait sweep: error:")
+    assert main(["sweep", "--grid", "K_hip=0.1:0.3:2", "--out",
+                 str(tmp_path / "no" / "c.zarr")]) == 2
+    assert "parent directory" in capsys.readouterr().err

@@ -1,0 +1,147 @@
+"""``jaxgait sweep``: a grid, Latin hypercube or random sample of either biped's steady cycles
+into a resumable zarr store (:mod:`jaxgait.sweep`), and a summary of what it holds."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import warnings
+
+import numpy as np
+
+from ._common import UsageError, check_params, jsonable, parse_sets, working
+
+
+def _parse_grid(item):
+    if "=" not in item:
+        raise UsageError(f"--grid expects NAME=LOW:HIGH:N or NAME=V1,V2,..., got {item!r}")
+    name, spec = (s.strip() for s in item.split("=", 1))
+    try:
+        if ":" in spec:
+            lo, hi, n = spec.split(":")
+            n = int(n)
+            if n < 1:
+                raise UsageError(f"--grid {name}: N must be >= 1, got {n}")
+            return name, np.linspace(float(lo), float(hi), n)
+        return name, np.array([float(v) for v in spec.split(",")])
+    except ValueError:
+        raise UsageError(f"--grid {item}: expected NAME=LOW:HIGH:N or NAME=V1,V2,... with "
+                         "numbers") from None
+
+
+def _parse_range(item):
+    if "=" not in item or ":" not in item:
+        raise UsageError(f"--range expects NAME=LOW:HIGH, got {item!r}")
+    name, spec = (s.strip() for s in item.split("=", 1))
+    try:
+        lo, hi = (float(v) for v in spec.split(":"))
+    except ValueError:
+        raise UsageError(f"--range {item}: expected NAME=LOW:HIGH with numbers") from None
+    return name, (lo, hi)
+
+
+def _model_and_params(args, sets):
+    if args.model == "running":
+        from jaxgait.running import running_model
+
+        params = check_params("running", sets)
+        theta = 0.45 if args.theta_ct is None else args.theta_ct
+        if not (0.0 < theta < math.pi / 2):
+            raise UsageError(f"--theta-ct must lie in (0, π/2), got {theta:g}")
+        return running_model(params), params, theta
+    if args.theta_ct is not None:
+        raise UsageError("--theta-ct is the running biped's take-off angle; the walker's step "
+                         "angle is alpha0 (--set alpha0=... or --grid alpha0=...)")
+    from jaxgait.walking import ExactWalker, ExactWalkerParams
+
+    walker, alpha0 = check_params("walking", sets)
+    return ExactWalker(), ExactWalkerParams(walker=walker, gamma=0.0), alpha0
+
+
+def check(args):
+    """Every refusal that needs no computing (exit 2); **returns** the sweep's arguments."""
+    from jaxgait import sweep
+
+    kinds = [k for k, v in (("--grid", args.grid), ("--lhs", args.lhs),
+                            ("--random", args.random)) if v]
+    if len(kinds) != 1:
+        raise UsageError("give exactly one of --grid NAME=LOW:HIGH:N (repeatable), --lhs N or "
+                         "--random N (with --range NAME=LOW:HIGH)")
+    if args.chunk_size < 1:
+        raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    sets = parse_sets(args.set, args.model)
+    try:
+        if args.grid:
+            if args.range:
+                raise UsageError("--range goes with --lhs or --random; --grid gives its own "
+                                 "values")
+            axes = dict(_parse_grid(g) for g in args.grid)
+            definition = sweep.grid(axes)
+        else:
+            if not args.range:
+                raise UsageError(f"{kinds[0]} needs --range NAME=LOW:HIGH (repeatable)")
+            n = args.lhs or args.random
+            fn = sweep.latin_hypercube if args.lhs else sweep.random_sample
+            definition = fn(n, dict(_parse_range(r) for r in args.range), seed=args.seed)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    for name in definition.names:
+        if name in sets:
+            raise UsageError(f"--set {name} has no effect: the sweep varies {name}")
+    model, params, pinned = _model_and_params(args, sets)
+    from jaxgait.sweep._run import _check_names
+    from jaxgait.sweep._store import check_path
+
+    try:
+        _check_names(model, definition)
+        check_path(args.out)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    if model.pinned_name in definition.names:
+        if args.model == "running" and args.theta_ct is not None:
+            raise UsageError("--theta-ct has no effect: the sweep varies theta_ct")
+        pinned = None
+    return definition, model, params, pinned
+
+
+def run(args) -> int:
+    from jaxgait import status_kind, status_word, sweep
+
+    definition, model, params, pinned = check(args)
+    working(args, f"sweeping {definition.size} points into {args.out}")
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="sweep interrupted")
+            ds = sweep.run_sweep(model, params, definition, args.out, pinned_value=pinned,
+                                 chunk_size=args.chunk_size, warm_start=False if args.cold
+                                 else None, driver=args.driver, overwrite=args.overwrite,
+                                 progress=not args.json and sys.stderr.isatty())
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    st = ds.status.values.ravel()
+    counts = {status_word(int(c)): int(np.sum(st == c)) for c in np.unique(st)}
+    converged = np.isin(st, [c for c in np.unique(st) if status_kind(int(c)) in ("ok",)])
+    stable = int(np.sum(converged & (ds.max_magnitude.values.ravel() < 1.0)))
+    summary = {"store": args.out, "points": int(st.size), "points_done": ds.attrs["points_done"],
+               "complete": ds.attrs["complete"], "converged": int(converged.sum()),
+               "stable": stable, "statuses": counts,
+               "newton_trials_per_point": float(ds.iterations.values.ravel()
+                                                [st != 13].mean()) if np.any(st != 13)
+               else None,
+               "dimensions": {k: int(v) for k, v in ds.sizes.items()
+                              if k not in ("state_name", "mode")}}
+    if args.interrupts is not None and args.interrupts.requested:
+        args.interrupts.acknowledge()
+        args.interrupts.kept = (f"{summary['points_done']} of {summary['points']} points are "
+                                f"in {args.out}; run the same command again to resume")
+        raise KeyboardInterrupt
+    if args.json:
+        print(json.dumps(jsonable(summary)))
+    else:
+        dims = " × ".join(f"{k} {v}" for k, v in summary["dimensions"].items())
+        print(f"sweep of {summary['points']} points ({dims}) in {args.out}")
+        print(f"converged: {summary['converged']} (stable: {stable}); statuses: "
+              + ", ".join(f"{k} {v}" for k, v in counts.items()))
+        print(f"Newton trials per point: {summary['newton_trials_per_point']:.2f}")
+        print(f"open it with: jaxgait.sweep.open_sweep({args.out!r})")
+    return 0
