@@ -8,8 +8,9 @@
                   --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
     jaxgait --version
 
-Statuses are printed in words.  Exit codes: 0 a converged cycle (or family), 1 no cycle (the
-solve failed: the status, why, and what to try are printed), 2 a usage error (one line on
+Statuses are printed in words.  Exit codes: 0 a converged cycle (or family; for sweep: the
+store is complete, its failed points are data), 1 no cycle (the solve failed: the status,
+why, and what to try are printed), 2 a usage error (one line on
 stderr: a bad option, an unknown ``--set`` name or a value outside its allowed range, an
 option that has no effect for the chosen model, an output path that cannot be written),
 130 interrupted (Ctrl-C, at any moment: what was computed is kept and one line says so).
