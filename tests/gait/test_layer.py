@@ -5,7 +5,7 @@ at ``a = −1``.  No integration, so everything compiles in a second.
 """
 from __future__ import annotations
 
-from typing import ClassVar, NamedTuple
+from typing import ClassVar
 
 import jax.numpy as jnp
 import numpy as np
@@ -14,56 +14,7 @@ import pytest
 import jaxgait
 from jaxgait import Status
 from jaxgait.gait import GaitFamily, GaitModel, find_cycle, trace_family
-
-
-class P(NamedTuple):
-    a: float
-    q: float
-    b0: float
-    b1: float
-
-
-class Affine(GaitModel):
-    """x⁺ = diag(a, q)·x + (b0, b1); fatal (NO_EVENT) where q ≥ 1 (no cycle to find)."""
-
-    state_names: ClassVar[tuple] = ("x0", "x1")
-    param_names: ClassVar[tuple] = ("a", "q", "b0", "b1")
-    mode_names: ClassVar[tuple] = ("first", "second")
-
-    def stride(self, x, p):
-        xn = jnp.stack([p.a * x[0] + p.b0, p.q * x[1] + p.b1])
-        st = jnp.where(p.q >= 1.0, Status.NO_EVENT, Status.OK).astype(jnp.int32)
-        return xn, {"norm": jnp.linalg.norm(xn)}, st
-
-    def default_guess(self, p, pinned_value=None):
-        return jnp.zeros(2), jnp.zeros(())
-
-    def label_modes(self, z, v, t):
-        return jnp.argmax(jnp.abs(v), axis=0).astype(jnp.int32)  # which coordinate it moves
-
-    def family_outputs(self, outputs, params):
-        return {"norm": outputs["norm"]}
-
-
-class PinnedAffine(GaitModel):
-    """x⁺ = diag(a, q)·x + (b0, b1) with x0 pinned and b1 solved: the cycle through a given
-    x0 needs b0 = (1 − a)·x0 … so solve instead for (x1, b0)."""
-
-    state_names: ClassVar[tuple] = ("x0", "x1")
-    pinned: ClassVar[int] = 0
-    pinned_name: ClassVar[str] = "x0"
-    default_pinned: ClassVar[float] = 0.5
-    solved: ClassVar[str] = "b0"
-    param_names: ClassVar[tuple] = ("a", "q", "b1")
-
-    def stride(self, x, p):
-        return jnp.stack([p.a * x[0] + p.b0, p.q * x[1] + p.b1]), {}, jnp.int32(0)
-
-    def default_guess(self, p, pinned_value=0.5):
-        return jnp.stack([jnp.asarray(pinned_value, float), 0.0]), jnp.zeros(())
-
-    def set_param(self, params, name, value):
-        return params._replace(**{name: value})
+from toy_models import Affine, P, PinnedAffine
 
 
 BASE = P(a=0.3, q=0.5, b0=1.0, b1=-2.0)

@@ -1,4 +1,4 @@
-"""Sweeps into a zarr store (:mod:`jaxgait.sweep`), on cheap toy models (``sweep_models``).
+"""Sweeps into a zarr store (:mod:`jaxgait.sweep`), on cheap toy models (``toy_models``).
 
 The store is checked against an independent route (``find_cycle`` on the same points, built
 by hand); an interrupted sweep — Ctrl-C from a callback, or a subprocess killed with SIGKILL
@@ -21,10 +21,11 @@ import jaxgait
 from jaxgait import Status, sweep
 from jaxgait.gait import find_cycle
 
-from sweep_models import Affine, B, Bent, P, PinnedAffine
+from toy_models import Affine, B, Bent, P, PinnedAffine
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
+TESTS = os.path.dirname(HERE)  # toy_models.py
 BASE = P(a=0.3, q=0.5, b0=1.0, b1=-2.0)
 
 
@@ -144,7 +145,7 @@ KILLED = textwrap.dedent("""
     import numpy as np
     import zarr
     from jaxgait import sweep
-    from sweep_models import B, Bent
+    from toy_models import B, Bent
 
     path = sys.argv[1]
 
@@ -160,7 +161,7 @@ KILLED = textwrap.dedent("""
 
 def test_a_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     path = str(tmp_path / "killed.zarr")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, HERE]), JAX_PLATFORMS="cpu")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, TESTS]), JAX_PLATFORMS="cpu")
     r = subprocess.run([sys.executable, "-c", KILLED, path], env=env, capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == -9, r.stderr[-2000:]
@@ -230,7 +231,7 @@ SHARDED = textwrap.dedent("""
     import numpy as np
     from jaxgait import sweep
     from jaxgait.sweep import _sharded
-    from sweep_models import B, Bent
+    from toy_models import B, Bent
 
     assert jax.local_device_count() == 4, jax.devices()
     d = sweep.grid(a=np.linspace(-0.4, 0.4, 7), b=np.linspace(0.5, 2.0, 6))
@@ -244,7 +245,7 @@ def test_sharded_over_four_host_devices_equals_one_device(tmp_path):
     """The chunk's batch split over 4 forced host devices (a subprocess: the device count is
     fixed when JAX starts) gives the same store as this process's single device."""
     path = str(tmp_path / "four.zarr")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, HERE]), JAX_PLATFORMS="cpu",
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, TESTS]), JAX_PLATFORMS="cpu",
                XLA_FLAGS="--xla_force_host_platform_device_count=4")
     r = subprocess.run([sys.executable, "-c", SHARDED, path], env=env, capture_output=True,
                        text=True, timeout=120)

@@ -1,8 +1,9 @@
-"""Cheap gait models for the sweep tests (no integration: each compiles in about a second).
+"""Cheap gait models shared by the gait-layer and sweep tests (no integration: each compiles
+in about a second).
 
-``Affine`` and ``PinnedAffine`` are the toy maps of ``tests/gait/test_layer.py`` (copied, so
-that a subprocess can import them without that test module); ``Bent`` is a nonlinear
-contraction — unique fixed point, a few Newton trials from the origin — for warm starts.
+``Affine`` and ``PinnedAffine`` are affine maps with closed-form cycles (tests/gait/test_layer.py,
+tests/sweep); ``Bent`` is a nonlinear contraction — unique fixed point, a few Newton trials from
+the origin — for warm starts.  A plain module on ``tests/``, so a subprocess can import it.
 """
 from __future__ import annotations
 
