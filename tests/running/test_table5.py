@@ -184,9 +184,10 @@ def _cases():
 @pytest.mark.parametrize("cycle,row,col,entry", list(_cases()))
 def test_table5_entry(effects, cycle, row, col, entry):
     if row == "mu":
-        pytest.skip("μ row: not checked yet — the finite-friction cycles now converge (μ = 0.25 … "
-                    "1000), but for μ ≥ cot θ_CT the cycle is the zero-slip one (no μ "
-                    "dependence) and which μ the table differentiates at is not stated")
+        pytest.skip("μ row: no reference point — the paper does not state the μ at which Table 5 "
+                    "differentiates, and for μ ≥ cot θ_CT the cycle is the zero-slip one (every "
+                    "μ-derivative 0); the finite-friction cycles themselves are tested in "
+                    "test_friction.py")
     if entry == "±":
         pytest.skip("± is not a definite sign")
     if cycle == "A":
