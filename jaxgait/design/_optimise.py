@@ -262,7 +262,6 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     u, loss, grad = u[clone], loss[clone], grad[clone]
     guess, solved_guess = np.asarray(aux["state"])[clone], np.asarray(aux["solved"])[clone]
     aux = {k: np.asarray(v)[clone] for k, v in aux.items()}
-    alive = np.ones(n_starts, bool)
     if not np.all(np.isfinite(grad)):
         raise ValueError("the loss has a non-finite gradient at a converged cycle; if it "
                          "uses ∇S or eigenvalues, use order=2")
@@ -275,7 +274,7 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
 
     def record(acc, trial_status):
         rec["theta"].append(np.asarray(space.values(jnp.asarray(u))))
-        rec["objective"].append(np.where(alive, np.asarray(aux_u["f"]), np.nan))
+        rec["objective"].append(np.asarray(aux_u["f"]))
         rec["constraints"].append(np.asarray(aux_u["c"]).reshape(n_starts, len(constraints)))
         rec["max_abs_z"].append(np.asarray(aux_u["max_abs_z"]))
         rec["loss"].append(loss)
@@ -284,7 +283,7 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
         rec["trial_status"].append(trial_status)
 
     aux_u = {k: np.asarray(v) for k, v in aux.items()}
-    record(alive.copy(), np.asarray(aux_u["status"]).astype(np.int32))
+    record(np.ones(n_starts, bool), np.asarray(aux_u["status"]).astype(np.int32))
     meta = dict(seed=int(seed), steps=int(steps), starts=int(n_starts), rho=float(rho),
                 multiplier_every=int(multiplier_every), order=int(order),
                 optimizer=repr(opt) if optimizer is not None else "optax.adam(0.05)",
@@ -303,7 +302,7 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     bar = progress_bar(range(steps), desc="design steps", unit="step", disable=not show)
     try:
         for k in bar:
-            moving = alive & (scale >= min_step_scale)
+            moving = scale >= min_step_scale
             if not moving.any():
                 break
             trial = u + (scale * moving)[:, None] * delta
@@ -335,7 +334,6 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
                 c = aux_u["c"]
                 lam = np.where(np.array(kinds) == "eq", lam + rho * c,
                                np.maximum(0.0, lam + rho * c))
-                lam = np.where(alive[:, None], lam, 0.0)
                 # the loss and its gradient change with the multipliers: re-evaluate at the
                 # accepted designs (same cycles) and propose the next steps from there
                 (loss, aux2), grad = value_grad(jnp.asarray(u), guess, solved_guess, lam)
@@ -349,8 +347,8 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
                 if history:
                     result().save(history)
             record(acc, why)
-            if show and alive.any():
-                bar.set_postfix(best=f"{np.nanmin(np.where(alive, aux_u['f'], np.nan)):.4g}",
+            if show:
+                bar.set_postfix(best=f"{np.nanmin(aux_u['f']):.4g}",
                                 accepted=f"{acc.sum()}/{moving.sum()}")
     except KeyboardInterrupt:
         pass
