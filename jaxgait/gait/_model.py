@@ -59,6 +59,10 @@ class GaitModel(eqx.Module):
     solved: ClassVar[str | None] = None
     #: names of the continuable model parameters
     param_names: ClassVar[tuple] = ()
+    #: names of the parameters that can be varied from one stride to the next as *controls*
+    #: (McGeer 1989 eq 22: ``l_theta`` and ``T_T`` for the runner; McGeer 1988 eq 30: ``T_C``
+    #: and ``T_H`` for the walker); each must be in :attr:`param_names`.  ``()``: none.
+    control_names: ClassVar[tuple] = ()
     #: names of the mode labels returned by :meth:`label_modes` (label ``i`` → name ``i``)
     mode_names: ClassVar[tuple] = ()
     #: labels whose eigenvalue does not count for stability (the neutral speed mode)
@@ -182,6 +186,10 @@ class GaitModel(eqx.Module):
         return WholeStride(stage=jnp.asarray(1, jnp.int32)), out
 
     def __check_init__(self):
+        unknown = [n for n in self.control_names if n not in self.param_names]
+        if unknown:
+            raise ValueError(f"{type(self).__name__}: control_names {unknown} are not among "
+                             f"param_names {self.param_names}")
         if self.pinned is not None and not (0 <= self.pinned < self.state_size):
             raise ValueError(f"pinned must index the state ({self.state_size} entries), got "
                              f"{self.pinned}")

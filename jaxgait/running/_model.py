@@ -53,6 +53,8 @@ class RunningModel(GaitModel):
     default_pinned: ClassVar[float] = 0.45
     solved: ClassVar[str] = "gamma"
     param_names: ClassVar[tuple] = tuple(n for n in PARAM_NAMES if n != "gamma")
+    #: stance thrust and stance/torso torque, varied stride by stride (1989 §9, eq 22)
+    control_names: ClassVar[tuple] = ("l_theta", "T_T")
     mode_names: ClassVar[tuple] = MODE_NAMES
     neutral_modes: ClassVar[tuple] = (0,)
     phases: ClassVar[tuple] = ("flight", "stance")

@@ -96,6 +96,8 @@ class ExactWalker(GaitModel):
     default_pinned: ClassVar[float] = 0.3
     solved: ClassVar[str] = "gamma"
     param_names: ClassVar[tuple] = tuple(n for n in PARAMETER_NAMES if n not in _UNUSED)
+    #: constant stance and hip torques, set step by step (1988 §11, eq 30)
+    control_names: ClassVar[tuple] = ("T_C", "T_H")
     mode_names: ClassVar[tuple] = MODE_NAMES
     neutral_modes: ClassVar[tuple] = ()
 
