@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import functools
 from typing import Any, Callable
 
@@ -183,6 +184,42 @@ def validate(f, u0, p0, args, *, ds, max_steps, p_min, p_max, direction, ds_min,
         )
     settings = Settings(ds, ds_min, ds_max, max_steps, lo, hi, newton_tol, locate_tol)
     return u0, p0, settings, direction
+
+
+class _RangeBar:
+    """A tqdm bar for one trace.  With a finite window bound ahead of the start (in the
+    initial direction) it counts the share of the parameter range from ``p0`` to that bound
+    reached so far (in %, the furthest point: a branch that folds back does not lose
+    ground); otherwise it counts accepted steps out of ``max_steps``."""
+
+    def __init__(self, settings: Settings, p0: float, direction: int):
+        from tqdm.auto import tqdm
+
+        bound = settings.p_max if direction > 0 else settings.p_min
+        self.p0, self.span = p0, abs(bound - p0)
+        self.by_range = math.isfinite(bound) and self.span > 0
+        self.reached = 0.0
+        if self.by_range:
+            self.bar = tqdm(total=100.0, desc=f"continuation to p = {bound:.6g}", unit="%",
+                            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} % [{elapsed}<"
+                                       "{remaining}{postfix}]")
+        else:
+            self.bar = tqdm(total=settings.max_steps, desc="continuation", unit="step")
+        self.direction = direction
+
+    def update(self, p: float, ds: float, points: int):
+        if self.by_range:
+            share = min(100.0, 100.0 * max(0.0, self.direction * (p - self.p0)) / self.span)
+            if share > self.reached:
+                self.bar.update(share - self.reached)
+                self.reached = share
+            self.bar.set_postfix(p=f"{p:.6g}", ds=f"{ds:.3g}", points=points)
+        else:
+            self.bar.update(1)
+            self.bar.set_postfix(p=f"{p:.6g}", ds=f"{ds:.3g}")
+
+    def close(self):
+        self.bar.close()
 
 
 @dataclasses.dataclass
@@ -535,19 +572,14 @@ def trace(
     tracer = Tracer(first, settings, problem.tests, point_fn, status_fn, regime_fn)
     if not tracer._ok(first):
         raise ValueError("status_fn rejects the corrected start point (u0, p0)")
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=settings.max_steps, desc="continuation", unit="step")
+    bar = _RangeBar(settings, float(first["x"][-1]), direction) if progress else None
     try:
         while not tracer.done:
             accepted = tracer.consume(point_fn(*tracer.proposal()))
             if accepted:
                 if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(p=f"{float(tracer.points[-1].out['x'][-1]):.6g}",
-                                    ds=f"{tracer.ds:.3g}")
+                    bar.update(float(tracer.points[-1].out["x"][-1]), tracer.ds,
+                               len(tracer.points))
                 if callback is not None:
                     callback(tracer.branch())
     except KeyboardInterrupt:

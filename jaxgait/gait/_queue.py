@@ -297,7 +297,10 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                 return False
             finished[ready] = True
             c_in = _take(carry, ready)
+        if not finisher.parts:  # its first call compiles: say so rather than sit still
+            bar.set_postfix_str("compiling the finishing stage (eigenvalues, outputs) …")
         finisher.run(ready, c_in)
+        bar.set_postfix_str(f"finished {int(finished.sum())}/{n}")
         return True
 
     try:
@@ -313,6 +316,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
             if now > shown:
                 bar.update(now - shown)
                 shown = now
+        bar.set_description(f"{desc} (finishing)")
         while finish_some(1):
             pass
     except KeyboardInterrupt:

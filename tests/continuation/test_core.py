@@ -116,6 +116,26 @@ def test_interrupt_and_callback():
     assert seen == [2, 3, 4]
 
 
+def test_progress_bar_counts_the_parameter_range(capsys):
+    """With a finite bound ahead, the bar counts the share of the range p0 → bound reached
+    (issue 13 item 11: it used to count steps out of max_steps and end at "30/200 15 %").
+    The parabola u² = p traced from p = 1 to p_max = 2 ends at the bound: 100 %; traced
+    downward from p = 1 to p_min = 0.5 with room for only 3 steps of ds = 0.01 it reaches
+    ~3 % of that range (not 3 % of max_steps, which is the same number by accident only
+    when max_steps = 100 — so max_steps is 3 here)."""
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.1, max_steps=100, p_min=-1.0,
+                   p_max=2.0, progress=True)
+    assert b.stop_reason == "p_max"
+    err = capsys.readouterr().err
+    assert "continuation to p = 2" in err and "100/100 %" in err, err[-300:]
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.01, ds_max=0.01, max_steps=3,
+                   p_min=0.5, p_max=2.0, direction=-1, progress=True)
+    assert b.stop_reason == "max_steps"
+    reached = 100 * (1.0 - float(b.p.min())) / 0.5
+    err = capsys.readouterr().err
+    assert f"{reached:.0f}/100 %" in err and "/3 " not in err, (reached, err[-300:])
+
+
 def test_user_test_function():
     b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.1, max_steps=100, p_min=0.0,
                    p_max=2.0, direction=-1,

@@ -39,6 +39,19 @@ def test_cycles_and_multipliers_of_an_affine_map(driver):
     assert np.all(np.asarray(sol.gait) == 0)
 
 
+def test_queue_progress_shows_the_finishing_stage(capsys):
+    """Issue 13 item 11: the bar counts cycles solved, then says it is finishing (the
+    eigenvalues and outputs of each solved lane, compiled at its first call) and counts the
+    cycles finished, so a bar at 100 % "solved" does not sit silently."""
+    n = 6
+    sets = P(a=np.full(n, 0.5), q=np.linspace(0.1, 0.6, n), b0=np.ones(n), b1=np.ones(n))
+    sol = find_cycle(Affine(), sets, driver="queue", chunk_size=2, workers=1, progress=True)
+    assert np.all(np.asarray(sol.status) == Status.OK)
+    err = capsys.readouterr().err
+    assert "compiling the finishing stage" in err
+    assert "(finishing)" in err and f"finished {n}/{n}" in err, err[-400:]
+
+
 def test_pinned_coordinate_and_solved_parameter():
     """With x0 pinned at 0.5 and b0 solved: b0 = (1 − a)·0.5, x1 = b1/(1 − q)."""
     sol = find_cycle(PinnedAffine(), P(a=0.3, q=0.5, b0=0.0, b1=-2.0), 0.5)
