@@ -274,6 +274,31 @@ def _interrupt_lines(err):
     return lines[0]
 
 
+def test_sigint_while_the_library_loads_exits_130():
+    """Ctrl-C 0.6 s after the console script starts — inside the import of JAX (1–3 s here;
+    it used to end in a raw traceback from JAX's import machinery): exit 130, one line, no
+    traceback.  The installed ``jaxgait`` script is used when it sits beside this Python
+    (CI's fresh install), else its entry module (the same ``main``)."""
+    import shutil
+    import signal
+    import time
+
+    script = shutil.which("jaxgait", path=os.path.dirname(sys.executable))
+    code = None if script else "import sys, _jaxgait_cli; sys.exit(_jaxgait_cli.main())"
+    if script:
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        p = subprocess.Popen([script, "cycle"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, cwd=root, env=dict(os.environ, MPLBACKEND="Agg"))
+    else:
+        p = _cli_process(["cycle"], code=code)
+    time.sleep(0.6)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err[-2000:]
+    line = _interrupt_lines(err)
+    assert line.startswith("jaxgait") and "nothing" in line, line
+
+
 def test_sigint_during_compilation_exits_130(tmp_path):
     """Ctrl-C one second after the command said "compiling …" (the starting cycle's
     compilation): exit 130, one line saying so, no traceback, nothing written."""
