@@ -1,8 +1,8 @@
 """Finite friction (McGeer 1989 §11, appendices D–E): stick/slip stance, 6-state stride map.
 
 One batched cycle solve (μ = 0.3, 0.6, ∞ and the range 0.25 … 1000 in the Coulomb contact
-model), one jitted stride and one jitted stride+Jacobian are compiled once per module and
-shared by the tests.
+model, plus one lane whose Jacobian is checked) and one jitted stride are compiled once per
+module and shared by the tests.
 """
 import jax
 import jax.numpy as jnp
@@ -11,8 +11,7 @@ import pytest
 
 from jaxgait import Status
 from jaxgait.running import (FRICTION_OPTIONS, Coulomb, RunningParams, StrideOptions, ZeroSlip,
-                             find_cycle, slip_sequence_string, solve_cycle, stride,
-                             stride_and_jacobian)
+                             find_cycle, slip_sequence_string, solve_cycle, stride)
 from jaxgait.running._contact import landing
 
 #: lanes 0–2: the original μ = 0.3, 0.6, ∞; lanes 3–: the range test (RANGE)
@@ -30,13 +29,28 @@ def friction_stride():
     return jax.jit(lambda x, p: stride(x, p, FRICTION_OPTIONS))
 
 
+#: an extra lane of the batched solve, used only for its Jacobian (see
+#: test_jacobian_matches_finite_differences_with_switching): μ = 0.3 with hip damping
+SWITCHING = dict(mu=0.3, d_hip=0.02)
+
+
 @pytest.fixture(scope="module")
-def friction_cycles():
-    params = RunningParams.create(mu=MUS)
+def friction_solve():
+    """The batched solve: lanes 0 … len(MUS) − 1 the cycles tested here, the last lane the
+    SWITCHING set (one compiled program serves the cycles and the Jacobian check)."""
+    d_hip = np.zeros(len(MUS) + 1)
+    d_hip[-1] = SWITCHING["d_hip"]
+    params = RunningParams.create(mu=np.append(MUS, SWITCHING["mu"]), d_hip=d_hip)
     guess = np.array([0.45, 2.6359, 1.648, -1.2177, 0.8971, 0.0])
     sol = jax.jit(jax.vmap(lambda p: solve_cycle(guess, 0.0, p,
                                                  stride_options=FRICTION_OPTIONS)))(params)
     return params, sol
+
+
+@pytest.fixture(scope="module")
+def friction_cycles(friction_solve):
+    params, sol = friction_solve
+    return jax.tree.map(lambda a: a[:len(MUS)], (params, sol))
 
 
 @pytest.fixture(scope="module")
@@ -88,24 +102,31 @@ def test_slip_mode_labelled(friction_cycles):
     assert np.all(np.sum(labels == 0, axis=1) == 1)  # and one speed mode
 
 
-def test_jacobian_matches_finite_differences_with_switching(friction_stride):
+def test_jacobian_matches_finite_differences_with_switching(friction_solve, friction_stride):
     """∇S (6×6) through stick/slip switches vs central differences, away from grazing.
 
-    The state is chosen so that the foot lands sliding forward clearly (v_foot ≈ 0.22 with hip
-    damping d_hip = 0.02) and the sequence F S F is unchanged under ±1e-4 perturbations of
-    every take-off variable (checked below), so S is smooth there.  (At a nearly
-    conservative cycle the foot lands almost at rest — a grazing switch, where S has a kink.)
-    h = 1e-6: truncation ~h² ≈ 1e-12, rounding ~1e-16/h ≈ 1e-10 × the stride's amplification.
+    The Jacobian is the one the Newton solve returns with its last iterate (the SWITCHING
+    lane of the batched solve: μ = 0.3, d_hip = 0.02, which stops at the iteration limit —
+    a take-off state near, not on, a cycle; ``CycleSolution.jacobian`` is ∇S at the
+    returned state and γ whether or not Newton converged).  There the foot lands sliding
+    forward clearly (v_foot ≈ 1.8) and the sequence F S F is unchanged under ±1e-4
+    perturbations of every take-off variable (checked below), so S is smooth there.  (At a
+    nearly conservative cycle the foot lands almost at rest — a grazing switch, where S has
+    a kink.)  Central differences of the separately jitted stride are the independent
+    estimate; h = 1e-6: truncation ~h² ≈ 1e-12, rounding ~1e-16/h ≈ 1e-10 × the stride's
+    amplification (measured |AD − FD| 1e-8).
     """
-    p = RunningParams.create(mu=0.3, d_hip=0.02)
-    x = jnp.array([0.45, 2.6359, 1.648, -1.2177, 0.8971, 0.0])
+    params, sol = friction_solve
+    p = jax.tree.map(lambda a: a[-1], params).replace(gamma=float(sol.gamma[-1]))
+    x = sol.state[-1]
+    jac = sol.jacobian[-1]
     full = friction_stride
-    seq = slip_sequence_string(full(x, p).slip_sequence)
-    assert seq == "F S F"
+    r = full(x, p)
+    seq = slip_sequence_string(r.slip_sequence)
+    assert seq == "F S F" and float(r.landing_state[5]) > 0.1, (seq, r.landing_state[5])
     for e in np.eye(6):
         for step in (1e-4, -1e-4):
             assert slip_sequence_string(full(x + step * e, p).slip_sequence) == seq
-    _, jac = jax.jit(lambda x, p: stride_and_jacobian(x, p, FRICTION_OPTIONS))(x, p)
     h = 1e-6
     fd = np.stack([(np.asarray(full(x + h * e, p).state) - np.asarray(full(x - h * e, p).state))
                    / (2 * h) for e in np.eye(6)], axis=1)
