@@ -52,12 +52,18 @@ class _Executables:
         self._lock = threading.Lock()
         self._cache = {}
 
-    def get(self, name, lanes, model, newton, example, phases=None):
+    def get(self, name, lanes, model, newton, example, phases=None, on_compile=None):
         """``phases``: the step restricted to those phases with a per-lane step budget (a
-        third argument); ``None``: whole trials."""
+        third argument); ``None``: whole trials.  ``on_compile(what)``, if given, is called
+        (with words) before a compilation, ``on_compile(None)`` after it."""
         key = (name, lanes, model, newton, phases)
         with self._lock:
             if key not in self._cache:
+                if on_compile is not None:
+                    what = ("the finishing stage (eigenvalues, outputs)" if name == "finish"
+                            else f"the Newton {name}" + (f" ({', '.join(phases)})" if phases
+                                                         else ""))
+                    on_compile(f"compiling {what} …")
                 if name == "step" and phases is None:
                     fn = lambda c, p: newton_step(model, c, p, newton)  # noqa: E731
                 elif name == "step":
@@ -65,6 +71,8 @@ class _Executables:
                 else:
                     fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
                 self._cache[key] = jax.jit(jax.vmap(fn)).lower(*example).compile()
+                if on_compile is not None:
+                    on_compile(None)
             return self._cache[key]
 
 
@@ -252,7 +260,8 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                 args = (c_tree, p_tree)
                 if split:
                     args += (np.concatenate([budget, np.zeros(size - len(idx), np.int32)]),)
-                step = EXECUTABLES.get("step", size, model, newton, args, phases)
+                step = EXECUTABLES.get("step", size, model, newton, args, phases,
+                                       on_compile=say)
                 m = len(idx)
                 out = [np.asarray(b)[:m] for b in jax.tree.leaves(step(*args))]
 
@@ -287,6 +296,9 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
 
     threads = [threading.Thread(target=work, daemon=True) for _ in range(workers)]
     bar = progress_bar(None, desc=desc, unit="cycle", disable=not show, total=n)
+
+    def say(words):  # a first call's compilation takes 10–90 s: the bar says so
+        bar.set_postfix_str(words or "")
     finisher = _Finisher(model, n, c_def, p_leaves, p_def, lanes)
     finished = np.zeros(n, bool)
 
@@ -297,9 +309,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                 return False
             finished[ready] = True
             c_in = _take(carry, ready)
-        if not finisher.parts:  # its first call compiles: say so rather than sit still
-            bar.set_postfix_str("compiling the finishing stage (eigenvalues, outputs) …")
-        finisher.run(ready, c_in)
+        finisher.run(ready, c_in, on_compile=say)
         bar.set_postfix_str(f"finished {int(finished.sum())}/{n}")
         return True
 
@@ -343,13 +353,14 @@ class _Finisher:
         self.lanes = lanes
         self.parts = []
 
-    def run(self, idx, c_leaves):
+    def run(self, idx, c_leaves, on_compile=None):
         """Finish problems ``idx`` whose Newton carries (leaves) are ``c_leaves``."""
         lanes = self.lanes
         pad = np.concatenate([np.arange(len(idx)), np.zeros(lanes - len(idx), int)])
         c_tree = jax.tree.unflatten(self.c_def, _take(c_leaves, pad))
         p_tree = jax.tree.unflatten(self.p_def, _take(self.p_leaves, idx[pad]))
-        fin = EXECUTABLES.get("finish", lanes, self.model, None, (c_tree, p_tree))
+        fin = EXECUTABLES.get("finish", lanes, self.model, None, (c_tree, p_tree),
+                              on_compile=on_compile)
         self.parts.append((idx, jax.tree.map(lambda a: np.asarray(a)[: len(idx)],
                                              fin(c_tree, p_tree))))
 

@@ -40,15 +40,20 @@ def test_cycles_and_multipliers_of_an_affine_map(driver):
 
 
 def test_queue_progress_shows_the_finishing_stage(capsys):
-    """Issue 13 item 11: the bar counts cycles solved, then says it is finishing (the
-    eigenvalues and outputs of each solved lane, compiled at its first call) and counts the
-    cycles finished, so a bar at 100 % "solved" does not sit silently."""
+    """Issue 13 item 11: the bar says when it compiles, counts cycles solved, then says it is
+    finishing (the eigenvalues and outputs of each solved lane, compiled at its first call)
+    and counts the cycles finished, so a bar at 100 % "solved" does not sit silently.  (Newton
+    options of its own: the queue's executables are cached per options, and this test needs
+    its compilations to happen here.)"""
+    from jaxgait.gait import NewtonOptions
+
     n = 6
     sets = P(a=np.full(n, 0.5), q=np.linspace(0.1, 0.6, n), b0=np.ones(n), b1=np.ones(n))
-    sol = find_cycle(Affine(), sets, driver="queue", chunk_size=2, workers=1, progress=True)
+    sol = find_cycle(Affine(), sets, driver="queue", chunk_size=2, workers=1, progress=True,
+                     newton=NewtonOptions(max_iterations=17))
     assert np.all(np.asarray(sol.status) == Status.OK)
     err = capsys.readouterr().err
-    assert "compiling the finishing stage" in err
+    assert "compiling the Newton step" in err
     assert "(finishing)" in err and f"finished {n}/{n}" in err, err[-400:]
 
 

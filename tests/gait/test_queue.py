@@ -94,10 +94,10 @@ class _SlowSteps:
     def __init__(self, inner):
         self.inner = inner
 
-    def get(self, name, *a):
+    def get(self, name, *a, **k):
         import time
 
-        f = self.inner.get(name, *a)
+        f = self.inner.get(name, *a, **k)
         if name != "step":
             return f
 
@@ -114,6 +114,12 @@ class _InterruptingBar:
 
     def update(self, k):
         raise KeyboardInterrupt  # Ctrl-C as soon as the first cycle is reported
+
+    def set_postfix_str(self, s):
+        pass
+
+    def set_description(self, s):
+        pass
 
     def close(self):
         pass
