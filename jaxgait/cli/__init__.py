@@ -180,9 +180,10 @@ def main(argv=None) -> int:
         pass
     import warnings
 
+    from ._common import spinning
     from ._interrupt import EXIT_CODE, Interrupts
 
-    with Interrupts(args.command) as intr, warnings.catch_warnings():
+    with Interrupts(args.command) as intr, warnings.catch_warnings(), spinning(args):
         # the library's "interrupted: k of n cycles computed" warning: the command says it
         warnings.filterwarnings("ignore", message="interrupted:")
         args.interrupts = intr

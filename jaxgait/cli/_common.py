@@ -2,6 +2,7 @@
 JSON conversion, failure reports."""
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -197,12 +198,101 @@ def print_lines(lines, file=None):
 # ------------------------------------------------------------------ long work, Ctrl-C
 def working(args, what: str):
     """One line on stderr as the work starts: a cold run spends its first 20–90 s compiling,
-    and says so rather than printing nothing."""
+    and says so rather than printing nothing; on a terminal a spinner with the elapsed time
+    follows until the command writes anything else (a progress bar, its results)."""
     import sys
 
     print(f"jaxgait {args.command}: {what} — compiling … (a first run compiles for up to a "
           f"minute or two; later runs reuse the compilation cache; Ctrl-C stops)",
           file=sys.stderr, flush=True)
+    spinner = getattr(args, "spinner", None)
+    if spinner is not None:
+        spinner.start()
+
+
+class Spinner:
+    """``compiling … / 12 s`` rewritten in place on a terminal (``stream.isatty()``; never in
+    a log or a pipe) every ``interval`` seconds, from :meth:`start` until :meth:`stop` — which
+    :class:`StopOnWrite` calls as soon as the command writes anything else."""
+
+    FRAMES = "|/-\\"
+
+    def __init__(self, stream, interval: float = 0.25):
+        import threading
+
+        self.stream, self.interval = stream, interval
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = None
+        self._width = 0
+
+    def start(self):
+        import threading
+
+        if self._thread is not None or self._stop.is_set():
+            return
+        try:
+            tty = self.stream.isatty()
+        except (AttributeError, ValueError):
+            tty = False
+        if tty:
+            self._thread = threading.Thread(target=self._run, daemon=True)
+            self._thread.start()
+
+    def _run(self):
+        import time
+
+        t0, i = time.monotonic(), 0
+        while not self._stop.wait(self.interval):
+            with self._lock:
+                if self._stop.is_set():
+                    return
+                text = f"  {self.FRAMES[i % 4]} compiling … {time.monotonic() - t0:.0f} s"
+                self.stream.write("\r" + text)
+                self.stream.flush()
+                self._width = len(text)
+            i += 1
+
+    def stop(self):
+        """Stop for good and clear the spinner's line (idempotent, any thread)."""
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        with self._lock:
+            if self._width:
+                self.stream.write("\r" + " " * self._width + "\r")
+                self.stream.flush()
+                self._width = 0
+
+
+@contextlib.contextmanager
+def spinning(args):
+    """For the command's duration: ``args.spinner`` (started by :func:`working`), and
+    ``sys.stdout``/``sys.stderr`` wrapped so that any write stops it first."""
+    out, err = sys.stdout, sys.stderr
+    args.spinner = Spinner(err)
+    sys.stdout, sys.stderr = StopOnWrite(out, args.spinner), StopOnWrite(err, args.spinner)
+    try:
+        yield args.spinner
+    finally:
+        args.spinner.stop()
+        sys.stdout, sys.stderr = out, err
+
+
+class StopOnWrite:
+    """A text stream that stops ``spinner`` before its first write (so the spinner never
+    shares a line with output or a progress bar); everything else is the wrapped stream's."""
+
+    def __init__(self, inner, spinner: Spinner):
+        self._inner, self._spinner = inner, spinner
+
+    def write(self, s):
+        if s:
+            self._spinner.stop()
+        return self._inner.write(s)
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
 
 
 def interrupted(args) -> bool:

@@ -345,3 +345,35 @@ def test_sigint_during_the_trace_keeps_the_branch(tmp_path):
     br = continuation.Branch.load(out_dir / "branch.npz")
     assert len(br) == 10 and br.stop_reason == "interrupted"
     assert sorted(os.listdir(out_dir)) == ["branch.npz"]
+
+
+def test_spinner_runs_on_a_terminal_until_anything_else_is_written():
+    """Issue 13 item 11: "compiling …" with a spinner on a terminal, from the first second;
+    it stops (and clears its line) at the command's first other write — a progress bar or its
+    results — and never writes into a pipe or a log."""
+    import time
+
+    from jaxgait.cli._common import Spinner, StopOnWrite
+
+    class Term(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Term()
+    spin = Spinner(term, interval=0.05)
+    out = StopOnWrite(term, spin)
+    spin.start()
+    time.sleep(0.4)
+    shown = term.getvalue()
+    assert shown.count("compiling …") >= 3 and "\r" in shown, shown
+    out.write("result line\n")
+    after = term.getvalue()
+    time.sleep(0.2)
+    assert term.getvalue() == after  # stopped for good
+    assert after.endswith("\rresult line\n")  # its line cleared before the output
+    pipe = io.StringIO()
+    quiet = Spinner(pipe, interval=0.05)
+    quiet.start()
+    time.sleep(0.2)
+    quiet.stop()
+    assert pipe.getvalue() == ""
