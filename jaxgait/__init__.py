@@ -16,6 +16,7 @@ from . import gait as gait  # noqa: E402
 from . import running as running  # noqa: E402
 from . import design as design  # noqa: E402
 from . import sweep as sweep  # noqa: E402
+from . import control as control  # noqa: E402
 from ._status import SolveError as SolveError  # noqa: E402
 from ._status import Status as Status  # noqa: E402
 from ._status import register_status as register_status  # noqa: E402
