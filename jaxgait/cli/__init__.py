@@ -6,6 +6,10 @@
                   [--theta-ct 0.45] [--steps N] [--out DIR] [--json]
     jaxgait sweep [--model running|walking] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
                   --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
+    jaxgait lqr [--model running|walking] [--set ...] [--controls l_theta,T_T] [--q W] [--r W]
+                [--matrices cycle|eq24] [--json]
+    jaxgait transient [--model ...] [--set ...] [--loop open|closed] [--mode totter|closed:I]
+                [--amplitude A] [--phase PHI] [--strides N] [--json] [--plot FILE]
     jaxgait --version
 
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family; for sweep: the
@@ -79,7 +83,7 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     ap = _Parser(prog="jaxgait", description=text, allow_abbrev=False,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus,sweep}",
+    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus,sweep,lqr,transient}",
                             parser_class=_Parser)
     fmt = argparse.RawDescriptionHelpFormatter
     c = sub.add_parser("cycle", help="find the steady cycle of a biped and its stability",
@@ -148,6 +152,9 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     sw.add_argument("--overwrite", action="store_true",
                     help="replace a store of another sweep at --out")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
+    from ._control import add_parsers as _add_control_parsers
+
+    _add_control_parsers(sub, fmt)
     return ap
 
 
@@ -191,6 +198,8 @@ def main(argv=None) -> int:
                 from ._cycle import run
             elif args.command == "sweep":
                 from ._sweep import run
+            elif args.command in ("lqr", "transient"):
+                from ._control import run
             else:
                 from ._locus import run
             return run(args)

@@ -169,7 +169,7 @@ def linearise(model: GaitModel, cycle, params, *, controls=None) -> Linearisatio
     params = model.validate(params)
     if model.solved is not None:
         params = model.set_param(params, model.solved, jnp.asarray(cycle.solved, jnp.float64))
-    xn, _, st, a, b = _jacobian_fn(model, controls)(jnp.asarray(x), params)
+    xn, _, st, a, b = _jacobian_fn(model.for_iterations(), controls)(jnp.asarray(x), params)
     a = np.asarray(a)
     b = np.asarray(b)
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):

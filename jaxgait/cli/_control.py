@@ -1,0 +1,370 @@
+"""``jaxgait lqr`` and ``jaxgait transient``: active stabilisation and perturbed transients
+(McGeer 1989 §9–§10) over :mod:`jaxgait.control`, in words or JSON.
+
+``lqr`` solves the cycle, linearises it (∇S, ∇_c S: eqs 22–23) and designs the discrete LQR
+(eq 26) — or takes the printed eqs 24–25 (``--matrices eq24``) — and prints the gain, the
+Riccati residual and the closed-loop modes (Table 4: magnitude and phase of the eigenvalues
+and of the eigenvector components).  ``transient`` runs N strides of the nonlinear map from a
+perturbation along a mode, open or closed loop, beside the linear prediction (figures 15–16),
+and says how it ended (statuses in words).
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+
+from ._common import (UsageError, check_finite, check_plot_path, complex_pairs, jsonable,
+                      parse_sets, print_lines, stop_if_interrupted, working)
+
+_SYMBOLS = {"theta_c": "θ_CT", "theta_f": "θ_FT", "omega_c": "Ω_CT", "omega_f": "Ω_FT",
+            "ldot_c": "l̇_CT", "v_foot": "v_foot", "alpha": "α", "omega_c_w": "Ω_C"}
+
+
+def add_parsers(sub, fmt):
+    """Register the ``lqr`` and ``transient`` subcommands on ``sub``."""
+    common = dict(formatter_class=fmt, allow_abbrev=False)
+    lq = sub.add_parser("lqr", help="discrete LQR on the stride-to-stride equations (eq 23)",
+                        description="Design the discrete LQR on the stride-to-stride equations "
+                        "of a steady cycle (McGeer 1989 eqs 22–26, Table 4): the gain, the "
+                        "Riccati residual and the closed-loop modes.", **common)
+    _cycle_options(lq)
+    lq.add_argument("--matrices", choices=("cycle", "eq24"), default="cycle",
+                    help="cycle: the model's own exact ∇S and ∇_c S at its cycle (default); "
+                         "eq24: the printed eqs 24–25 (figure 2's biped, not the default one)")
+    lq.add_argument("--q", type=float, default=1.0,
+                    help="state weight: Q = q·I (default 1, as §9)")
+    lq.add_argument("--r", type=float, default=1.0,
+                    help="control weight: R = r·I (default 1, as §9)")
+    lq.add_argument("--json", action="store_true", help="print one JSON object")
+    tr = sub.add_parser("transient", help="strides of the nonlinear map from a perturbed "
+                        "take-off state, open or closed loop (figures 15–16)",
+                        description="Run N strides of the nonlinear stride map from a "
+                        "perturbation along a stride-to-stride mode, open loop or closed loop "
+                        "(the LQR law of `jaxgait lqr`, the state measured at take-off only), "
+                        "beside the linearised prediction (McGeer 1989 §10, figures 15–16).",
+                        **common)
+    _cycle_options(tr)
+    tr.add_argument("--loop", choices=("open", "closed"), default="closed",
+                    help="open: controls held at the cycle; closed (default): Δc = −K Δx")
+    tr.add_argument("--mode", default=None,
+                    help="the perturbation's direction: an open-loop mode name of the model "
+                         "(running: totter, swing, speed, slip; walking: swing, speed), or "
+                         "closed:I for closed-loop mode I (0 = largest |z|, as figure 16). "
+                         "Default: totter (running), swing (walking)")
+    tr.add_argument("--amplitude", type=float, default=0.02,
+                    help="amplitude of the perturbation along the unit eigenvector (default "
+                         "0.02)")
+    tr.add_argument("--phase", type=float, default=0.0,
+                    help="phase φ of a complex mode: Δx0 = A·Re(e^{iφ} v) (default 0)")
+    tr.add_argument("--strides", type=int, default=30, help="strides N (default 30)")
+    tr.add_argument("--stop-on-flags", action="store_true",
+                    help="also end the transient on a flagged stride (running: swing foot "
+                         "below the ground at take-off, negative landing impulse)")
+    tr.add_argument("--q", type=float, default=1.0, help="LQR state weight (default 1)")
+    tr.add_argument("--r", type=float, default=1.0, help="LQR control weight (default 1)")
+    tr.add_argument("--json", action="store_true", help="print one JSON object")
+    tr.add_argument("--plot", metavar="FILE",
+                    help="draw the transient (figures 15–16 style: deviations per stride, "
+                         "linear prediction dashed)")
+
+
+def _cycle_options(ap):
+    ap.add_argument("--model", choices=("running", "walking"), default="running",
+                    help="which biped (default: running; walking: the exact walker)")
+    ap.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="change a parameter (repeatable; see jaxgait cycle --help); "
+                         "running with --set mu=0.6: the finite-friction model")
+    ap.add_argument("--theta-ct", type=float, default=None,
+                    help="running: take-off stance angle θ_CT (default 0.45)")
+    ap.add_argument("--controls", default=None,
+                    help="comma-separated controls (running: l_theta, T_T; walking: T_C, "
+                         "T_H).  Default: l_theta (running, as McGeer's design), T_C,T_H "
+                         "(walking)")
+
+
+def _weights(args):
+    for opt, v in (("--q", args.q), ("--r", args.r)):
+        check_finite(opt, v)
+    if args.q < 0:
+        raise UsageError(f"--q must be ≥ 0, got {args.q:g}")
+    if args.r <= 0:
+        raise UsageError(f"--r must be > 0, got {args.r:g}")
+
+
+def _controls(args, names):
+    if args.controls is None:
+        return ("l_theta",) if args.model == "running" else tuple(names)
+    out = tuple(c.strip() for c in args.controls.split(",") if c.strip())
+    bad = [c for c in out if c not in names]
+    if bad or not out or len(set(out)) != len(out):
+        raise UsageError(f"--controls must be distinct names among {', '.join(names)}, got "
+                         f"{args.controls!r}")
+    return out
+
+
+def _model(args):
+    """(model, params, pinned value) from --model/--set/--theta-ct (exit 2 on bad input)."""
+    from ._sweep import _model_and_params
+
+    sets = parse_sets(args.set, args.model)
+    if args.model == "running" and "gamma" in sets:
+        raise UsageError("--set gamma has no effect: the slope is solved for with θ_CT pinned")
+    if args.model == "walking" and float(sets.get("delta_l", 0.0)) != 0.0:
+        raise UsageError("the exact walker does not model delta_l; leave it at 0")
+    return (*_model_and_params(args, sets), sets)
+
+
+def _linearise(args):
+    """Solve the cycle and linearise it; ``(lin, None)`` or ``(None, failure result)``."""
+    from jaxgait import gait, status_message, status_word
+    from jaxgait.control import linearise
+
+    model, params, pinned, sets = _model(args)
+    controls = _controls(args, model.control_names)
+    working(args, "solving the steady cycle and its control derivatives")
+    try:
+        sol = gait.find_cycle(model, params, pinned, progress=False)
+    except ValueError as e:
+        raise UsageError(" ".join(str(e).split())) from None
+    stop_if_interrupted(args)
+    code = int(sol.status)
+    if code != 0:
+        return None, {"status": status_word(code), "message": status_message(code)}, controls
+    return linearise(model, sol, params), None, controls
+
+
+def _lqr_result(args, system, controls, state_names):
+    from jaxgait.control import lqr
+
+    try:
+        return lqr(system, Q=args.q, R=args.r, controls=controls, state_names=state_names,
+                   control_names=None if not isinstance(system, tuple) else
+                   ("l_theta", "T_T"))
+    except ValueError as e:
+        raise UsageError(" ".join(str(e).split())) from None
+
+
+def _eigen_rows(res):
+    """Table 4 as data: one entry per eigenvalue (pairs once, ± phase)."""
+    rows, i, z = [], 0, res.eigenvalues
+    n = len(z)
+    while i < n:
+        pair = i + 1 < n and abs(z[i].imag) > 1e-12 and abs(z[i + 1] - np.conj(z[i])) < 1e-9
+        v = res.eigenvectors[:, i]
+        rows.append({"modes": [i + 1, i + 2] if pair else [i + 1],
+                     "magnitude": float(abs(z[i])), "phase": float(abs(np.angle(z[i]))),
+                     "vector": {name: {"magnitude": float(abs(c)),
+                                       "phase": float(np.angle(c))}
+                                for name, c in zip(res.state_names, v)}})
+        i += 2 if pair else 1
+    return rows
+
+
+def _lqr_text(r):
+    lines = [r["title"]]
+    lines.append(f"controls: {', '.join(r['controls'])};  weights Q = {r['q']:g}·I, "
+                 f"R = {r['r']:g}·I")
+    lines.append("gain (eq 26: Δc = −K Δx):")
+    for name, row in r["gain"].items():
+        lines.append(f"  Δ{name} = −[" + ", ".join(f"{v: .4f}" for v in row.values())
+                     + "] · Δ(" + ", ".join(_SYMBOLS.get(k, k) for k in row) + ")")
+    lines.append(f"Riccati residual: max|AᵀPA − P − AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q| = "
+                 f"{r['riccati_residual']:.2e} (relative to max|P| {r['relative_residual']:.1e})")
+    lines.append("open-loop eigenvalues |z|: " + ", ".join(
+        f"{math.hypot(*z):.4f}" for z in r["open_eigenvalues"]))
+    lines.append("closed-loop stride-to-stride modes (Table 4 style; eigenvectors of unit "
+                 f"norm, {_SYMBOLS.get(r['reference'], r['reference'])} real):")
+    names = list(r["modes"][0]["vector"])
+    head = "  mode      " + "".join(f"{'  '.join(map(str, m['modes'])):>16s}" for m in r["modes"])
+    lines.append(head)
+    lines.append("  eigenvalue" + "".join(
+        f"{m['magnitude']:>9.4f} {('±' if len(m['modes']) == 2 else ' ') + format(m['phase'], '.3f'):>6s}"
+        for m in r["modes"]))
+    for name in names:
+        lines.append(f"  {_SYMBOLS.get(name, name):10s}" + "".join(
+            f"{m['vector'][name]['magnitude']:>9.4f} {m['vector'][name]['phase']:>+6.2f}"
+            for m in r["modes"]))
+    lines.append("  (columns: magnitude, phase [rad]; a complex pair once, ± phase)")
+    if r["unit_open"]:
+        lines.append("neutral speed eigenvalue 1 of ∇S: " + (
+            "kept by the closed loop" if r["unit_closed"] else
+            "moved inside the unit circle by the closed loop (the speed is regulated too)"))
+    lines.append("closed loop: " + ("stable (all |z| < 1)" if r["stable"] else
+                                    f"unstable (max |z| = {r['max_abs_z']:.4f})"))
+    return lines
+
+
+def _lqr_dict(res, title, args):
+    return {"title": title, "controls": list(res.control_names), "q": args.q, "r": args.r,
+            "gain": {c: dict(zip(res.state_names, map(float, row)))
+                     for c, row in zip(res.control_names, res.gain)},
+            "riccati_residual": res.riccati_residual,
+            "relative_residual": res.relative_residual,
+            "eigenvalues": complex_pairs(res.eigenvalues),
+            "open_eigenvalues": complex_pairs(res.open_eigenvalues),
+            "modes": _eigen_rows(res), "reference": res.state_names[res.reference],
+            "unit_open": res.unit_open, "unit_closed": res.unit_closed,
+            "stable": res.stable, "max_abs_z": res.max_magnitude}
+
+
+def run_lqr(args) -> int:
+    _weights(args)
+    if args.matrices == "eq24":
+        from jaxgait.control import EQ24_GRADIENT, EQ24_STATE_NAMES, EQ25_CONTROL_GRADIENT
+
+        if args.model != "running" or args.set or args.theta_ct is not None:
+            raise UsageError("--matrices eq24 uses the printed eqs 24–25 of the running paper; "
+                             "--model walking, --set and --theta-ct do not apply")
+        controls = _controls(args, ("l_theta", "T_T"))
+        res = _lqr_result(args, (EQ24_GRADIENT, EQ25_CONTROL_GRADIENT), controls,
+                          EQ24_STATE_NAMES)
+        title = "LQR on the printed eqs 24–25 (McGeer 1989 §9: the cycle of figure 2)"
+    else:
+        lin, failure, controls = _linearise(args)
+        if failure is not None:
+            out = {"status": failure["status"], "message": failure["message"]}
+            if args.json:
+                print(json.dumps(out))
+            else:
+                print_lines([f"status: {failure['status']} — no steady cycle, no design",
+                             f"why: {failure['message']}"])
+            return 1
+        res = _lqr_result(args, lin, controls, None)
+        biped = "running biped (McGeer 1989)" if args.model == "running" else \
+            "exact walker (McGeer 1988)"
+        title = f"LQR on the exact ∇S, ∇_c S of the {biped} cycle"
+    r = _lqr_dict(res, title, args)
+    if args.json:
+        print(json.dumps(jsonable(r)))
+    else:
+        print_lines(_lqr_text(r))
+    return 0
+
+
+# ------------------------------------------------------------------ transient
+def _word(code) -> str:
+    from jaxgait import status_word
+
+    return "ok" if int(code) == 0 else status_word(code)
+
+
+def run_transient(args) -> int:
+    status_word = _word
+    from jaxgait._status import codes_of_kind
+    from jaxgait.control import mode_direction, transient
+
+    _weights(args)
+    check_finite("--amplitude", args.amplitude)
+    check_finite("--phase", args.phase)
+    if args.strides < 1 or args.strides > 10000:
+        raise UsageError(f"--strides must lie in [1, 10000], got {args.strides}")
+    if args.plot:
+        check_plot_path(args.plot)
+    mode = args.mode
+    closed_mode = None
+    if mode is not None and mode.startswith("closed:"):
+        try:
+            closed_mode = int(mode.split(":", 1)[1])
+        except ValueError:
+            raise UsageError(f"--mode closed:I needs an integer I, got {mode!r}") from None
+        if args.loop != "closed":
+            raise UsageError("--mode closed:I is a closed-loop mode; it needs --loop closed")
+    lin, failure, controls = _linearise(args)
+    if failure is not None:
+        print_lines([f"status: {failure['status']} — no steady cycle, no transient",
+                     f"why: {failure['message']}"])
+        return 1
+    if mode is None:
+        mode = "totter" if args.model == "running" else "swing"
+    res = _lqr_result(args, lin, controls, None) if args.loop == "closed" else None
+    try:
+        if closed_mode is not None:
+            direction, z = mode_direction(res, closed_mode, args.phase)
+        else:
+            direction, z = mode_direction(lin, mode, args.phase)
+    except ValueError as e:
+        raise UsageError(f"--mode {mode}: {' '.join(str(e).split())}") from None
+    stop_on = codes_of_kind("flag") if args.stop_on_flags else ()
+    tr = transient(lin, args.amplitude * direction, strides=args.strides,
+                   gain=res if res is not None else None,
+                   controls=None if res is not None else controls, stop_on=stop_on)
+    stop_if_interrupted(args)
+    dev = np.max(np.abs(tr.deviations), axis=-1)
+    lin_dev = np.max(np.abs(tr.linear), axis=-1)
+    per_stride = []
+    for k in range(tr.strides):
+        row = {"stride": k + 1, "status": status_word(int(tr.stride_status[k])),
+               "deviation": float(dev[k + 1]), "linear": float(lin_dev[k + 1])}
+        if tr.closed_loop:
+            row["control"] = {c: float(tr.controls[k, j]) for j, c in
+                              enumerate(tr.control_names)}
+        if "impulse" in tr.outputs:
+            row["impulse"] = float(tr.outputs["impulse"][k])
+        per_stride.append(row)
+    ok = int(tr.status) == 0
+    result = {"loop": args.loop, "mode": mode if closed_mode is None else f"closed:{closed_mode}",
+              "eigenvalue": [z.real, z.imag], "amplitude": args.amplitude,
+              "phase": args.phase, "strides": tr.strides,
+              "perturbation": dict(zip(tr.state_names, map(float, tr.perturbation))),
+              "status": status_word(int(tr.status)),
+              "failed_at_stride": None if ok else int(tr.failed_at) + 1,
+              "final_deviation": float(dev[-1]) if ok else None,
+              "linear_error": float(tr.linear_error) if ok else None,
+              "gain": None if res is None else res.gain.tolist(),
+              "per_stride": per_stride}
+    if args.json:
+        print(json.dumps(jsonable(result)))
+    else:
+        print_lines(_transient_text(result, tr))
+    if args.plot:
+        from jaxgait.control import plot_transient
+        import matplotlib.pyplot as plt
+
+        args.interrupts.kept = "the transient was printed; the figure was not written"
+        fig = plot_transient(tr)
+        try:
+            fig.savefig(args.plot, dpi=120)
+        except OSError as e:
+            raise UsageError(f"--plot {args.plot}: could not write the figure "
+                             f"({e.strerror or e})") from None
+        finally:
+            plt.close(fig)
+        if not args.json:
+            print(f"figure written to {args.plot}")
+    return 0
+
+
+def _transient_text(r, tr):
+    z = complex(*r["eigenvalue"])
+    lines = [f"Transient, {r['loop']} loop: {r['strides']} strides from a perturbation of "
+             f"amplitude {r['amplitude']:g} along the {r['mode']} mode (z = {z.real:.4f}"
+             f"{z.imag:+.4f}j, |z| = {abs(z):.4f}), phase {r['phase']:g}"]
+    lines.append("  Δx0 = (" + ", ".join(f"{_SYMBOLS.get(k, k)} {v:+.4g}"
+                                        for k, v in r["perturbation"].items()) + ")")
+    head = "  stride  max|Δx| nonlinear   linear   status"
+    if tr.closed_loop:
+        head += "   " + "  ".join(f"Δ{c}" for c in tr.control_names)
+    lines.append(head)
+    for row in r["per_stride"]:
+        s = (f"  {row['stride']:6d}  {row['deviation']:16.3e} {row['linear']:9.3e}   "
+             f"{row['status']}")
+        if "control" in row:
+            s += "   " + "  ".join(f"{v:+.3e}" for v in row["control"].values())
+        lines.append(s)
+    if r["status"] == "ok":
+        lines.append(f"outcome: no failure in {r['strides']} strides; final max|Δx| = "
+                     f"{r['final_deviation']:.3e} (start {max(abs(v) for v in r['perturbation'].values()):.3e}); "
+                     f"max departure from the linear prediction {r['linear_error']:.3e}")
+    else:
+        lines.append(f"outcome: {r['status']} on stride {r['failed_at_stride']} "
+                     "(the transient stops there)")
+    return lines
+
+
+def run(args) -> int:
+    if args.command == "lqr":
+        return run_lqr(args)
+    return run_transient(args)
