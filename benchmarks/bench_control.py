@@ -114,15 +114,16 @@ def main():
 
     # ---------------------------------------------------------------- 3. stumbling limits
     dirs, names = [], []
+    unit = lambda v: v / np.linalg.norm(v)  # noqa: E731
     for ph in np.arange(8) * np.pi / 4:
         d, _ = C.mode_direction(lin, "totter", ph)
-        dirs.append(d)
+        dirs.append(unit(d))
         names.append(f"totter φ={ph:.2f}")
     labels = [model.mode_names[int(k)] for k in lin.modes.labels]
     for i, lab in enumerate(labels):
         if lab in ("speed", "swing"):
             d, _ = C.mode_direction(lin, i)
-            dirs += [d, -d]
+            dirs += [unit(d), -unit(d)]
             names += [f"{lab} {i} +", f"{lab} {i} −"]
     dirs = np.array(dirs)
     from jaxgait.running import RunningStatus
@@ -140,7 +141,7 @@ def main():
                            for s, u in zip(lim.status, lim.upper)],
                 "failed_at": lim.failed_at.tolist()}
     out["stumbling_limits"] = {"directions": names, "vectors": dirs.tolist(), **limits}
-    print(f"\nstumbling limits (amplitude along the unit eigenvector, {N} strides; "
+    print(f"\nstumbling limits (amplitude along the unit vector Re(e^(iφ) v), {N} strides; "
           "'>1' = none up to 1):")
     print(f"{'direction':16s}" + "".join(f"{k:>22s}" for k in limits))
     for i, nm in enumerate(names):
@@ -155,19 +156,20 @@ def main():
     for loop, gain in (("open", None), ("closed", K)):
         lim0 = limits[f"{loop}/fatal"]["lower"][0]
         for frac in (0.5, 0.95):
-            tr = C.transient(lin, frac * lim0 * d_tot, strides=N, gain=gain,
+            tr = C.transient(lin, frac * lim0 * dirs[0], strides=N, gain=gain,
                              controls=("l_theta",))
+            end = status_word(tr.status) if tr.status else "no failure"
             fig = C.plot_transient(tr, title=f"{loop} loop, totter perturbation {frac:.2f} × "
-                                   f"the stumbling limit ({lim0:.4f}); {status_word(tr.status) if tr.status else 'no failure'}")
+                                   f"the stumbling limit ({lim0:.4f}); {end}")
             fig.savefig(os.path.join(RESULTS, f"control_transient_{loop}_{int(frac * 100)}.png"),
                         dpi=100)
 
     # ---------------------------------------------------------------- 4. basins
-    d1, _ = C.mode_direction(lin, "totter", 0.0)
-    d2, _ = C.mode_direction(lin, "totter", -np.pi / 2)
+    d1 = unit(C.mode_direction(lin, "totter", 0.0)[0])
+    d2 = unit(C.mode_direction(lin, "totter", -np.pi / 2)[0])
     basins = {}
     for loop, gain in (("open", None), ("closed", K)):
-        span = 1.5 * max(limits[f"{loop}/fatal"]["limit"][:8])
+        span = 1.25 * max(limits[f"{loop}/fatal"]["limit"][:8])
         grid = np.linspace(-span, span, G)
         t = time.perf_counter()
         bs = C.basin_slice(lin, np.stack([d1, d2]), grid, grid, strides=N, gain=gain,
@@ -179,7 +181,7 @@ def main():
         basins[loop] = {"span": span, "survival_fraction": bs.survival_fraction,
                         "statuses": counts, "seconds": dt,
                         "trajectories_per_second": G * G / dt}
-        fig = C.plot_basin(bs, labels=("a · Re v_totter", "a · Im v_totter"),
+        fig = C.plot_basin(bs, labels=("a₁ (unit Re v_totter)", "a₂ (unit Im v_totter)"),
                            title=f"{loop} loop, totter plane, {N} strides: "
                            f"{100 * bs.survival_fraction:.0f}% survive")
         fig.savefig(os.path.join(RESULTS, f"control_basin_{loop}.png"), dpi=100)
@@ -196,7 +198,7 @@ def main():
         cf = clock("friction cycle", lambda: gait.find_cycle(mf, pf, progress=False))
         lf = clock("friction linearise", lambda: C.linearise(mf, cf, pf))
         kf = C.lqr(lf, controls=("l_theta",))
-        dft, _ = C.mode_direction(lf, "totter")
+        dft = unit(C.mode_direction(lf, "totter")[0])
         limf = clock("friction stumbling limits", lambda: C.stumbling_limits(
             lf, np.stack([dft, -dft]), strides=N, max_amplitude=1.0, gain=kf,
             controls=("l_theta",), iterations=8 if a.quick else 12, progress=False))

@@ -180,9 +180,11 @@ def _lqr_text(r):
     names = list(r["modes"][0]["vector"])
     head = "  mode      " + "".join(f"{'  '.join(map(str, m['modes'])):>16s}" for m in r["modes"])
     lines.append(head)
-    lines.append("  eigenvalue" + "".join(
-        f"{m['magnitude']:>9.4f} {('±' if len(m['modes']) == 2 else ' ') + format(m['phase'], '.3f'):>6s}"
-        for m in r["modes"]))
+    def _ph(m):
+        return ("±" if len(m["modes"]) == 2 else " ") + format(m["phase"], ".3f")
+
+    lines.append("  eigenvalue" + "".join(f"{m['magnitude']:>9.4f} {_ph(m):>6s}"
+                                          for m in r["modes"]))
     for name in names:
         lines.append(f"  {_SYMBOLS.get(name, name):10s}" + "".join(
             f"{m['vector'][name]['magnitude']:>9.4f} {m['vector'][name]['phase']:>+6.2f}"
@@ -355,8 +357,9 @@ def _transient_text(r, tr):
             s += "   " + "  ".join(f"{v:+.3e}" for v in row["control"].values())
         lines.append(s)
     if r["status"] == "ok":
+        start = max(abs(v) for v in r["perturbation"].values())
         lines.append(f"outcome: no failure in {r['strides']} strides; final max|Δx| = "
-                     f"{r['final_deviation']:.3e} (start {max(abs(v) for v in r['perturbation'].values()):.3e}); "
+                     f"{r['final_deviation']:.3e} (start {start:.3e}); "
                      f"max departure from the linear prediction {r['linear_error']:.3e}")
     else:
         lines.append(f"outcome: {r['status']} on stride {r['failed_at_stride']} "

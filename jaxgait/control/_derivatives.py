@@ -152,7 +152,9 @@ def linearise(model: GaitModel, cycle, params, *, controls=None) -> Linearisatio
     - ``controls``: names among ``model.control_names`` (default: all of them).
 
     **Returns:** :class:`Linearisation`.  ``A`` is recomputed with the controls' tangents in
-    the same forward-mode pass as ``B`` (it equals ``cycle.jacobian`` to rounding).
+    the same forward-mode pass as ``B`` (it equals ``cycle.jacobian`` to rounding).  The pass
+    runs ``model.for_iterations()`` (the same next state without work that does not feed back
+    into the motion, e.g. the runner's energy ledger: a third cheaper to compile).
 
     Raises ``ValueError`` for a batched or unconverged cycle, or a model without controls.
     """

@@ -164,7 +164,8 @@ def lqr(system, *, Q=None, R=None, controls=None, reference: int | None = None,
     - ``system``: a :class:`~jaxgait.control.Linearisation` (from
       :func:`~jaxgait.control.linearise`: a model's own exact ∇S and ∇_c S at a cycle) or a
       pair ``(A, B)`` of given matrices, ``A`` ``(n, n)``, ``B`` ``(n, m)`` (e.g. the printed
-      eqs 24–25, :data:`~jaxgait.control.EQ24_GRADIENT`, :data:`~jaxgait.control.EQ25_CONTROL_GRADIENT`);
+      eqs 24–25, :data:`~jaxgait.control.EQ24_GRADIENT`,
+      :data:`~jaxgait.control.EQ25_CONTROL_GRADIENT`);
     - ``Q``, ``R``: state and control weights (scalar, diagonal ``(k,)`` or symmetric
       ``(k, k)``; default identity, as McGeer's "weighted equally", §9). ``Q`` positive
       semi-definite, ``R`` positive definite;
@@ -247,9 +248,9 @@ def lqr(system, *, Q=None, R=None, controls=None, reference: int | None = None,
     except (np.linalg.LinAlgError, ValueError) as e:
         raise ValueError(
             f"no stabilising solution of the discrete Riccati equation with controls {names} "
-            f"(SciPy: {e}): either (A, B) is not stabilisable — a mode with |z| ≥ 1 is (nearly) "
-            "out of the controls' reach — or a mode on the unit circle is not weighted by Q; "
-            "try other controls or a positive-definite Q") from None
+            f"(SciPy: {e}): either (A, B) is not stabilisable — a mode with |z| ≥ 1 is "
+            "(nearly) out of the controls' reach — or a mode on the unit circle is not "
+            "weighted by Q; try other controls or a positive-definite Q") from None
     P = 0.5 * (P + P.T)
     K = np.linalg.solve(Rm + B.T @ P @ B, B.T @ P @ A)
     res = riccati_residual(A, B, Qm, Rm, P)

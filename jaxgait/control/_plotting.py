@@ -7,7 +7,7 @@ from .._plotting import _mpl
 from .._status import Status, status_word
 
 #: symbols of the runner's take-off state (others: the model's state names)
-_SYMBOLS = {"theta_c": "Δθ_CT", "theta_f": "Δθ_FT", "omega_c": "Δ Ω_CT", "omega_f": "ΔΩ_FT",
+_SYMBOLS = {"theta_c": "Δθ_CT", "theta_f": "Δθ_FT", "omega_c": "ΔΩ_CT", "omega_f": "ΔΩ_FT",
             "ldot_c": "Δl̇_CT", "v_foot": "Δv_foot", "l_theta": "Δl_θ", "T_T": "ΔT_T"}
 
 
