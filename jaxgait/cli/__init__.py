@@ -10,6 +10,8 @@
                 [--matrices cycle|eq24] [--json]
     jaxgait transient [--model ...] [--set ...] [--loop open|closed] [--mode totter|closed:I]
                 [--amplitude A] [--phase PHI] [--strides N] [--json] [--plot FILE]
+    jaxgait basin [--model ...] [--set ...] [--loop open|closed] [--mode totter] [--span A]
+                [--grid G] [--strides N] [--json] [--plot FILE]
     jaxgait --version
 
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family; for sweep: the
@@ -83,7 +85,8 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     ap = _Parser(prog="jaxgait", description=text, allow_abbrev=False,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus,sweep,lqr,transient}",
+    sub = ap.add_subparsers(dest="command", required=True,
+                            metavar="{cycle,locus,sweep,lqr,transient,basin}",
                             parser_class=_Parser)
     fmt = argparse.RawDescriptionHelpFormatter
     c = sub.add_parser("cycle", help="find the steady cycle of a biped and its stability",
@@ -198,7 +201,7 @@ def main(argv=None) -> int:
                 from ._cycle import run
             elif args.command == "sweep":
                 from ._sweep import run
-            elif args.command in ("lqr", "transient"):
+            elif args.command in ("lqr", "transient", "basin"):
                 from ._control import run
             else:
                 from ._locus import run

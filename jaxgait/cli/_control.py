@@ -1,12 +1,14 @@
-"""``jaxgait lqr`` and ``jaxgait transient``: active stabilisation and perturbed transients
-(McGeer 1989 §9–§10) over :mod:`jaxgait.control`, in words or JSON.
+"""``jaxgait lqr``, ``jaxgait transient`` and ``jaxgait basin``: active stabilisation,
+perturbed transients and basins (McGeer 1989 §9–§10) over :mod:`jaxgait.control`, in words
+or JSON.
 
 ``lqr`` solves the cycle, linearises it (∇S, ∇_c S: eqs 22–23) and designs the discrete LQR
 (eq 26) — or takes the printed eqs 24–25 (``--matrices eq24``) — and prints the gain, the
 Riccati residual and the closed-loop modes (Table 4: magnitude and phase of the eigenvalues
 and of the eigenvector components).  ``transient`` runs N strides of the nonlinear map from a
 perturbation along a mode, open or closed loop, beside the linear prediction (figures 15–16),
-and says how it ended (statuses in words).
+and says how it ended (statuses in words).  ``basin`` maps survival over a 2-D grid of
+perturbations in the plane of a mode.
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ _SYMBOLS = {"theta_c": "θ_CT", "theta_f": "θ_FT", "omega_c": "Ω_CT", "omega_f
 
 
 def add_parsers(sub, fmt):
-    """Register the ``lqr`` and ``transient`` subcommands on ``sub``."""
+    """Register the ``lqr``, ``transient`` and ``basin`` subcommands on ``sub``."""
     common = dict(formatter_class=fmt, allow_abbrev=False)
     lq = sub.add_parser("lqr", help="discrete LQR on the stride-to-stride equations (eq 23)",
                         description="Design the discrete LQR on the stride-to-stride equations "
@@ -69,6 +71,31 @@ def add_parsers(sub, fmt):
     tr.add_argument("--plot", metavar="FILE",
                     help="draw the transient (figures 15–16 style: deviations per stride, "
                          "linear prediction dashed)")
+
+
+    bs = sub.add_parser("basin", help="a 2-D basin slice: survival of N strides over a grid "
+                        "of perturbations in the plane of a mode (§10)",
+                        description="Map which perturbations of a steady cycle survive N "
+                        "strides of the nonlinear stride map (open or closed loop) over a "
+                        "G × G grid in the plane of a mode: the unit vectors along Re v and "
+                        "Im v of a complex mode, or along v and the next mode's v for a real "
+                        "one.  Each point's outcome is its first failure status (in words) "
+                        "and the strides it survived.", **common)
+    _cycle_options(bs)
+    bs.add_argument("--loop", choices=("open", "closed"), default="closed",
+                    help="open, or closed (default: the LQR law of `jaxgait lqr`)")
+    bs.add_argument("--mode", default=None,
+                    help="the mode whose plane is sliced (default: totter / swing)")
+    bs.add_argument("--span", type=float, default=0.5,
+                    help="amplitudes from −SPAN to SPAN on both axes (default 0.5)")
+    bs.add_argument("--grid", type=int, default=32, help="G points per axis (default 32)")
+    bs.add_argument("--strides", type=int, default=20, help="strides N (default 20)")
+    bs.add_argument("--stop-on-flags", action="store_true",
+                    help="also count a flagged stride as a failure")
+    bs.add_argument("--q", type=float, default=1.0, help="LQR state weight (default 1)")
+    bs.add_argument("--r", type=float, default=1.0, help="LQR control weight (default 1)")
+    bs.add_argument("--json", action="store_true", help="print one JSON object")
+    bs.add_argument("--plot", metavar="FILE", help="draw the slice (outcome, strides survived)")
 
 
 def _cycle_options(ap):
@@ -367,7 +394,98 @@ def _transient_text(r, tr):
     return lines
 
 
+def run_basin(args) -> int:
+    from jaxgait import Status
+    from jaxgait._status import codes_of_kind
+    from jaxgait.control import basin_slice, plot_basin
+
+    _weights(args)
+    check_finite("--span", args.span)
+    if not args.span > 0:
+        raise UsageError(f"--span must be > 0, got {args.span:g}")
+    if not (2 <= args.grid <= 512):
+        raise UsageError(f"--grid must lie in [2, 512], got {args.grid}")
+    if args.strides < 1 or args.strides > 10000:
+        raise UsageError(f"--strides must lie in [1, 10000], got {args.strides}")
+    if args.plot:
+        check_plot_path(args.plot)
+    lin, failure, controls = _linearise(args)
+    if failure is not None:
+        print_lines([f"status: {failure['status']} — no steady cycle, no basin",
+                     f"why: {failure['message']}"])
+        return 1
+    model = lin.model
+    mode = args.mode or ("totter" if args.model == "running" else "swing")
+    if mode not in model.mode_names:
+        raise UsageError(f"--mode must be one of {', '.join(model.mode_names)}, got {mode!r}")
+    labels = np.asarray(lin.modes.labels)
+    z = np.asarray(lin.modes.eigenvalues)
+    v = np.asarray(lin.modes.eigenvectors)
+    idx = np.flatnonzero(labels == model.mode_names.index(mode))
+    if idx.size == 0:
+        raise UsageError(f"--mode {mode}: the cycle has no {mode} mode")
+    i = int(idx[np.argmax(np.abs(z[idx]))])
+    if abs(z[i].imag) > 1e-12:
+        d1, d2 = np.real(v[:, i]), np.imag(v[:, i])
+        axes = (f"Re v_{mode}", f"Im v_{mode}")
+    else:
+        others = [j for j in range(len(z)) if j != i]
+        j = int(idx[idx != i][0]) if np.any(idx != i) else others[0]
+        d1, d2 = np.real(v[:, i]), np.real(v[:, j])
+        axes = (f"v_{mode} (z = {z[i].real:.3f})", f"v (z = {z[j].real:.3f})")
+    d = np.stack([d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)])
+    res = _lqr_result(args, lin, controls, None) if args.loop == "closed" else None
+    grid = np.linspace(-args.span, args.span, args.grid)
+    stop_on = codes_of_kind("flag") if args.stop_on_flags else ()
+    working(args, f"{args.grid ** 2} transients of {args.strides} strides")
+    bs = basin_slice(lin, d, grid, grid, strides=args.strides, gain=res,
+                     controls=None if res is not None else controls, stop_on=stop_on,
+                     progress=not args.json and sys.stderr.isatty())
+    done = bs.status != Status.INTERRUPTED
+    counts = {("survived" if c == 0 else _word(c)): int(np.sum(bs.status == c))
+              for c in np.unique(bs.status)}
+    result = {"loop": args.loop, "mode": mode, "axes": list(axes), "span": args.span,
+              "grid": args.grid, "strides": args.strides, "trajectories": int(bs.status.size),
+              "computed": int(done.sum()), "survival_fraction": bs.survival_fraction,
+              "statuses": counts, "amplitudes": grid.tolist(),
+              "status": [[_word(c) if c else "survived" for c in row] for row in bs.status],
+              "survived": bs.survived.tolist()}
+    if args.interrupts is not None and args.interrupts.requested:
+        args.interrupts.acknowledge()
+        args.interrupts.kept = (f"{result['computed']} of {result['trajectories']} "
+                                "trajectories were computed; nothing was written")
+        raise KeyboardInterrupt
+    if args.json:
+        print(json.dumps(jsonable(result)))
+    else:
+        print(f"Basin slice, {args.loop} loop: {args.grid}×{args.grid} perturbations "
+              f"a₁·({axes[0]}) + a₂·({axes[1]}), unit vectors, |a| ≤ {args.span:g}, "
+              f"{args.strides} strides")
+        print(f"survived: {100 * bs.survival_fraction:.1f} %;  outcomes: "
+              + ", ".join(f"{k} {n}" for k, n in counts.items()))
+        mid = args.grid // 2
+        row = bs.survived[mid]
+        print(f"strides survived along a₁ at a₂ = {grid[mid]:+.3g}: "
+              + " ".join(str(int(k)) for k in row))
+    if args.plot:
+        import matplotlib.pyplot as plt
+
+        fig = plot_basin(bs, labels=(f"a₁ ({axes[0]})", f"a₂ ({axes[1]})"))
+        try:
+            fig.savefig(args.plot, dpi=110)
+        except OSError as e:
+            raise UsageError(f"--plot {args.plot}: could not write the figure "
+                             f"({e.strerror or e})") from None
+        finally:
+            plt.close(fig)
+        if not args.json:
+            print(f"figure written to {args.plot}")
+    return 0
+
+
 def run(args) -> int:
     if args.command == "lqr":
         return run_lqr(args)
+    if args.command == "basin":
+        return run_basin(args)
     return run_transient(args)

@@ -56,3 +56,12 @@ def test_lqr_eq24_words():
 def test_usage_errors_exit_2(argv, words):
     rc, out, err = _run(argv)
     assert rc == 2 and words in err, err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["basin", "--span", "0"], "--span must be > 0"),
+    (["basin", "--grid", "1"], "--grid must lie in"),
+])
+def test_basin_usage_errors_exit_2(argv, words):
+    rc, out, err = _run(argv)
+    assert rc == 2 and words in err, err
