@@ -125,6 +125,40 @@ def test_toy_stumbling_limit_by_bisection(toy):
         assert lim.status[i] == Status.DIVERGED
 
 
+def _toy_survives(lin, dx, strides):
+    x = lin.state + dx
+    for k in range(strides):
+        x = TOY_A @ x + TOY_B @ lin.controls + TOY_D
+        if abs(x[0]) > 1.0:
+            return k
+    return strides
+
+
+def test_toy_basin_slice_matches_survival_by_hand(toy):
+    model, p, lin = toy
+    d = np.eye(2)
+    a1 = np.linspace(-1.2, 1.2, 7)
+    a2 = np.linspace(-2.0, 2.0, 5)
+    bs = C.basin_slice(lin, d, a1, a2, strides=6, chunk_size=8, progress=False)  # 5 chunks
+    for i, y in enumerate(a2):
+        for j, x in enumerate(a1):
+            k = _toy_survives(lin, np.array([x, y]), 6)
+            assert bs.survived[i, j] == k
+            assert (bs.status[i, j] == Status.OK) == (k == 6)
+
+
+def test_toy_plots(toy):
+    model, p, lin = toy
+    tr = C.transient(lin, np.array([[0.2, 0.0], [0.3, 0.1]]), strides=30, gain=C.lqr(lin))
+    fig = C.plot_transient(tr, index=1, outputs=("x0",))
+    # one panel per state, one per control (closed loop), one per requested output
+    assert len(fig.axes) == 2 + 2 + 1
+    bs = C.basin_slice(lin, np.eye(2), np.linspace(-1, 1, 4), np.linspace(-1, 1, 3),
+                       strides=6, chunk_size=8, progress=False)
+    fig = C.plot_basin(bs)
+    assert fig.axes[1].images[0].get_array().shape == (3, 4)
+
+
 # ------------------------------------------------------------------ printed eqs 24–25
 def test_printed_eq24_has_table2_eigenvalues():
     # the constants as typed: Table 2 (seeds README) — totter 1.65 e^{±2.42i}, swing
