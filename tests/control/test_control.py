@@ -28,7 +28,7 @@ class TP(NamedTuple):
 
 
 #: an unstable affine map x⁺ = A x + B c + d (eigenvalues 1.1, 0.6); fatal (DIVERGED) once
-#: |x₀| > 1
+#: |x₀| > 1, flagged (OTHER_GAIT, a registered flag) where x₁ > 0.6
 TOY_A = np.array([[1.2, 0.3], [-0.2, 0.5]])
 TOY_B = np.array([[1.0, 0.0], [0.5, 0.2]])
 TOY_D = np.array([-0.05, 0.0])
@@ -43,7 +43,8 @@ class ToyControlled(gait.GaitModel):
     def stride(self, x, p):
         c = jnp.stack([jnp.asarray(p.u, jnp.float64), jnp.asarray(p.v, jnp.float64)])
         xn = jnp.asarray(TOY_A) @ x + jnp.asarray(TOY_B) @ c + jnp.asarray(TOY_D)
-        st = jnp.where(jnp.abs(xn[0]) > 1.0, Status.DIVERGED, Status.OK).astype(jnp.int32)
+        st = jnp.where(jnp.abs(xn[0]) > 1.0, Status.DIVERGED,
+                       jnp.where(xn[1] > 0.6, Status.OTHER_GAIT, Status.OK)).astype(jnp.int32)
         return xn, {"x0": xn[0]}, st
 
     def default_guess(self, p, pinned_value=None):
@@ -102,6 +103,17 @@ def test_toy_transient_is_the_linear_map_and_stops_at_the_failure(toy):
         assert np.all(opened.stride_status[b, first + 1:] == C.ControlStatus.NOT_RUN)
         assert opened.stride_status[b, first] == Status.DIVERGED
         assert np.all(opened.stride_status[b, :first] == Status.OK)
+
+
+def test_toy_flags_end_a_transient_only_when_asked(toy):
+    model, p, lin = toy
+    dx = np.array([0.0, 1.5])  # x₁ after the first stride ≈ 0.5·1.5 + … > 0.6: flagged
+    go_on = C.transient(lin, dx, strides=3)
+    stop = C.transient(lin, dx, strides=3, stop_on=(Status.OTHER_GAIT,))
+    assert go_on.stride_status[0] == Status.OTHER_GAIT and go_on.status == Status.OK
+    assert np.all(np.isfinite(go_on.states))
+    assert stop.status == Status.OTHER_GAIT and stop.failed_at == 0
+    assert np.all(np.isnan(stop.states[1:])) and np.isfinite(stop.states[0]).all()
 
 
 def test_toy_stumbling_limit_by_bisection(toy):
