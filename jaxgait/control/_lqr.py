@@ -28,16 +28,13 @@ import equinox as eqx
 import numpy as np
 import scipy.linalg
 
+from ..gait import normalise_eigenvectors
 from ._derivatives import Linearisation
 
 
 def _normalise(vecs, index):
-    """Unit 2-norm columns with component ``index`` real and ≥ 0 (as
-    :func:`jaxgait.gait.normalise_eigenvectors`, Table 2/Table 4), in NumPy."""
-    vecs = vecs / np.linalg.norm(vecs, axis=0, keepdims=True)
-    ref = vecs[index]
-    ph = np.where(np.abs(ref) > 1e-14, ref / np.where(np.abs(ref) > 0, np.abs(ref), 1.0), 1.0)
-    return vecs / ph[None, :]
+    """Table 2/Table 4 normalisation (:func:`jaxgait.gait.normalise_eigenvectors`), as NumPy."""
+    return np.asarray(normalise_eigenvectors(np.asarray(vecs, np.complex128), index))
 
 
 def eigen_table(matrix, reference: int = 0):

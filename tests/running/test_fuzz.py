@@ -1,6 +1,6 @@
 """Fuzz the batched cycle solver (item 9).
 
-2048 random parameter sets and initial guesses — half in physically sensible ranges, half far
+1024 random parameter sets and initial guesses — half in physically sensible ranges, half far
 outside them (but valid for ``RunningParams.create``) — through the batched ``find_cycle``
 (one compiled chunk size, 256).  Invariants:
 
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import math
+import os
 import time
 
 import jax
@@ -34,7 +35,9 @@ from jaxgait import running as R
 from jaxgait.hybrid import PhaseOptions
 from jaxgait.running import _stride as st
 
-N = 2048
+#: 1024 sets keep the suite's share of this test at ~75 s on 2 cores (it was 2048: ~150 s) and
+#: still give 11 converged cycles from the physical half and ~1000 failures of every kind; JAXGAIT_FUZZ_N=5000 runs the issue's larger fuzz
+N = int(os.environ.get("JAXGAIT_FUZZ_N", 1024))
 CHUNK = 256
 OPTIONS = R.StrideOptions(flight=PhaseOptions(dt=0.2, max_time=3.0, tableau="rk4"),
                           stance=PhaseOptions(dt=0.1, max_time=2.0, tableau="rk4"),
@@ -99,7 +102,10 @@ def test_fuzz_find_cycle():
           f"OK with |γ| ≥ π/2 before wrapping: "
           f"{np.sum((status == 0) & (np.abs(np.asarray(sol.gamma)) >= math.pi / 2))}")
     ok = status == 0
-    assert ok.sum() >= 20, "the fuzz should also produce some converged cycles"
+    # (this seed: 11 of the 1024 sets converge, all physical; 2048 sets gave 38.  The seed is
+    # fixed, so the count is deterministic: 8 leaves room for a rounding-level change of
+    # platform while the periodicity check below still runs on real cycles)
+    assert ok.sum() >= 8, "the fuzz should also produce some converged cycles"
     # issue 13: a flag only on a converged cycle; every non-finite number carries a failure
     fatal = np.asarray(is_fatal(status))
     flagged = np.asarray(is_flag(status))
