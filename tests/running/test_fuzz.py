@@ -36,7 +36,8 @@ from jaxgait.hybrid import PhaseOptions
 from jaxgait.running import _stride as st
 
 #: 1024 sets keep the suite's share of this test at ~75 s on 2 cores (it was 2048: ~150 s) and
-#: still give 11 converged cycles from the physical half and ~1000 failures of every kind; JAXGAIT_FUZZ_N=5000 runs the issue's larger fuzz
+#: still give 11 converged cycles from the physical half and ~1000 failures of every kind;
+#: JAXGAIT_FUZZ_N=5000 runs the issue's larger fuzz
 N = int(os.environ.get("JAXGAIT_FUZZ_N", 1024))
 CHUNK = 256
 OPTIONS = R.StrideOptions(flight=PhaseOptions(dt=0.2, max_time=3.0, tableau="rk4"),
