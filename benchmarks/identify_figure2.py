@@ -71,6 +71,12 @@ BOX = {"R": (0.0, 0.5), "r_gyr": (0.05, 0.6), "c": (0.0, 1.0), "w": (-0.2, 0.2),
        "K_leg": (5.0, 60.0), "K_hip": (0.005, 1.5), "m_T": (0.0, 0.95),
        "theta_ct": (0.2, 0.8)}
 SCISSOR_PERIOD = 2.57
+#: where the figure-2 starts are drawn (``--start-box human``): a box about a human runner
+#: (legs ~30 % of the mass, mass centre a little below mid-leg, leg stiffness 8–30 mg/l0),
+#: inside the physical box; K_hip then from eq 64
+HUMAN_BOX = {"R": (0.0, 0.2), "r_gyr": (0.2, 0.4), "c": (0.5, 0.8), "w": (-0.05, 0.05),
+             "K_leg": (8.0, 30.0), "K_hip": (0.01, 0.5), "m_T": (0.6, 0.85),
+             "theta_ct": (0.3, 0.5)}
 
 
 def scissor_period(f):
@@ -127,6 +133,92 @@ def table1_targets(problem, n_lanes):
                          evaluation_s=eval_s, quantities=dict(zip(problem.labels, q.tolist())))
 
 
+def gradient_check(problem, n_lanes, h=1e-5):
+    """The exact Jacobian dq/du at the Table 1 design against central differences of
+    re-solved cycles' quantities (lanes u0 ± h e_j, the same compiled evaluator, warm-started
+    from the cycle at u0): the largest |CD − exact| per quantity group, relative to
+    max(1, |exact|)."""
+    names = problem.space.names
+    d = len(names)
+    u0 = problem.space.unconstrained(np.array([[1e-9 if n == "R" else TABLE1[n]
+                                                for n in names]]))[0]
+    g, s = problem.default_guesses(np.repeat(u0[None], n_lanes, 0))
+    ev0 = problem.evaluate(np.repeat(u0[None], n_lanes, 0), g, s)
+    pert = np.concatenate([u0 + h * np.eye(d), u0 - h * np.eye(d)])
+    q = []
+    for k in range(0, 2 * d, n_lanes):
+        chunk = pert[k:k + n_lanes]
+        pad = n_lanes - chunk.shape[0]
+        chunk = np.concatenate([chunk, np.repeat(u0[None], pad, 0)]) if pad else chunk
+        ev = problem.evaluate(chunk, ev0["state"], ev0["solved"])
+        assert np.all(ev["status"] == 0), ev["status"]
+        q.append(ev["q"][:n_lanes - pad])
+    q = np.concatenate(q)
+    cd = (q[:d] - q[d:]).T / (2 * h)
+    exact = ev0["dq_du"][0]
+    err = np.abs(cd - exact) / np.maximum(1.0, np.abs(exact))
+    out = {name: float(np.max(err[sl])) for name, sl in problem.slices.items()}
+    out["h"] = h
+    return out
+
+
+def leg_moments(theta, names):
+    """The mass distribution enters the runner's equations of motion only through the legs'
+    first and second moments about the hip (kinetic energy ``½|v_H|² + m_leg v_H·(Ω × r_HC)
+    + ½ m_leg(|r_HC|² + r_gyr²)Ω²`` per leg, total mass 1, all mass above the springs, feet
+    massless): ``A = m_leg (1 − c)``, ``B = m_leg w``, ``I = m_leg((1 − c)² + w² + r_gyr²)``.
+    Four parameters (m_T, c, w, r_gyr) → three numbers: one direction is not identifiable."""
+    j = {n: i for i, n in enumerate(names)}
+    t = np.atleast_2d(theta)
+    m_leg = 0.5 * (1 - t[:, j["m_T"]])
+    a = 1 - t[:, j["c"]]
+    w = t[:, j["w"]]
+    return dict(A=m_leg * a, B=m_leg * w, I=m_leg * (a**2 + w**2 + t[:, j["r_gyr"]] ** 2))
+
+
+def same_moments(theta, names, m_T_new):
+    """Designs with the legs' moments (A, B, I) of ``theta`` but hip mass ``m_T_new``."""
+    j = {n: i for i, n in enumerate(names)}
+    mom = leg_moments(theta, names)
+    out = np.repeat(np.atleast_2d(theta), len(m_T_new), 0).copy()
+    m_leg = 0.5 * (1 - np.asarray(m_T_new))
+    a = mom["A"] / m_leg
+    w = mom["B"] / m_leg
+    out[:, j["m_T"]] = m_T_new
+    out[:, j["c"]] = 1 - a
+    out[:, j["w"]] = w
+    out[:, j["r_gyr"]] = np.sqrt(mom["I"] / m_leg - a**2 - w**2)
+    return out
+
+
+def null_family_check(problem, res, n_lanes):
+    """Evaluate the best design's quantities along its family of equal leg moments (m_T
+    varied, c, w, r_gyr adjusted): the largest change of any fitted quantity, in units of
+    its σ, and of any quantity at all."""
+    names = problem.space.names
+    b = res.best()
+    th = res.theta[b]
+    j = names.index("m_T")
+    lo = max(problem.space.bounds["m_T"][0] + 0.01, th[j] - 0.1)
+    hi = min(problem.space.bounds["m_T"][1] - 0.01, th[j] + 0.1)
+    fam = same_moments(th, names, np.linspace(lo, hi, n_lanes))
+    inside = np.all([(fam[:, k] > problem.space.bounds[n][0])
+                     & (fam[:, k] < problem.space.bounds[n][1]) for k, n in enumerate(names)],
+                    axis=0) & np.all(np.isfinite(fam), axis=1)
+    fam = np.where(inside[:, None], fam, th[None])
+    u = problem.space.unconstrained(fam)
+    ev = problem.evaluate(u, np.repeat(res.state[b][None], n_lanes, 0),
+                          np.repeat(res.solved[b], n_lanes))
+    ok = inside & (ev["status"] == 0)
+    dq = np.abs(ev["q"][ok] - res.q[b][None])
+    fitted = np.isfinite(res.tol)
+    return dict(m_T=fam[ok, j].tolist(), c=fam[ok, names.index("c")].tolist(),
+                r_gyr=fam[ok, names.index("r_gyr")].tolist(),
+                max_dq_over_sigma=float(np.max(dq[:, fitted] / res.tol[fitted])) if ok.any()
+                else None,
+                max_abs_dq=float(np.max(dq)) if ok.any() else None)
+
+
 def figure2_targets():
     return {"grad_S": design.printed(EQ24), "grad_c_S": design.printed(EQ25),
             "tau0": design.Target(2.52 / 2, 0.0025),
@@ -181,6 +273,14 @@ def report(name, res, model):
               f"{mi['max_abs_residual']:.3g}, design "
               + ", ".join(f"{k}={v:.4f}±{mi['std_error'][k]:.2g}" for k, v in mi["theta"].items()))
     b = res.best()
+    mom = leg_moments(res.theta, res.names)
+    print("legs' moments about the hip (A = m_leg(1−c), B = m_leg w, I = m_leg((1−c)²+w²+r²)):")
+    for mi in minima:
+        i = mi["index"]
+        print(f"  start {i}: A = {mom['A'][i]:.5f}, B = {mom['B'][i]:.2e}, I = {mom['I'][i]:.5f}")
+    sv, vt = res.directions(b)
+    print("singular values of ∂r/∂θ at the best start:", np.array2string(sv, precision=3))
+    print("least determined direction:", dict(zip(res.names, np.round(vt[-1], 4))))
     print(f"best start {b}: residual per fitted entry (r = (value − target)/σ)")
     for lab, y, s, q, r in res.table(b):
         if np.isfinite(s):
@@ -201,7 +301,9 @@ def report(name, res, model):
         for k, sn in enumerate(model.state_names):
             print(f"         {sn:>8}: Table 2 {pub['vec_mag'][k]:.2f} ∠{pub['vec_phase'][k]:+.2f}"
                   f"   identified {ours['vec_mag'][k]:.3f} ∠{ours['vec_phase'][k]:+.3f}")
-    return dict(minima=minima, best=b, eigen=comp,
+    return dict(minima=minima, best=b, eigen=comp, singular_values=sv.tolist(),
+                least_determined=dict(zip(res.names, vt[-1].tolist())),
+                moments={k: v.tolist() for k, v in mom.items()},
                 first_evaluation_s=res.meta["first_evaluation_s"], wall_s=res.meta["wall_s"])
 
 
@@ -212,6 +314,8 @@ def main(argv=None) -> int:
     ap.add_argument("--perturb", type=float, default=0.15)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", choices=["table1", "figure2"], default=None)
+    ap.add_argument("--start-box", choices=["physical", "human", "both"], default="both",
+                    help="where the figure-2 starts are drawn (K_hip then set by eq 64)")
     ap.add_argument("--max-minutes", type=float, default=40.0,
                     help="wall-time budget per study's iterations (compilation excluded)")
     a = ap.parse_args(argv)
@@ -220,12 +324,29 @@ def main(argv=None) -> int:
     problem = build_problem()
     model = problem.model
     names = problem.space.names
-    summary = dict(box=BOX, starts=a.starts, iterations=a.iterations, studies={})
+    summary = dict(box=BOX, starts=a.starts, iterations=a.iterations, studies={},
+                   start_box=a.start_box)
+    if a.only == "figure2" and (RESULTS / "identify_figure2_summary.json").exists():
+        # keep the other study's entries of an earlier run
+        old = json.loads((RESULTS / "identify_figure2_summary.json").read_text())
+        summary["studies"].update(old.get("studies", {}))
+        summary.setdefault("earlier_run", {k: v for k, v in old.items() if k != "studies"})
     rng = np.random.default_rng(a.seed)
     targets1, info1 = table1_targets(problem, a.starts)
     summary["table1_cycle"] = info1
     print(f"compiled evaluator ({a.starts} lanes): first call {info1['compile_s']:.0f} s, "
           f"then {info1['evaluation_s']:.1f} s per evaluation")
+    _write(summary)
+    t0 = time.perf_counter()
+    try:
+        summary["gradient_check"] = gradient_check(problem, a.starts)
+    except Exception as e:
+        import traceback
+        traceback.print_exc()
+        summary["gradient_check"] = dict(error=repr(e))
+    summary["gradient_check"]["seconds"] = time.perf_counter() - t0
+    print("exact Jacobian vs central differences of re-solved cycles (max |CD − exact| / "
+          "max(1, |exact|) per quantity):", summary["gradient_check"])
     _write(summary)
     max_s = 60 * a.max_minutes
     if a.only in (None, "table1"):
@@ -237,22 +358,46 @@ def main(argv=None) -> int:
         starts = np.where(absolute, true + frac * 0.5 * (hi - lo), true * (1 + frac))
         starts = np.clip(starts, lo + 0.01 * (hi - lo), hi - 0.01 * (hi - lo))
         res, path = run_study("table1", problem, targets1, starts, a.iterations, max_s)
-        rep = report("table1 (known answer)", res, model)
-        err = {n: float(np.max(np.abs(res.theta[res.status == 0, j] - TABLE1[n])))
-               for j, n in enumerate(names)}
-        print("largest |θ − Table 1| over the starts with a cycle:", err)
-        rep["max_error_vs_table1"] = err
+        try:
+            rep = report("table1 (known answer)", res, model)
+            err = {n: float(np.max(np.abs(res.theta[res.status == 0, j] - TABLE1[n])))
+                   for j, n in enumerate(names)}
+            print("largest |θ − Table 1| over the starts with a cycle:", err)
+            rep["max_error_vs_table1"] = err
+            tm = leg_moments(true[None], names)
+            mom = leg_moments(res.theta[res.status == 0], names)
+            rep["max_error_moments_vs_table1"] = {k: float(np.max(np.abs(mom[k] - tm[k][0])))
+                                                 for k in mom}
+            print("largest |moment − Table 1's| (A, B, I):", rep["max_error_moments_vs_table1"],
+                  "Table 1:", {k: float(v[0]) for k, v in tm.items()})
+            rep["null_family"] = null_family_check(problem, res, a.starts)
+            print("along the best design's family of equal leg moments:", rep["null_family"])
+        except Exception as e:  # keep the run going: the result itself is saved
+            import traceback
+            traceback.print_exc()
+            rep = dict(error=repr(e))
         summary["studies"]["table1"] = rep
         _write(summary)
-    if a.only in (None, "figure2"):
+    boxes = {"physical": [("figure2", None)], "human": [("figure2_human", HUMAN_BOX)],
+             "both": [("figure2", None), ("figure2_human", HUMAN_BOX)]}[a.start_box]
+    for tag, box in boxes if a.only in (None, "figure2") else []:
         space = problem.space
-        starts = space.sample(a.starts, a.seed + 1, margin=0.05)
+        if box is not None:
+            starts = design.DesignSpace(model, space.base, box).sample(a.starts, a.seed + 2)
+        else:
+            starts = space.sample(a.starts, a.seed + 1, margin=0.05)
         j = names.index("K_hip")
         starts[:, j] = np.clip(k_hip_for_period(starts, names, SCISSOR_PERIOD), 0.006, 1.49)
-        res, path = run_study("figure2", problem, figure2_targets(), starts, a.iterations,
-                              max_s)
-        summary["studies"]["figure2"] = report("figure2 (eqs 24-25, τ0, scissor period)", res,
-                                               model)
+        res, path = run_study(tag, problem, figure2_targets(), starts, a.iterations, max_s)
+        try:
+            rep = report(f"{tag} (eqs 24-25, τ0, scissor period)", res, model)
+            rep["null_family"] = null_family_check(problem, res, a.starts)
+            print("along the best design's family of equal leg moments:", rep["null_family"])
+        except Exception as e:  # keep the run going: the result itself is saved
+            import traceback
+            traceback.print_exc()
+            rep = dict(error=repr(e))
+        summary["studies"][tag] = rep
         _write(summary)
     summary["total_s"] = time.perf_counter() - t_all
     _write(summary)

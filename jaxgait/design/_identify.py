@@ -302,7 +302,9 @@ class IdentificationResult:
       ``tol`` (m,) (``inf``: reported, not fitted);
     - ``theta0`` (N, d) the starts; ``theta`` (N, d) the final designs; ``q`` (N, m) their
       quantities; ``residual`` (N, m) ``(q − target)/tol`` (0 where not fitted); ``cost``
-      (N,) ``½ Σ r²``; ``std_error`` (N, d) Gauss–Newton standard errors of θ;
+      (N,) ``½ Σ r²``; ``std_error`` (N, d) Gauss–Newton standard errors of θ (``inf``
+      for a variable along a direction the data do not determine); ``residual_jacobian``
+      (N, m, d) ``∂r/∂θ`` at the final designs (for :meth:`directions`);
     - ``status`` (N,) of the final cycles (−1: a start that never had a cycle), ``state``
       (N, n), ``solved`` (N,), ``jacobian`` (N, n, n) ∇S; ``dS_dsolved`` (N, n);
     - ``cost_history`` (T, N), ``damping_history`` (T, N); ``meta`` (algorithm, timings …).
@@ -319,6 +321,7 @@ class IdentificationResult:
     residual: np.ndarray
     cost: np.ndarray
     std_error: np.ndarray
+    residual_jacobian: np.ndarray
     status: np.ndarray
     state: np.ndarray
     solved: np.ndarray
@@ -329,7 +332,7 @@ class IdentificationResult:
     meta: dict
 
     _ARRAYS = ("target", "tol", "theta0", "theta", "q", "residual", "cost", "std_error",
-               "status", "state", "solved", "jacobian", "dS_dsolved", "cost_history",
+               "residual_jacobian", "status", "state", "solved", "jacobian", "dS_dsolved", "cost_history",
                "damping_history")
 
     @property
@@ -366,6 +369,15 @@ class IdentificationResult:
                      std_error=dict(zip(self.names, map(float, self.std_error[g[0]]))))
                 for g in groups]
 
+    def directions(self, i: int):
+        """``(singular values (d,), V (d, d))`` of ``∂r/∂θ`` at start ``i`` (rows of V: the
+        directions in θ, best determined first); a singular value ≈ 0 is a direction along
+        which the fitted data do not change — a family of equally good designs."""
+        _, sv, vt = np.linalg.svd(self.residual_jacobian[i], full_matrices=True)
+        full = np.zeros(vt.shape[0])
+        full[:sv.size] = sv
+        return full, vt
+
     def best(self) -> int:
         """Index of the start with the least cost among those with a clean cycle."""
         ok = self.status == Status.OK
@@ -401,6 +413,9 @@ class IdentificationResult:
             meta = json.load(fh)
         with np.load(base + ".npz") as d:
             arrays = {k: d[k] for k in d.files}
+        if "residual_jacobian" not in arrays:  # results written before it was recorded
+            arrays["residual_jacobian"] = np.full(arrays["q"].shape + arrays["theta"].shape[1:],
+                                                  np.nan)
         names = tuple(meta.pop("names"))
         bounds = {k: tuple(v) for k, v in meta.pop("bounds").items()}
         labels = tuple(meta.pop("labels"))
@@ -508,10 +523,13 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
         theta = np.asarray(space.values(jnp.asarray(u)))
         r_now, jr_now = residuals(cur)
         se = np.stack([_std_error(jr_now[i], cur["dtheta_du"][i]) for i in range(N)])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            jt = jr_now / cur["dtheta_du"][:, None, :]
         return IdentificationResult(
             names=space.names, bounds=space.bounds, labels=problem.labels, target=y,
             tol=sig, theta0=theta0, theta=theta, q=cur["q"], residual=r_now,
-            cost=0.5 * np.sum(r_now**2, axis=1), std_error=se, status=status,
+            cost=0.5 * np.sum(r_now**2, axis=1), std_error=se, residual_jacobian=jt,
+            status=status,
             state=cur["state"], solved=cur["solved"], jacobian=cur["jacobian"],
             dS_dsolved=cur["dS_dsolved"], cost_history=np.array(hist_cost),
             damping_history=np.array(hist_lam),

@@ -163,6 +163,8 @@ def test_unidentifiable_directions_show_as_distinct_minima(prob):
     assert np.all(np.abs(res.theta[:, 0] - TRUE[0]) <= 3 * res.std_error[:, 0])
     assert len(res.minima(rtol=1e-2)) >= 2
     assert np.all(np.isinf(res.std_error[:, 1]))
+    sv, vt = res.directions(0)  # the unidentified direction is ω itself
+    assert sv[-1] <= 1e-10 * sv[0] and abs(abs(vt[-1, 1]) - 1.0) < 1e-9
 
 
 class _NoControls(gait.GaitModel):
