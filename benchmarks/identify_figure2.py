@@ -380,6 +380,7 @@ def main(argv=None) -> int:
         _write(summary)
     boxes = {"physical": [("figure2", None)], "human": [("figure2_human", HUMAN_BOX)],
              "both": [("figure2", None), ("figure2_human", HUMAN_BOX)]}[a.start_box]
+    done = []
     for tag, box in boxes if a.only in (None, "figure2") else []:
         space = problem.space
         if box is not None:
@@ -389,11 +390,40 @@ def main(argv=None) -> int:
         j = names.index("K_hip")
         starts[:, j] = np.clip(k_hip_for_period(starts, names, SCISSOR_PERIOD), 0.006, 1.49)
         res, path = run_study(tag, problem, figure2_targets(), starts, a.iterations, max_s)
+        done.append(res)
         try:
             rep = report(f"{tag} (eqs 24-25, τ0, scissor period)", res, model)
             rep["null_family"] = null_family_check(problem, res, a.starts)
             print("along the best design's family of equal leg moments:", rep["null_family"])
         except Exception as e:  # keep the run going: the result itself is saved
+            import traceback
+            traceback.print_exc()
+            rep = dict(error=repr(e))
+        summary["studies"][tag] = rep
+        _write(summary)
+    if a.only in (None, "figure2") and done:
+        # eq 25's ∂θ_F/∂T_T is printed 6.0; every fit above puts it near 0.60 (a slipped
+        # decimal point?): the same targets without that one entry (reported, not fitted),
+        # from the best designs found so far
+        tag = "figure2_no_6.0"
+        pool = np.concatenate([r.theta[r.status == 0] for r in done])
+        cost = np.concatenate([r.cost[r.status == 0] for r in done])
+        order = np.argsort(cost)
+        starts = pool[np.resize(order, a.starts)]
+        lo = np.array([BOX[n][0] for n in names])
+        hi = np.array([BOX[n][1] for n in names])
+        starts = np.clip(starts, lo + 1e-6 * (hi - lo), hi - 1e-6 * (hi - lo))
+        targets = figure2_targets()
+        tol = targets["grad_c_S"].tol.copy()
+        tol[1, 1] = np.inf
+        targets["grad_c_S"] = design.Target(targets["grad_c_S"].value, tol)
+        res, path = run_study(tag, problem, targets, starts, a.iterations, max_s)
+        try:
+            rep = report(f"{tag} (eqs 24-25 without ∂θ_F/∂T_T = 6.0, τ0, scissor period)",
+                         res, model)
+            rep["null_family"] = null_family_check(problem, res, a.starts)
+            print("along the best design's family of equal leg moments:", rep["null_family"])
+        except Exception as e:
             import traceback
             traceback.print_exc()
             rep = dict(error=repr(e))

@@ -52,7 +52,7 @@ TABLE2 = {"speed": (1.0, 0.0, [0.13, -0.08, 0.42, -0.72, 0.53], None),
           "totter": (1.65, 2.42, [0.08, 0.23, 0.13, 0.95, 0.14], [0, -2.06, -1.07, 0.55, 1.59])}
 
 studies = {}
-for name in ("table1", "figure2"):
+for name in ("table1", "figure2", "figure2_human", "figure2_no_6.0"):
     path = RESULTS / f"identify_{name}.npz"
     if path.exists():
         studies[name] = design.IdentificationResult.load(str(path))
@@ -63,6 +63,21 @@ if "table1_cycle" in summary:
     c = summary["table1_cycle"]
     print(f"compiled evaluator: first call {c['compile_s']:.0f} s, then "
           f"{c['evaluation_s']:.1f} s per batched evaluation")
+if "gradient_check" in summary:
+    print("exact Jacobian vs central differences of re-solved cycles (max relative "
+          "difference per quantity):", summary["gradient_check"])
+
+
+def leg_moments(res):
+    """The legs' first and second moments about the hip, the only way the mass distribution
+    enters the equations of motion: A = m_leg(1 − c), B = m_leg w,
+    I = m_leg((1 − c)² + w² + r_gyr²)."""
+    j = {n: i for i, n in enumerate(res.names)}
+    t = res.theta
+    m_leg = 0.5 * (1 - t[:, j["m_T"]])
+    a = 1 - t[:, j["c"]]
+    w = t[:, j["w"]]
+    return m_leg * a, m_leg * w, m_leg * (a**2 + w**2 + t[:, j["r_gyr"]] ** 2)
 
 
 # %%
@@ -76,9 +91,12 @@ def show(res, title):
         print(f"{i:>5} " + " ".join(f"{v:8.4f}" for v in res.theta[i]) +
               f" {res.cost[i]:10.4g} {mar[i]:7.3g}" + ("" if res.status[i] == 0 else
                                                        "  (no clean cycle)"))
+    A, B, I = leg_moments(res)
     for mi in res.minima(rtol=1e-2):
+        i = mi["index"]
         print(f"minimum of starts {mi['starts']}: cost {mi['cost']:.4g}, max |r| "
-              f"{mi['max_abs_residual']:.3g}")
+              f"{mi['max_abs_residual']:.3g}; legs' moments A = {A[i]:.4f}, B = {B[i]:.1e}, "
+              f"I = {I[i]:.4f}")
         print("   " + ", ".join(f"{k} = {v:.4f} ± {mi['std_error'][k]:.2g}"
                                 for k, v in mi["theta"].items()))
     fig, ax = plt.subplots(figsize=(7, 3))
@@ -87,9 +105,17 @@ def show(res, title):
     plt.show()
 
 
+TITLES = {"table1": "Known answer: Table 1 biped from its own rounded ∇S, ∇_c S",
+          "figure2": "Figure 2: eqs 24–25, τ0, scissor period, γ = 0 (starts: physical box)",
+          "figure2_human": "Figure 2, starts in a human-like box",
+          "figure2_no_6.0": "Figure 2 without eq 25's ∂θ_F/∂T_T = 6.0"}
 for name, res in studies.items():
-    show(res, {"table1": "Known answer: Table 1 biped from its own rounded ∇S, ∇_c S",
-               "figure2": "Figure 2: eqs 24–25, τ0, scissor period, γ = 0"}[name])
+    show(res, TITLES[name])
+    fam = summary.get("studies", {}).get(name, {}).get("null_family")
+    if fam:
+        print("  along the best design's family of equal leg moments (m_T "
+              f"{min(fam['m_T']):.2f}–{max(fam['m_T']):.2f}): max |Δq|/σ = "
+              f"{fam['max_dq_over_sigma']:.1e}, max |Δq| = {fam['max_abs_dq']:.1e}")
 
 # %% [markdown]
 # ## Known answer: the Table 1 biped
@@ -108,16 +134,22 @@ if "table1" in studies:
            for j, n in enumerate(res.names)})
     print("3 × the standard errors of the best start:",
           {n: f"{3 * s:.2g}" for n, s in zip(res.names, res.std_error[res.best()])})
+    A, B, I = leg_moments(res)
+    print(f"legs' moments: Table 1 A = 0.03, B = 0, I = {0.1 * (0.09 + 1 / 9):.5f}; "
+          f"identified A = {A[ok].min():.4f}–{A[ok].max():.4f}, I = {I[ok].min():.5f}–"
+          f"{I[ok].max():.5f}")
 
 # %% [markdown]
 # ## Figure 2: the fit, entry by entry
 #
-# Residuals `r = (value − printed)/σ` of the best candidate: |r| ≤ 1 is a fit at the printed
-# precision.
+# Residuals `r = (value − printed)/σ` of the best candidate (of the fit without eq 25's
+# entry 6.0 where it exists): |r| ≤ 1 is a fit at the printed precision.
 
 # %%
-if "figure2" in studies:
-    res = studies["figure2"]
+FIG2 = next((studies[k] for k in ("figure2_no_6.0", "figure2_human", "figure2")
+             if k in studies), None)
+if FIG2 is not None:
+    res = FIG2
     b = res.best()
     r = res.residual[b]
     rS = r[:25].reshape(5, 5)
@@ -160,8 +192,8 @@ def eig_rows(J, dS):
     return out
 
 
-if "figure2" in studies:
-    res = studies["figure2"]
+if FIG2 is not None:
+    res = FIG2
     b = res.best()
     ours = eig_rows(res.jacobian[b], res.dS_dsolved[b])
     z24 = np.linalg.eigvals(EQ24)
@@ -188,15 +220,16 @@ if "figure2" in studies:
 # %% [markdown]
 # ## The identified cycle (figure 2 style) and root loci about it
 #
-# From `identify_figure2_post.py`: each candidate re-solved by `running.find_cycle` (the
+# From `identify_figure2_post.py --study <the fit shown above>`: each candidate re-solved by `running.find_cycle` (the
 # batched driver, an independent compiled solve), its ∇S compared with the identification's;
 # eigenvalues along θ_CT and K_leg (±8 %/±20 % about the design, figures 5–6 style).
 
 # %%
-post_path = RESULTS / "identify_figure2_post.npz"
+post_name = FIG2.meta.get("study", "figure2") if FIG2 is not None else "figure2"
+post_path = RESULTS / f"identify_{post_name}_post.npz"
 if post_path.exists():
     post = dict(np.load(post_path))
-    info = json.loads((RESULTS / "identify_figure2_post.json").read_text())
+    info = json.loads((RESULTS / f"identify_{post_name}_post.json").read_text())
     for c in info["candidates"]:
         print(f"candidate start {c['index']}: re-solved {c['status']}, γ = {c['gamma']:.1e}, "
               f"max |Δ∇S| = {c['max_abs_jacobian_difference']:.1e}")

@@ -307,7 +307,9 @@ class IdentificationResult:
       (N, m, d) ``∂r/∂θ`` at the final designs (for :meth:`directions`);
     - ``status`` (N,) of the final cycles (−1: a start that never had a cycle), ``state``
       (N, n), ``solved`` (N,), ``jacobian`` (N, n, n) ∇S; ``dS_dsolved`` (N, n);
-    - ``cost_history`` (T, N), ``damping_history`` (T, N); ``meta`` (algorithm, timings …).
+    - ``cost_history`` (T, N), ``damping_history`` (T, N); ``meta`` (algorithm, timings,
+      ``stop_reason`` per start: a minimum is a start stopped by ``gtol`` or ``xtol``; one
+      stopped by the damping limit or the iteration count may still be on its way).
     """
 
     names: tuple
@@ -509,6 +511,7 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
     lam = np.full(N, float(damping))
     nu = np.full(N, 2.0)
     active = alive.copy()
+    stop = ["iterations used up" if ok else "no cycle at the start" for ok in alive]
     cur = dict(ev)
     hist_cost, hist_lam = [cost.copy()], [lam.copy()]
     meta = dict(algorithm="Levenberg-Marquardt (Marquardt scaling, Nielsen damping update), "
@@ -535,7 +538,7 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
             damping_history=np.array(hist_lam),
             meta=dict(meta, iterations_done=len(hist_cost) - 1,
                       wall_s=time.perf_counter() - t0,
-                      lanes_stopped=int((~active).sum())))
+                      lanes_stopped=int((~active).sum()), stop_reason=list(stop)))
 
     show = True if progress is None else progress
     bar = progress_bar(range(iterations), desc="LM iterations", unit="it", disable=not show)
@@ -579,6 +582,13 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
             jr = np.where(acc[:, None, None], t_jr, jr)
             cost = np.where(acc, t_cost, cost)
             gnew = np.max(np.abs(np.einsum("nmd,nm->nd", jr, r)), axis=1)
+            for i in np.flatnonzero(active):
+                if gnew[i] <= gtol:
+                    stop[i] = "gradient below gtol"
+                elif acc[i] and small[i]:
+                    stop[i] = "step below xtol"
+                elif lam[i] >= 1e12:
+                    stop[i] = "damping above 1e12 (no step lowers the cost with a clean cycle)"
             active = active & ~(gnew <= gtol) & ~(acc & small) & (lam < 1e12)
             hist_cost.append(cost.copy())
             hist_lam.append(lam.copy())
