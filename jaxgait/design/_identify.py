@@ -348,7 +348,9 @@ class IdentificationResult:
 
     def minima(self, rtol: float = 1e-3):
         """Distinct minima among the starts with a clean final cycle, best first: a list of
-        dicts ``(index, starts, theta, cost, max_abs_residual, std_error)`` — starts whose
+        dicts ``(index, starts, stop_reason, theta, cost, max_abs_residual, std_error)`` (a
+        start stopped by the damping limit or the iteration count is reported too: read its
+        ``stop_reason``) — starts whose
         designs agree within ``rtol`` of the box width in every variable (or the scale of the
         value, for an infinite box side) are one minimum."""
         ok = np.flatnonzero(self.status == Status.OK)
@@ -365,7 +367,8 @@ class IdentificationResult:
             else:
                 groups.append([int(i)])
         mar = self.max_abs_residual()
-        return [dict(index=g[0], starts=g, theta=dict(zip(self.names, map(float,
+        why = self.meta.get("stop_reason", [None] * len(self.cost))
+        return [dict(index=g[0], starts=g, stop_reason=why[g[0]], theta=dict(zip(self.names, map(float,
                                                                           self.theta[g[0]]))),
                      cost=float(self.cost[g[0]]), max_abs_residual=float(mar[g[0]]),
                      std_error=dict(zip(self.names, map(float, self.std_error[g[0]]))))
