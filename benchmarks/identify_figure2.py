@@ -13,13 +13,20 @@ is compiled once, ~8 min on the 2-core machine, and serves both):
     scissor period 2π/ω_sc (eq 64) = 2.57 ± 0.005; γ = 0 ± 0.001 (conservative, the caption
     of figure 2: the paper prints no digits, 0.001 is our choice).  Starts: a Latin hypercube
     of the physical box with K_hip then set by eq 64 to give the scissor period 2.57 (so each
-    start already meets one printed number; 0.005 < K_hip < 1.5 kept).
+    start already meets one printed number; 0.005 < K_hip < 1.5 kept); ``figure2_human``:
+    the same from a human-like box (:data:`HUMAN_BOX`); ``figure2_no_6.0``: the same targets
+    without eq 25's ∂θ_F/∂T_T = 6.0 (every fit puts it near 0.60), from the best designs of
+    the two.  For each study: the legs' moments (:func:`leg_moments`: the only way the mass
+    distribution enters the motion) and a check along their family (:func:`same_moments`).
+(c) the exact Jacobian against central differences of re-solved cycles at the Table 1 design.
 
 The conservative design: R, r_gyr, c, w, K_leg, K_hip, m_T and θ_CT free; d_leg = d_hip = 0,
 T_T = l_θ = 0; γ solved.  Usage::
 
-    python benchmarks/identify_figure2.py [--starts 8] [--iterations 25] [--perturb 0.15]
-                                          [--only table1|figure2] [--max-minutes 40]
+    python benchmarks/identify_figure2.py [--starts 8] [--iterations 60] [--perturb 0.15]
+        [--only table1|figure2] [--start-box physical|human|both] [--max-minutes 4]
+
+(the saved results: ``--starts 8 --iterations 60 --max-minutes 4 --start-box both``)
 
 Writes ``benchmarks/results/identify_<study>.npz`` / ``.json``
 (:class:`jaxgait.design.IdentificationResult`, after every iteration) and
