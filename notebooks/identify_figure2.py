@@ -252,3 +252,25 @@ if post_path.exists():
         plt.show()
 else:
     print("no post-processing results (run benchmarks/identify_figure2_post.py)")
+
+# %% [markdown]
+# ## A round-number guess, checked by a second code path
+#
+# The identified biped is close to Table 1's legs (A = 0.030, I = 0.0201) with R = 0.1,
+# K_leg = 11, K_hip = 0.06, θ_CT = 0.6.  `benchmarks/identify_figure2_check.py` evaluates that
+# design with first-order tools only (`gait.steady_cycle(order=1)` and a `jacfwd` of the
+# stride) and scores it against the same targets.
+
+# %%
+check_path = RESULTS / "identify_figure2_check.json"
+if check_path.exists():
+    chk = json.loads(check_path.read_text())
+    print(f"design {chk['design']}: {chk['status']}")
+    print(f"cost without eq 25's 6.0: {chk['cost_without_6_0']:.1f}, max |r| "
+          f"{chk['max_abs_r']:.2f}, {chk['within']}/{chk['fitted']} entries within the printed "
+          "precision")
+    print("eigenvalues:", ", ".join(f"{m:.3f}∠{p:+.3f}" for m, p in chk["eigenvalues"]))
+    for row in chk["rows"]:
+        if abs(row["r"]) > 1:
+            print(f"  {row['quantity']:>18}: printed {row['target']:7.3f}, value "
+                  f"{row['value']:8.4f}, r {row['r']:+7.2f}")
