@@ -6,6 +6,8 @@
                   [--theta-ct 0.45] [--steps N] [--out DIR] [--json]
     jaxgait sweep [--model running|walking] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
                   --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
+    jaxgait survey [--model running|walking] [--starts 40] [--seed 0] [--range NAME=LOW:HIGH]
+                   [--set ...] [--theta-ct 0.45] [--out FILE] [--json]
     jaxgait --version
 
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family; for sweep: the
@@ -79,7 +81,7 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     ap = _Parser(prog="jaxgait", description=text, allow_abbrev=False,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus,sweep}",
+    sub = ap.add_subparsers(dest="command", required=True, metavar="{cycle,locus,sweep,survey}",
                             parser_class=_Parser)
     fmt = argparse.RawDescriptionHelpFormatter
     c = sub.add_parser("cycle", help="find the steady cycle of a biped and its stability",
@@ -148,7 +150,41 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     sw.add_argument("--overwrite", action="store_true",
                     help="replace a store of another sweep at --out")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
+    _add_survey(sub, fmt)
     return ap
+
+
+def _add_survey(sub, fmt):
+    sv = sub.add_parser("survey", help="random-start search for a biped's distinct cycles "
+                        "(McGeer 1989 Table 1)",
+                        description="Draw random initial guesses (Table 1's ranges for the "
+                        "running biped), run Newton from all of them, cluster the distinct "
+                        "cycles and print them as a table, one column per family (count, "
+                        "state, γ, s, τ0, ω_sc τ0, gait, status in words: a pulling landing "
+                        "impulse or failed swing clearance is reported).  The survey is saved "
+                        "(npz + JSON) after every batch; the same command resumes it.",
+                        formatter_class=fmt, allow_abbrev=False)
+    sv.add_argument("--model", choices=("running", "walking"), default="running",
+                    help="which biped (default: running; walking: the exact walker)")
+    sv.add_argument("--starts", type=int, default=40, help="random starts M (default 40, as "
+                    "Table 1)")
+    sv.add_argument("--seed", type=int, default=0, help="seed of the draw (default 0)")
+    sv.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
+                    help="range of a guessed unknown (a free state entry or gamma; "
+                         "repeatable); default: the model's (Table 1's for the runner)")
+    sv.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="change a parameter (repeatable)")
+    sv.add_argument("--theta-ct", type=float, default=None,
+                    help="running: take-off stance angle θ_CT, pinned (default 0.45)")
+    sv.add_argument("--tol", type=float, default=1e-6,
+                    help="clustering tolerance on max|Δ(state, γ)| (default 1e-6)")
+    sv.add_argument("--batch", type=int, default=256,
+                    help="starts per solve call: one unit of saving and resumption")
+    sv.add_argument("--out", default="survey", metavar="FILE",
+                    help="where to save (FILE.npz + FILE.json; default survey)")
+    sv.add_argument("--overwrite", action="store_true",
+                    help="replace a saved survey of another definition at --out")
+    sv.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _model_in(argv) -> str:
@@ -191,6 +227,8 @@ def main(argv=None) -> int:
                 from ._cycle import run
             elif args.command == "sweep":
                 from ._sweep import run
+            elif args.command == "survey":
+                from ._survey import run
             else:
                 from ._locus import run
             return run(args)

@@ -6,7 +6,7 @@ stride map, default guess, mode labels); the layer gives it the cycle problem
 ``init / step / finish`` form, stability (:func:`modes`), drivers for batches
 (:func:`find_cycle` with ``driver="queue"`` or ``"while"``), families and root loci through
 :mod:`continuation` (:func:`trace_family`), mode tracking along a branch and saving/loading
-of branches.
+of branches, random-start surveys of the cycles (:func:`survey`, McGeer 1989 Table 1).
 """
 from ._model import GaitModel as GaitModel
 from ._model import WholeStride as WholeStride
@@ -36,3 +36,6 @@ from ._family import family_from_branch as family_from_branch
 from ._family import family_problem as family_problem
 from ._family import trace_family as trace_family
 from ._family import track_modes as track_modes
+from ._survey import Survey as Survey
+from ._survey import SurveyFamily as SurveyFamily
+from ._survey import survey as survey

@@ -30,6 +30,7 @@ from typing import ClassVar
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 class WholeStride(eqx.Module):
@@ -144,6 +145,27 @@ class GaitModel(eqx.Module):
         branch may have a kink: continuation steps across and reports a ``"regime_change"``
         special point (``continuation.trace``'s ``regime_fn``)."""
         return None
+
+    def survey_ranges(self) -> dict:
+        """Default ranges ``{name: (low, high)}`` of the random initial guesses of a survey
+        (:func:`jaxgait.gait.survey`, McGeer 1989 Table 1's procedure), by state name or the
+        solved parameter's name; an unknown without one gets a box around the default guess.
+        Default: none."""
+        return {}
+
+    def survey_key(self, x, solved, gait):
+        """Host-side: the coordinates on which a survey tells cycles apart (NumPy, one cycle).
+        Default: the state and the solved parameter.  A model whose fixed points of one kind
+        form a continuum (not isolated: Newton lands on an arbitrary member) drops the
+        continuum's direction here, so that they count as one family."""
+        x = np.asarray(x, np.float64)
+        return x if self.solved is None else np.append(x, solved)
+
+    def survey_outputs(self, outputs, params) -> dict:
+        """Scalars reported per family by a survey (traceable or NumPy; a batch of outputs
+        gives arrays).  Default: the float scalars of :meth:`family_outputs`."""
+        return {k: v for k, v in self.family_outputs(outputs, params).items()
+                if jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating)}
 
     def for_iterations(self) -> "GaitModel":
         """The model Newton iterates with (e.g. without an energy ledger); its strides must

@@ -60,3 +60,6 @@ from ._approximations import torso_torque as torso_torque
 from ._approximations import torso_torque_estimate as torso_torque_estimate
 from ._contact import ZeroSlip as ZeroSlip
 from ._contact import Coulomb as Coulomb
+from ._landing import LandingStride as LandingStride
+from ._landing import landing_stride as landing_stride
+from ._landing import takeoff_to_landing as takeoff_to_landing

@@ -25,6 +25,7 @@ from ._stride import (DEFAULT_OPTIONS, StrideOptions, advance_stride, stride,
                       stride_start)
 
 PI = jnp.pi
+PI_F = math.pi
 MODE_NAMES = ("speed", "swing", "totter", "slip")
 #: default initial estimate (§4 form: θ_F = π − θ_C, Ω_C = −Ω_F = V, γ = 0).  V = 1.6 and
 #: l̇_C = 0.8 converged to the half-scissor cycle most often in a survey of 200 random bipeds
@@ -107,6 +108,39 @@ class RunningModel(GaitModel):
         from ._friction import slip_sequence_string
 
         return slip_sequence_string(extras["slip_sequence"])
+
+    def survey_ranges(self):
+        # Table 1's ranges (θ_CT itself is pinned); γ starts at 0 as in §4's estimate (the
+        # table gives no range for it), v_foot (finite friction) at rest
+        r = {"theta_f": (PI_F / 2, PI_F), "omega_c": (0.0, 2.0), "omega_f": (-2.0, 0.0),
+             "ldot_c": (0.0, 2.0), "gamma": (0.0, 0.0)}
+        if self.options.state_size == 6:
+            r["v_foot"] = (0.0, 0.0)
+        return r
+
+    def survey_key(self, x, solved, gait):
+        # hopping in place is a fixed point for every hop height l̇_C (README, known
+        # limitations): one family, whatever l̇_C Newton lands on
+        key = np.append(np.asarray(x, np.float64), solved)
+        if int(gait) == GAIT_NAMES.index("hopping in place"):
+            key[4] = 0.0
+        return key
+
+    def survey_outputs(self, outputs, params):
+        # Table 1's rows below the state: s, τ0, ω_sc τ0 (here in units of π); SR = sin γ
+        # (eq 7) for a gravity-powered cycle (gravity work D sin γ per stride s, D = s on a
+        # cycle); the landing impulse (negative: the ground would pull)
+        from ._dynamics import scissor_frequency
+
+        tau0, s = jnp.asarray(outputs.tau0), jnp.asarray(outputs.s)
+        return {"s": s, "speed": jnp.asarray(outputs.speed), "tau0": tau0,
+                "tau_c": jnp.asarray(outputs.tau_c), "tau_b": jnp.asarray(outputs.tau_b),
+                "omega_sc_tau0_over_pi": scissor_frequency(params) * tau0 / PI_F,
+                "impulse": jnp.asarray(outputs.impulse),
+                # undefined for hopping in place (s = 0)
+                "specific_resistance": jnp.where(jnp.abs(s) > 1e-9,
+                                                 jnp.asarray(outputs.gravity_work) / s,
+                                                 jnp.nan)}
 
     def for_iterations(self):
         # Newton iterates without the energy ledger (it does not feed back into the motion)

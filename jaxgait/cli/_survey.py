@@ -1,0 +1,179 @@
+"""``jaxgait survey``: McGeer 1989 Table 1's random-start search for either biped — random
+initial guesses, Newton on all of them, the distinct cycles clustered and printed as a table
+(one column per family), the survey saved (npz + JSON) and resumable."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import warnings
+
+from ._common import UsageError, check_finite, jsonable, parse_sets, print_lines, working
+
+_SYMBOLS = {"theta_c": "θ_C", "theta_f": "θ_F", "omega_c": "Ω_C", "omega_f": "Ω_F",
+            "ldot_c": "l̇_C", "v_foot": "v_foot", "alpha": "α", "gamma": "γ"}
+_OUTPUT_ROWS = (("s", "s", "{:.4f}"), ("tau0", "τ0", "{:.4f}"), ("tau", "τ", "{:.4f}"),
+                ("omega_sc_tau0_over_pi", "ω_sc τ0 / π", "{:.3f}"), ("speed", "V", "{:.4f}"),
+                ("impulse", "landing impulse", "{:.2e}"),
+                ("specific_resistance", "SR", "{:.2e}"))
+
+
+def _parse_range(item):
+    if "=" not in item or ":" not in item:
+        raise UsageError(f"--range expects NAME=LOW:HIGH, got {item!r}")
+    name, spec = (s.strip() for s in item.split("=", 1))
+    try:
+        lo, hi = (float(v) for v in spec.split(":"))
+    except ValueError:
+        raise UsageError(f"--range {item}: expected NAME=LOW:HIGH with numbers") from None
+    return name, (lo, hi)
+
+
+def _model_and_params(args, sets):
+    from ._common import check_params
+
+    if args.model == "running":
+        from jaxgait.running import running_model
+
+        if "gamma" in sets:
+            raise UsageError("--set gamma has no effect on `jaxgait survey`: the slope is "
+                             "solved for (give its guesses with --range gamma=LOW:HIGH)")
+        params = check_params("running", sets)
+        theta = 0.45 if args.theta_ct is None else args.theta_ct
+        if not (0.0 < theta < math.pi / 2):
+            raise UsageError(f"--theta-ct must lie in (0, π/2), got {theta:g}")
+        return running_model(params), params, theta
+    if args.theta_ct is not None:
+        raise UsageError("--theta-ct is the running biped's take-off angle; the walker's step "
+                         "angle is alpha0 (--set alpha0=...)")
+    from jaxgait.walking import ExactWalker, ExactWalkerParams
+
+    walker, alpha0 = check_params("walking", sets)
+    return ExactWalker(), ExactWalkerParams(walker=walker, gamma=0.0), alpha0
+
+
+def check(args):
+    """Every refusal that needs no computing (exit 2)."""
+    from jaxgait.gait._survey import _check_ranges
+
+    if args.starts < 1:
+        raise UsageError(f"--starts must be >= 1, got {args.starts}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    if args.batch < 1:
+        raise UsageError(f"--batch must be >= 1, got {args.batch}")
+    check_finite("--tol", args.tol)
+    if not args.tol > 0:
+        raise UsageError(f"--tol must be > 0, got {args.tol:g}")
+    sets = parse_sets(args.set, args.model)
+    model, params, pinned = _model_and_params(args, sets)
+    ranges = dict(_parse_range(r) for r in args.range or [])
+    try:
+        _check_ranges(model, ranges)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    out = args.out
+    base = out[:-4] if out.endswith(".npz") else out
+    parent = os.path.dirname(os.path.abspath(base))
+    if not os.path.isdir(parent):
+        raise UsageError(f"--out {out}: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {out}: the directory {parent} is not writable")
+    if args.overwrite:
+        for ext in (".npz", ".json"):
+            if os.path.exists(base + ext):
+                os.remove(base + ext)
+    return model, params, pinned, ranges, base
+
+
+def _table(s, model_name):
+    cols = s.families
+    rows = [("starts", [str(f.count) for f in cols])]
+    for j, n in enumerate(s.state_names):
+        if j == (0 if s.pinned_name else -1):
+            continue
+        rows.append((_SYMBOLS.get(n, n), [f"{f.state[j]:.4f}" for f in cols]))
+    if s.solved_name:
+        rows.append((_SYMBOLS.get(s.solved_name, s.solved_name),
+                     [f"{f.solved:.4f}" for f in cols]))
+    for key, label, fmt in _OUTPUT_ROWS:
+        if cols and key in cols[0].outputs:
+            rows.append((label, ["—" if not math.isfinite(f.outputs[key]) else
+                                 fmt.format(f.outputs[key]) for f in cols]))
+    rows.append(("gait", [f.gait_name for f in cols]))
+    short = {"converged": "ok", "negative impulse": "pulling impulse",
+             "swing foot touches down before lift-off": "swing clearance"}
+    rows.append(("status", [short.get(f.status_word, f.status_word) for f in cols]))
+    w = max([10] + [len(c) for _, cs in rows for c in cs]) + 2
+    head = max(len(r[0]) for r in rows) + 2
+    lines = [f"{'family':>{head}s}" + "".join(f"{i + 1:>{w}d}" for i in range(len(cols)))]
+    lines += [f"{name:>{head}s}" + "".join(f"{c:>{w}s}" for c in cs) for name, cs in rows]
+    return lines
+
+
+def _words(s):
+    """One sentence per family: what it is, in words."""
+    out = []
+    for i, f in enumerate(s.families, 1):
+        o = f.outputs
+        what = f.gait_name
+        if "omega_sc_tau0_over_pi" in o and f.gait_name == "forward running":
+            k = o["omega_sc_tau0_over_pi"]
+            if 0.8 < k < 1.3:
+                what = "half-scissor running (ω_sc τ0 ≈ π, the normal running cycle)"
+            elif k > 1.3:
+                what = (f"long-jump running (ω_sc τ0 ≈ {round(k)}π: the legs go through "
+                        f"{(round(k) - 1) // 2} full scissor cycle(s) in flight)")
+        elif f.gait_name == "hopping in place" and s.solved_name == "gamma":
+            what = (f"vertical bouncing on a steep hill (γ = {f.solved:.4f}; hop heights "
+                    f"l̇_C {f.state_min[4]:.3f} … {f.state_max[4]:.3f} among its starts)")
+        flag = {"converged": "",
+                "negative impulse": " — needs a pulling (negative) landing impulse: not "
+                                    "physical",
+                "swing foot touches down before lift-off": " — fails swing clearance (the "
+                "swing foot is below the ground at take-off): not physical"}
+        note = flag.get(f.status_word, f" — {f.status_word}")
+        out.append(f"  {i}. {f.count} start(s): {what}{note}")
+    return out
+
+
+def run(args) -> int:
+    from jaxgait import gait
+
+    model, params, pinned, ranges, base = check(args)
+    working(args, f"surveying {args.starts} random starts")
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="survey interrupted")
+            s = gait.survey(model, params, pinned, starts=args.starts, seed=args.seed,
+                            ranges=ranges, tol=args.tol, batch=args.batch, path=base,
+                            progress=not args.json and sys.stderr.isatty())
+    except ValueError as e:
+        raise UsageError(" ".join(str(e).split())) from None
+    if args.interrupts is not None and args.interrupts.requested:
+        args.interrupts.acknowledge()
+        args.interrupts.kept = (f"{int(s.done.sum())} of {s.starts} starts are in {base}.npz; "
+                                "run the same command again to resume")
+        raise KeyboardInterrupt
+    summ = s.summary()
+    summ["files"] = [base + ".npz", base + ".json"]
+    if args.json:
+        print(json.dumps(jsonable(summ)))
+        return 0
+    biped = ("running biped (McGeer 1989)" if args.model == "running"
+             else "exact walker (McGeer 1988)")
+    at = f", {s.pinned_name} = {s.pinned_value:g}" if s.pinned_name else ""
+    lines = [f"Random-start survey of the {biped}{at}: {s.starts} starts (seed {s.seed}) in "
+             + ", ".join(f"{k} ∈ [{lo:g}, {hi:g}]" for k, (lo, hi) in s.ranges.items())]
+    lines.append(f"Newton converged to a periodic cycle from {summ['converged']} of "
+                 f"{s.starts} starts; statuses: "
+                 + ", ".join(f"{k} {v}" for k, v in summ["statuses"].items()))
+    lines.append(f"{len(s.families)} distinct cycle(s) (clustered to {s.tol:g}):")
+    lines += _words(s)
+    if s.families:
+        lines.append("")
+        lines += _table(s, args.model)
+    lines.append(f"saved to {base}.npz and {base}.json (jaxgait.gait.Survey.load)")
+    print_lines(lines)
+    return 0
