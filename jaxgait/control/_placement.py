@@ -7,8 +7,9 @@ to produce some desired perturbation from the steady stride length.  This estima
 refined by Newton's method."
 
 - :func:`linearise_landing`: the landing-to-landing map ``y⁺, D = L(y; u)``
-  (:func:`jaxgait.running.landing_stride`: stance → take-off → flight → landing impulse, the
-  controls ``u`` held from touchdown to touchdown) and its exact linearisation
+  (:func:`jaxgait.running.landing_stride`: stance → take-off → flight → landing impulse; the
+  controls ``u`` act in the stance, the flight and the next landing keep the nominal values
+  — ``stance_only=False``: ``u`` holds to the next touchdown) and its exact linearisation
 
       Δy⁺ ≈ A Δy + B Δu,     ΔD ≈ C Δy + E Δu,
 
@@ -24,7 +25,9 @@ refined by Newton's method."
   is halved.
 - :func:`stepping_stones`: a run across stones (the running analogue of the walker's
   figure 12): at each touchdown the controller aims at the next stone from where the foot
-  actually landed.  ``method="newton"`` (refined), ``"linear"`` (the estimate from the
+  actually landed.  Exact placement by one control leaves the zero dynamics ``A − b C/E``
+  (unstable for McGeer's bipeds), which the other control stabilises by an LQR gain
+  (:func:`placement_feedback`).  ``method="newton"`` (refined), ``"linear"`` (the estimate from the
   nominal cycle's linearisation alone, no refinement) or ``"open"`` (nominal controls).
 - :func:`random_stones`: a seeded random course.
 
@@ -89,19 +92,34 @@ def _with_controls(params, controls, u):
                        tuple(u[i] for i in range(len(controls))))
 
 
-@functools.partial(jax.jit, static_argnames=("controls", "options", "stance_only"))
-def _linearise(y, u, params, controls, options, stance_only=True):
+@functools.partial(jax.jit, static_argnames=("options", "stance_only"))
+def _linearise_all(y, u, params, options, stance_only=True):
+    """The map and its Jacobian in ``y`` and in *every* control (one compilation per options,
+    whichever controls a caller varies: the others' columns are dropped by :func:`_linearise`)."""
     n = y.shape[0]
 
     def f(v):
-        r = landing_stride(v[:n], _with_controls(params, controls, v[n:]), options,
+        r = landing_stride(v[:n], _with_controls(params, CONTROL_NAMES, v[n:]), options,
                            flight_params=params if stance_only else None)
         return jnp.concatenate([r.state, r.step[None]]), r
 
     jac, r = jax.jacfwd(f, has_aux=True)(jnp.concatenate([y, u]))
+    return r, jac
+
+
+def _linearise(y, u, params, controls, options, stance_only=True):
+    """:class:`LandingLinearisation` at ``y`` with the ``controls`` at ``u``."""
+    # the controls at u in the stance; ``params`` (the nominal values) in the flight when
+    # ``stance_only``
+    u_all = _control_values(_with_controls(params, controls, jnp.asarray(u, jnp.float64)),
+                            CONTROL_NAMES)
+    y = jnp.asarray(y, jnp.float64)
+    r, jac = _linearise_all(y, u_all, params, options, bool(stance_only))
+    n = y.shape[0]
+    cols = np.array([n + CONTROL_NAMES.index(c) for c in controls])
     return LandingLinearisation(state=r.state, step=r.step, status=r.status, A=jac[:n, :n],
-                                B=jac[:n, n:], C=jac[n, :n], E=jac[n, n:], stride=r,
-                                controls=controls)
+                                B=jac[:n, cols], C=jac[n, :n], E=jac[n, cols], stride=r,
+                                controls=tuple(controls))
 
 
 _takeoff_to_landing = jax.jit(takeoff_to_landing, static_argnums=(2,))

@@ -6,6 +6,8 @@ nominal cycle of the placement runs all go through ``gait.find_cycle`` at 8 lane
 share one compiled Newton driver (pytest-xdist's ``--dist loadfile`` keeps a file in one
 process); the placement tests share one compiled linearisation of the landing-to-landing map.
 """
+import json
+import os
 from typing import ClassVar, NamedTuple
 
 import jax
@@ -165,7 +167,9 @@ def stable_cycle():
     cyc = jax.tree.map(lambda a: a[0], sol)
     assert int(cyc.status) == Status.OK
     pg = p.replace(gamma=float(cyc.solved))
-    y0, d0, st = R.takeoff_to_landing(cyc.state, pg)
+    from jaxgait.control._placement import _takeoff_to_landing  # jitted (shared with the runs)
+
+    y0, d0, st = _takeoff_to_landing(cyc.state, pg, R.StrideOptions())
     assert int(st) == Status.OK
     return p, pg, cyc, np.asarray(y0), float(d0)
 
@@ -210,9 +214,8 @@ def test_place_foot_hits_target(stable_cycle):
     for target in (0.99 * d0, 1.01 * d0):
         pl = control.place_foot(y0, pg, target)
         assert pl.status in (Status.OK, R.RunningStatus.NEGATIVE_IMPULSE), pl.status_word
-        # the landing map evaluated independently at the control found lands on the target
-        r = R.landing_stride(jnp.asarray(y0), pg.replace(l_theta=float(pl.u[0])),
-                             flight_params=pg)
+        # the landing map evaluated afresh at the control found lands on the target
+        r = control.linearise_landing(y0, pg.replace(l_theta=float(pl.u[0])))
         assert abs(float(r.step) - target) < 1e-9
         # the first Newton step is the linearised estimate: close to, not equal to, the answer
         assert abs(pl.linear_delta[0] - pl.delta[0]) < 0.2 * abs(pl.delta[0])
@@ -235,3 +238,28 @@ def test_stepping_stones_lands_on_every_stone(stable_cycle):
     # without control the same course is missed by much more (the gaps are not the stride)
     free = control.stepping_stones(p, stones, cycle=cyc, method="open", progress=False)
     assert free.max_error > 1e-3
+
+
+def test_cli_survey(runner_survey, tmp_path, capsys):
+    from jaxgait.cli import main
+
+    _, _, s = runner_survey
+    out = str(tmp_path / "sv")
+    # the same survey through the command line (the same 8 lanes: nothing new to compile)
+    assert main(["survey", "--starts", str(SURVEY_STARTS), "--seed", str(SURVEY_SEED),
+                 "--out", out, "--json"]) == 0
+    summ = json.loads(capsys.readouterr().out)
+    assert [f["count"] for f in summ["families"]] == [f.count for f in s.families]
+    assert {f["gait"] for f in summ["families"]} == {f.gait_name for f in s.families}
+    assert os.path.exists(out + ".npz") and os.path.exists(out + ".json")
+    # run again: resumed from the file, printed in words
+    assert main(["survey", "--starts", str(SURVEY_STARTS), "--seed", str(SURVEY_SEED),
+                 "--out", out]) == 0
+    text = capsys.readouterr().out
+    assert "half-scissor running" in text and "vertical bouncing on a steep hill" in text
+    assert "ω_sc τ0 ≈ 5π" in text
+    # usage errors: exit 2, one line, before any computing
+    assert main(["survey", "--range", "theta_c=0:1", "--out", out]) == 2
+    assert "pinned" in capsys.readouterr().err
+    assert main(["survey", "--seed", str(SURVEY_SEED + 1), "--starts", "16", "--out", out]) == 2
+    assert "another definition" in capsys.readouterr().err
