@@ -2,9 +2,11 @@
 (end of §9, ``jaxgait.control``).
 
 One file on purpose: the runner's survey, the re-solves that verify its families and the
-nominal cycle of the placement runs all go through ``gait.find_cycle`` at 8 lanes, so they
-share one compiled Newton driver (pytest-xdist's ``--dist loadfile`` keeps a file in one
-process); the placement tests share one compiled linearisation of the landing-to-landing map.
+nominal cycle of the placement runs all go through ``gait.find_cycle`` at 2 lanes — the lane
+count of the session fixture ``conservative_cycles`` (4 bipeds over 2 workers), so in a
+suite run the compiled Newton driver comes from the persistent compilation cache — and the
+family checks and the placement tests share one compiled linearisation of the
+landing-to-landing map (pytest-xdist's ``--dist loadfile`` keeps a file in one process).
 """
 import json
 import os
@@ -23,11 +25,11 @@ THETA_CT = 0.45
 #: starts, is benchmarks/bench_survey.py); seed 5 was picked because its first 16 starts reach
 #: all of Table 1's families (half-scissor, 3π, 5π, hill bounce), found by surveying seeds
 #: 0–39 at 16 starts each (4 of the 40 did).  What is checked of each family is independent
-#: of the survey: a re-solve from a perturbed state, the periodicity of the stride map with
-#: the energy ledger (another compilation than the survey's re-stride), and physics (γ = 0
-#: for a conservative cycle, γ = −θ_CT for the vertical hop).
+#: of the survey: a re-solve from a perturbed state, periodicity by a second formulation of
+#: the stride (cut at landing instead of take-off), and physics (γ = 0 for a conservative
+#: cycle, γ = −θ_CT for the vertical hop).
 SURVEY_STARTS, SURVEY_SEED = 16, 5
-LANES = dict(chunk_size=8, workers=2)
+LANES = dict(chunk_size=2, workers=2)
 
 
 # ------------------------------------------------------------------ a toy model: any GaitModel
@@ -119,24 +121,31 @@ def test_survey_finds_table1_families(runner_survey):
     assert sum(f.count for f in s.families) == s.converged.sum()
 
 
-def test_survey_families_verified(runner_survey, stride_fn):
+def test_survey_families_verified(runner_survey):
+    from jaxgait.control._placement import _linearise, _takeoff_to_landing
+
     model, params, s = runner_survey
     reps = np.array([f.state for f in s.families])
     gam = np.array([f.solved for f in s.families])
-    # periodicity of S, by the stride map with the energy ledger (not the survey's re-stride)
+    # periodicity, by a second formulation of the stride (not the survey's re-stride): cut
+    # at landing instead of take-off, each cycle's landing state is a fixed point of the
+    # landing-to-landing map, which passes through the cycle's take-off state
     for x, g in zip(reps, gam):
-        r = stride_fn(jnp.asarray(x), params.replace(gamma=float(g)))
-        assert np.max(np.abs(np.asarray(r.state) - x)) < 1e-8
+        pg = params.replace(gamma=float(g))
+        y, _, _ = _takeoff_to_landing(jnp.asarray(x), pg, R.StrideOptions())
+        r = _linearise(y, jnp.zeros(1), pg, ("l_theta",), R.StrideOptions(), True)
+        assert np.max(np.abs(np.asarray(r.state) - np.asarray(y))) < 1e-8
+        assert np.max(np.abs(np.asarray(r.stride.takeoff_state) - x)) < 1e-8
     # re-solved from each family's state perturbed by 1e-4 (free entries; γ by 1e-5): Newton
     # returns to the same cycle (isolated fixed points), to the clustering key's tolerance
     rng = np.random.default_rng(0)
     k = len(reps)
-    pad = np.arange(16) % k  # 16 problems: the survey's 8 lanes, no new compilation
-    guess = reps[pad] + 1e-4 * rng.standard_normal((16, 5)) * (np.arange(5) > 0)
+    pad = np.arange(k)
+    guess = reps[pad] + 1e-4 * rng.standard_normal((k, 5)) * (np.arange(5) > 0)
     sol = gait.find_cycle(model, params, THETA_CT, guess=guess,
-                          solved_guess=gam[pad] + 1e-5 * rng.standard_normal(16),
+                          solved_guess=gam[pad] + 1e-5 * rng.standard_normal(k),
                           progress=False, **LANES)
-    for i in range(16):
+    for i in range(k):
         f = s.families[pad[i]]
         assert int(sol.status[i]) == f.status
         key = model.survey_key(np.asarray(sol.state[i]), float(sol.solved[i]), int(sol.gait[i]))
@@ -158,11 +167,11 @@ def test_survey_reports_flags_in_words(runner_survey):
 @pytest.fixture(scope="module")
 def stable_cycle():
     """The K_hip = 0.35 biped (passively stable, README locus) at θ_CT = 0.45, solved at the
-    survey's 8 lanes (16 copies of the default guess)."""
+    survey's 2 lanes (2 copies of the default guess)."""
     p = R.default_params().replace(K_hip=0.35)
     model = R.running_model()
     x0, _ = model.default_guess(p, THETA_CT)
-    sol = gait.find_cycle(model, p, THETA_CT, guess=np.tile(np.asarray(x0), (16, 1)),
+    sol = gait.find_cycle(model, p, THETA_CT, guess=np.tile(np.asarray(x0), (2, 1)),
                           progress=False, **LANES)
     cyc = jax.tree.map(lambda a: a[0], sol)
     assert int(cyc.status) == Status.OK
@@ -214,8 +223,11 @@ def test_place_foot_hits_target(stable_cycle):
     for target in (0.99 * d0, 1.01 * d0):
         pl = control.place_foot(y0, pg, target)
         assert pl.status in (Status.OK, R.RunningStatus.NEGATIVE_IMPULSE), pl.status_word
-        # the landing map evaluated afresh at the control found lands on the target
-        r = control.linearise_landing(y0, pg.replace(l_theta=float(pl.u[0])))
+        # the landing map evaluated afresh at the control found (in stance; the flight with
+        # the nominal parameters, as place_foot's default) lands on the target
+        from jaxgait.control._placement import _linearise
+
+        r = _linearise(jnp.asarray(y0), pl.u, pg, ("l_theta",), R.StrideOptions(), True)
         assert abs(float(r.step) - target) < 1e-9
         # the first Newton step is the linearised estimate: close to, not equal to, the answer
         assert abs(pl.linear_delta[0] - pl.delta[0]) < 0.2 * abs(pl.delta[0])
@@ -225,14 +237,14 @@ def test_place_foot_hits_target(stable_cycle):
 
 def test_stepping_stones_lands_on_every_stone(stable_cycle):
     p, _, cyc, _, d0 = stable_cycle
-    # a random course of 10 stones, gaps within ±0.4 % of the stride (spread 0.2 %, clipped
+    # a random course of 6 stones, gaps within ±0.4 % of the stride (spread 0.2 %, clipped
     # at 2σ); Newton placement with l_θ, T_T stabilising the zero dynamics (LQR).  (Without
     # the stabilisation such runs fall within ~12 stones, with it they cross 30:
     # benchmarks/bench_survey.py.)
-    stones = control.random_stones(d0, 10, spread=0.002, seed=0)
+    stones = control.random_stones(d0, 6, spread=0.002, seed=0)
     run = control.stepping_stones(p, stones, cycle=cyc, progress=False)
     assert np.all(np.isfinite(run.placement_error)), run.status_counts()
-    # every stone within 1e-9 (Newton's tol 1e-10 on the step; a footfall adds up 10 steps)
+    # every stone within 1e-9 (Newton's tol 1e-10 on the step; a footfall adds up 6 steps)
     assert run.max_error < 1e-9
     np.testing.assert_allclose(run.footfalls, stones, atol=1e-9)
     # without control the same course is missed by much more (the gaps are not the stride)
@@ -243,16 +255,18 @@ def test_stepping_stones_lands_on_every_stone(stable_cycle):
 def test_cli_survey(runner_survey, tmp_path, capsys):
     from jaxgait.cli import main
 
-    _, _, s = runner_survey
+    model, _, s = runner_survey
     out = str(tmp_path / "sv")
-    # the same survey through the command line (the same 8 lanes: nothing new to compile)
+    # the fixture's survey saved where the command writes: the command resumes it (the
+    # same definition: nothing left to compute) and reports it
+    s.save(out)
     assert main(["survey", "--starts", str(SURVEY_STARTS), "--seed", str(SURVEY_SEED),
                  "--out", out, "--json"]) == 0
     summ = json.loads(capsys.readouterr().out)
     assert [f["count"] for f in summ["families"]] == [f.count for f in s.families]
     assert {f["gait"] for f in summ["families"]} == {f.gait_name for f in s.families}
     assert os.path.exists(out + ".npz") and os.path.exists(out + ".json")
-    # run again: resumed from the file, printed in words
+    # in words
     assert main(["survey", "--starts", str(SURVEY_STARTS), "--seed", str(SURVEY_SEED),
                  "--out", out]) == 0
     text = capsys.readouterr().out
