@@ -15,7 +15,11 @@ Written once on the gait layer, for any :class:`~jaxgait.gait.GaitModel` that de
 - :func:`stumbling_limits` (bisection, batched over directions) and :func:`basin_slice`
   (2-D grids of perturbations);
 - plots: :func:`plot_transient` (figures 15–16 style), :func:`plot_basin`,
-  :func:`plot_linear_error`.
+  :func:`plot_linear_error`;
+- foot placement (end of §9): the running biped's landing-to-landing stride linearised in the
+  state and the controls (:func:`linearise_landing`), the Newton refinement of the control
+  that lands the next foot at a target distance (:func:`place_foot`), stepping-stone runs
+  (:func:`stepping_stones` over :func:`random_stones`).
 """
 from ._derivatives import Linearisation as Linearisation
 from ._derivatives import linearise as linearise
@@ -41,3 +45,11 @@ from ._limits import stumbling_limits as stumbling_limits
 from ._plotting import plot_basin as plot_basin
 from ._plotting import plot_linear_error as plot_linear_error
 from ._plotting import plot_transient as plot_transient
+from ._placement import LandingLinearisation as LandingLinearisation
+from ._placement import Placement as Placement
+from ._placement import SteppingStones as SteppingStones
+from ._placement import linearise_landing as linearise_landing
+from ._placement import place_foot as place_foot
+from ._placement import random_stones as random_stones
+from ._placement import stepping_stones as stepping_stones
+from ._placement import placement_feedback as placement_feedback
