@@ -6,6 +6,7 @@
                   [--theta-ct 0.45] [--steps N] [--out DIR] [--json]
     jaxgait sweep [--model running|walking] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
                   --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
+                  [--workers N | --scheduler ADDRESS] [--plot FILE]
     jaxgait --version
 
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family; for sweep: the
@@ -143,11 +144,20 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     sw.add_argument("--driver", choices=("queue", "while", "sharded"), default="queue",
                     help="queue (default), while, or sharded (the batch over all local "
                          "devices)")
+    sw.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="solve the chunks on N Dask worker processes (an embedded "
+                         "LocalCluster)")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="solve the chunks on an existing Dask cluster (tcp://host:8786); "
+                         "the store must be on a file system its workers share")
     sw.add_argument("--out", required=True, metavar="STORE",
                     help="the zarr store (a directory; its parent must exist)")
     sw.add_argument("--overwrite", action="store_true",
                     help="replace a store of another sweep at --out")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
+    sw.add_argument("--plot", metavar="FILE", default=None,
+                    help="draw the stability atlas (max |z| over the two swept parameters, "
+                         "failures labelled, the |z| = 1 boundary) to FILE (.png, .pdf, ...)")
     return ap
 
 

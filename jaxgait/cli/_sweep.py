@@ -9,7 +9,7 @@ import warnings
 
 import numpy as np
 
-from ._common import UsageError, check_params, jsonable, parse_sets, working
+from ._common import UsageError, check_params, check_plot_path, jsonable, parse_sets, working
 
 
 def _parse_grid(item):
@@ -69,6 +69,11 @@ def check(args):
                          "--random N (with --range NAME=LOW:HIGH)")
     if args.chunk_size < 1:
         raise UsageError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and args.scheduler is not None:
+        raise UsageError("give --workers N (an embedded cluster) or --scheduler ADDRESS (an "
+                         "existing one), not both")
     sets = parse_sets(args.set, args.model)
     try:
         if args.grid:
@@ -88,6 +93,11 @@ def check(args):
     for name in definition.names:
         if name in sets:
             raise UsageError(f"--set {name} has no effect: the sweep varies {name}")
+    if args.plot is not None:
+        if len(definition.names) != 2:
+            raise UsageError(f"--plot draws two swept parameters; this sweep varies "
+                             f"{len(definition.names)} ({', '.join(definition.names)})")
+        check_plot_path(args.plot)
     model, params, pinned = _model_and_params(args, sets)
     from jaxgait.sweep._run import _check_names
     from jaxgait.sweep._store import check_path
@@ -115,6 +125,7 @@ def run(args) -> int:
             ds = sweep.run_sweep(model, params, definition, args.out, pinned_value=pinned,
                                  chunk_size=args.chunk_size, warm_start=False if args.cold
                                  else None, driver=args.driver, overwrite=args.overwrite,
+                                 workers=args.workers, scheduler=args.scheduler,
                                  progress=not args.json and sys.stderr.isatty())
     except ValueError as e:
         raise UsageError(str(e)) from None
@@ -135,6 +146,18 @@ def run(args) -> int:
         args.interrupts.kept = (f"{summary['points_done']} of {summary['points']} points are "
                                 f"in {args.out}; run the same command again to resume")
         raise KeyboardInterrupt
+    if args.plot is not None:
+        import matplotlib.pyplot as plt
+
+        fig = sweep.plot_atlas(ds)
+        try:
+            fig.savefig(args.plot, dpi=120)
+        except OSError as e:
+            raise UsageError(f"--plot {args.plot}: could not write the figure "
+                             f"({e.strerror or e})") from None
+        finally:
+            plt.close(fig)
+        summary["figure"] = args.plot
     if args.json:
         print(json.dumps(jsonable(summary)))
     else:
@@ -144,4 +167,6 @@ def run(args) -> int:
               + ", ".join(f"{k} {v}" for k, v in counts.items()))
         print(f"Newton trials per point: {summary['newton_trials_per_point']:.2f}")
         print(f"open it with: jaxgait.sweep.open_sweep({args.out!r})")
+        if args.plot is not None:
+            print(f"figure written to {args.plot}")
     return 0

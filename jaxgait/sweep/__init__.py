@@ -7,14 +7,18 @@ chunk through :func:`jaxgait.gait.find_cycle` into a resumable **zarr** store, r
     d = sweep.grid(K_hip=np.linspace(0.05, 0.5, 20), theta_ct=np.linspace(0.3, 0.7, 20))
     ds = sweep.run_sweep(model, params, d, "atlas.zarr")   # resumes if interrupted
     ds = sweep.open_sweep("atlas.zarr")
+    sweep.plot_atlas(ds).savefig("atlas.png")                # max |z|, failures labelled
 
 Grids of two or more axes are warm-started: solved in rows along the first axis, each point
 from its converged neighbours' cycles (a secant predictor), else the default guess.
+``run_sweep(..., workers=N)`` or ``scheduler="tcp://…"`` solves the chunks on Dask workers
+(:mod:`jaxgait.sweep._dask`).
 """
 from ._define import SweepDefinition as SweepDefinition
 from ._define import grid as grid
 from ._define import latin_hypercube as latin_hypercube
 from ._define import random_sample as random_sample
+from ._plot import plot_atlas as plot_atlas
 from ._run import run_sweep as run_sweep
 from ._store import START_NAMES as START_NAMES
 from ._store import open_sweep as open_sweep

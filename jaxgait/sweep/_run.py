@@ -196,7 +196,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | None = None,
               retry_cold: bool = True, driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
-              workers: int | None = None, progress: bool | None = None, callback=None,
+              threads: int | None = None, workers: int | None = None,
+              scheduler: str | None = None, progress: bool | None = None, callback=None,
               overwrite: bool = False):
     """Solve the steady cycles of ``model`` at every point of ``definition`` into the zarr
     store at ``path``, chunk by chunk; **returns** the store as an :class:`xarray.Dataset`
@@ -218,10 +219,21 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       other axes) so that every neighbour is solved first.  ``retry_cold``: a point whose
       warm start did not converge is solved again from the default guess (its iterations
       count both).
-    - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``workers``: as
-      :func:`~jaxgait.gait.find_cycle`; or ``driver="sharded"``: each chunk's batch split over
+    - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
+      (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
+      count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or ``driver="sharded"``: each chunk's batch split over
       every local device with :mod:`jax.sharding` (the ``"while"`` kernel, one
       ``lax.while_loop`` per lane; the results equal those on one device).
+    - ``workers``: solve the chunks on an embedded :class:`dask.distributed.LocalCluster` of
+      ``workers`` processes (one thread each); ``scheduler``: on an existing Dask cluster
+      (``"tcp://host:8786"``; the store's path must then be on a file system every worker
+      sees).  Workers solve disjoint chunks and write them into the store themselves (the
+      same chunk protocol: arrays first, the done flag last), so the store equals a
+      single-process one and resumes the same way; each worker compiles the kernels once and
+      shares JAX's persistent compilation cache directory when this process enabled it
+      (:func:`jaxgait.enable_compile_cache`).  A warm-started grid's chunk waits for the
+      chunks holding its neighbours: for parallel rows give ``chunk_size`` at most the row
+      length over the number of workers.  See :mod:`jaxgait.sweep._dask`.
     - ``progress``: a progress bar (points done, rate, time left; default: more than one
       chunk); ``callback(info)`` after each chunk is stored (``info``: ``chunk``,
       ``n_chunks``, ``points_done``, ``points``).
@@ -229,8 +241,9 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
 
     A store that already holds this sweep (same definition, model, parameters and options) is
     resumed: finished chunks are kept, the rest computed, and the finished store equals that
-    of an uninterrupted run.  Ctrl-C stops after the chunk in progress is abandoned; the
-    finished chunks stay in the store (a warning says how many points are done).
+    of an uninterrupted run.  Ctrl-C abandons the chunk in progress (on Dask: cancels the
+    chunks not finished); the finished chunks stay in the store (a warning says how many
+    points are done).
     """
     from .. import __version__
 
@@ -239,6 +252,16 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     if not isinstance(definition, SweepDefinition):
         raise ValueError("definition must be a SweepDefinition (jaxgait.sweep.grid, "
                          "latin_hypercube or random_sample)")
+    if workers is not None and scheduler is not None:
+        raise ValueError("give workers (an embedded LocalCluster) or scheduler (an existing "
+                         "Dask cluster), not both")
+    if workers is not None:
+        workers = _positive_int("workers", workers)
+    if scheduler is not None and not (isinstance(scheduler, str) and scheduler):
+        raise ValueError(f"scheduler must be a Dask scheduler address such as "
+                         f"'tcp://host:8786', got {scheduler!r}")
+    if threads is not None:
+        threads = _positive_int("threads", threads)
     if driver not in DRIVERS + ("sharded",):
         raise ValueError(f"driver must be one of {DRIVERS + ('sharded',)}, got {driver!r}")
     _check_names(model, definition)
@@ -280,42 +303,97 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
                                 model.state_size, overwrite)
     n, n_chunks = pts.shape[0], -(-pts.shape[0] // chunk)
     done = np.asarray(g["done"][:], bool)
-    kw = {"driver": driver, "newton": newton, "workers": workers}
+    distributed = workers is not None or scheduler is not None
+    if threads is None:
+        threads = 1 if distributed else min(os.cpu_count() or 1, 8)
+    kw = {"driver": driver, "newton": newton, "workers": threads}
     if lanes is not None:
         kw["chunk_size"] = lanes
+    job = _Job(model, params, definition, pts, pinned, bool(warm_start), bool(retry_cold), row,
+               kw, chunk, os.path.abspath(path))
     from tqdm.auto import tqdm
 
-    points_done = int(sum(min(chunk, n - c * chunk) for c in np.flatnonzero(done)))
+    points_done = int(sum(job.points_in(c) for c in np.flatnonzero(done)))
     show = progress if progress is not None else n_chunks > 1
     bar = tqdm(total=n, initial=points_done, desc="sweep", unit="point", disable=not show,
                leave=False, smoothing=0.1)
-    interrupted = False
+
+    def finished(c):
+        nonlocal points_done
+        done[c] = True
+        points_done += job.points_in(c)
+        bar.update(job.points_in(c))
+        if callback is not None:
+            callback({"chunk": c, "n_chunks": n_chunks, "points_done": points_done,
+                      "points": n})
+
     try:
-        for c in range(n_chunks):
-            if done[c]:
-                continue
-            idx = np.arange(c * chunk, min(n, (c + 1) * chunk))
-            try:
-                res, outs = _solve_chunk(model, g, definition, pts, idx, params, pinned,
-                                         warm_start, retry_cold, row, kw, chunk)
-            except _Interrupted:
-                interrupted = True
-                break
-            _store.write_chunk(g, c, chunk, res, outs)
-            done[c] = True
-            points_done += len(idx)
-            bar.update(len(idx))
-            if callback is not None:
-                callback({"chunk": c, "n_chunks": n_chunks, "points_done": points_done,
-                          "points": n})
-    except KeyboardInterrupt:
-        interrupted = True
+        if distributed:
+            from ._dask import run_chunks
+
+            interrupted = not run_chunks(job, done, finished, workers=workers,
+                                         scheduler=scheduler)
+        else:
+            interrupted = not _run_serial(job, g, done, finished)
     finally:
         bar.close()
     if done.all():
+        g = _store.reopen(path)
         g.attrs["complete"] = True
     if interrupted:
         warnings.warn(f"sweep interrupted: {points_done} of {n} points done and kept in "
                       f"{path!r}; run the same sweep again to resume", stacklevel=2)
     return _store.open_sweep(path)
 
+
+def _run_serial(job, g, done, finished) -> bool:
+    """The chunks not ``done`` in order, in this process; **returns** False if interrupted."""
+    try:
+        for c in range(len(done)):
+            if done[c]:
+                continue
+            try:
+                res, outs = job.solve(g, c)
+            except _Interrupted:
+                return False
+            _store.write_chunk(g, c, job.chunk, res, outs)
+            finished(c)
+    except KeyboardInterrupt:
+        return False
+    return True
+
+
+@dataclasses.dataclass(eq=False)
+class _Job:
+    """Everything a process needs to solve a chunk of the sweep (pickled to Dask workers)."""
+
+    model: GaitModel
+    params: object
+    definition: SweepDefinition
+    pts: np.ndarray
+    pinned: float | None
+    warm: bool
+    retry: bool
+    row: int
+    kw: dict
+    chunk: int
+    path: str
+
+    def indices(self, c) -> np.ndarray:
+        return np.arange(c * self.chunk, min(self.pts.shape[0], (c + 1) * self.chunk))
+
+    def points_in(self, c) -> int:
+        return len(self.indices(c))
+
+    def needs(self, c) -> set:
+        """The chunks holding chunk ``c``'s warm-start neighbours (rows k − 1, k − 2)."""
+        if not self.warm:
+            return set()
+        idx = self.indices(c)
+        nb = np.concatenate([idx - self.row, idx - 2 * self.row])
+        return {int(j) for j in np.unique(nb[nb >= 0] // self.chunk)}
+
+    def solve(self, g, c):
+        return _solve_chunk(self.model, g, self.definition, self.pts, self.indices(c),
+                            self.params, self.pinned, self.warm, self.retry, self.row, self.kw,
+                            self.chunk)

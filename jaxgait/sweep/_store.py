@@ -17,6 +17,7 @@ parameters and the solver options (``identity``, a JSON string compared on resum
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 
@@ -105,16 +106,33 @@ def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names
     return g
 
 
-def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict):
-    """Write chunk ``c``'s arrays, then mark it done (last)."""
+def reopen(path):
+    """The store's group opened afresh for writing (its attributes as now on disk)."""
+    import zarr
+
+    return zarr.open_group(path, mode="r+")
+
+
+def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict, lock=None):
+    """Write chunk ``c``'s arrays, then mark it done (last).
+
+    The first chunk to produce a stride output creates its array and lists it in the root's
+    ``outputs`` attribute; with writers in several processes (Dask) that happens under
+    ``lock`` (a context manager held by one writer at a time) on the group opened afresh.
+    """
     sl = slice(c * chunk, c * chunk + len(res["status"]))
-    names = list(g.attrs["outputs"])
-    new = [k for k in outputs if k not in names]
+    new = [k for k in outputs if k not in g.attrs["outputs"]]
     if new:
-        n = g["status"].shape[0]
-        for k in new:
-            _create(g, f"outputs/{k}", (n,), (chunk,), "float64")
-        g.attrs["outputs"] = names + new
+        with lock if lock is not None else contextlib.nullcontext():
+            if lock is not None:
+                g = reopen(g.store)
+            names = list(g.attrs["outputs"])
+            new = [k for k in outputs if k not in names]
+            n = g["status"].shape[0]
+            for k in new:
+                _create(g, f"outputs/{k}", (n,), (chunk,), "float64")
+            if new:
+                g.attrs["outputs"] = names + new
     for k in CORE:
         g[k][sl] = res[k]
     for k, v in outputs.items():

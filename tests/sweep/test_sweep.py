@@ -268,6 +268,9 @@ def test_sharded_over_four_host_devices_equals_one_device(tmp_path):
     (["--grid", "K_hip=0.1:0.3:2", "--set", "K_hip=0.2"], "--set K_hip has no effect"),
     (["--model", "walking", "--grid", "gamma=0.1:0.2:2"], "'gamma' is solved for"),
     (["--random", "3", "--range", "K_hip=0.3:0.1"], "low < high"),
+    (["--grid", "K_hip=0.1:0.3:2", "--workers", "0"], "--workers must be >= 1"),
+    (["--grid", "K_hip=0.1:0.3:2", "--plot", "a.png"], "--plot draws two swept parameters"),
+    (["--grid", "K_hip=0.1:0.3:2", "--workers", "2", "--scheduler", "tcp://x:1"], "not both"),
 ])
 def test_cli_refuses_bad_sweeps_in_one_line(tmp_path, capsys, argv, message):
     from jaxgait.cli import main
@@ -278,3 +281,71 @@ def test_cli_refuses_bad_sweeps_in_one_line(tmp_path, capsys, argv, message):
     assert main(["sweep", "--grid", "K_hip=0.1:0.3:2", "--out",
                  str(tmp_path / "no" / "c.zarr")]) == 2
     assert "parent directory" in capsys.readouterr().err
+
+
+def test_dask_workers_fill_the_store_of_a_single_process_and_ctrl_c_keeps_their_chunks(
+        tmp_path, monkeypatch):
+    """A 2-worker LocalCluster (processes; reached through ``scheduler=``, as a real cluster
+    is) solves a warm-started grid whose rows hold two chunks each, so both workers write
+    into the store at once (and race to create the stride-output arrays); the store equals
+    the single-process one exactly (same code, same lanes).  A second run is interrupted
+    from the callback (as Ctrl-C) once half the chunks are stored: the others are cancelled,
+    the finished ones kept, and a single-process resume completes the same store."""
+    distributed = pytest.importorskip("distributed")
+    d, prm = _bent_grid(), B(0.0, 1.0)
+    one = sweep.run_sweep(Bent(), prm, d, tmp_path / "one.zarr", chunk_size=3)
+    # the spawned workers import jaxgait and toy_models from here
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([ROOT, TESTS]))
+    monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        addr = cluster.scheduler_address
+        seen = []
+        two = sweep.run_sweep(Bent(), prm, d, tmp_path / "two.zarr", chunk_size=3,
+                              scheduler=addr, callback=seen.append)
+        xr.testing.assert_identical(two, one)
+        assert sorted(s["chunk"] for s in seen) == list(range(14))
+        assert [s["points_done"] for s in seen] == list(range(3, 43, 3))
+
+        def stop(info):
+            if info["points_done"] >= 21:
+                raise KeyboardInterrupt
+
+        with pytest.warns(UserWarning, match="sweep interrupted"):
+            part = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", chunk_size=3,
+                                   scheduler=addr, callback=stop)
+    assert 21 <= part.attrs["points_done"] < 42 and not part.attrs["complete"]
+    # (on an existing cluster a chunk running when cancelled may still be stored afterwards)
+    kept = part.status != Status.INTERRUPTED
+    xr.testing.assert_identical(part.state.where(kept), one.state.where(kept))
+    resumed = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", chunk_size=3)
+    xr.testing.assert_identical(resumed, one)
+
+
+def test_atlas_figure_draws_the_stability_boundary_and_names_the_failures(tmp_path):
+    """Affine map: the multipliers are a and q (diagonal ∇S), so max |z| = max(|a|, q) and
+    the |z| = 1 boundary is the line a = 1 (q < 1); q ≥ 1 has no cycle (``no event``).  The
+    contour, interpolated linearly between cells where max |z| = a is linear, must lie on
+    a = 1 to rounding; the legend counts the failed points in words."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    a, q = np.linspace(0.25, 1.65, 8), np.array([0.1, 0.4, 0.7, 1.2])  # a = 1 is singular
+    ds = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "a.zarr")
+    ok = ds.status.values == 0
+    A, Q = np.meshgrid(a, q)
+    np.testing.assert_allclose(ds.max_magnitude.values[ok], np.maximum(A, Q)[ok], atol=1e-12)
+    fig = sweep.plot_atlas(ds, x="a", y="q")
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "a" and ax.get_ylabel() == "q"
+    (contour,) = [c for c in ax.collections if type(c).__name__ == "QuadContourSet"]
+    verts = np.concatenate([p.vertices for p in contour.get_paths()])
+    assert len(verts) >= 3
+    np.testing.assert_allclose(verts[:, 0], 1.0, atol=1e-12)
+    assert verts[:, 1].min() <= 0.1 and verts[:, 1].max() >= 0.7
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["|z| = 1", "no event (8)"], labels
+    with pytest.raises(ValueError, match="'b0' is not a swept parameter"):
+        sweep.plot_atlas(ds, x="a", y="b0")
+    fig.savefig(tmp_path / "atlas.png")
+    assert (tmp_path / "atlas.png").stat().st_size > 1000
