@@ -1,6 +1,8 @@
-"""Benchmark: a warm-started grid sweep vs cold (default guess) solves, running biped.
+"""Benchmarks of jaxgait.sweep: warm-started grids (the atlas), the stall test, chunk sizes,
+Dask workers and a 10⁶-point store.
 
-Grid: ``--n × --n`` over K_hip ∈ [0.05, 0.5] (first axis: the rows the warm start steps along)
+``--study grid`` (default) — a warm-started grid sweep vs cold (default guess) solves, running
+biped.  Grid: ``--n × --n`` over K_hip ∈ [0.05, 0.5] (first axis: the rows the warm start steps along)
 × θ_CT ∈ [0.3, 0.7], the other parameters at Table 1.  Sweeps into zarr stores in a temporary
 directory: a cold and a warm one first (they compile — a warm chunk is one row, so its lane
 count differs; reported together as "with compile"), then the cold one again (timed; chunks
@@ -10,8 +12,20 @@ grid with the cold point-by-point solves (max |Δstate| over the points both con
 points where they differ by more than 1e-8 are counted as another cycle found by the warm
 start).
 
-Usage: ``python benchmarks/bench_sweep.py [--n 20] [--chunk 64] [--driver queue]``.
-Writes ``benchmarks/results/sweep.json`` (``--out``).
+The compile runs are 3-row grids with the same θ_CT axis (the same lane counts).  Then
+``--check`` (50) random grid points of the warm grid against independent solves: one
+``find_cycle`` per point from the default guess (same cycle: max |Δstate| ≤ 1e-8, else
+counted as another family) and the stride map evaluated at the warm cycle.
+
+``--study stall`` — a trace of ``--stall-n`` random runners' Newton trials (best residual
+after each) and what stall rules would save and lose (:func:`stall_analysis`).
+``--study chunks`` — cold throughput vs ``--chunks`` on ``--points`` random runners.
+``--study dask`` — throughput vs ``--workers`` Dask workers (embedded LocalCluster).
+``--study million`` — a 10⁶-point sweep of a toy map: peak RSS vs the store's size.
+
+Usage: ``python benchmarks/bench_sweep.py [--study grid --n 100] [--study stall] ...``.
+Each study's results go under ``studies`` in ``benchmarks/results/sweep.json`` (``--out``;
+the other studies in the file are kept).
 """
 from __future__ import annotations
 
@@ -27,6 +41,7 @@ import numpy as np
 
 import jaxgait
 from jaxgait import running, status_word, sweep
+from jaxgait.sweep._run import CONVERGED
 
 
 def _summary(ds, seconds):
@@ -42,23 +57,17 @@ def _summary(ds, seconds):
             "trials_median": float(np.median(it)), "statuses": words, "starts": starts}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=20, help="grid points per axis")
-    ap.add_argument("--chunk", type=int, default=64, help="sweep chunk size (capped at a row)")
-    ap.add_argument("--driver", default="queue", choices=("queue", "while"))
-    ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results"
-                                         / "sweep.json"))
-    a = ap.parse_args()
-    jaxgait.enable_compile_cache()
+def study_grid(a) -> dict:
     model, params = running.running_model(), running.default_params()
     d = sweep.grid(K_hip=np.linspace(0.05, 0.5, a.n), theta_ct=np.linspace(0.3, 0.7, a.n))
     kw = dict(chunk_size=a.chunk, driver=a.driver, progress=False)
+    # the compile runs: 3 rows of the same θ_CT axis (chunks of the same lanes as below)
+    dc = sweep.grid(K_hip=np.linspace(0.05, 0.5, a.n)[:3], theta_ct=np.linspace(0.3, 0.7, a.n))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()  # compiles (cold chunks and warm chunks have other lanes)
-        sweep.run_sweep(model, params, d, os.path.join(tmp, "compile.zarr"), warm_start=False,
+        sweep.run_sweep(model, params, dc, os.path.join(tmp, "compile.zarr"), warm_start=False,
                         **kw)
-        sweep.run_sweep(model, params, d, os.path.join(tmp, "compile-warm.zarr"), **kw)
+        sweep.run_sweep(model, params, dc, os.path.join(tmp, "compile-warm.zarr"), **kw)
         t_first = time.perf_counter() - t0
         t0 = time.perf_counter()
         cold = sweep.run_sweep(model, params, d, os.path.join(tmp, "cold.zarr"),
@@ -75,7 +84,7 @@ def main() -> None:
         "grid": f"{a.n} x {a.n}: K_hip in [0.05, 0.5] (rows) x theta_ct in [0.3, 0.7]",
         "driver": a.driver, "chunk_cold": a.chunk, "chunk_warm": min(a.chunk, a.n),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
-        "first_cold_and_warm_sweeps_with_compile_s": round(t_first, 2),
+        "compile_runs_s (3 rows cold + 3 rows warm, with compilation)": round(t_first, 2),
         "cold": _summary(cold, t_cold), "warm": _summary(warm, t_warm),
         "points_both_converged": int(both.sum()),
         "max_state_difference_same_cycle": agree,
@@ -84,7 +93,7 @@ def main() -> None:
     res["trial_ratio_cold_over_warm"] = round(res["cold"]["trials_total"]
                                               / res["warm"]["trials_total"], 3)
     print(f"{res['grid']}, driver {a.driver}, chunks cold {a.chunk} / warm {min(a.chunk, a.n)}"
-          f" (first cold + warm sweeps incl. compile {t_first:.1f} s)")
+          f" (3-row cold + warm sweeps incl. compile {t_first:.1f} s)")
     print(f"{'':6} {'time s':>8} {'pts/s':>8} {'trials/pt':>10} {'median':>7}  statuses")
     for k in ("cold", "warm"):
         s = res[k]
@@ -94,9 +103,326 @@ def main() -> None:
     print(f"trials cold / warm = {res['trial_ratio_cold_over_warm']}; both converged at "
           f"{res['points_both_converged']} points, same cycle to {agree}, another cycle at "
           f"{other}")
-    pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    pathlib.Path(a.out).write_text(json.dumps(res, indent=2) + "\n")
-    print(f"wrote {a.out}")
+    res["random_point_check"] = _check_points(model, params, warm, a.check, a.seed)
+    c = res["random_point_check"]
+    print(f"{c['points']} random grid points against point-by-point find_cycle (default "
+          f"guess): same cycle to {c['max_state_difference_same_cycle']:.2g} at "
+          f"{c['same_cycle']}, another family at {c['another_family']}, converged only warm "
+          f"{c['converged_only_warm']}, only cold {c['converged_only_cold']}, neither "
+          f"{c['neither']}; stride residual |S(x) − x| at the warm cycles ≤ "
+          f"{c['max_stride_residual_warm']:.2g}")
+    return res
+
+
+def _check_points(model, params, ds, n, seed):
+    """``n`` random points of the warm grid against independent solves: ``find_cycle`` from
+    the default guess at each point, and the stride map itself evaluated at the warm cycle
+    (|S(x) − x| must be at the Newton tolerance).  Same cycle: max |Δstate| ≤ 1e-8."""
+    import jax
+
+    from jaxgait.gait import find_cycle
+
+    rng = np.random.default_rng(seed)
+    shape = ds.status.shape
+    flat = rng.choice(int(np.prod(shape)), size=n, replace=False)
+    ij = np.unravel_index(flat, shape)
+    names = list(ds.status.dims)
+    vals = {k: np.asarray(ds[k].values)[i] for k, i in zip(names, ij)}
+    p = jax.tree.map(lambda v: np.full(n, v, np.float64), params)
+    pinned = None
+    for k, v in vals.items():
+        if k == model.pinned_name:
+            pinned = v
+        else:
+            p = model.set_param(p, k, v)
+    ref = find_cycle(model, p, pinned, progress=False)
+    st_w = ds.status.values[ij]
+    x_w = ds.state.values[ij]
+    g_w = ds[model.solved].values[ij]
+    conv = list(CONVERGED)
+    cw, cc = np.isin(st_w, conv), np.isin(np.asarray(ref.status), conv)
+    dx = np.max(np.abs(x_w - np.asarray(ref.state)), axis=1)
+    same = cw & cc & (dx <= 1e-8)
+    # the stride at the warm cycle, with its solved parameter (independent of the sweep)
+    pw = model.set_param(p, model.solved, np.where(cw, g_w, 0.0))
+    xs = np.where(cw[:, None], x_w, np.asarray(ref.state))
+    xn, _, _ = jax.vmap(model.stride)(xs, jax.tree.map(np.asarray, pw))
+    resid = np.max(np.abs(np.asarray(xn) - xs), axis=1)
+    return {"points": n, "seed": seed, "same_cycle": int(same.sum()),
+            "max_state_difference_same_cycle": float(dx[same].max()) if same.any() else None,
+            "another_family": int(np.sum(cw & cc & ~same)),
+            "another_family_max_state_difference": float(dx[cw & cc & ~same].max())
+            if np.any(cw & cc & ~same) else None,
+            "converged_only_warm": int(np.sum(cw & ~cc)),
+            "converged_only_cold": int(np.sum(~cw & cc)), "neither": int(np.sum(~cw & ~cc)),
+            "max_stride_residual_warm": float(resid[cw].max()) if cw.any() else None,
+            "statuses_warm_where_cold_converged_only": [status_word(int(c)) for c in
+                                                        st_w[~cw & cc]]}
+
+
+def _random_bipeds(n, seed):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(10, 40, n), rng.uniform(0.1, 0.5, n)
+
+
+def stall_trace(n, seed, theta_ct=0.45):
+    """Per-trial best residual of ``n`` random runners (K_leg ~ U(10, 40), K_hip ~ U(0.1,
+    0.5), θ_CT = 0.45, default guess): the same ``newton_step`` the work queue drives (the
+    queue only pauses and resumes trials, which changes no number), whole trials, vmapped.
+    **Returns** ``score (trials, n)``, ``k (trials, n)``, ``done (trials, n)``, ``status``."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxgait.gait import NewtonOptions
+    from jaxgait.gait._newton import newton_init, newton_step
+
+    kl, kh = _random_bipeds(n, seed)
+    model = running.running_model()
+    p = running.RunningParams.create(K_leg=kl, K_hip=kh)
+    newton = NewtonOptions()
+    g, s = jax.vmap(model.default_guess)(p, jnp.full(n, theta_ct))
+    init = jax.jit(jax.vmap(lambda x, s0, q: newton_init(model, x, s0, q)))
+    step = jax.jit(jax.vmap(lambda c, q: newton_step(model, c, q, newton)))
+    c = init(g, s, p)
+    rows = {"score": [], "k": [], "done": []}
+    for _ in range(newton.max_iterations):
+        c = step(c, p)
+        for k in rows:
+            rows[k].append(np.asarray(getattr(c, k)))
+        if rows["done"][-1].all():
+            break
+    return {k: np.array(v) for k, v in rows.items()} | {"status": np.asarray(c.status)}
+
+
+def stall_analysis(tr, factors=(0.9, 0.5, 0.1), windows=(3, 5, 8),
+                   rejections=(6, 8, 10, 12)) -> dict:
+    """Simulate stall tests on a trace (stopping only truncates a lane's trials, so the trace
+    says exactly what each would save and lose):
+
+    - ``decrease``: stop a lane at trial k when its best residual has not fallen below
+      ``factor`` × its value ``window`` trials earlier;
+    - ``rejections``: stop a lane once ``r`` of its trials were rejected (the best residual
+      unchanged: a step halved), in total.
+    """
+    score, done, status = tr["score"], tr["done"], tr["status"]
+    T, n = score.shape
+    used = done.argmax(axis=0) + 1  # trials used by each lane
+    used[~done[-1]] = T
+    conv = status == 0
+    total = int(used.sum())
+    res = {"lanes": n, "trials_total": total, "converged": int(conv.sum()),
+           "not_converged": int((~conv).sum()),
+           "all_iterations": int(np.sum(used >= T)),
+           "trials_of_not_converged": int(used[~conv].sum()),
+           "share_of_trials_not_converged": round(float(used[~conv].sum() / total), 3),
+           "trials_hist_converged": np.bincount(used[conv], minlength=T + 1).tolist(),
+           "trials_hist_not_converged": np.bincount(used[~conv], minlength=T + 1).tolist(),
+           "rules": []}
+
+    def row(rule, stop):
+        stopped = (stop > 0) & (stop < used)
+        saved = np.where(stopped, used - stop, 0)
+        res["rules"].append({
+            "rule": rule, "converged_lost": int(np.sum(stopped & conv)),
+            "not_converged_stopped": int(np.sum(stopped & ~conv)),
+            "trials_saved": int(saved.sum()), "share_saved": round(float(saved.sum() / total), 3)})
+
+    for f in factors:
+        for m in windows:
+            stop = np.zeros(n, int)
+            for j in range(n):
+                for k in range(m, used[j]):  # after trial k + 1, against trial k + 1 − m
+                    if score[k, j] > f * score[k - m, j]:
+                        stop[j] = k + 1
+                        break
+            row(f"best residual not below {f:g} x its value {m} trials earlier", stop)
+    rejected = np.zeros_like(done)
+    rejected[1:] = (score[1:] == score[:-1]) & ~done[:-1]
+    count = np.cumsum(rejected, axis=0)
+    for r in rejections:
+        hit = count[-1] >= r
+        row(f"{r} rejected trials", np.where(hit, np.argmax(count >= r, axis=0) + 1, 0))
+    return res
+
+
+def study_stall(a) -> dict:
+    t0 = time.perf_counter()
+    if a.stall_trace and os.path.exists(a.stall_trace):
+        z = np.load(a.stall_trace)
+        tr = {k: z[k] for k in ("score", "k", "done", "status")}
+        src = a.stall_trace
+    else:
+        tr = stall_trace(a.stall_n, a.seed)
+        if a.stall_trace:
+            np.savez(a.stall_trace, **tr)
+        src = f"computed here in {time.perf_counter() - t0:.0f} s with compilation"
+    res = {"trace": src, "bipeds": "K_leg ~ U(10, 40), K_hip ~ U(0.1, 0.5), theta_ct 0.45, "
+           f"seed {a.seed}, default guess, NewtonOptions()", **stall_analysis(tr)}
+    print(f"stall study: {res['lanes']} random runners, {res['trials_total']} trials; "
+          f"{res['not_converged']} not converged ({res['all_iterations']} used all "
+          f"trials) hold {res['share_of_trials_not_converged']:.0%} of the trials")
+    print(f"{'rule':58} {'conv. lost':>10} {'non-conv. stopped':>18} {'trials saved':>13}")
+    for r in res["rules"]:
+        print(f"{r['rule']:58} {r['converged_lost']:10d} {r['not_converged_stopped']:18d} "
+              f"{r['trials_saved']:8d} ({r['share_saved']:.1%})")
+    return res
+
+
+def study_chunks(a) -> dict:
+    """Cold sweep throughput versus chunk size (a random sample of runners)."""
+    model, params = running.running_model(), running.default_params()
+    d = sweep.random_sample(a.points, K_leg=(10, 40), K_hip=(0.1, 0.5), seed=a.seed)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for chunk in a.chunks:
+            t0 = time.perf_counter()
+            sweep.run_sweep(model, params, sweep.random_sample(chunk, K_leg=(10, 40),
+                                                               K_hip=(0.1, 0.5), seed=99),
+                            os.path.join(tmp, f"c{chunk}.zarr"), chunk_size=chunk,
+                            progress=False)
+            t_c = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            ds = sweep.run_sweep(model, params, d, os.path.join(tmp, f"{chunk}.zarr"),
+                                 chunk_size=chunk, progress=False)
+            t = time.perf_counter() - t0
+            rows.append({"chunk": chunk, "first_chunk_with_compile_s": round(t_c, 1),
+                         "seconds": round(t, 2), "points_per_second": round(a.points / t, 1),
+                         "converged": int(np.sum(ds.status.values == 0))})
+            print(f"chunk {chunk:5d}: {t:7.2f} s, {a.points / t:7.1f} points/s "
+                  f"(compile run {t_c:.1f} s)")
+    return {"points": a.points, "rows": rows}
+
+
+def study_dask(a) -> dict:
+    """Throughput versus Dask workers (embedded LocalCluster), against one process.  The
+    compilation cache is on, so workers after the first run load their kernels from disk;
+    each Dask row's time includes the cluster's start and that load."""
+    model, params = running.running_model(), running.default_params()
+    d = sweep.random_sample(a.points, K_leg=(10, 40), K_hip=(0.1, 0.5), seed=a.seed)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        warm_up = sweep.random_sample(a.chunk, K_leg=(10, 40), K_hip=(0.1, 0.5), seed=99)
+        sweep.run_sweep(model, params, warm_up, os.path.join(tmp, "w1.zarr"),
+                        chunk_size=a.chunk, progress=False)
+        sweep.run_sweep(model, params, warm_up, os.path.join(tmp, "w2.zarr"),
+                        chunk_size=a.chunk, workers=1, progress=False)  # fills the cache
+        t0 = time.perf_counter()
+        ref = sweep.run_sweep(model, params, d, os.path.join(tmp, "one.zarr"),
+                              chunk_size=a.chunk, progress=False)
+        t = time.perf_counter() - t0
+        rows.append({"workers": "one process (threads: CPU count)", "seconds": round(t, 2),
+                     "points_per_second": round(a.points / t, 1)})
+        ref1 = sweep.run_sweep(model, params, d, os.path.join(tmp, "one1.zarr"),
+                               chunk_size=a.chunk, threads=1, progress=False)
+        for w in a.workers:
+            t0 = time.perf_counter()
+            ds = sweep.run_sweep(model, params, d, os.path.join(tmp, f"d{w}.zarr"),
+                                 chunk_size=a.chunk, workers=w, progress=False)
+            t = time.perf_counter() - t0
+            same = bool(np.array_equal(ds.state.values, ref1.state.values, equal_nan=True)
+                        and np.array_equal(ds.status.values, ref1.status.values))
+            rows.append({"workers": w, "seconds": round(t, 2),
+                         "points_per_second": round(a.points / t, 1),
+                         "store_equals_single_process_threads_1": same})
+        del ref
+    for r in rows:
+        print(f"workers {str(r['workers']):>34}: {r['seconds']:7.2f} s, "
+              f"{r['points_per_second']:7.1f} points/s"
+              + (f", equal to one process: {r['store_equals_single_process_threads_1']}"
+                 if "store_equals_single_process_threads_1" in r else ""))
+    return {"points": a.points, "chunk": a.chunk, "rows": rows}
+
+
+def study_million(a) -> dict:
+    """A 10⁶-point random sample of a toy affine map (tests/toy_models.py: closed-form
+    cycle, nothing integrated) into a store: the peak RSS of the process against the size of
+    the store, and the store checked against the closed form x0 = b0/(1 − a)."""
+    import resource
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "tests"))
+    from toy_models import Affine, P
+
+    d = sweep.random_sample(a.million, a=(-0.5, 0.5), b0=(0.0, 2.0), seed=a.seed)
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    marks = []
+
+    def mark(info):
+        marks.append((time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                      / 1024))
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "m.zarr")
+        t0 = time.perf_counter()
+        sweep.run_sweep(Affine(), P(a=0.3, q=0.5, b0=1.0, b1=-2.0), d, path,
+                        chunk_size=a.million_chunk, driver="while", lanes=a.million_chunk,
+                        progress=False, callback=mark)
+        t = time.perf_counter() - t0
+        rss_sweep = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        ds = sweep.open_sweep(path)  # reads every array into memory
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        size = sum(f.stat().st_size for f in pathlib.Path(path).rglob("*") if f.is_file())
+        err = float(np.nanmax(np.abs(ds.state.values[:, 0] - ds.b0.values
+                                     / (1 - ds.a.values))))
+        n_ok = int(np.sum(ds.status.values == 0))
+    res = {"points": a.million, "chunk": a.million_chunk, "driver": "while",
+           "seconds": round(t, 1), "points_per_second": round(a.million / t, 1),
+           "first_chunk_s (with compilation)": round(marks[0][0] - t0, 1),
+           "later_chunks_points_per_second": round((a.million - a.million_chunk)
+                                                   / (marks[-1][0] - marks[0][0]), 1)
+           if len(marks) > 1 else None,
+           "peak_rss_MiB_before": round(rss0, 1),
+           "peak_rss_MiB_after_first_chunk": round(marks[0][1], 1),
+           "peak_rss_MiB_after_last_chunk": round(marks[-1][1], 1),
+           "peak_rss_MiB_after_run_sweep (returns the eager Dataset)": round(rss_sweep, 1),
+           "peak_rss_MiB_after_open_sweep (eager Dataset)": round(rss, 1),
+           "store_MiB": round(size / 2**20, 1), "converged": n_ok,
+           "max_error_vs_closed_form": err}
+    print(f"{a.million}-point toy sweep: {t:.1f} s; peak RSS {rss0:.0f} → {marks[0][1]:.0f} "
+          f"(first chunk) → {marks[-1][1]:.0f} (last chunk) → {rss_sweep:.0f} MiB (run_sweep "
+          f"returned its Dataset) → {rss:.0f} MiB (open_sweep again); store "
+          f"{size / 2**20:.1f} MiB; converged {n_ok}; max |x0 − b0/(1 − a)| {err:.2g}")
+    return res
+
+
+STUDIES = {"grid": study_grid, "stall": study_stall, "chunks": study_chunks,
+           "dask": study_dask, "million": study_million}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--study", action="append", choices=tuple(STUDIES),
+                    help="which studies (repeatable; default: grid)")
+    ap.add_argument("--n", type=int, default=20, help="grid: points per axis (100: the atlas)")
+    ap.add_argument("--chunk", type=int, default=64, help="sweep chunk size (capped at a row)")
+    ap.add_argument("--driver", default="queue", choices=("queue", "while"))
+    ap.add_argument("--check", type=int, default=50, help="grid: random points checked")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--stall-n", type=int, default=1024, help="stall: random runners traced")
+    ap.add_argument("--stall-trace", default=None, metavar="NPZ",
+                    help="stall: load the trace from NPZ if it exists, else save it there")
+    ap.add_argument("--points", type=int, default=512, help="chunks/dask: sample size")
+    ap.add_argument("--chunks", type=int, nargs="+", default=[16, 64, 256])
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--million", type=int, default=10**6)
+    ap.add_argument("--million-chunk", type=int, default=20000)
+    ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results"
+                                         / "sweep.json"))
+    a = ap.parse_args()
+    jaxgait.enable_compile_cache()
+    out = pathlib.Path(a.out)
+    res = json.loads(out.read_text()) if out.exists() else {}
+    if "grid" in res and "studies" not in res:  # the file of the grid study alone
+        res = {"studies": {"grid": res}}
+    res.setdefault("studies", {})
+    res["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    res["jaxgait_version"] = jaxgait.__version__
+    for name in a.study or ["grid"]:
+        key = f"grid_{a.n}x{a.n}" if name == "grid" else name
+        res["studies"][key] = STUDIES[name](a)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(res, indent=2) + "\n")
+        print(f"wrote {out} ({key})")
 
 
 if __name__ == "__main__":
