@@ -2,18 +2,15 @@
 Dask workers and a 10⁶-point store.
 
 ``--study grid`` (default) — a warm-started grid sweep vs cold (default guess) solves, running
-biped.  Grid: ``--n × --n`` over K_hip ∈ [0.05, 0.5] (first axis: the rows the warm start steps along)
-× θ_CT ∈ [0.3, 0.7], the other parameters at Table 1.  Sweeps into zarr stores in a temporary
-directory: a cold and a warm one first (they compile — a warm chunk is one row, so its lane
-count differs; reported together as "with compile"), then the cold one again (timed; chunks
-of ``--chunk``) and the warm-started one (timed; chunks of one row).  Reported: Newton trials
-(stride + Jacobian evaluations) per point, statuses, wall time, and the agreement of the warm
-grid with the cold point-by-point solves (max |Δstate| over the points both converged;
-points where they differ by more than 1e-8 are counted as another cycle found by the warm
-start).
-
-The compile runs are 3-row grids with the same θ_CT axis (the same lane counts).  Then
-``--check`` (50) random grid points of the warm grid against independent solves: one
+biped.  Grid: ``--n × --n`` over K_hip ∈ [0.05, 0.5] (first axis: the rows the warm start
+steps along) × θ_CT ∈ [0.3, 0.7], the other parameters at Table 1.  Sweeps into zarr stores
+in a temporary directory: a cold and a warm one of 3 rows first (they compile — a warm chunk
+is one row, so its lane count differs; reported together as "with compile"), then the cold
+one (timed; chunks of ``--chunk``) and the warm-started one (timed; chunks of one row).
+Reported: Newton trials (stride + Jacobian evaluations) per point, statuses, wall time, and
+the agreement of the warm grid with the cold point-by-point solves (max |Δstate| over the
+points both converged; points where they differ by more than 1e-8 are counted as another
+cycle found by the warm start).  Then ``--check`` (50) random grid points of the warm grid against independent solves: one
 ``find_cycle`` per point from the default guess (same cycle: max |Δstate| ≤ 1e-8, else
 counted as another family) and the stride map evaluated at the warm cycle.
 
@@ -63,19 +60,27 @@ def study_grid(a) -> dict:
     kw = dict(chunk_size=a.chunk, driver=a.driver, progress=False)
     # the compile runs: 3 rows of the same θ_CT axis (chunks of the same lanes as below)
     dc = sweep.grid(K_hip=np.linspace(0.05, 0.5, a.n)[:3], theta_ct=np.linspace(0.3, 0.7, a.n))
+    # the cold sweep on every --cold-every-th row only (the same points in the comparison)
+    rows = slice(None, None, a.cold_every)
+    dcold = sweep.grid(K_hip=np.linspace(0.05, 0.5, a.n)[rows],
+                       theta_ct=np.linspace(0.3, 0.7, a.n))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()  # compiles (cold chunks and warm chunks have other lanes)
         sweep.run_sweep(model, params, dc, os.path.join(tmp, "compile.zarr"), warm_start=False,
                         **kw)
         sweep.run_sweep(model, params, dc, os.path.join(tmp, "compile-warm.zarr"), **kw)
         t_first = time.perf_counter() - t0
+        print(f"compile runs: {t_first:.1f} s", flush=True)
         t0 = time.perf_counter()
-        cold = sweep.run_sweep(model, params, d, os.path.join(tmp, "cold.zarr"),
+        cold = sweep.run_sweep(model, params, dcold, os.path.join(tmp, "cold.zarr"),
                                warm_start=False, **kw)
         t_cold = time.perf_counter() - t0
+        print(f"cold sweep: {t_cold:.1f} s", flush=True)
         t0 = time.perf_counter()
         warm = sweep.run_sweep(model, params, d, os.path.join(tmp, "warm.zarr"), **kw)
         t_warm = time.perf_counter() - t0
+    warm_full = warm
+    warm = warm.isel(K_hip=rows)
     both = (cold.status.values == 0) & (warm.status.values == 0)
     dx = np.max(np.abs(warm.state.values - cold.state.values), axis=-1)
     other = int(np.sum(both & (dx > 1e-8)))
@@ -85,7 +90,9 @@ def study_grid(a) -> dict:
         "driver": a.driver, "chunk_cold": a.chunk, "chunk_warm": min(a.chunk, a.n),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "compile_runs_s (3 rows cold + 3 rows warm, with compilation)": round(t_first, 2),
-        "cold": _summary(cold, t_cold), "warm": _summary(warm, t_warm),
+        "cold_rows": f"every {a.cold_every}. row ({dcold.shape[0]} of {a.n})",
+        "cold": _summary(cold, t_cold), "warm_full_grid": _summary(warm_full, t_warm),
+        "warm": _summary(warm, t_warm * warm.status.size / warm_full.status.size),
         "points_both_converged": int(both.sum()),
         "max_state_difference_same_cycle": agree,
         "points_where_warm_found_another_cycle": other,
@@ -103,7 +110,8 @@ def study_grid(a) -> dict:
     print(f"trials cold / warm = {res['trial_ratio_cold_over_warm']}; both converged at "
           f"{res['points_both_converged']} points, same cycle to {agree}, another cycle at "
           f"{other}")
-    res["random_point_check"] = _check_points(model, params, warm, a.check, a.seed)
+    print(f"warm, the whole grid: {res['warm_full_grid']}")
+    res["random_point_check"] = _check_points(model, params, warm_full, a.check, a.seed)
     c = res["random_point_check"]
     print(f"{c['points']} random grid points against point-by-point find_cycle (default "
           f"guess): same cycle to {c['max_state_difference_same_cycle']:.2g} at "
@@ -397,6 +405,8 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=64, help="sweep chunk size (capped at a row)")
     ap.add_argument("--driver", default="queue", choices=("queue", "while"))
     ap.add_argument("--check", type=int, default=50, help="grid: random points checked")
+    ap.add_argument("--cold-every", type=int, default=1,
+                    help="grid: the cold sweep on every k-th row only")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--stall-n", type=int, default=1024, help="stall: random runners traced")
     ap.add_argument("--stall-trace", default=None, metavar="NPZ",

@@ -221,9 +221,10 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       count both).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
       (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
-      count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or ``driver="sharded"``: each chunk's batch split over
-      every local device with :mod:`jax.sharding` (the ``"while"`` kernel, one
-      ``lax.while_loop`` per lane; the results equal those on one device).
+      count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or
+      ``driver="sharded"``: each chunk's batch split over every local device with
+      :mod:`jax.sharding` (the ``"while"`` kernel, one ``lax.while_loop`` per lane; the
+      results equal those on one device).
     - ``workers``: solve the chunks on an embedded :class:`dask.distributed.LocalCluster` of
       ``workers`` processes (one thread each); ``scheduler``: on an existing Dask cluster
       (``"tcp://host:8786"``; the store's path must then be on a file system every worker
