@@ -284,7 +284,8 @@ def study_chunks(a) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         for chunk in a.chunks:
             t0 = time.perf_counter()
-            sweep.run_sweep(model, params, sweep.random_sample(chunk, K_leg=(10, 40),
+            # one point, padded to the chunk's lanes: compiles what the chunk size runs
+            sweep.run_sweep(model, params, sweep.random_sample(1, K_leg=(10, 40),
                                                                K_hip=(0.1, 0.5), seed=99),
                             os.path.join(tmp, f"c{chunk}.zarr"), chunk_size=chunk,
                             progress=False)
@@ -309,7 +310,7 @@ def study_dask(a) -> dict:
     d = sweep.random_sample(a.points, K_leg=(10, 40), K_hip=(0.1, 0.5), seed=a.seed)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        warm_up = sweep.random_sample(a.chunk, K_leg=(10, 40), K_hip=(0.1, 0.5), seed=99)
+        warm_up = sweep.random_sample(1, K_leg=(10, 40), K_hip=(0.1, 0.5), seed=99)
         sweep.run_sweep(model, params, warm_up, os.path.join(tmp, "w1.zarr"),
                         chunk_size=a.chunk, progress=False)
         sweep.run_sweep(model, params, warm_up, os.path.join(tmp, "w2.zarr"),

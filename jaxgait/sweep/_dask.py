@@ -15,7 +15,8 @@ one process, and either can resume the other.
   parameters, points, options) is scattered to every worker once and kept per process, so
   all chunks of a worker run the executables its first chunk compiled.  When this process
   enabled JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`) the
-  workers use the same directory, so workers after the first load instead of compiling.
+  workers use the same directory: workers that start together all compile, later workers
+  and later sweeps load from it.
 - **Warm-started grids**: a chunk's task depends on the tasks of the chunks that hold its
   neighbours in rows k − 1 and k − 2 (it reads them from the store when it starts); chunks
   of one row run in parallel.
