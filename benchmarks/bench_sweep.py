@@ -20,7 +20,9 @@ after each) and what stall rules would save and lose (:func:`stall_analysis`).
 ``--study dask`` — throughput vs ``--workers`` Dask workers (embedded LocalCluster).
 ``--study million`` — a 10⁶-point sweep of a toy map: peak RSS vs the store's size.
 
-Usage: ``python benchmarks/bench_sweep.py [--study grid --n 100] [--study stall] ...``.
+Usage: ``python benchmarks/bench_sweep.py [--study grid --n 100] [--study stall] ...`` (from a
+checkout other than the installed one, with ``PYTHONPATH=.``: the script's folder, not the
+checkout, is first on ``sys.path``).
 Each study's results go under ``studies`` in ``benchmarks/results/sweep.json`` (``--out``;
 the other studies in the file are kept).
 """
