@@ -6,6 +6,7 @@
                   [--theta-ct 0.45] [--steps N] [--out DIR] [--json]
     jaxgait sweep [--model running|walking] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
                   --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
+                  [--workers N | --scheduler ADDRESS] [--plot FILE]
     jaxgait survey [--model running|walking] [--starts 40] [--seed 0] [--range NAME=LOW:HIGH]
                    [--set ...] [--theta-ct 0.45] [--out FILE] [--json]
     jaxgait lqr [--model running|walking] [--set ...] [--controls l_theta,T_T] [--q W] [--r W]
@@ -152,11 +153,20 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     sw.add_argument("--driver", choices=("queue", "while", "sharded"), default="queue",
                     help="queue (default), while, or sharded (the batch over all local "
                          "devices)")
+    sw.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="solve the chunks on N Dask worker processes (an embedded "
+                         "LocalCluster)")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="solve the chunks on an existing Dask cluster (tcp://host:8786); "
+                         "the store must be on a file system its workers share")
     sw.add_argument("--out", required=True, metavar="STORE",
                     help="the zarr store (a directory; its parent must exist)")
     sw.add_argument("--overwrite", action="store_true",
                     help="replace a store of another sweep at --out")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
+    sw.add_argument("--plot", metavar="FILE", default=None,
+                    help="draw the stability atlas (max |z| over the two swept parameters, "
+                         "failures labelled, the |z| = 1 boundary) to FILE (.png, .pdf, ...)")
     from ._control import add_parsers as _add_control_parsers
 
     _add_control_parsers(sub, fmt)
