@@ -311,3 +311,36 @@ def stop_if_interrupted(args, kept: str | None = None):
         if kept is not None:
             args.interrupts.kept = kept
         raise KeyboardInterrupt
+
+
+# ------------------------------------------------------------------ shared by sweep, survey, control
+def parse_range(item):
+    """``NAME=LOW:HIGH`` → ``(name, (low, high))`` (a usage error otherwise)."""
+    if "=" not in item or ":" not in item:
+        raise UsageError(f"--range expects NAME=LOW:HIGH, got {item!r}")
+    name, spec = (s.strip() for s in item.split("=", 1))
+    try:
+        lo, hi = (float(v) for v in spec.split(":"))
+    except ValueError:
+        raise UsageError(f"--range {item}: expected NAME=LOW:HIGH with numbers") from None
+    return name, (lo, hi)
+
+
+def model_and_params(args, sets, alpha0_hint="--set alpha0=..."):
+    """The gait model, its parameters and the pinned value from ``--model``, ``--set`` and
+    ``--theta-ct`` (running: θ_CT; walking: α0, from ``--set alpha0``)."""
+    if args.model == "running":
+        from jaxgait.running import running_model
+
+        params = check_params("running", sets)
+        theta = 0.45 if args.theta_ct is None else args.theta_ct
+        if not (0.0 < theta < math.pi / 2):
+            raise UsageError(f"--theta-ct must lie in (0, π/2), got {theta:g}")
+        return running_model(params), params, theta
+    if args.theta_ct is not None:
+        raise UsageError("--theta-ct is the running biped's take-off angle; the walker's step "
+                         f"angle is alpha0 ({alpha0_hint})")
+    from jaxgait.walking import ExactWalker, ExactWalkerParams
+
+    walker, alpha0 = check_params("walking", sets)
+    return ExactWalker(), ExactWalkerParams(walker=walker, gamma=0.0), alpha0

@@ -9,7 +9,8 @@ import os
 import sys
 import warnings
 
-from ._common import UsageError, check_finite, jsonable, parse_sets, print_lines, working
+from ._common import (UsageError, check_finite, jsonable, model_and_params, parse_range,
+                      parse_sets, print_lines, working)
 
 _SYMBOLS = {"theta_c": "θ_C", "theta_f": "θ_F", "omega_c": "Ω_C", "omega_f": "Ω_F",
             "ldot_c": "l̇_C", "v_foot": "v_foot", "alpha": "α", "gamma": "γ"}
@@ -19,38 +20,14 @@ _OUTPUT_ROWS = (("s", "s", "{:.4f}"), ("tau0", "τ0", "{:.4f}"), ("tau", "τ", "
                 ("specific_resistance", "SR", "{:.2e}"))
 
 
-def _parse_range(item):
-    if "=" not in item or ":" not in item:
-        raise UsageError(f"--range expects NAME=LOW:HIGH, got {item!r}")
-    name, spec = (s.strip() for s in item.split("=", 1))
-    try:
-        lo, hi = (float(v) for v in spec.split(":"))
-    except ValueError:
-        raise UsageError(f"--range {item}: expected NAME=LOW:HIGH with numbers") from None
-    return name, (lo, hi)
+_parse_range = parse_range
 
 
 def _model_and_params(args, sets):
-    from ._common import check_params
-
-    if args.model == "running":
-        from jaxgait.running import running_model
-
-        if "gamma" in sets:
-            raise UsageError("--set gamma has no effect on `jaxgait survey`: the slope is "
-                             "solved for (give its guesses with --range gamma=LOW:HIGH)")
-        params = check_params("running", sets)
-        theta = 0.45 if args.theta_ct is None else args.theta_ct
-        if not (0.0 < theta < math.pi / 2):
-            raise UsageError(f"--theta-ct must lie in (0, π/2), got {theta:g}")
-        return running_model(params), params, theta
-    if args.theta_ct is not None:
-        raise UsageError("--theta-ct is the running biped's take-off angle; the walker's step "
-                         "angle is alpha0 (--set alpha0=...)")
-    from jaxgait.walking import ExactWalker, ExactWalkerParams
-
-    walker, alpha0 = check_params("walking", sets)
-    return ExactWalker(), ExactWalkerParams(walker=walker, gamma=0.0), alpha0
+    if args.model == "running" and "gamma" in sets:
+        raise UsageError("--set gamma has no effect on `jaxgait survey`: the slope is "
+                         "solved for (give its guesses with --range gamma=LOW:HIGH)")
+    return model_and_params(args, sets)
 
 
 def check(args):

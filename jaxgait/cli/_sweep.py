@@ -3,13 +3,13 @@ into a resumable zarr store (:mod:`jaxgait.sweep`), and a summary of what it hol
 from __future__ import annotations
 
 import json
-import math
 import sys
 import warnings
 
 import numpy as np
 
-from ._common import UsageError, check_params, check_plot_path, jsonable, parse_sets, working
+from ._common import (UsageError, check_plot_path, jsonable, model_and_params, parse_range,
+                      parse_sets, working)
 
 
 def _parse_grid(item):
@@ -29,33 +29,11 @@ def _parse_grid(item):
                          "numbers") from None
 
 
-def _parse_range(item):
-    if "=" not in item or ":" not in item:
-        raise UsageError(f"--range expects NAME=LOW:HIGH, got {item!r}")
-    name, spec = (s.strip() for s in item.split("=", 1))
-    try:
-        lo, hi = (float(v) for v in spec.split(":"))
-    except ValueError:
-        raise UsageError(f"--range {item}: expected NAME=LOW:HIGH with numbers") from None
-    return name, (lo, hi)
-
-
 def _model_and_params(args, sets):
-    if args.model == "running":
-        from jaxgait.running import running_model
+    return model_and_params(args, sets, "--set alpha0=... or --grid alpha0=...")
 
-        params = check_params("running", sets)
-        theta = 0.45 if args.theta_ct is None else args.theta_ct
-        if not (0.0 < theta < math.pi / 2):
-            raise UsageError(f"--theta-ct must lie in (0, π/2), got {theta:g}")
-        return running_model(params), params, theta
-    if args.theta_ct is not None:
-        raise UsageError("--theta-ct is the running biped's take-off angle; the walker's step "
-                         "angle is alpha0 (--set alpha0=... or --grid alpha0=...)")
-    from jaxgait.walking import ExactWalker, ExactWalkerParams
 
-    walker, alpha0 = check_params("walking", sets)
-    return ExactWalker(), ExactWalkerParams(walker=walker, gamma=0.0), alpha0
+_parse_range = parse_range
 
 
 def check(args):
