@@ -344,3 +344,17 @@ def model_and_params(args, sets, alpha0_hint="--set alpha0=..."):
 
     walker, alpha0 = check_params("walking", sets)
     return ExactWalker(), ExactWalkerParams(walker=walker, gamma=0.0), alpha0
+
+
+def save_figure(fig, path, dpi=120):
+    """Write a matplotlib figure to ``path`` (a usage error, exit 2, if it cannot be written)
+    and close it."""
+    import matplotlib.pyplot as plt
+
+    try:
+        fig.savefig(path, dpi=dpi)
+    except OSError as e:
+        raise UsageError(f"--plot {path}: could not write the figure ({e.strerror or e})") \
+            from None
+    finally:
+        plt.close(fig)

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from ._common import (UsageError, check_finite, check_plot_path, complex_pairs, jsonable,
-                      parse_sets, print_lines, stop_if_interrupted, working)
+                      parse_sets, print_lines, save_figure, stop_if_interrupted, working)
 
 _SYMBOLS = {"theta_c": "θ_CT", "theta_f": "θ_FT", "omega_c": "Ω_CT", "omega_f": "Ω_FT",
             "ldot_c": "l̇_CT", "v_foot": "v_foot", "alpha": "α", "omega_c_w": "Ω_C"}
@@ -350,17 +350,10 @@ def run_transient(args) -> int:
         print_lines(_transient_text(result, tr))
     if args.plot:
         from jaxgait.control import plot_transient
-        import matplotlib.pyplot as plt
 
         args.interrupts.kept = "the transient was printed; the figure was not written"
         fig = plot_transient(tr)
-        try:
-            fig.savefig(args.plot, dpi=120)
-        except OSError as e:
-            raise UsageError(f"--plot {args.plot}: could not write the figure "
-                             f"({e.strerror or e})") from None
-        finally:
-            plt.close(fig)
+        save_figure(fig, args.plot, dpi=120)
         if not args.json:
             print(f"figure written to {args.plot}")
     return 0
@@ -468,16 +461,9 @@ def run_basin(args) -> int:
         print(f"strides survived along a₁ at a₂ = {grid[mid]:+.3g}: "
               + " ".join(str(int(k)) for k in row))
     if args.plot:
-        import matplotlib.pyplot as plt
 
         fig = plot_basin(bs, labels=(f"a₁ ({axes[0]})", f"a₂ ({axes[1]})"))
-        try:
-            fig.savefig(args.plot, dpi=110)
-        except OSError as e:
-            raise UsageError(f"--plot {args.plot}: could not write the figure "
-                             f"({e.strerror or e})") from None
-        finally:
-            plt.close(fig)
+        save_figure(fig, args.plot, dpi=110)
         if not args.json:
             print(f"figure written to {args.plot}")
     return 0

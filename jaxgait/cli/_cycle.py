@@ -15,7 +15,7 @@ import numpy as np
 
 from ._common import (UsageError, check_params, check_plot_path, complex_pairs,
                       failure_text, jsonable, parse_sets, print_lines, stop_if_interrupted,
-                      working)
+                      save_figure, working)
 
 _RUNNING_SYMBOLS = ("θ_C", "θ_F", "Ω_C", "Ω_F", "l̇_C", "v_foot")
 
@@ -203,14 +203,8 @@ def _plot_running(path, params, result):
     state = np.array(list(result["state"].values()))
     traj = stride_trajectory(state, params.replace(gamma=result["gamma"]))
     fig = plot_cycle(traj)
-    import matplotlib.pyplot as plt
 
-    try:
-        fig.savefig(path, dpi=120)
-    except OSError as e:
-        raise UsageError(f"--plot {path}: could not write the figure ({e.strerror or e})") from None
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 # ------------------------------------------------------------------ walking

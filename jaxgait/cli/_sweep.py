@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 
 from ._common import (UsageError, check_plot_path, jsonable, model_and_params, parse_range,
-                      parse_sets, working)
+                      parse_sets, save_figure, working)
 
 
 def _parse_grid(item):
@@ -125,16 +125,9 @@ def run(args) -> int:
                                 f"in {args.out}; run the same command again to resume")
         raise KeyboardInterrupt
     if args.plot is not None:
-        import matplotlib.pyplot as plt
 
         fig = sweep.plot_atlas(ds)
-        try:
-            fig.savefig(args.plot, dpi=120)
-        except OSError as e:
-            raise UsageError(f"--plot {args.plot}: could not write the figure "
-                             f"({e.strerror or e})") from None
-        finally:
-            plt.close(fig)
+        save_figure(fig, args.plot, dpi=120)
         summary["figure"] = args.plot
     if args.json:
         print(json.dumps(jsonable(summary)))
