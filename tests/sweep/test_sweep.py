@@ -291,7 +291,7 @@ def test_dask_workers_fill_the_store_of_a_single_process_and_ctrl_c_keeps_their_
     the single-process one exactly (same code, same lanes).  A second run is interrupted
     from the callback (as Ctrl-C) once half the chunks are stored: the others are cancelled,
     the finished ones kept, and a single-process resume completes the same store."""
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a declared dependency: a missing install must fail, not skip
     d, prm = _bent_grid(), B(0.0, 1.0)
     one = sweep.run_sweep(Bent(), prm, d, tmp_path / "one.zarr", chunk_size=3)
     # the spawned workers import jaxgait and toy_models from here
