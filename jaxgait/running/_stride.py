@@ -431,8 +431,9 @@ def advance_stride(x, params: RunningParams, options: StrideOptions, progress: S
     ledger_terms = energy if options.ledger else {}
     outputs = (x_next, tau0, tau_c, tau_b, s, s / tau0, impulse, loss, e1 - e0,
                landing_state, *ledger_terms.values())
-    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(o)) for o in outputs]))
-    bounded = jnp.all(jnp.stack([jnp.all(jnp.abs(o) <= DIVERGENCE_BOUND) for o in outputs]))
+    flat = jnp.concatenate([jnp.ravel(o) for o in outputs])
+    finite = jnp.all(jnp.isfinite(flat))
+    bounded = jnp.all(jnp.abs(flat) <= DIVERGENCE_BOUND)
     status = jnp.asarray(Status.OK, dtype=jnp.int32)
     status = jnp.where(impulse < NEGATIVE_IMPULSE_TOL, RunningStatus.NEGATIVE_IMPULSE, status)
     status = jnp.where(clearance < -SWING_CLEARANCE_TOL, RunningStatus.SWING_CLEARANCE, status)
