@@ -70,7 +70,8 @@ def study_grid(a) -> dict:
         t0 = time.perf_counter()  # compiles (cold chunks and warm chunks have other lanes)
         sweep.run_sweep(model, params, dc, os.path.join(tmp, "compile.zarr"), warm_start=False,
                         **kw)
-        sweep.run_sweep(model, params, dc, os.path.join(tmp, "compile-warm.zarr"), **kw)
+        sweep.run_sweep(model, params, dc, os.path.join(tmp, "compile-warm.zarr"),
+                        warm_start="rows", **kw)
         t_first = time.perf_counter() - t0
         print(f"compile runs: {t_first:.1f} s", flush=True)
         t0 = time.perf_counter()
@@ -79,7 +80,8 @@ def study_grid(a) -> dict:
         t_cold = time.perf_counter() - t0
         print(f"cold sweep: {t_cold:.1f} s", flush=True)
         t0 = time.perf_counter()
-        warm = sweep.run_sweep(model, params, d, os.path.join(tmp, "warm.zarr"), **kw)
+        warm = sweep.run_sweep(model, params, d, os.path.join(tmp, "warm.zarr"),
+                               warm_start="rows", **kw)
         t_warm = time.perf_counter() - t0
     warm_full = warm
     warm = warm.isel(K_hip=rows)
@@ -124,17 +126,22 @@ def study_grid(a) -> dict:
     return res
 
 
-def _check_points(model, params, ds, n, seed):
+def _check_flat(shape, n, seed):
+    """The C-order indices of the ``n`` random grid points checked (seeded)."""
+    return np.random.default_rng(seed).choice(int(np.prod(shape)), size=n, replace=False)
+
+
+def _check_points(model, params, ds, n, seed, ref=None):
     """``n`` random points of the warm grid against independent solves: ``find_cycle`` from
-    the default guess at each point, and the stride map itself evaluated at the warm cycle
+    the default guess at each point (``ref``: those solves, already made, at the points
+    :func:`_check_flat` picks), and the stride map itself evaluated at the warm cycle
     (|S(x) − x| must be at the Newton tolerance).  Same cycle: max |Δstate| ≤ 1e-8."""
     import jax
 
     from jaxgait.gait import find_cycle
 
-    rng = np.random.default_rng(seed)
     shape = ds.status.shape
-    flat = rng.choice(int(np.prod(shape)), size=n, replace=False)
+    flat = _check_flat(shape, n, seed)
     ij = np.unravel_index(flat, shape)
     names = list(ds.status.dims)
     vals = {k: np.asarray(ds[k].values)[i] for k, i in zip(names, ij)}
@@ -145,7 +152,8 @@ def _check_points(model, params, ds, n, seed):
             pinned = v
         else:
             p = model.set_param(p, k, v)
-    ref = find_cycle(model, p, pinned, progress=False)
+    if ref is None:
+        ref = find_cycle(model, p, pinned, progress=False)
     st_w = ds.status.values[ij]
     x_w = ds.state.values[ij]
     g_w = ds[model.solved].values[ij]
@@ -168,6 +176,110 @@ def _check_points(model, params, ds, n, seed):
             "max_stride_residual_warm": float(resid[cw].max()) if cw.any() else None,
             "statuses_warm_where_cold_converged_only": [status_word(int(c)) for c in
                                                         st_w[~cw & cc]]}
+
+
+def study_atlas(a) -> dict:
+    """The multilevel warm-started atlas (``run_sweep``'s default on a grid) against cold
+    solves of the same points in the same process.  Grid ``--n × --n`` over K_hip ∈
+    [0.05, 0.5] × θ_CT ∈ [0.3, 0.7], coarse level every ``--coarse``-th index.
+
+    1. Compile run: the multilevel sweep of a 12 × 12 sub-grid (coarse 4) — the same
+       executables (64- and 8-lane queue calls) as everything after it.
+    2. Warm (timed): the whole grid, multilevel.
+    3. Cold (timed): one ``find_cycle`` batch (work-queue driver, 64 lanes, default guess:
+       every point independent) on every ``--cold-every``-th K_hip row plus the ``--check``
+       random grid points; Newton trials per point compared on these points.
+    4. The ``--check`` points: warm cycle against the cold solve (same cycle: max |Δstate| ≤
+       1e-8, else counted as another family), and |S(x) − x| at the warm cycles.
+    """
+    import jax
+
+    from jaxgait.gait import find_cycle
+
+    model, params = running.running_model(), running.default_params()
+    K, T = np.linspace(0.05, 0.5, a.n), np.linspace(0.3, 0.7, a.n)
+    d = sweep.grid(K_hip=K, theta_ct=T)
+    load = {"before": os.getloadavg()}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        sweep.run_sweep(model, params, sweep.grid(K_hip=K[::max(1, a.n // 12)][:12],
+                                                  theta_ct=T[::max(1, a.n // 12)][:12]),
+                        os.path.join(tmp, "compile.zarr"), coarse=4, progress=False)
+        t_compile = time.perf_counter() - t0
+        print(f"compile run: {t_compile:.1f} s (load {os.getloadavg()[0]:.1f})", flush=True)
+        load["warm_start"] = os.getloadavg()
+        t0 = time.perf_counter()
+        warm = sweep.run_sweep(model, params, d, os.path.join(tmp, "warm.zarr"),
+                               coarse=a.coarse, progress=False)
+        t_warm = time.perf_counter() - t0
+        load["warm_end"] = os.getloadavg()
+        print(f"warm (multilevel): {t_warm:.1f} s (load {load['warm_end'][0]:.1f})", flush=True)
+    shape = warm.status.shape
+    rows = np.zeros(shape, bool)
+    rows[::a.cold_every] = True
+    flat = np.unique(np.concatenate([np.flatnonzero(rows.ravel()),
+                                     _check_flat(shape, a.check, a.seed)]))
+    i, j = np.unravel_index(flat, shape)
+    p = jax.tree.map(lambda v: np.full(len(flat), v, np.float64), params)
+    p = model.set_param(p, "K_hip", K[i])
+    load["cold_start"] = os.getloadavg()
+    t0 = time.perf_counter()
+    cold = find_cycle(model, p, T[j], chunk_size=64, progress=False)
+    t_cold = time.perf_counter() - t0
+    load["cold_end"] = os.getloadavg()
+    print(f"cold: {len(flat)} points in {t_cold:.1f} s (load {load['cold_end'][0]:.1f})",
+          flush=True)
+    it_w = warm.iterations.values.ravel()
+    it_c = np.asarray(cold.iterations)
+    st_c = np.asarray(cold.status)
+    starts = {sweep.START_NAMES[k]: {"points": int(np.sum(warm.start.values == k)),
+                                     "trials_per_point": round(float(
+                                         warm.iterations.values[warm.start.values == k].mean()),
+                                         3)}
+              for k in range(len(sweep.START_NAMES)) if np.any(warm.start.values == k)}
+    res = {
+        "grid": f"{a.n} x {a.n}: K_hip in [0.05, 0.5] x theta_ct in [0.3, 0.7]",
+        "coarse": a.coarse, "machine": f"{platform.processor() or platform.machine()}, "
+                                       f"{os.cpu_count()} cores (shared)",
+        "load_average_1_5_15": {k: [round(x, 2) for x in v] for k, v in load.items()},
+        "compile_run_s": round(t_compile, 2),
+        "warm": _summary(warm, t_warm), "warm_starts": starts,
+        "cold": {"points": int(len(flat)), "seconds": round(t_cold, 3),
+                 "points_per_second": round(len(flat) / t_cold, 1),
+                 "trials_per_point": round(float(it_c.mean()), 3),
+                 "converged": int(np.isin(st_c, CONVERGED).sum())},
+        "warm_on_the_cold_points": {
+            "trials_per_point": round(float(it_w[flat].mean()), 3),
+            "converged": int(np.isin(warm.status.values.ravel()[flat], CONVERGED).sum())},
+    }
+    res["trial_ratio_cold_over_warm_same_points"] = round(
+        float(it_c.mean() / it_w[flat].mean()), 3)
+    res["trial_ratio_cold_over_warm_whole_grid"] = round(float(it_c.mean() / it_w.mean()), 3)
+    res["cold_time_for_the_whole_grid_estimated_s"] = round(t_cold * it_w.size / len(flat), 1)
+    both = np.isin(st_c, CONVERGED) & np.isin(warm.status.values.ravel()[flat], CONVERGED)
+    dx = np.max(np.abs(warm.state.values.reshape(-1, model.state_size)[flat]
+                       - np.asarray(cold.state)), axis=1)
+    res["same_points_both_converged"] = int(both.sum())
+    res["same_points_another_cycle"] = int(np.sum(both & (dx > 1e-8)))
+    sel = np.searchsorted(flat, _check_flat(shape, a.check, a.seed))
+    ref = jax.tree.map(lambda v: np.asarray(v)[sel], cold)
+    res["random_point_check"] = _check_points(model, params, warm, a.check, a.seed, ref=ref)
+    c = res["random_point_check"]
+    w, cs = res["warm"], res["cold"]
+    print(f"{res['grid']}, coarse {a.coarse}")
+    print(f"warm: {w['seconds']:.1f} s, {w['points_per_second']:.0f} points/s, "
+          f"{w['trials_per_point']:.2f} trials/point; statuses {w['statuses']}")
+    print(f"cold: {cs['points']} points, {cs['seconds']:.1f} s, {cs['points_per_second']:.0f} "
+          f"points/s, {cs['trials_per_point']:.2f} trials/point (warm on the same points: "
+          f"{res['warm_on_the_cold_points']['trials_per_point']:.2f}; ratio "
+          f"{res['trial_ratio_cold_over_warm_same_points']})")
+    print(f"starts: {starts}")
+    print(f"{c['points']} random points against find_cycle: same cycle at {c['same_cycle']} "
+          f"(to {c['max_state_difference_same_cycle']}), another family {c['another_family']},"
+          f" only warm {c['converged_only_warm']}, only cold {c['converged_only_cold']}, "
+          f"neither {c['neither']}; |S(x) − x| at warm cycles ≤ {c['max_stride_residual_warm']}")
+    print(f"load averages: {res['load_average_1_5_15']}")
+    return res
 
 
 def _random_bipeds(n, seed):
@@ -397,7 +509,8 @@ def study_million(a) -> dict:
 
 
 STUDIES = {"grid": study_grid, "stall": study_stall, "chunks": study_chunks,
-           "dask": study_dask, "million": study_million}
+           "dask": study_dask, "million": study_million,
+           "atlas": study_atlas}
 
 
 def main() -> None:
@@ -411,6 +524,7 @@ def main() -> None:
     ap.add_argument("--cold-every", type=int, default=1,
                     help="grid: the cold sweep on every k-th row only")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--coarse", type=int, default=8, help="atlas: coarse level's spacing")
     ap.add_argument("--stall-n", type=int, default=1024, help="stall: random runners traced")
     ap.add_argument("--stall-trace", default=None, metavar="NPZ",
                     help="stall: load the trace from NPZ if it exists, else save it there")
@@ -431,7 +545,7 @@ def main() -> None:
     res["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     res["jaxgait_version"] = jaxgait.__version__
     for name in a.study or ["grid"]:
-        key = f"grid_{a.n}x{a.n}" if name == "grid" else name
+        key = f"{name}_{a.n}x{a.n}" if name in ("grid", "atlas") else name
         res["studies"][key] = STUDIES[name](a)
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(res, indent=2) + "\n")

@@ -133,16 +133,25 @@ def _features(p_leaves, pinned):
 
 
 def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2, show=False,
-                warm_start=False, desc="steady cycles"):
+                warm_start=False, desc="steady cycles", lanes=None, warm_guess=None,
+                warm_trials=WARM_TRIALS, info=None):
     """Solve ``n`` cycles (guesses ``x0`` (n, size), ``solved0`` (n,), batched ``params``)
     with ``workers`` threads sharing one pool of unsolved problems.  With ``warm_start`` a
     problem joining the pool starts from its nearest converged neighbour's cycle (and from its
     own guess again if that fails, or has not converged after :data:`WARM_TRIALS` trials).
-    Ctrl-C stops after the calls in progress.  **Returns** ``(CycleSolution of numpy arrays,
-    done)``; the unsolved elements are NaN with status ``INTERRUPTED``."""
+    Ctrl-C stops after the calls in progress.  ``lanes``: the lanes of a full call (default:
+    from ``n``, ``workers`` and ``chunk_size``); a caller solving batches of many sizes gives
+    one value so that every batch runs the same executables (few problems: idle lanes).
+    ``warm_guess``: ``(x, solved, use)`` — the problems where ``use`` start from ``x``,
+    ``solved`` instead (a caller's warm start, e.g. interpolated from solved neighbours) and
+    are solved again from ``x0``, ``solved0`` if that fails or has not converged after
+    ``warm_trials`` trials (as ``warm_start``'s), in the same pool; their ``iterations``
+    count the warm trials too, and ``info["restarted"]`` (if ``info`` is a dict) marks them.
+    **Returns** ``(CycleSolution of numpy arrays, done)``; the unsolved elements are NaN with
+    status ``INTERRUPTED``."""
     it = model.for_iterations()
     n = x0.shape[0]
-    lanes = _bucket(-(-n // workers), chunk_size)
+    lanes = _bucket(-(-n // workers), chunk_size) if lanes is None else int(lanes)
     n_phases = len(it.phases)
     # calls advance one phase of their lanes' trial strides by a step budget per lane, then
     # the lanes are regrouped; a single lane waits for nobody and runs whole trials
@@ -171,6 +180,15 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     carry = jax.tree.leaves(carry)
     cold = [a.copy() for a in carry]
     warm = np.zeros(n, bool)
+    spent = np.zeros(n, np.int64)  # trials of warm starts abandoned (warm_guess only)
+    restarted = np.zeros(n, bool)
+    if warm_guess is not None:
+        xw, sw, use = (np.asarray(v) for v in warm_guess)
+        use = np.asarray(use, bool)
+        if use.any():
+            zw = np.array(jax.vmap(lambda x, s: pack(model, x, s))(xw[use], sw[use]))
+            carry[leaf["z"]][use] = zw
+            warm[use] = True
     converged = np.zeros(n, bool)
     features = _features(p_leaves, pinned) if warm_start else None
     dts = it.phase_dt()
@@ -280,8 +298,11 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                     # a neighbour's cycle that fails, or has not converged within
                     # WARM_TRIALS trials, is a poor guess: start afresh from the set's own
                     restart = warm[idx] & ((d & ~ok) | (~d & (carry[leaf["k"]][idx]
-                                                               >= WARM_TRIALS)))
+                                                               >= warm_trials)))
                     again = idx[restart]
+                    if warm_guess is not None:
+                        spent[again] += carry[leaf["k"]][again]
+                        restarted[again] = True
                     for a, b in zip(carry, cold):
                         a[again] = b[again]
                     warm[again] = False
@@ -339,7 +360,14 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
         bar.close()
     if errors:
         raise errors[0]
-    return finisher.result(done, carry), done
+    out = finisher.result(done, carry)
+    if warm_guess is not None:
+        out = eqx.tree_at(lambda c: c.iterations, out,
+                          (np.asarray(out.iterations) + spent).astype(
+                              np.asarray(out.iterations).dtype))
+        if info is not None:
+            info["restarted"] = restarted
+    return out, done
 
 
 class _Finisher:

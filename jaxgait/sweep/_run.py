@@ -14,8 +14,8 @@ import numpy as np
 from .._status import Status, codes_of_kind
 from ..gait import GaitModel, NewtonOptions, find_cycle
 from ..gait._api import DRIVERS, _positive_int, batch_size
-from ..gait._queue import _bucket
-from . import _store
+from ..gait._queue import WARM_TRIALS, _bucket, solve_queue
+from . import _levels, _store
 from ._define import SweepDefinition
 from ._sharded import device_lanes, solve_sharded
 
@@ -92,10 +92,15 @@ class _Interrupted(Exception):
     pass
 
 
-def _solve(model, params, pv, guess, solved_guess, kw, size):
+def _solve(model, params, pv, guess, solved_guess, kw, size, partial=False):
     """``find_cycle`` on ``size`` problems at least (the rest: copies of the first, results
-    dropped), so that every call of a sweep runs the same compiled executables."""
+    dropped), so that every call of a sweep runs the same compiled executables.  An
+    interrupted call raises ``_Interrupted`` (``partial``: returns what it solved, the rest
+    with status ``INTERRUPTED``)."""
     n = guess.shape[0]
+    if kw["driver"] == "queue" and size is None:
+        return _solve_queue(model, params, pv, guess, solved_guess, kw, partial)
+    size = size or 1
     if kw["driver"] == "sharded":
         size = device_lanes(max(size, n))
     pad = np.concatenate([np.arange(n), np.zeros(max(0, size - n), int)])
@@ -113,7 +118,29 @@ def _solve(model, params, pv, guess, solved_guess, kw, size):
                          solved_guess=solved_guess[pad] if model.solved is not None else None,
                          progress=False, **kw)
     sol = jax.tree.map(lambda a: np.asarray(a)[:n], sol)
-    if np.any(sol.status == Status.INTERRUPTED):
+    if not partial and np.any(sol.status == Status.INTERRUPTED):
+        raise _Interrupted
+    return sol
+
+
+def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None):
+    """The work-queue driver on the whole batch with a fixed lane count (``kw``'s
+    ``chunk_size``, default 64): a batch of any size runs the executables of every other
+    (a few problems: idle lanes, not padded copies solved in full).  ``warm``: ``(x, solved,
+    use)``, warm starts solved again from ``guess`` in the same pool if they fail
+    (``solve_queue``'s ``warm_guess``)."""
+    n = guess.shape[0]
+    lanes = kw.get("chunk_size") or 64
+    x0 = np.array(guess, np.float64)
+    if model.pinned is not None:
+        x0[:, model.pinned] = pv
+    s = (np.asarray(solved_guess, np.float64) if model.solved is not None else np.zeros(n))
+    pb = jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
+    sol, _ = solve_queue(model, x0, s, pb, kw["newton"], chunk_size=lanes,
+                         workers=max(1, min(kw.get("workers") or 1, n)), lanes=lanes,
+                         warm_guess=warm, warm_trials=WARM_TRIALS, info=info)
+    sol = jax.tree.map(np.asarray, sol)
+    if not partial and np.any(sol.status == Status.INTERRUPTED):
         raise _Interrupted
     return sol
 
@@ -168,16 +195,39 @@ def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw, ch
             sguess = s0
         bad = ~np.all(np.isfinite(guess), axis=1) | ~np.isfinite(sguess)
         guess[bad], sguess[bad], start[bad] = g0[bad], s0[bad], 0
-    sol = _solve(model, p, pv, guess, sguess, kw, chunk)
+    return _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, chunk,
+                          warm and retry)
+
+
+def _result(sol, iters, start):
+    return {"state": sol.state, "solved": sol.solved, "residual": sol.residual,
+            "max_magnitude": sol.modes.max_magnitude, "eigenvalues": sol.modes.eigenvalues,
+            "mode_labels": sol.modes.labels.astype(np.int32),
+            "status": sol.status.astype(np.int32), "iterations": iters,
+            "gait": sol.gait.astype(np.int32), "start": start}
+
+
+def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
+                   partial=False, retry_threads=1):
+    """Solve from ``guess`` (``start`` > 0: a warm start) and, with ``retry``, the warm
+    starts that did not converge again from the default guess ``g0``, ``s0``.  **Returns**
+    ``(res, outputs)`` as stored (``partial``: see :func:`_solve`)."""
+    start = start.copy()
+    sol = _solve(model, p, pv, guess, sguess, kw, size, partial)
     iters = np.asarray(sol.iterations, np.int32).copy()
-    if warm and retry:
-        again = (start > 0) & ~np.isin(sol.status, CONVERGED)
-        if np.any(again):
-            # one worker on the chunk's lane count: the executables already compiled
-            lanes = (chunk if kw["driver"] == "sharded" else
-                     _lanes(kw["driver"], chunk, kw.get("chunk_size"), kw.get("workers")))
+    if retry:
+        again = (start > 0) & ~np.isin(sol.status, CONVERGED) & (sol.status
+                                                                != Status.INTERRUPTED)
+        if np.any(again) and retry_threads is None:  # as the first call
             cold = _solve(model, _take(p, again), None if pv is None else pv[again], g0[again],
-                          s0[again], dict(kw, workers=1, chunk_size=lanes), lanes)
+                          s0[again], kw, size, partial)
+        elif np.any(again):
+            # one worker on the chunk's lane count: the executables already compiled
+            lanes = (size if kw["driver"] == "sharded" else
+                     _lanes(kw["driver"], size, kw.get("chunk_size"), kw.get("workers")))
+            cold = _solve(model, _take(p, again), None if pv is None else pv[again], g0[again],
+                          s0[again], dict(kw, workers=1, chunk_size=lanes), lanes, partial)
+        if np.any(again):
             leaves, tdef = jax.tree.flatten(sol)
             leaves = [np.array(a) for a in leaves]
             for a, b in zip(leaves, jax.tree.leaves(cold)):
@@ -193,8 +243,8 @@ def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw, ch
 
 
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
-              pinned_value=None, chunk_size: int = 64, warm_start: bool | None = None,
-              retry_cold: bool = True, driver: str = "queue",
+              pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
+              coarse: int = _levels.COARSE, retry_cold: bool = True, driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
               threads: int | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool | None = None, callback=None,
@@ -212,13 +262,18 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       names from ``model.param_names`` and ``model.pinned_name``.
     - ``chunk_size``: points per chunk (one ``find_cycle`` call, one zarr chunk, the unit of
       resumption).
-    - ``warm_start`` (grids of two or more axes; default on there): the grid is solved in rows
+    - ``warm_start`` (grids only): ``"multilevel"`` (or ``True``; the default on grids of two
+      or more axes): a coarse sub-grid (every ``coarse``-th index on each axis, a power of
+      two) from the default guess, then each finer level (the spacing halved) as one big
+      batch whose guesses are interpolated from the converged corners of the coarser cells
+      (:mod:`jaxgait.sweep._levels`; the store holds the points level by level, its
+      ``grid_index`` array maps them to the grid).  ``"rows"``: the grid is solved in rows
       along its first axis; a point of row ``k`` starts from its row-``(k − 1)`` neighbour's
       cycle, extrapolated by a secant from row ``k − 2`` when both converged, else from the
-      model's default guess.  The chunk size is capped at the row length (the product of the
-      other axes) so that every neighbour is solved first.  ``retry_cold``: a point whose
-      warm start did not converge is solved again from the default guess (its iterations
-      count both).
+      model's default guess; the chunk size is capped at the row length (the product of the
+      other axes) so that every neighbour is solved first.  ``False``: every point from the
+      default guess.  ``retry_cold``: a point whose warm start did not converge is solved
+      again from the default guess (its iterations count both).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
       (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
       count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or
@@ -273,10 +328,15 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     is_grid = definition.kind == "grid"
     if warm_start is None:
         warm_start = is_grid and len(definition.names) >= 2
+    if warm_start not in (False, True, "rows", "multilevel"):
+        raise ValueError(f"warm_start must be 'multilevel' (or True), 'rows' or False, got "
+                         f"{warm_start!r}")
     if warm_start and not is_grid:
         raise ValueError("warm_start needs a grid (samples have no neighbours to start from)")
+    order = None if not warm_start else "rows" if warm_start == "rows" else "multilevel"
+    coarse = _levels.check_coarse(coarse)
     row = int(np.prod(definition.shape[1:])) if is_grid else 1
-    if warm_start:
+    if order == "rows":
         chunk = min(chunk, row)
     if model.pinned is None:
         if pinned_value is not None:
@@ -294,14 +354,21 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         if np.any(pv <= lo) or np.any(pv >= hi):
             raise ValueError(f"{model.pinned_name} must lie in ({lo:g}, {hi:g}); the sweep "
                              f"reaches {pv.min():g} … {pv.max():g}")
-    identity = _identity(model, params, pinned, definition, chunk, bool(warm_start),
-                         bool(retry_cold), newton, driver)
+    # (a rows-order store keeps warm_start: true, as before the multilevel order existed)
+    identity = _identity(model, params, pinned, definition, chunk,
+                         order if order == "multilevel" else bool(order), bool(retry_cold),
+                         newton, driver)
+    grid_index = None
+    if order == "multilevel":
+        identity["coarse"] = coarse
+        grid_index, _ = _levels.level_order(definition.shape, coarse)
+        pts = pts[grid_index]
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
             "model": identity["model"], "state_names": list(model.state_names),
             "solved_name": model.solved, "pinned_name": model.pinned_name,
             "mode_names": list(model.mode_names), "gait_names": list(model.gait_names)}
     g = _store.open_for_writing(path, identity, meta, pts, definition.names, chunk,
-                                model.state_size, overwrite)
+                                model.state_size, overwrite, grid_index)
     n, n_chunks = pts.shape[0], -(-pts.shape[0] // chunk)
     done = np.asarray(g["done"][:], bool)
     distributed = workers is not None or scheduler is not None
@@ -311,7 +378,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     if lanes is not None:
         kw["chunk_size"] = lanes
     job = _Job(model, params, definition, pts, pinned, bool(warm_start), bool(retry_cold), row,
-               kw, chunk, os.path.abspath(path))
+               kw, chunk, os.path.abspath(path), order, grid_index, coarse)
     from tqdm.auto import tqdm
 
     points_done = int(sum(job.points_in(c) for c in np.flatnonzero(done)))
@@ -334,6 +401,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
 
             interrupted = not run_chunks(job, done, finished, workers=workers,
                                          scheduler=scheduler)
+        elif order == "multilevel":
+            interrupted = not _run_levels(job, g, done, finished)
         else:
             interrupted = not _run_serial(job, g, done, finished)
     finally:
@@ -364,9 +433,41 @@ def _run_serial(job, g, done, finished) -> bool:
     return True
 
 
+def _run_levels(job, g, done, finished) -> bool:
+    """A multilevel grid in this process: level by level, the points of the chunks not
+    ``done`` in batches of at most :data:`~._levels.LEVEL_BATCH`, each chunk written as soon
+    as all its points are solved; **returns** False if interrupted (the chunks complete by
+    then are written)."""
+    local = {}
+    pos = np.concatenate([job.indices(c) for c in np.flatnonzero(~done)] or [np.zeros(0, int)])
+
+    def flush():
+        for c in sorted(local):
+            if local[c]["have"].all():
+                _store.write_chunk(g, c, job.chunk, local[c]["res"], local[c]["outs"])
+                del local[c]
+                finished(c)
+
+    try:
+        for lev in np.unique(job.level[pos]):
+            todo = pos[job.level[pos] == lev]
+            for b in range(0, len(todo), _levels.LEVEL_BATCH):
+                ok = job.solve_points(g, todo[b:b + _levels.LEVEL_BATCH], local)
+                flush()
+                if not ok:
+                    return False
+    except KeyboardInterrupt:
+        flush()
+        return False
+    return True
+
+
 @dataclasses.dataclass(eq=False)
 class _Job:
-    """Everything a process needs to solve a chunk of the sweep (pickled to Dask workers)."""
+    """Everything a process needs to solve a chunk of the sweep (pickled to Dask workers).
+    ``pts``: the points in store order; ``order``: ``None`` (cold), ``"rows"`` or
+    ``"multilevel"`` (then ``grid_index``: each stored point's C-order grid index, and
+    ``coarse``: the coarse level's spacing; see :mod:`._levels`)."""
 
     model: GaitModel
     params: object
@@ -379,6 +480,21 @@ class _Job:
     kw: dict
     chunk: int
     path: str
+    order: str | None = None
+    grid_index: np.ndarray | None = None
+    coarse: int = _levels.COARSE
+
+    def __post_init__(self):
+        if self.order == "multilevel":
+            shape = self.definition.shape
+            self.level = _levels.grid_levels(shape, self.coarse)[0][self.grid_index]
+            self.spacings = _levels.grid_levels(shape, self.coarse)[1]
+            self.position = np.empty_like(self.grid_index)
+            self.position[self.grid_index] = np.arange(len(self.grid_index))
+            #: ``find_cycle`` calls padded to this many problems: every call the same lanes
+            # (the queue: no padding, a fixed lane count instead; see _solve_queue)
+            self.min_batch = {"sharded": self.chunk, "queue": None}.get(
+                self.kw["driver"], self.kw.get("chunk_size") or 64)
 
     def indices(self, c) -> np.ndarray:
         return np.arange(c * self.chunk, min(self.pts.shape[0], (c + 1) * self.chunk))
@@ -386,15 +502,128 @@ class _Job:
     def points_in(self, c) -> int:
         return len(self.indices(c))
 
+    def corners(self, idx):
+        """Store positions and weights of the coarser-level cell corners of the stored points
+        ``idx`` (all of one level ≥ 1)."""
+        lev = int(self.level[idx[0]])
+        c, w = _levels.cell_corners(self.definition.shape, self.definition.axes,
+                                    self.grid_index[idx], lev, self.spacings)
+        return self.position[c], w
+
     def needs(self, c) -> set:
-        """The chunks holding chunk ``c``'s warm-start neighbours (rows k − 1, k − 2)."""
+        """The chunks holding chunk ``c``'s warm-start sources (rows k − 1, k − 2, or the
+        corners of its points' coarser-level cells), other than ``c``."""
         if not self.warm:
             return set()
         idx = self.indices(c)
-        nb = np.concatenate([idx - self.row, idx - 2 * self.row])
-        return {int(j) for j in np.unique(nb[nb >= 0] // self.chunk)}
+        if self.order == "multilevel":
+            nb = [np.zeros(0, int)]
+            for lev in np.unique(self.level[idx]):
+                if lev > 0:
+                    nb.append(self.corners(idx[self.level[idx] == lev])[0].ravel())
+            nb = np.concatenate(nb)
+        else:
+            nb = np.concatenate([idx - self.row, idx - 2 * self.row])
+        return {int(j) for j in np.unique(nb[nb >= 0] // self.chunk)} - {int(c)}
 
     def solve(self, g, c):
+        if self.order == "multilevel":
+            local = {}
+            if not self.solve_points(g, self.indices(c), local):
+                raise _Interrupted
+            return local[c]["res"], local[c]["outs"]
         return _solve_chunk(self.model, g, self.definition, self.pts, self.indices(c),
                             self.params, self.pinned, self.warm, self.retry, self.row, self.kw,
                             self.chunk)
+
+    # -- the multilevel order ------------------------------------------------------------
+    def _lookup(self, g, local, q):
+        """``(state, solved, converged)`` at stored positions ``q``: from ``local`` (chunks
+        solved here, not yet written) or from the store's finished chunks."""
+        x = np.full((q.size, self.model.state_size), np.nan)
+        s = np.full(q.size, np.nan)
+        ok = np.zeros(q.size, bool)
+        c, r = q // self.chunk, q % self.chunk
+        here = np.array([int(ci) in local and bool(local[int(ci)]["have"][ri])
+                         for ci, ri in zip(c, r)], bool)
+        for ci in np.unique(c[here]):
+            m = here & (c == ci)
+            e = local[int(ci)]["res"]
+            x[m], s[m] = e["state"][r[m]], e["solved"][r[m]]
+            ok[m] = np.isin(e["status"][r[m]], CONVERGED)
+        rest = ~here
+        if rest.any():
+            done = np.asarray(g["done"][:], bool)
+            xs, ss, st = _store.read_points(g, q[rest])
+            fin = done[c[rest]]
+            x[rest], s[rest] = xs, ss
+            ok[rest] = fin & np.isin(st, CONVERGED)
+        return x, s, ok
+
+    def _keep(self, local, idx, res, outs):
+        for ci in np.unique(idx // self.chunk):
+            ci = int(ci)
+            m = idx // self.chunk == ci
+            r = idx[m] - ci * self.chunk
+            if ci not in local:
+                n = self.points_in(ci)
+                local[ci] = {"have": np.zeros(n, bool), "outs": {},
+                             "res": {k: np.zeros((n,) + v.shape[1:], v.dtype)
+                                     for k, v in res.items()}}
+            e = local[ci]
+            for k, v in res.items():
+                e["res"][k][r] = v[m]
+            for k, v in outs.items():
+                e["outs"].setdefault(k, np.full(len(e["have"]), np.nan))[r] = v[m]
+            e["have"][r] = res["status"][m] != Status.INTERRUPTED
+
+    def solve_points(self, g, idx, local) -> bool:
+        """Solve the stored points ``idx`` level by level (one ``find_cycle`` batch per level,
+        the guesses interpolated from the converged corners of the coarser-level cells),
+        putting the results into ``local`` (chunk → results); **returns** False if
+        interrupted (``local`` then holds the points solved)."""
+        model = self.model
+        for lev in np.unique(self.level[idx]):
+            sub = idx[self.level[idx] == lev]
+            pts = self.pts[sub]
+            p = _batch_params(model, self.params, self.definition, pts)
+            pv = _pinned_values(model, self.definition, pts, self.pinned)
+            g0, s0 = jax.vmap(model.default_guess)(
+                jax.tree.map(jnp.asarray, p),
+                jnp.zeros(len(sub)) if pv is None else jnp.asarray(pv))
+            g0, s0 = np.array(g0, np.float64), np.array(s0, np.float64)
+            guess, sguess = g0.copy(), s0.copy()
+            start = np.zeros(len(sub), np.int32)
+            if lev > 0 and self.warm:
+                q, w = self.corners(sub)
+                x, s, ok = self._lookup(g, local, q.ravel())
+                x = x.reshape(q.shape + (-1,))
+                s, ok = s.reshape(q.shape), ok.reshape(q.shape)
+                wk = np.where(ok, w, 0.0)
+                tot = wk.sum(1)
+                has = tot > 0
+                wn = wk[has] / tot[has, None]
+                guess[has] = np.einsum("mc,mcn->mn", wn, np.where(ok[has, :, None],
+                                                                   x[has], 0.0))
+                if model.solved is not None:
+                    sguess[has] = np.einsum("mc,mc->m", wn, np.where(ok[has], s[has], 0.0))
+                full = np.all(ok | (w == 0), axis=1)
+                start[has] = np.where(full[has], 4, 5)
+                bad = ~np.all(np.isfinite(guess), axis=1) | ~np.isfinite(sguess)
+                guess[bad], sguess[bad], start[bad] = g0[bad], s0[bad], 0
+            if self.kw["driver"] == "queue" and self.retry and np.any(start > 0):
+                # warm starts and their cold retries in one pool (no second call's tail)
+                info = {}
+                sol = _solve_queue(model, p, pv, g0, s0, self.kw, True,
+                                   warm=(guess, sguess, start > 0), info=info)
+                start = np.where(info["restarted"], 3, start).astype(np.int32)
+                res = _result(sol, np.asarray(sol.iterations, np.int32).copy(), start)
+                outs = _scalar_outputs(model, sol.stride, p)
+            else:
+                res, outs = _solve_guessed(model, p, pv, guess, sguess, g0, s0, start,
+                                           self.kw, self.min_batch, self.retry, partial=True,
+                                           retry_threads=None)
+            self._keep(local, sub, res, outs)
+            if np.any(res["status"] == Status.INTERRUPTED):
+                return False
+        return True

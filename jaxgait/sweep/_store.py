@@ -29,7 +29,9 @@ from ._define import SweepDefinition
 FORMAT = 1
 #: how each point's Newton solve started (the ``start`` array)
 START_NAMES = ("default guess", "neighbour's cycle", "secant from two neighbours",
-               "neighbour failed to converge, then the default guess")
+               "warm start failed to converge, then the default guess",
+               "interpolated from the coarser level (every corner converged)",
+               "interpolated from the coarser level's converged corners (others failed)")
 CORE = ("state", "solved", "residual", "max_magnitude", "eigenvalues", "mode_labels", "status",
         "iterations", "gait", "start")
 _FILL = {"f": np.nan, "c": complex(np.nan, 0.0), "b": False}
@@ -69,9 +71,10 @@ def _create(g, name, shape, chunks, dtype, compress=True):
 
 
 def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names, chunk: int,
-                     n_state: int, overwrite: bool):
-    """Create the store (or open an existing one of the same sweep, to resume).  **Returns**
-    the zarr group."""
+                     n_state: int, overwrite: bool, grid_index=None):
+    """Create the store (or open an existing one of the same sweep, to resume).  ``points``:
+    in store order; ``grid_index``: each stored point's C-order grid index where the store's
+    order is not the grid's (a multilevel grid).  **Returns** the zarr group."""
     import zarr
 
     ident = json.dumps(identity, sort_keys=True)
@@ -101,6 +104,8 @@ def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names
     for j, name in enumerate(names):
         _create(g, f"params/{name}", (n,), (chunk,), "float64")[:] = points[:, j]
     _create(g, "done", (n_chunks,), (1,), "bool", compress=False)
+    if grid_index is not None:
+        _create(g, "grid_index", (n,), (chunk,), "int64")[:] = grid_index
     g.attrs.update({"jaxgait_sweep": FORMAT, "identity": ident, "chunk": chunk,
                     "n_chunks": n_chunks, "outputs": [], "complete": False, **meta})
     return g
@@ -150,7 +155,7 @@ def read_points(g, idx: np.ndarray):
     return (g["state"][lo:hi][rel], g["solved"][lo:hi][rel], g["status"][lo:hi][rel])
 
 
-def open_sweep(path):
+def open_sweep(path, *, lazy: bool = False):
     """The sweep in the store at ``path`` as an :class:`xarray.Dataset`.
 
     A grid's variables have one dimension per swept parameter (coordinates: the grid's values,
@@ -161,12 +166,20 @@ def open_sweep(path):
     ``status`` (codes; ``attrs["status_words"]`` maps them to words), ``iterations``,
     ``gait``, ``start`` and each scalar stride output.  Points of chunks not finished (an
     interrupted sweep) read as NaN with status ``interrupted``; ``attrs["complete"]`` says
-    whether every chunk is.
+    whether every chunk is.  A multilevel grid's store holds its points level by level
+    (``grid_index``); they are put back in grid order here.
+
+    ``lazy=True``: nothing of the per-point arrays is read now — every variable (and a
+    sample's parameter coordinates) is a :mod:`dask` array over the store's zarr chunks,
+    read when computed (``ds.max_magnitude.max().compute()``, ``ds.sel(...).load()``), so a
+    store larger than memory opens; the values equal the eager ones.  (Read now: the
+    per-chunk ``done`` flags and, for a multilevel grid, its ``grid_index``; the
+    ``status_words`` then list every registered status instead of those present.)
     """
     import xarray as xr
     import zarr
 
-    from .._status import status_word
+    from .._status import all_statuses, status_word
 
     path = check_path(path)
     if not os.path.isdir(path) or not _is_sweep(path):
@@ -175,19 +188,36 @@ def open_sweep(path):
     a = dict(g.attrs)
     d = SweepDefinition.from_json(a["definition"])
     chunk, n = int(a["chunk"]), d.size
-    done = np.repeat(g["done"][:], chunk)[:n]
+    done_c = np.asarray(g["done"][:], bool)
+    position = None  # C-order grid index → stored position
+    if "grid_index" in g:
+        gi = np.asarray(g["grid_index"][:], np.int64)
+        position = np.empty_like(gi)
+        position[gi] = np.arange(n)
+    if lazy:
+        import dask.array as da
+
+        done = da.repeat(da.from_array(done_c, chunks=1), chunk)[:n].rechunk(chunk)
+    else:
+        done = np.repeat(done_c, chunk)[:n]
+
+    def fill_of(name, v):
+        if v.dtype.kind in "fc":
+            return np.nan
+        if name == "status":
+            return int(Status.INTERRUPTED)
+        return _INT_FILL.get(name, 0)
 
     def read(name):
-        v = np.asarray(g[name][:])
-        if v.dtype.kind in "fc":
-            v[~done] = np.nan
-        elif name == "status":
-            v[~done] = int(Status.INTERRUPTED)
-        elif name in _INT_FILL:
-            v[~done] = _INT_FILL[name]
+        arr = g[name]
+        if lazy:
+            v = da.from_zarr(arr)
+            m = done.reshape((n,) + (1,) * (v.ndim - 1))
+            v = da.where(m, v, np.asarray(fill_of(name, v), v.dtype))
         else:
-            v[~done] = 0
-        return v
+            v = np.asarray(arr[:])
+            v[~done] = fill_of(name, v)
+        return v if position is None else v[position]
 
     if d.kind == "grid":
         dims = tuple(d.names)
@@ -196,7 +226,9 @@ def open_sweep(path):
     else:
         dims, shape = ("point",), (n,)
         coords = {"point": np.arange(n)}
-        coords.update({k: ("point", np.asarray(g[f"params/{k}"][:])) for k in d.names})
+        for k in d.names:
+            arr = g[f"params/{k}"]
+            coords[k] = ("point", da.from_zarr(arr) if lazy else np.asarray(arr[:]))
     coords["state_name"] = list(a["state_names"])
     coords["mode"] = np.arange(len(a["state_names"]))
     data = {}
@@ -213,11 +245,15 @@ def open_sweep(path):
         put(k, read(k))
     for k in a["outputs"]:
         put(k if k not in data and k not in coords else f"output_{k}", read(f"outputs/{k}"))
-    status = read("status")
-    words = {int(c): status_word(int(c)) for c in np.unique(status)}
+    if lazy:
+        words = {int(i.member): status_word(int(i.member)) for i in all_statuses()}
+    else:
+        status = read("status")
+        words = {int(c): status_word(int(c)) for c in np.unique(status)}
+    sizes = np.minimum(chunk, n - chunk * np.arange(len(done_c)))
     attrs = {"definition": a["definition"], "jaxgait_version": a["jaxgait_version"],
-             "model": a["model"], "identity": a["identity"], "complete": bool(done.all()),
-             "points_done": int(done.sum()), "status_words": json.dumps(words),
+             "model": a["model"], "identity": a["identity"], "complete": bool(done_c.all()),
+             "points_done": int(sizes[done_c].sum()), "status_words": json.dumps(words),
              "mode_names": json.dumps(a["mode_names"]), "gait_names": json.dumps(a["gait_names"]),
              "start_names": json.dumps(list(START_NAMES))}
     return xr.Dataset(data, coords=coords, attrs=attrs)

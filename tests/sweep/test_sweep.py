@@ -63,7 +63,8 @@ def test_grid_store_equals_direct_find_cycle(tmp_path):
 
 def test_pinned_coordinate_is_a_dimension_and_the_solved_parameter_a_variable(tmp_path):
     x0, a = np.array([0.2, 0.5, 0.8]), np.array([-0.5, 0.0, 0.5, 0.9])
-    ds = sweep.run_sweep(PinnedAffine(), BASE, sweep.grid(x0=x0, a=a), tmp_path / "p.zarr")
+    ds = sweep.run_sweep(PinnedAffine(), BASE, sweep.grid(x0=x0, a=a), tmp_path / "p.zarr",
+                         warm_start="rows")
     assert ds.b0.dims == ("x0", "a")
     np.testing.assert_allclose(ds.b0, (1 - a[None, :]) * x0[:, None], atol=1e-12)
     np.testing.assert_allclose(ds.state.sel(state_name="x0"), np.repeat(x0[:, None], 4, 1),
@@ -97,7 +98,7 @@ def _bent_grid():
 
 def test_warm_grid_agrees_with_cold_solves_in_fewer_iterations(tmp_path):
     d = _bent_grid()
-    ds = sweep.run_sweep(Bent(), B(0.0, 1.0), d, tmp_path / "w.zarr")
+    ds = sweep.run_sweep(Bent(), B(0.0, 1.0), d, tmp_path / "w.zarr", warm_start="rows")
     A, Bv = np.meshgrid(*d.axes, indexing="ij")
     cold = _direct(Bent(), B(a=A.ravel(), b=Bv.ravel()))
     assert np.all(ds.status == 0) and np.all(np.asarray(cold.status) == 0)
@@ -112,7 +113,7 @@ def test_warm_grid_agrees_with_cold_solves_in_fewer_iterations(tmp_path):
 def test_failed_neighbours_fall_back_to_the_default_guess(tmp_path):
     """Rows along q: the q ≥ 1 row fails (fatal), so the row after it starts cold."""
     d = sweep.grid(q=[0.2, 0.5, 1.5, 0.7, 0.8], a=[0.1, 0.4])
-    ds = sweep.run_sweep(Affine(), BASE, d, tmp_path / "f.zarr")
+    ds = sweep.run_sweep(Affine(), BASE, d, tmp_path / "f.zarr", warm_start="rows")
     np.testing.assert_array_equal(ds.start.values[:, 0], [0, 1, 3, 0, 1])
     np.testing.assert_array_equal(ds.status.values[:, 0], [0, 0, Status.NO_EVENT, 0, 0])
     ok = ds.status.values[:, 0] == 0
@@ -122,21 +123,105 @@ def test_failed_neighbours_fall_back_to_the_default_guess(tmp_path):
 
 def test_ctrl_c_keeps_finished_chunks_and_resume_equals_uninterrupted(tmp_path):
     d, prm = _bent_grid(), B(0.0, 1.0)
-    full = sweep.run_sweep(Bent(), prm, d, tmp_path / "full.zarr")
+    full = sweep.run_sweep(Bent(), prm, d, tmp_path / "full.zarr", warm_start="rows")
 
     def stop(info):
         if info["chunk"] == 0:
             raise KeyboardInterrupt
 
     with pytest.warns(UserWarning, match="sweep interrupted: 6 of 42 points"):
-        part = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", callback=stop)
+        part = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", callback=stop,
+                               warm_start="rows")
     assert not part.attrs["complete"] and part.attrs["points_done"] == 6
     assert np.all(part.status.values[1:] == Status.INTERRUPTED)
     assert np.all(np.isnan(part.state.values[1:]))
     xr.testing.assert_identical(part.isel(a=0), full.isel(a=0).assign_attrs(part.attrs))
     seen = []
-    resumed = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", callback=seen.append)
+    resumed = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", callback=seen.append,
+                              warm_start="rows")
     assert [s["chunk"] for s in seen] == list(range(1, 7))  # chunk 0 was not recomputed
+    xr.testing.assert_identical(resumed, full)
+
+
+def test_multilevel_interpolation_is_exact_where_the_cycle_is_multilinear(tmp_path):
+    """Affine map over (b0, b1): the cycle (b0/(1 − a), b1/(1 − q)) is linear in both, so the
+    multilinear guess from the coarse level is the cycle itself (to rounding): every warm
+    point converges at its first trial (the residual of the guess is below tol = 1e-10),
+    and the store, put back in grid order, equals the analytic cycle."""
+    b0, b1 = np.linspace(-1.0, 1.0, 9), np.linspace(0.5, 2.0, 6)
+    ds = sweep.run_sweep(Affine(), BASE, sweep.grid(b0=b0, b1=b1), tmp_path / "m.zarr",
+                         chunk_size=7)
+    assert ds.attrs["complete"] and np.all(ds.status == 0)
+    np.testing.assert_allclose(ds.state.sel(state_name="x0"),
+                               np.repeat(b0[:, None], 6, 1) / (1 - BASE.a), atol=1e-12)
+    np.testing.assert_allclose(ds.state.sel(state_name="x1"),
+                               np.repeat(b1[None, :], 9, 0) / (1 - BASE.q), atol=1e-12)
+    # level 0: every 8th b0 index (0, 8) × every 4th b1 index and the last (0, 4, 5)
+    coarse = np.zeros((9, 6), bool)
+    coarse[np.ix_([0, 8], [0, 4, 5])] = True
+    np.testing.assert_array_equal(ds.start.values == 0, coarse)
+    assert np.all(ds.start.values[~coarse] == 4)
+    assert np.all(ds.iterations.values[~coarse] == 1)
+    assert np.all(ds.iterations.values[coarse] == 2)  # a default guess: a Newton step
+
+
+def test_multilevel_failed_corners_never_enter_a_guess(tmp_path):
+    """q ≥ 1 has no cycle (fatal).  The levels by hand: q (5 values) coarse indices {0, 4},
+    a (3 values) {0, 2}; then q {0, 2, 4} × a all; then q {1, 3}.  A point between a
+    converged and a failed corner starts from the converged ones alone (start 5) and gets
+    the analytic cycle; one whose corners all failed starts from the default guess (0); a
+    warm start that fails is solved again from the default guess (3)."""
+    q, a = [0.2, 0.4, 0.6, 1.5, 1.6], [0.1, 0.3, 0.5]
+    ds = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "f.zarr")
+    np.testing.assert_array_equal(ds.start.values, [[0, 4, 0], [4, 4, 4], [5, 5, 5],
+                                                    [3, 3, 3], [0, 0, 0]])
+    ok = np.array(q)[:, None] < 1.0
+    np.testing.assert_array_equal(ds.status.values == 0, np.repeat(ok, 3, 1))
+    np.testing.assert_allclose(ds.state.sel(state_name="x1").values[:3],
+                               np.repeat((BASE.b1 / (1 - np.array(q[:3])))[:, None], 3, 1),
+                               atol=1e-10)
+    np.testing.assert_allclose(ds.state.sel(state_name="x0").values[:3],
+                               np.repeat((BASE.b0 / (1 - np.array(a)))[None, :], 3, 0),
+                               atol=1e-10)
+
+
+def test_multilevel_ctrl_c_resumes_to_the_uninterrupted_store_and_opens_lazily(tmp_path):
+    """Chunks of 5 straddle the levels.  Interrupted after the first chunk written, the
+    store keeps its finished chunks; resumed, it equals the uninterrupted store exactly and
+    the finished chunks are not recomputed.  ``open_sweep(lazy=True)`` holds dask arrays
+    (nothing read) whose values equal the eager open, also where chunks are missing."""
+    import dask.array as da
+
+    d, prm = _bent_grid(), B(0.0, 1.0)
+    full = sweep.run_sweep(Bent(), prm, d, tmp_path / "full.zarr", chunk_size=5)
+    A, Bv = np.meshgrid(*d.axes, indexing="ij")
+    cold = _direct(Bent(), B(a=A.ravel(), b=Bv.ravel()))
+    # Bent is a contraction (one fixed point): warm = cold to Newton's tolerance (1e-10 on
+    # the residual, |∇S| ≤ 0.9 → state error ≤ 1e-9), in fewer trials
+    np.testing.assert_allclose(full.state.values.reshape(-1, 2), np.asarray(cold.state),
+                               atol=1e-8, rtol=0)
+    assert int(full.iterations.sum()) < 0.8 * int(np.sum(cold.iterations))
+
+    def stop(info):
+        if info["chunk"] == 0:
+            raise KeyboardInterrupt
+
+    with pytest.warns(UserWarning, match="sweep interrupted"):
+        part = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", chunk_size=5,
+                               callback=stop)
+    n_done = part.attrs["points_done"]
+    assert 5 <= n_done < 42 and not part.attrs["complete"]
+    kept = part.status != Status.INTERRUPTED
+    assert int(kept.sum()) == n_done
+    xr.testing.assert_identical(part.state.where(kept), full.state.where(kept))
+    lazy = sweep.open_sweep(tmp_path / "part.zarr", lazy=True)
+    assert all(isinstance(v.data, da.Array) for v in lazy.data_vars.values())
+    xr.testing.assert_identical(lazy.compute().drop_attrs(), part.drop_attrs())
+    seen = []
+    todo = np.flatnonzero(~zarr.open_group(tmp_path / "part.zarr", mode="r")["done"][:])
+    resumed = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", chunk_size=5,
+                              callback=seen.append)
+    assert sorted(s["chunk"] for s in seen) == list(todo)  # the finished ones not redone
     xr.testing.assert_identical(resumed, full)
 
 
@@ -155,7 +240,7 @@ KILLED = textwrap.dedent("""
             os.kill(os.getpid(), signal.SIGKILL)
 
     d = sweep.grid(a=np.linspace(-0.4, 0.4, 7), b=np.linspace(0.5, 2.0, 6))
-    sweep.run_sweep(Bent(), B(0.0, 1.0), d, path, callback=kill)
+    sweep.run_sweep(Bent(), B(0.0, 1.0), d, path, callback=kill, warm_start="rows")
 """)
 
 
@@ -170,8 +255,9 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
     assert np.all(g["state"][18:24] == 1e300)  # the half-written chunk is in the store …
     part = sweep.open_sweep(path)
     assert part.attrs["points_done"] == 18 and np.all(np.isnan(part.state.values[3]))  # … unread
-    resumed = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path)
-    full = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "full.zarr")
+    resumed = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path, warm_start="rows")
+    full = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "full.zarr",
+                           warm_start="rows")
     xr.testing.assert_identical(resumed, full)
 
 
@@ -235,7 +321,7 @@ SHARDED = textwrap.dedent("""
 
     assert jax.local_device_count() == 4, jax.devices()
     d = sweep.grid(a=np.linspace(-0.4, 0.4, 7), b=np.linspace(0.5, 2.0, 6))
-    sweep.run_sweep(Bent(), B(0.0, 1.0), d, sys.argv[1], driver="sharded")
+    sweep.run_sweep(Bent(), B(0.0, 1.0), d, sys.argv[1], driver="sharded", warm_start="rows")
     (fn, spec), = _sharded._EXEC.values()
     print("mesh devices", spec.mesh.size)
 """)
@@ -252,9 +338,10 @@ def test_sharded_over_four_host_devices_equals_one_device(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert "mesh devices 4" in r.stdout
     one = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "one.zarr",
-                          driver="sharded")
+                          driver="sharded", warm_start="rows")
     xr.testing.assert_identical(sweep.open_sweep(path), one)
-    queue = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "queue.zarr")
+    queue = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "queue.zarr",
+                            warm_start="rows")
     np.testing.assert_allclose(one.state, queue.state, atol=1e-12, rtol=0)
     np.testing.assert_array_equal(one.iterations, queue.iterations)
 
