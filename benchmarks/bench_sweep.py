@@ -19,6 +19,9 @@ after each) and what stall rules would save and lose (:func:`stall_analysis`).
 ``--study chunks`` — cold throughput vs ``--chunks`` on ``--points`` random runners.
 ``--study dask`` — throughput vs ``--workers`` Dask workers (embedded LocalCluster).
 ``--study million`` — a 10⁶-point sweep of a toy map: peak RSS vs the store's size.
+``--study atlas`` — the multilevel warm-started atlas (``--n``, ``--coarse``) against cold
+solves of the same points, with the ``--check`` random-point comparison (:func:`study_atlas`).
+``--study devices`` — ``driver="sharded"`` throughput vs ``--devices`` forced host devices.
 
 Usage: ``python benchmarks/bench_sweep.py [--study grid --n 100] [--study stall] ...`` (from a
 checkout other than the installed one, with ``PYTHONPATH=.``: the script's folder, not the
@@ -508,9 +511,67 @@ def study_million(a) -> dict:
     return res
 
 
+_DEVICES = """
+import json, os, sys, time
+import jaxgait
+from jaxgait import running, sweep
+import jax
+jaxgait.enable_compile_cache()
+n, chunk, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+model, params = running.running_model(), running.default_params()
+box = dict(K_leg=(10, 40), K_hip=(0.1, 0.5))
+t0 = time.perf_counter()
+sweep.run_sweep(model, params, sweep.random_sample(chunk, seed=99, **box), out + "c",
+                chunk_size=chunk, driver="sharded", progress=False)
+t_c = time.perf_counter() - t0
+load0 = os.getloadavg()
+t0 = time.perf_counter()
+ds = sweep.run_sweep(model, params, sweep.random_sample(n, seed=0, **box), out,
+                     chunk_size=chunk, driver="sharded", progress=False)
+t = time.perf_counter() - t0
+print(json.dumps({"devices": jax.local_device_count(), "first_chunk_with_compile_s": t_c,
+                  "seconds": t, "trials": int(ds.iterations.sum()),
+                  "converged": int((ds.status == 0).sum()), "load": [load0, os.getloadavg()]}))
+"""
+
+
+def study_devices(a) -> dict:
+    """Throughput of ``driver="sharded"`` versus the number of local devices: one subprocess
+    per count with ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` (CPU host devices
+    share this machine's cores), ``--points`` random runners in chunks of ``--chunk`` after a
+    compile run of one chunk; the same points for every count (the results are identical,
+    tests/sweep)."""
+    import subprocess
+    import sys
+
+    rows = []
+    root = pathlib.Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in a.devices:
+            env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={k}",
+                       JAX_PLATFORMS="cpu",
+                       PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
+            r = subprocess.run([sys.executable, "-c", _DEVICES, str(a.points), str(a.chunk),
+                                os.path.join(tmp, f"d{k}.zarr")], env=env, capture_output=True,
+                               text=True)
+            if r.returncode != 0:
+                raise RuntimeError(r.stderr[-2000:])
+            row = json.loads(r.stdout.strip().splitlines()[-1])
+            row["points_per_second"] = round(a.points / row["seconds"], 1)
+            rows.append(row)
+            print(f"{row['devices']} devices: {row['seconds']:.1f} s, "
+                  f"{row['points_per_second']} points/s (compile run "
+                  f"{row['first_chunk_with_compile_s']:.0f} s, load {row['load']})", flush=True)
+    base = rows[0]["seconds"]
+    for row in rows:
+        row["speedup_vs_first"] = round(base / row["seconds"], 3)
+    return {"points": a.points, "chunk": a.chunk, "driver": "sharded",
+            "machine_cores": os.cpu_count(), "rows": rows}
+
+
 STUDIES = {"grid": study_grid, "stall": study_stall, "chunks": study_chunks,
            "dask": study_dask, "million": study_million,
-           "atlas": study_atlas}
+           "atlas": study_atlas, "devices": study_devices}
 
 
 def main() -> None:
@@ -531,6 +592,7 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=512, help="chunks/dask: sample size")
     ap.add_argument("--chunks", type=int, nargs="+", default=[16, 64, 256])
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--devices", type=int, nargs="+", default=[1, 2, 4])
     ap.add_argument("--million", type=int, default=10**6)
     ap.add_argument("--million-chunk", type=int, default=20000)
     ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results"

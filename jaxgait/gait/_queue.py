@@ -27,10 +27,12 @@ import jax
 import numpy as np
 
 from .._progress import progress_bar
-from .._status import Status
+from .._status import Status, codes_of_kind
 from ._newton import newton_finish, newton_init, newton_step
 from ._problem import pack
 
+#: stride statuses of a usable warm-started cycle (ok, or a flag: a cycle that exists)
+_USABLE = codes_of_kind("ok") + codes_of_kind("flag")
 #: Newton trials a warm start (from a converged neighbour's cycle) gets before the set is
 #: solved again from its own guess; warm starts that work converge in 3–5.
 WARM_TRIALS = 6
@@ -145,7 +147,8 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     ``warm_guess``: ``(x, solved, use)`` — the problems where ``use`` start from ``x``,
     ``solved`` instead (a caller's warm start, e.g. interpolated from solved neighbours) and
     are solved again from ``x0``, ``solved0`` if that fails or has not converged after
-    ``warm_trials`` trials (as ``warm_start``'s), in the same pool; their ``iterations``
+    ``warm_trials`` trials (as ``warm_start``'s; a converged cycle whose stride has a flag
+    status is kept), in the same pool; their ``iterations``
     count the warm trials too, and ``info["restarted"]`` (if ``info`` is a dict) marks them.
     **Returns** ``(CycleSolution of numpy arrays, done)``; the unsolved elements are NaN with
     status ``INTERRUPTED``."""
@@ -297,6 +300,9 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                           & (carry[leaf["stride_status"]][idx] == Status.OK))
                     # a neighbour's cycle that fails, or has not converged within
                     # WARM_TRIALS trials, is a poor guess: start afresh from the set's own
+                    if warm_guess is not None:  # a cycle with a flag (kind "flag") is one
+                        ok = (d & (carry[leaf["status"]][idx] == Status.OK)
+                              & np.isin(carry[leaf["stride_status"]][idx], _USABLE))
                     restart = warm[idx] & ((d & ~ok) | (~d & (carry[leaf["k"]][idx]
                                                                >= warm_trials)))
                     again = idx[restart]

@@ -9,11 +9,17 @@ chunk through :func:`jaxgait.gait.find_cycle` into a resumable **zarr** store, r
     ds = sweep.open_sweep("atlas.zarr")
     sweep.plot_atlas(ds).savefig("atlas.png")                # max |z|, failures labelled
 
-Grids of two or more axes are warm-started: solved in rows along the first axis, each point
-from its converged neighbours' cycles (a secant predictor), else the default guess.
+Grids of two or more axes are warm-started in a multilevel order: a coarse sub-grid from
+the default guess, then each finer level as one batch whose guesses are interpolated from the
+converged corners of its coarser cells (:mod:`jaxgait.sweep._levels`; ``warm_start="rows"``:
+the older row-by-row secant order).  ``open_sweep(path, lazy=True)`` opens a store larger
+than memory as dask arrays.  ``bifurcation_curves(model, params, ds)`` traces the flip and
+fold curves through an atlas (continuation's two-parameter tracing) for ``plot_atlas``.
 ``run_sweep(..., workers=N)`` or ``scheduler="tcp://…"`` solves the chunks on Dask workers
 (:mod:`jaxgait.sweep._dask`).
 """
+from ._bifurcation import BifurcationCurve as BifurcationCurve
+from ._bifurcation import bifurcation_curves as bifurcation_curves
 from ._define import SweepDefinition as SweepDefinition
 from ._define import grid as grid
 from ._define import latin_hypercube as latin_hypercube

@@ -16,7 +16,9 @@ of two or more axes):
   interpolation, in the axes' parameter values, of the cycles at the cell's ``≤ 2^d``
   corners.  Corners that did not converge are left out and the weights of the others
   renormalised (``start`` 5), so a failed neighbour never enters a guess; with no converged
-  corner the point starts from the default guess (``start`` 0).  Interpolation inside a cell
+  corner the point starts from the nearest converged point of the coarser levels (``start``
+  1; grid-index distance over the axis lengths, so a cycle branch reaches into a region
+  where the default guess fails), or with none from the default guess (``start`` 0).  Interpolation inside a cell
   is second-order accurate in the spacing (a neighbour's cycle, as the row order uses, is
   first-order), which is what brings the warm solves to ~2–3 Newton trials.
 - **One batch per level.** Every point of a level depends only on coarser levels, so a

@@ -21,6 +21,10 @@ _FAIL_COLOURS = ("#bdbdbd", "#8c8c8c", "#f2d0a4", "#c9b3d9", "#a6cee3", "#e5a5a5
                  "#b2df8a", "#fdbf6f", "#d9d9d9", "#6a6a6a")
 
 
+_CURVE_LABELS = {"flip": "flip (z = −1)", "fold": "fold (z = +1)"}
+_CURVE_STYLES = {"flip (z = −1)": {"color": "tab:red"}, "fold (z = +1)": {"color": "tab:blue"}}
+
+
 def _axes_of(ds, x, y):
     dims = [d for d in ds.status.dims]
     if dims == ["point"]:
@@ -55,8 +59,9 @@ def plot_atlas(ds, x: str | None = None, y: str | None = None, *, ax=None, curve
       two swept parameters left); ``x``, ``y``: the parameters of the horizontal and vertical
       axes (default: the two swept ones, in the sweep's order).  A grid is drawn as cells, a
       sample as dots.
-    - ``curves``: optional overlays, ``{label: (x_values, y_values)}`` (e.g. flip or fold
-      curves from :func:`continuation.trace_flip` / :func:`continuation.trace_fold` branches).
+    - ``curves``: optional overlays: the :class:`~jaxgait.sweep.BifurcationCurve` list of
+      :func:`~jaxgait.sweep.bifurcation_curves` (flip and fold curves, labelled by kind), or
+      ``{label: (x_values, y_values)}``.
     - ``vmax``: the colour scale's top (``max |z|`` from 0 to ``vmax``, larger values
       clipped); ``ax``: a Matplotlib axes to draw into (default: a new figure).
 
@@ -114,9 +119,19 @@ def plot_atlas(ds, x: str | None = None, y: str | None = None, *, ax=None, curve
         label = words.get(c, f"status {c}")
         handles.append(Patch(color=_FAIL_COLOURS[i % len(_FAIL_COLOURS)],
                              label=f"{label} ({int(np.sum(status == c))})"))
-    for k, (cx, cy) in (curves or {}).items():
-        line, = ax.plot(cx, cy, lw=1.5, ls="--", label=k)
-        handles.append(line)
+    if isinstance(curves, dict):
+        curves = [(k, cx, cy) for k, (cx, cy) in curves.items()]
+    else:  # BifurcationCurve's: one colour and one legend entry per kind
+        curves = [(_CURVE_LABELS.get(c.kind, c.kind), *(
+            (c.x, c.y) if (c.x_name, c.y_name) == (x, y) else (c.y, c.x)))
+            for c in (curves or [])]
+    seen = {}
+    for k, cx, cy in curves:
+        style = _CURVE_STYLES.get(k, {})
+        line, = ax.plot(cx, cy, lw=1.8, ls="--", label=k, **style)
+        if k not in seen:
+            seen[k] = line
+            handles.append(line)
     fig.colorbar(im, ax=ax, label="max |z| (converged cycles)", extend="max")
     ax.set_xlabel(x)
     ax.set_ylabel(y)

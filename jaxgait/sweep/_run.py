@@ -516,12 +516,8 @@ class _Job:
         if not self.warm:
             return set()
         idx = self.indices(c)
-        if self.order == "multilevel":
-            nb = [np.zeros(0, int)]
-            for lev in np.unique(self.level[idx]):
-                if lev > 0:
-                    nb.append(self.corners(idx[self.level[idx] == lev])[0].ravel())
-            nb = np.concatenate(nb)
+        if self.order == "multilevel":  # every coarser point (the nearest-point fallback)
+            nb = np.flatnonzero(self.level < self.level[idx].max())
         else:
             nb = np.concatenate([idx - self.row, idx - 2 * self.row])
         return {int(j) for j in np.unique(nb[nb >= 0] // self.chunk)} - {int(c)}
@@ -559,6 +555,26 @@ class _Job:
             x[rest], s[rest] = xs, ss
             ok[rest] = fin & np.isin(st, CONVERGED)
         return x, s, ok
+
+    def _nearest(self, g, local, idx, lev):
+        """For points ``idx`` of level ``lev``: the nearest (in grid index over the axis
+        lengths) converged point of the coarser levels.  **Returns** ``((state, solved) of
+        the converged coarser points, index into them per point (−1: none))`` or
+        ``(None, None)``."""
+        from scipy.spatial import cKDTree
+
+        coarser = np.flatnonzero(self.level < lev)
+        x, s, ok = self._lookup(g, local, coarser)
+        if not ok.any():
+            return None, None
+        shape = np.array(self.definition.shape)
+        scale = 1.0 / np.maximum(shape - 1, 1)
+
+        def coords(pos):
+            return np.stack(np.unravel_index(self.grid_index[pos], tuple(shape)), 1) * scale
+
+        _, j = cKDTree(coords(coarser[ok])).query(coords(idx))
+        return (x[ok], s[ok]), np.asarray(j, int)
 
     def _keep(self, local, idx, res, outs):
         for ci in np.unique(idx // self.chunk):
@@ -609,6 +625,14 @@ class _Job:
                     sguess[has] = np.einsum("mc,mc->m", wn, np.where(ok[has], s[has], 0.0))
                 full = np.all(ok | (w == 0), axis=1)
                 start[has] = np.where(full[has], 4, 5)
+                if not has.all():  # no converged corner: the nearest converged coarser point
+                    near, src = self._nearest(g, local, sub[~has], lev)
+                    if near is not None:
+                        m = np.flatnonzero(~has)[src >= 0]
+                        guess[m] = near[0][src[src >= 0]]
+                        if model.solved is not None:
+                            sguess[m] = near[1][src[src >= 0]]
+                        start[m] = 1
                 bad = ~np.all(np.isfinite(guess), axis=1) | ~np.isfinite(sguess)
                 guess[bad], sguess[bad], start[bad] = g0[bad], s0[bad], 0
             if self.kw["driver"] == "queue" and self.retry and np.any(start > 0):

@@ -169,12 +169,13 @@ def test_multilevel_failed_corners_never_enter_a_guess(tmp_path):
     """q ≥ 1 has no cycle (fatal).  The levels by hand: q (5 values) coarse indices {0, 4},
     a (3 values) {0, 2}; then q {0, 2, 4} × a all; then q {1, 3}.  A point between a
     converged and a failed corner starts from the converged ones alone (start 5) and gets
-    the analytic cycle; one whose corners all failed starts from the default guess (0); a
-    warm start that fails is solved again from the default guess (3)."""
+    the analytic cycle; one whose corners all failed starts from the nearest converged
+    coarser point; a warm start that fails is solved again from the default guess (3); the
+    coarse level starts from the default guess (0)."""
     q, a = [0.2, 0.4, 0.6, 1.5, 1.6], [0.1, 0.3, 0.5]
     ds = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "f.zarr")
     np.testing.assert_array_equal(ds.start.values, [[0, 4, 0], [4, 4, 4], [5, 5, 5],
-                                                    [3, 3, 3], [0, 0, 0]])
+                                                    [3, 3, 3], [0, 3, 0]])
     ok = np.array(q)[:, None] < 1.0
     np.testing.assert_array_equal(ds.status.values == 0, np.repeat(ok, 3, 1))
     np.testing.assert_allclose(ds.state.sel(state_name="x1").values[:3],
