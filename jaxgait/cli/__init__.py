@@ -166,7 +166,11 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     sw.add_argument("--json", action="store_true", help="print a JSON summary")
     sw.add_argument("--plot", metavar="FILE", default=None,
                     help="draw the stability atlas (max |z| over the two swept parameters, "
-                         "failures labelled, the |z| = 1 boundary) to FILE (.png, .pdf, ...)")
+                         "failures labelled, the |z| = 1 boundary, a grid's flip and fold "
+                         "curves) to FILE (.png, .pdf, ...)")
+    sw.add_argument("--no-bifurcations", action="store_true",
+                    help="with --plot: skip tracing the flip and fold curves (their first "
+                         "trace compiles second derivatives of the stride: minutes)")
     from ._control import add_parsers as _add_control_parsers
 
     _add_control_parsers(sub, fmt)

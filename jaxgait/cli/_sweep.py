@@ -125,8 +125,17 @@ def run(args) -> int:
                                 f"in {args.out}; run the same command again to resume")
         raise KeyboardInterrupt
     if args.plot is not None:
-
-        fig = sweep.plot_atlas(ds)
+        curves = None
+        if definition.kind == "grid" and not args.no_bifurcations:
+            working(args, "tracing the flip and fold curves through the atlas")
+            try:
+                curves = sweep.bifurcation_curves(model, params, ds, pinned_value=pinned)
+            except ValueError as e:  # e.g. no family to seed from: the atlas without them
+                warnings.warn(f"flip and fold curves not drawn: {e}", stacklevel=1)
+            if curves is not None:
+                summary["bifurcation_curves"] = {
+                    k: sum(c.kind == k for c in curves) for k in ("flip", "fold")}
+        fig = sweep.plot_atlas(ds, curves=curves)
         save_figure(fig, args.plot, dpi=120)
         summary["figure"] = args.plot
     if args.json:

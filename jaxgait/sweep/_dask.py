@@ -18,8 +18,11 @@ one process, and either can resume the other.
   workers use the same directory: workers that start together all compile, later workers
   and later sweeps load from it.
 - **Warm-started grids**: a chunk's task depends on the tasks of the chunks that hold its
-  neighbours in rows k − 1 and k − 2 (it reads them from the store when it starts); chunks
-  of one row run in parallel.
+  warm-start sources (it reads them from the store when it starts): in the multilevel
+  order every chunk of the coarser levels (a point without a converged corner starts from
+  the nearest converged coarser point), so the chunks of one level run in parallel; in the
+  row order the chunks of rows k − 1 and k − 2, so the chunks of one row run in parallel.
+  A chunk straddling two levels solves its own points level by level.
 - **Progress and Ctrl-C**: the client's progress bar and ``callback`` advance as tasks
   complete; Ctrl-C cancels the tasks not finished (an embedded cluster is shut down, so a
   chunk being written may be left without its flag, and is recomputed on resuming).

@@ -288,8 +288,10 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       single-process one and resumes the same way; each worker compiles the kernels once and
       shares JAX's persistent compilation cache directory when this process enabled it
       (:func:`jaxgait.enable_compile_cache`).  A warm-started grid's chunk waits for the
-      chunks holding its neighbours: for parallel rows give ``chunk_size`` at most the row
-      length over the number of workers.  See :mod:`jaxgait.sweep._dask`.
+      chunks holding its sources: in the multilevel order every chunk of the coarser levels
+      (the chunks of a level run in parallel; each chunk is one ``find_cycle`` call, so give
+      large chunks), in the row order its neighbours' rows (for parallel rows give
+      ``chunk_size`` at most the row length over the number of workers).  See :mod:`jaxgait.sweep._dask`.
     - ``progress``: a progress bar (points done, rate, time left; default: more than one
       chunk); ``callback(info)`` after each chunk is stored (``info``: ``chunk``,
       ``n_chunks``, ``points_done``, ``points``).

@@ -23,6 +23,34 @@ from jaxgait.gait import find_cycle
 
 from toy_models import Affine, B, Bent, P, PinnedAffine
 
+from typing import ClassVar, NamedTuple  # noqa: E402
+
+import jax.numpy as jnp  # noqa: E402
+
+from jaxgait.gait import GaitModel  # noqa: E402
+
+
+class Q(NamedTuple):
+    p: float
+    q: float
+
+
+class Quad(GaitModel):
+    """x⁺ = (p − x0² + q·x0, x1/2).  Fixed points x0² + (1 − q)·x0 − p = 0 with multiplier
+    q − 2·x0: a fold (z = +1) on p = −(1 − q)²/4, where the two fixed points meet, and on
+    the upper branch a flip (z = −1) on p = (1 + q)(3 − q)/4; the second multiplier is 1/2."""
+
+    state_names: ClassVar[tuple] = ("x0", "x1")
+    param_names: ClassVar[tuple] = ("p", "q")
+
+    def stride(self, x, p):
+        xn = jnp.stack([p.p - x[0] ** 2 + p.q * x[0], 0.5 * x[1]])
+        return xn, {"x0": xn[0]}, jnp.int32(0)
+
+    def default_guess(self, p, pinned_value=None):  # the upper branch (where it exists)
+        d = jnp.maximum((1 - p.q) ** 2 + 4 * p.p, 0.0)
+        return jnp.stack([(-(1 - p.q) + jnp.sqrt(d)) / 2, 0.0]), jnp.zeros(())
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 TESTS = os.path.dirname(HERE)  # toy_models.py
@@ -374,9 +402,10 @@ def test_cli_refuses_bad_sweeps_in_one_line(tmp_path, capsys, argv, message):
 def test_dask_workers_fill_the_store_of_a_single_process_and_ctrl_c_keeps_their_chunks(
         tmp_path, monkeypatch):
     """A 2-worker LocalCluster (processes; reached through ``scheduler=``, as a real cluster
-    is) solves a warm-started grid whose rows hold two chunks each, so both workers write
-    into the store at once (and race to create the stride-output arrays); the store equals
-    the single-process one exactly (same code, same lanes).  A second run is interrupted
+    is) solves a multilevel warm-started grid in chunks of 3 (each waits for the chunks of
+    the coarser levels; a level's chunks run in parallel), so both workers write into the
+    store at once (and race to create the stride-output arrays); the store equals the
+    single-process one exactly (same code and lanes; there a level is one batch).  A second run is interrupted
     from the callback (as Ctrl-C) once half the chunks are stored: the others are cancelled,
     the finished ones kept, and a single-process resume completes the same store."""
     import distributed  # a declared dependency: a missing install must fail, not skip
@@ -437,3 +466,42 @@ def test_atlas_figure_draws_the_stability_boundary_and_names_the_failures(tmp_pa
         sweep.plot_atlas(ds, x="a", y="b0")
     fig.savefig(tmp_path / "atlas.png")
     assert (tmp_path / "atlas.png").stat().st_size > 1000
+
+
+def test_flip_and_fold_curves_traced_through_the_atlas_are_the_analytic_ones(tmp_path):
+    """``bifurcation_curves`` on the Quad map's atlas over p × q, seeded from one line
+    (q = −0.4; its family in p crosses the flip forwards and turns at the fold backwards):
+    both curves cross the whole q range and lie on the analytic curves (continuation's
+    Newton tolerance 1e-10; 1e-8 allowed); independently, at points of the traced curves
+    the stride map has the traced cycle as a fixed point and its Jacobian (jax.jacfwd of the
+    stride, eigenvalues by NumPy) a multiplier at −1 resp. +1.  plot_atlas labels them."""
+    import jax
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+    ds = sweep.run_sweep(Quad(), Q(0.0, 0.0), sweep.grid(q=np.linspace(-0.4, 0.6, 6),
+                                                         p=np.linspace(-0.5, 1.2, 8)),
+                         tmp_path / "q.zarr")
+    curves = sweep.bifurcation_curves(Quad(), Q(0.0, 0.0), ds, x="p", y="q", rows=1)
+    kinds = sorted(c.kind for c in curves)
+    assert kinds == ["flip", "fold"], kinds
+    for c in curves:
+        assert c.y.min() == pytest.approx(-0.4) and c.y.max() == pytest.approx(0.6)
+        q = c.y
+        exact = (1 + q) * (3 - q) / 4 if c.kind == "flip" else -(1 - q) ** 2 / 4
+        np.testing.assert_allclose(c.x, exact, atol=1e-8)
+        target = -1.0 if c.kind == "flip" else 1.0
+        for k in (1, len(c.x) // 2, len(c.x) - 2):
+            prm = Q(p=jnp.float64(c.x[k]), q=jnp.float64(c.y[k]))
+            x = jnp.asarray(c.u[k])
+            xn, _, _ = Quad().stride(x, prm)
+            assert np.max(np.abs(np.asarray(xn) - c.u[k])) < 1e-9  # a cycle …
+            jac = np.asarray(jax.jacfwd(lambda v: Quad().stride(v, prm)[0])(x))
+            z = np.linalg.eigvals(jac)  # … with a multiplier at −1 / +1
+            assert np.min(np.abs(z - target)) < 1e-8, z
+    fig = sweep.plot_atlas(ds, x="p", y="q", curves=curves)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "flip (z = −1)" in labels and "fold (z = +1)" in labels
+    with pytest.raises(ValueError, match="kinds must be some of"):
+        sweep.bifurcation_curves(Quad(), Q(0.0, 0.0), ds, x="p", y="q", kinds=("hopf",))
