@@ -31,8 +31,6 @@ from .._status import Status, codes_of_kind
 from ._newton import newton_finish, newton_init, newton_step
 from ._problem import pack
 
-#: stride statuses of a usable warm-started cycle (ok, or a flag: a cycle that exists)
-_USABLE = codes_of_kind("ok") + codes_of_kind("flag")
 #: Newton trials a warm start (from a converged neighbour's cycle) gets before the set is
 #: solved again from its own guess; warm starts that work converge in 3–5.
 WARM_TRIALS = 6
@@ -184,6 +182,9 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     cold = [a.copy() for a in carry]
     warm = np.zeros(n, bool)
     spent = np.zeros(n, np.int64)  # trials of warm starts abandoned (warm_guess only)
+    # stride statuses of a usable warm-started cycle: ok, or a flag (a cycle that exists);
+    # read now, as models register their statuses when imported
+    usable = codes_of_kind("ok") + codes_of_kind("flag")
     restarted = np.zeros(n, bool)
     if warm_guess is not None:
         xw, sw, use = (np.asarray(v) for v in warm_guess)
@@ -302,7 +303,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                     # WARM_TRIALS trials, is a poor guess: start afresh from the set's own
                     if warm_guess is not None:  # a cycle with a flag (kind "flag") is one
                         ok = (d & (carry[leaf["status"]][idx] == Status.OK)
-                              & np.isin(carry[leaf["stride_status"]][idx], _USABLE))
+                              & np.isin(carry[leaf["stride_status"]][idx], usable))
                     restart = warm[idx] & ((d & ~ok) | (~d & (carry[leaf["k"]][idx]
                                                                >= warm_trials)))
                     again = idx[restart]
