@@ -11,6 +11,10 @@
   starts in one batch; :class:`IdentificationProblem`, :class:`IdentificationResult`
   (distinct minima, save/load), :func:`printed`, :class:`Target`, :func:`stride_jacobian`,
   :func:`control_jacobian`, :func:`output`;
+- :func:`verify` (and :meth:`DesignResult.verify`): independent verification of a design —
+  re-solved from the model's default guess, and a nonlinear simulation of ``strides`` strides
+  from perturbed take-off states whose observed decay rate is compared with the predicted
+  max |z|; :class:`Verification`, :func:`fit_rate`;
 - :func:`soft_spectral_radius` (smooth upper bound of max |z| over the modes that count),
   :func:`max_abs_z`, :func:`deflated_jacobian`.
 
@@ -37,3 +41,6 @@ from ._optimise import at_most as at_most
 from ._optimise import equal as equal
 from ._optimise import optimise as optimise
 from ._space import DesignSpace as DesignSpace
+from ._verify import Verification as Verification
+from ._verify import fit_rate as fit_rate
+from ._verify import verify as verify

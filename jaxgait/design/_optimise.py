@@ -97,6 +97,8 @@ class DesignResult:
     state: np.ndarray
     solved: np.ndarray
     meta: dict
+    #: the :class:`DesignSpace` (not saved: ``None`` after :meth:`load`)
+    space: object = dataclasses.field(default=None, repr=False, compare=False)
 
     def feasible(self, tol: float = 1e-3):
         """(N,) whether each start's final design meets every constraint within ``tol``
@@ -120,6 +122,32 @@ class DesignResult:
     def design(self, i: int) -> dict:
         """Final design variables of start ``i`` as a dict."""
         return {k: float(v) for k, v in zip(self.names, self.theta[-1, i])}
+
+    def verify(self, i: int | None = None, *, space: DesignSpace | None = None, **kwargs):
+        """Verify start ``i``'s final design independently (default: :meth:`best`):
+        :func:`jaxgait.design.verify` on its parameters, with its recorded cycle and max |z|
+        as the claims.  ``space``: the :class:`DesignSpace` (needed after :meth:`load`);
+        ``kwargs`` go to :func:`~jaxgait.design.verify`.  **Returns**
+        :class:`~jaxgait.design.Verification`."""
+        from ._verify import verify
+
+        space = self.space if space is None else space
+        if not isinstance(space, DesignSpace):
+            raise ValueError("space must be the DesignSpace the result was optimised over "
+                             "(a loaded result does not keep it)")
+        if tuple(space.names) != tuple(self.names):
+            raise ValueError(f"space has the variables {space.names}, the result {self.names}")
+        n = self.theta.shape[1]
+        i = self.best() if i is None else int(i)
+        if not (0 <= i < n):
+            raise ValueError(f"i must lie in [0, {n}), got {i}")
+        prm, pinned = space.at(self.theta[-1, i])
+        model = space.model
+        return verify(model, prm, pinned, claimed_state=self.state[i],
+                      claimed_solved=(float(self.solved[i]) if model.solved is not None
+                                      else None),
+                      claimed_rate=float(self.max_abs_z[-1, i]), design=self.design(i),
+                      **kwargs)
 
     def save(self, path: str) -> str:
         """Write ``path`` (``.npz``: arrays) and ``path`` with ``.json`` (metadata)."""
@@ -296,7 +324,8 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
             constraint_names=tuple(c.name for c in constraints), constraint_kinds=kinds,
             **{k: np.asarray(v)[:, keep] for k, v in rec.items()},
             status=status[keep].astype(np.int32), state=guess[keep],
-            solved=solved_guess[keep], meta=dict(meta, steps_done=len(rec["loss"]) - 1))
+            solved=solved_guess[keep], meta=dict(meta, steps_done=len(rec["loss"]) - 1),
+            space=space)
 
     show = progress if progress is not None else True
     bar = progress_bar(range(steps), desc="design steps", unit="step", disable=not show)

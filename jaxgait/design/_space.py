@@ -122,6 +122,21 @@ class DesignSpace:
                 prm = self.model.set_param(prm, name, theta[j])
         return prm, (None if self.model.pinned is None else jnp.asarray(pinned, jnp.float64))
 
+    def at(self, theta):
+        """``(params, pinned_value)`` of one design given by its *values* ``θ`` (d,) (NumPy;
+        e.g. a row of :attr:`DesignResult.theta`), without the reparametrisation."""
+        theta = np.asarray(theta, np.float64)
+        if theta.shape != (self.size,):
+            raise ValueError(f"theta must have shape ({self.size},) ({', '.join(self.names)}), "
+                             f"got {theta.shape}")
+        prm, pinned = self.base, self.pinned_value
+        for name, value in zip(self.names, theta):
+            if self.model.pinned is not None and name == self.model.pinned_name:
+                pinned = float(value)
+            else:
+                prm = self.model.set_param(prm, name, jnp.asarray(value, jnp.float64))
+        return prm, (None if self.model.pinned is None else float(pinned))
+
     def sample(self, n: int, seed: int = 0, margin: float = 0.02):
         """``n`` designs by Latin-hypercube sampling of the box (finite bounds; the fraction
         ``margin`` of each side excluded), reproducible from ``seed``: **returns** θ (n, d)."""

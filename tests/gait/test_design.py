@@ -3,6 +3,8 @@ through the augmented Lagrangian, checked by re-solving the final and every acce
 with the gait layer's batched driver (an independent compiled solve); starts without a cycle
 dropped with their status; box bounds respected; the history saved and read back exactly;
 bad requests refused."""
+import dataclasses
+
 import numpy as np
 import optax
 import pytest
@@ -85,3 +87,62 @@ def test_bad_requests_are_refused():
         design.soft_spectral_radius(None, k=3)
     with pytest.raises(ValueError, match="steps"):
         design.optimise(space, lambda s, p: s.solved, steps=-1)
+
+
+# ------------------------------------------------------------------ independent verification
+# The rate fitted to a 200-stride nonlinear simulation is an independent measurement of the
+# largest |z| of ∇S: 1e-3 relative is ~100× the fit's own error where the fit window spans
+# ≥ 8 strides (measured ~1e-5: the quadratic terms are ~amplitude·|z − 1| = 1e-6 relative and
+# the faster modes have died out by the window's later half), and ~1/3 of it for a mode that
+# grows by |z| ≈ 3 a stride (it crosses the window in 4–5 strides: 3e-3 measured, so 1e-2).
+STABLE_TOL, FAST_TOL = 1e-3, 1e-2
+
+
+def _check_rates(v, tol):
+    """Every trajectory (all modes together, then each mode alone) decays or grows at the
+    |z| of the mode(s) it was started along."""
+    np.testing.assert_allclose(v.observed, v.predicted, rtol=tol, atol=tol)
+    assert v.rate_agrees and v.decays == (v.predicted_rate < 1)
+
+
+def test_verify_confirms_the_optimiser_designs(run):
+    """Each final design of the optimiser: re-solved from the default guess (not warm) to the
+    cycle the optimiser recorded, with its recorded max |z|; the simulation grows or decays at
+    that rate (these γ = 0.1 walkers at α0 ≈ 0.6 are unstable: max |z| ≈ 6)."""
+    res, _ = run
+    for i in range(res.theta.shape[1]):
+        v = res.verify(i)
+        assert v.resolve_status == Status.OK and v.same_cycle and v.cycle_difference < 1e-8
+        assert abs(v.predicted_rate - res.max_abs_z[-1, i]) < 1e-8
+        _check_rates(v, FAST_TOL)
+        assert v.passed and v.summary()["observed"] == ("decays" if v.claimed_stable
+                                                        else "grows")
+
+
+def test_verify_stable_walker_decays_at_the_predicted_rate():
+    """The default walker at α0 = 0.3 (max |z| = 0.52, a real speed mode, and a complex swing
+    pair at |z| = 0.15): each deviation decays at its mode's |z|."""
+    v = design.verify(MODEL, BASE, 0.3)
+    assert v.claimed_stable and v.decays and v.passed
+    assert v.window[0, 1] - v.window[0, 0] >= 8
+    _check_rates(v, STABLE_TOL)
+    assert v.summary()["observed"] == "decays"
+
+
+def test_verify_reports_an_unstable_design_as_growing_and_a_false_claim_as_failed():
+    """A light-hipped walker (m_H = 0.1, α0 = 0.3) has a real mode at |z| ≈ 3: the simulated
+    deviation grows at that rate, and the design is reported unstable.  Claiming for it a
+    stable max |z|, or another cycle, fails the verification."""
+    p = W.ExactWalkerParams(walker=W.WalkerParams(m_H=0.1))
+    v = design.verify(MODEL, p, 0.3)
+    assert v.predicted_rate > 2 and not v.claimed_stable and not v.decays
+    _check_rates(v, FAST_TOL)
+    assert v.passed and v.summary()["observed"] == "grows"
+    bad = dataclasses.replace(v, claimed_rate=0.5)
+    assert not bad.recorded_agrees and not bad.passed
+    # a claimed state that is not this cycle (Newton from it falls): reported, the re-solved
+    # cycle simulated instead
+    other = design.verify(MODEL, p, 0.3, claimed_state=v.state + np.array([0.0, 0.05, 0.0]),
+                          claimed_solved=v.solved)
+    assert not other.same_cycle and not other.passed and other.cycle_difference > 0.04
+    assert "not a cycle" in other.simulated and other.rate_agrees
