@@ -15,6 +15,10 @@
                 [--amplitude A] [--phase PHI] [--strides N] [--json] [--plot FILE]
     jaxgait basin [--model ...] [--set ...] [--loop open|closed] [--mode totter] [--span A]
                 [--grid G] [--strides N] [--json] [--plot FILE]
+    jaxgait optimise [--model running|walking] [--spec FILE.toml|.json]
+                (--minimise Q | --maximise Q) --bound NAME=LOW:HIGH ... [--equal Q=V]
+                [--at-most Q=V] [--at-least Q=V] [--set ...] [--starts N] [--steps N]
+                [--seed S] [--out FILE] [--json]
     jaxgait --version
 
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family; for sweep: the
@@ -89,7 +93,7 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
     sub = ap.add_subparsers(dest="command", required=True,
-                            metavar="{cycle,locus,sweep,survey,lqr,transient,basin}",
+                            metavar="{cycle,locus,sweep,survey,lqr,transient,basin,optimise}",
                             parser_class=_Parser)
     fmt = argparse.RawDescriptionHelpFormatter
     c = sub.add_parser("cycle", help="find the steady cycle of a biped and its stability",
@@ -171,6 +175,9 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
 
     _add_control_parsers(sub, fmt)
     _add_survey(sub, fmt)
+    from ._optimise import add_parser as _add_optimise_parser
+
+    _add_optimise_parser(sub, fmt)
     return ap
 
 
@@ -252,6 +259,8 @@ def main(argv=None) -> int:
                 from ._control import run
             elif args.command == "survey":
                 from ._survey import run
+            elif args.command == "optimise":
+                from ._optimise import run
             else:
                 from ._locus import run
             return run(args)
