@@ -15,11 +15,15 @@ import numpy as np
 import pytest
 
 from jaxgait import Status, gait
+from jaxgait._status import is_flag
 from jaxgait import running as R
 from running_helpers import CONSERVATIVE_CASES
 
 NAMES = ("R", "r_gyr", "c", "w", "m_T", "K_leg", "K_hip", "d_leg", "d_hip", "l_theta", "T_T")
 BASE = R.default_params()
+#: lower ends of the allowed ranges (RunningParams): a difference must not step outside
+#: (negative damping is not the model's, and its cycles can lie near a fold)
+LOWER = {"d_leg": 0.0, "d_hip": 0.0, "K_hip": 0.0, "R": 0.0, "m_T": 0.0}
 MODEL = R.running_model(BASE)
 
 
@@ -57,7 +61,9 @@ def _cycle(theta, guess, solved_guess):
 
 def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conservative_cycles,
                                                                       solve_fn):
-    """d(state, γ, V)/dθ for every θ: |implicit − FD| ≤ 2e-6 · max(1, |FD|).
+    """d(state, γ, V)/dθ for every θ: |implicit − FD| ≤ 2e-6 · max(1, |FD|).  Central
+    differences, one-sided (second order, −3q(0) + 4q(h) − q(2h)) at the lower end of a
+    parameter's allowed range (the damping coefficients are 0 in these bipeds).
 
     Step h = 1e-4 · max(1, |θ_j|): the truncation error h²·|q'''|/6 is ≲ 1e-7 (q''' of these
     O(1) cycle quantities is O(10) at most: K_leg ≈ 10 enters as √K_leg, with h = 1e-3
@@ -72,21 +78,29 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
     assert np.all(status == Status.OK)
     for b, theta in enumerate(thetas):
         x_star, g_star = sols[b, :5], sols[b, 5]
+
+        def resolved(t):
+            x0 = x_star.copy()
+            x0[0] = t[-1]
+            p = R.RunningParams.create(**{n: float(t[k]) for k, n in enumerate(NAMES)})
+            s = solve_fn(x0, g_star, p)
+            # a converged cycle, possibly flagged: a conservative cycle lands with zero
+            # impulse, so half of its neighbours land with a (tiny) negative one
+            assert int(s.status) == Status.OK or bool(is_flag(s.status)), int(s.status)
+            return np.concatenate([np.asarray(s.state), [float(s.solved)],
+                                   [float(s.stride.speed)]])
+
         fd = np.empty((7, theta.size))
         for j in range(theta.size):
             h = 1e-4 * max(1.0, abs(theta[j]))
-            q = []
-            for sgn in (1.0, -1.0):
-                t = theta.copy()
-                t[j] += sgn * h
-                x0 = x_star.copy()
-                x0[0] = t[-1]
-                p = R.RunningParams.create(**{n: float(t[k]) for k, n in enumerate(NAMES)})
-                s = solve_fn(x0, g_star, p)
-                assert int(s.status) == Status.OK
-                q.append(np.concatenate([np.asarray(s.state), [float(s.solved)],
-                                         [float(s.stride.speed)]]))
-            fd[:, j] = (q[0] - q[1]) / (2 * h)
+            step = np.zeros(theta.size)
+            step[j] = h
+            lo = LOWER.get(NAMES[j] if j < len(NAMES) else "theta_ct", -np.inf)
+            if theta[j] - h >= lo:  # central
+                fd[:, j] = (resolved(theta + step) - resolved(theta - step)) / (2 * h)
+            else:  # at the edge of the allowed range (zero damping): one-sided, 2nd order
+                fd[:, j] = (-3 * sols[b] + 4 * resolved(theta + step)
+                            - resolved(theta + 2 * step)) / (2 * h)
         np.testing.assert_allclose(jac[b], fd, rtol=0, atol=2e-6 * max(1.0, np.abs(fd).max()),
                                    err_msg=f"biped {b}")
         # the pinned entry: dθ_C/dθ_CT = 1, nothing else moves it
