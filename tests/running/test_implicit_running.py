@@ -23,6 +23,7 @@ NAMES = ("R", "r_gyr", "c", "w", "m_T", "K_leg", "K_hip", "d_leg", "d_hip", "l_t
 BASE = R.default_params()
 #: lower ends of the allowed ranges (RunningParams): a difference must not step outside
 #: (negative damping is not the model's, and its cycles can lie near a fold)
+D_HIP = 8  # NAMES.index("d_hip")
 LOWER = {"d_leg": 0.0, "d_hip": 0.0, "K_hip": 0.0, "R": 0.0, "m_T": 0.0}
 MODEL = R.running_model(BASE)
 
@@ -70,7 +71,13 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
     there), and the rounding error — the re-solved cycles are converged to a residual
     ~1e-13 (Newton's quadratic last step below its 1e-10 tolerance) and amplified by
     |(∇S − I)⁻¹| ~ 10 — is ~1e-12 / h ≈ 1e-8; so 2e-6 is ≥ 10× the FD error and far below
-    the size of any wrong term (the derivatives are O(0.01–1))."""
+    the size of any wrong term (the derivatives are O(0.01–1)).
+
+    Except d_hip, at 0 in these bipeds: the cycle's dependence on it is strongly curved (dV/dd_hip
+    ≈ 87, and the one-sided differences of the Table 1 biped's V at h = 1e-4, 1e-5, 1e-6, 1e-7
+    are 71.0, 87.009, 87.0531, 87.0540 against the implicit 87.0537: truncation ~5e5·h², then
+    rounding ~1e-11/h), so h = 3e-7 there and 1e-5 · max(1, |column|) (the measured FD error at
+    that step is ≲ 3e-6 relative)."""
     thetas, guesses, solved = _bipeds(conservative_cycles)
     jac, (sols, status) = jax.jit(jax.vmap(jax.jacfwd(_cycle, has_aux=True)))(
         jnp.asarray(thetas), jnp.asarray(guesses), jnp.asarray(solved))
@@ -92,7 +99,7 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
 
         fd = np.empty((7, theta.size))
         for j in range(theta.size):
-            h = 1e-4 * max(1.0, abs(theta[j]))
+            h = 1e-4 * max(1.0, abs(theta[j])) if j != D_HIP else 3e-7
             step = np.zeros(theta.size)
             step[j] = h
             lo = LOWER.get(NAMES[j] if j < len(NAMES) else "theta_ct", -np.inf)
@@ -101,7 +108,12 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
             else:  # at the edge of the allowed range (zero damping): one-sided, 2nd order
                 fd[:, j] = (-3 * sols[b] + 4 * resolved(theta + step)
                             - resolved(theta + 2 * step)) / (2 * h)
-        np.testing.assert_allclose(jac[b], fd, rtol=0, atol=2e-6 * max(1.0, np.abs(fd).max()),
+        others = [j for j in range(theta.size) if j != D_HIP]
+        np.testing.assert_allclose(jac[b][:, others], fd[:, others], rtol=0,
+                                   atol=2e-6 * max(1.0, np.abs(fd[:, others]).max()),
                                    err_msg=f"biped {b}")
+        np.testing.assert_allclose(jac[b][:, D_HIP], fd[:, D_HIP], rtol=0,
+                                   atol=1e-5 * max(1.0, np.abs(fd[:, D_HIP]).max()),
+                                   err_msg=f"biped {b}, d_hip")
         # the pinned entry: dθ_C/dθ_CT = 1, nothing else moves it
         assert jac[b, 0, -1] == pytest.approx(1.0, abs=1e-12)
