@@ -66,12 +66,13 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
     differences, one-sided (second order, −3q(0) + 4q(h) − q(2h)) at the lower end of a
     parameter's allowed range (the damping coefficients are 0 in these bipeds).
 
-    Step h = 1e-4 · max(1, |θ_j|): the truncation error h²·|q'''|/6 is ≲ 1e-7 (q''' of these
-    O(1) cycle quantities is O(10) at most: K_leg ≈ 10 enters as √K_leg, with h = 1e-3
-    there), and the rounding error — the re-solved cycles are converged to a residual
-    ~1e-13 (Newton's quadratic last step below its 1e-10 tolerance) and amplified by
-    |(∇S − I)⁻¹| ~ 10 — is ~1e-12 / h ≈ 1e-8; so 2e-6 is ≥ 10× the FD error and far below
-    the size of any wrong term (the derivatives are O(0.01–1)).
+    Step h = 1e-6 · max(1, |θ_j|): at h = 1e-4 the truncation error for w (at the symmetric
+    w = 0) was 3e-5 relative (central differences of V at h = 1e-4, 1e-5, 1e-6, 1e-7:
+    2.9142600, 2.9141755, 2.91417469, 2.91417468 against the implicit 2.91417469); at 1e-6 it
+    is ~1e-8.  The rounding error — the re-solved cycles are converged to a residual ~1e-13
+    (Newton's quadratic last step below its 1e-10 tolerance), amplified by |(∇S − I)⁻¹| ~ 10
+    — is ~1e-12 / h ≈ 1e-6 at worst (measured ~1e-9); so 2e-6 · max(1, |FD|) is above both
+    and far below the size of any wrong term (the derivatives are O(0.1–100)).
 
     Except d_hip, at 0 in these bipeds: the cycle's dependence on it is strongly curved (dV/dd_hip
     ≈ 87, and the one-sided differences of the Table 1 biped's V at h = 1e-4, 1e-5, 1e-6, 1e-7
@@ -99,7 +100,7 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
 
         fd = np.empty((7, theta.size))
         for j in range(theta.size):
-            h = 1e-4 * max(1.0, abs(theta[j])) if j != D_HIP else 3e-7
+            h = 1e-6 * max(1.0, abs(theta[j])) if j != D_HIP else 3e-7
             step = np.zeros(theta.size)
             step[j] = h
             lo = LOWER.get(NAMES[j] if j < len(NAMES) else "theta_ct", -np.inf)
