@@ -66,7 +66,7 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
     differences, one-sided (second order, −3q(0) + 4q(h) − q(2h)) at the lower end of a
     parameter's allowed range (the damping coefficients are 0 in these bipeds).
 
-    Step h = 1e-6 · max(1, |θ_j|): at h = 1e-4 the truncation error for w (at the symmetric
+    Step h = 1e-6 · max(1, |θ_j|) (one-sided: 1e-4): at h = 1e-4 the truncation error for w (at the symmetric
     w = 0) was 3e-5 relative (central differences of V at h = 1e-4, 1e-5, 1e-6, 1e-7:
     2.9142600, 2.9141755, 2.91417469, 2.91417468 against the implicit 2.91417469); at 1e-6 it
     is ~1e-8.  The rounding error — the re-solved cycles are converged to a residual ~1e-13
@@ -100,11 +100,14 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
 
         fd = np.empty((7, theta.size))
         for j in range(theta.size):
-            h = 1e-6 * max(1.0, abs(theta[j])) if j != D_HIP else 3e-7
+            lo = LOWER.get(NAMES[j] if j < len(NAMES) else "theta_ct", -np.inf)
+            central = theta[j] - 1e-6 * max(1.0, abs(theta[j])) >= lo
+            # one-sided: its q(0) comes from the other solve (steady_cycle's), so its
+            # rounding (~1e-11 × 8/(2h)) needs the larger step
+            h = 3e-7 if j == D_HIP else (1e-6 if central else 1e-4) * max(1.0, abs(theta[j]))
             step = np.zeros(theta.size)
             step[j] = h
-            lo = LOWER.get(NAMES[j] if j < len(NAMES) else "theta_ct", -np.inf)
-            if theta[j] - h >= lo:  # central
+            if central:
                 fd[:, j] = (resolved(theta + step) - resolved(theta - step)) / (2 * h)
             else:  # at the edge of the allowed range (zero damping): one-sided, 2nd order
                 fd[:, j] = (-3 * sols[b] + 4 * resolved(theta + step)
