@@ -17,7 +17,6 @@ import jaxgait  # noqa: F401
 from jaxgait import running as R
 from jaxgait.running import _stride as st
 from running_helpers import BATCH, stack_params
-from test_fuzz import OPTIONS as FUZZ_OPTIONS, fuzz_inputs
 
 STATES = np.array([
     [0.45, 2.63587, 1.64802, -1.21773, 0.89712],
@@ -100,44 +99,3 @@ def test_paused_stride_equals_whole_stride():
         assert float(res.tau_b) <= st.DEFAULT_OPTIONS.flight.max_time
         np.testing.assert_allclose(float(res.tau_b), float(ref.tau_b), rtol=1e-12)
     assert int(ref.status) == R.RunningStatus.NO_LANDING
-
-
-def _batch_independence_inputs():
-    """8 sets from the fuzz ranges: 4 physical ones from the default guess (most converge),
-    4 from the fuzz's random guesses (whose first strides include flights that reach the
-    time limit: the ones a batch used to run longer)."""
-    kw_a, th_a, _, _, wild_a = fuzz_inputs(64)
-    a = np.flatnonzero(~wild_a)[[0, 3, 13, 14]]
-    kw_b, th_b, guess_b, gg_b, _ = fuzz_inputs(16)
-    b = np.array([1, 6, 12, 15])
-    kw = {k: np.concatenate([kw_a[k][a], kw_b[k][b]]) for k in kw_a}
-    theta = np.concatenate([th_a[a], th_b[b]])
-    guess_a = np.stack([th_a[a], np.pi - th_a[a], np.full(4, R.DEFAULT_GUESS_SPEED),
-                        np.full(4, -R.DEFAULT_GUESS_SPEED), np.full(4, R.DEFAULT_GUESS_LDOT)],
-                       axis=1)
-    guess = np.concatenate([guess_a, guess_b[b]])
-    gamma = np.concatenate([np.zeros(4), gg_b[b]])
-    return R.RunningParams.create(**kw), theta, guess, gamma
-
-
-def test_batch_solve_equals_one_by_one():
-    """Item 1 of issue 13: a set's status and numbers do not depend on the batch it was solved
-    in (without warm_start).  The batch runs the queue's phase-split calls (2 workers × 4
-    lanes, strides paused and resumed); one by one, single lanes run whole trials."""
-    params, theta, guess, gamma = _batch_independence_inputs()
-    kw = dict(stride_options=FUZZ_OPTIONS, newton=R.NewtonOptions(max_iterations=20),
-              progress=False, workers=2)
-    whole = R.find_cycle(params, theta, guess=guess, gamma_guess=gamma, **kw)
-    codes = np.asarray(whole.status)
-    for i in range(theta.size):
-        one = R.find_cycle(jax.tree.map(lambda a: np.asarray(a)[i:i + 1], params),
-                           theta[i:i + 1], guess=guess[i:i + 1], gamma_guess=gamma[i:i + 1],
-                           **kw)
-        assert int(one.status[0]) == codes[i], (i, jaxgait.status_word(int(one.status[0])),
-                                                jaxgait.status_word(codes[i]))
-        if codes[i] == 0:
-            np.testing.assert_allclose(np.asarray(one.state[0]), np.asarray(whole.state[i]),
-                                       atol=1e-9, rtol=0, err_msg=f"set {i}")
-            assert abs(float(one.gamma[0]) - float(whole.gamma[i])) < 1e-9
-    assert np.sum(codes == 0) >= 2, [jaxgait.status_word(c) for c in codes]
-    assert np.any(codes == R.RunningStatus.NO_LANDING)

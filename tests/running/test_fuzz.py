@@ -11,6 +11,10 @@ outside them (but valid for ``RunningParams.create``) — through the batched ``
   to the state to within 1e-8 (Newton's tolerance is 1e-10 on the same map; the margin covers
   lane-order rounding only).
 
+The same batch also checks that a set's result does not depend on the batch it was solved in
+(eight of its sets solved again one by one; it shares the fuzz's compiled map and Newton
+options, so it costs no compilation of its own but the single-lane calls).
+
 To keep the run short, the fuzz uses a coarse map (RK4 at dt 0.2 / 0.1, flight ≤ 3,
 stance ≤ 2 time units) and at most 10 Newton evaluations: the invariants concern the solver's
 bookkeeping, which is the same for any map options.  This map is already coarse, so
@@ -27,6 +31,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import jaxgait
 from jaxgait import Status
@@ -86,13 +91,20 @@ def fuzz_inputs(n, seed=20240601):
     return kw, theta, guess, gamma_guess, wild
 
 
-def test_fuzz_find_cycle():
-    kw, theta, guess, gamma_guess, wild = fuzz_inputs(N)
+@pytest.fixture(scope="module")
+def fuzz():
+    """The fuzz's one batched solve: ``(inputs, params, CycleSolution, seconds)``."""
+    inputs = fuzz_inputs(N)
+    kw, theta, guess, gamma_guess, _ = inputs
     params = R.RunningParams.create(**kw)
     t0 = time.perf_counter()
     sol = R.find_cycle(params, theta, guess=guess, gamma_guess=gamma_guess, chunk_size=CHUNK,
                        stride_options=OPTIONS, newton=NEWTON, progress=False)
-    t_solve = time.perf_counter() - t0
+    return inputs, params, sol, time.perf_counter() - t0
+
+
+def test_fuzz_find_cycle(fuzz):
+    (kw, theta, guess, gamma_guess, wild), params, sol, t_solve = fuzz
     status = np.asarray(sol.status)
     known = {int(info.member) for info in jaxgait.all_statuses()}
     assert status.shape == (N,)
@@ -155,3 +167,31 @@ def test_fuzz_find_cycle():
     err = np.max(np.abs(s_next - x), axis=1)
     print(f"fuzz: max |S(x) − x| over the {idx.size} converged cycles: {err.max():.1e}")
     assert np.all(err < PERIODIC_TOL), np.sort(err)[-5:]
+
+
+def test_batch_solve_equals_one_by_one(fuzz):
+    """Item 1 of issue 13: a set's status and numbers do not depend on the batch it was solved
+    in (without warm_start).  Eight sets of the fuzz — four that converged, and the first of
+    each of four failure statuses, "no landing" among them (flights that reach the time limit:
+    the ones a batch used to run longer) — are solved again one by one.  In the batch they ran
+    the queue's phase-split calls (strides paused and resumed in 256-lane calls); alone, a
+    single lane runs whole trials.  Tolerance: 1e-9, as for the vmapped solve vs the loop
+    (tests/running/test_batch.py): the same Newton iteration in a different fusion order."""
+    (kw, theta, guess, gamma_guess, _), params, whole, _ = fuzz
+    codes = np.asarray(whole.status)
+    ok = np.flatnonzero(codes == 0)[:4]
+    failures = [int(np.flatnonzero(codes == c)[0]) for c in np.unique(codes[codes != 0])]
+    no_landing = int(np.flatnonzero(codes == R.RunningStatus.NO_LANDING)[0])
+    others = [i for i in failures if i != no_landing][:3]
+    picked = np.concatenate([ok, [no_landing], others])
+    assert ok.size >= 2 and len(others) >= 2, jaxgait.status_words(codes[picked])
+    for i in picked:
+        one = R.find_cycle(jax.tree.map(lambda a: np.asarray(a)[i:i + 1], params),
+                           theta[i:i + 1], guess=guess[i:i + 1], gamma_guess=gamma_guess[i:i + 1],
+                           stride_options=OPTIONS, newton=NEWTON, progress=False)
+        assert int(one.status[0]) == codes[i], (i, jaxgait.status_word(int(one.status[0])),
+                                                jaxgait.status_word(codes[i]))
+        if codes[i] == 0:
+            np.testing.assert_allclose(np.asarray(one.state[0]), np.asarray(whole.state[i]),
+                                       atol=1e-9, rtol=0, err_msg=f"set {i}")
+            assert abs(float(one.gamma[0]) - float(whole.gamma[i])) < 1e-9
