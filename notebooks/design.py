@@ -14,102 +14,143 @@
 # %% [markdown]
 # # Design by gradient through the steady cycle
 #
-# A thin layer over `jaxgait.design`: the worked designs of `benchmarks/design_studies.py`
-# (their saved histories, `benchmarks/results/design_*.npz`), plotted — objective, the true
-# stability margin max |z| and the constraints per step for every start — and the best
-# design's root locus (eigenvalues of ∇S along a parameter, McGeer's figure-7 style) with its
-# cycle.  Then one small optimisation run live, to show the API: the exact walker's step angle
-# for a given slope, from three starts.
+# The worked designs of `benchmarks/design_studies.py` (issue 14), plotted from their saved
+# results — this notebook computes nothing, it only loads `benchmarks/results/design_*`:
+#
+# - `design_<study>.npz/.json`: the optimiser's history (`jaxgait.design.DesignResult`):
+#   objective, the true stability margin max |z| and the constraints per step for every start;
+# - `design_<study>_verify.json/.npz` (`design_studies.py verify <study>`): every final design
+#   re-solved from the model's default guess (not warm), the analysed start's root locus in the
+#   pinned coordinate (θ_CT for the runner, α0 for the walker), its cycle (runner) and a
+#   nonlinear simulation from a perturbed state.
+#
+# Studies: (a) `stable-runner` — the most passively stable zero-slip runner at V = 2, no
+# damping, landing impulse ≥ 10⁻³; (b) `efficient-runner` — the least specific resistance at
+# V = 2 with ρ_32 ≤ 0.95, dampers, T_T and l_θ free; (c1) `stable-walker` — the most stable
+# exact walker at α0 = 0.3; (c2) `toe-off-walker` — the least toe-off energy per distance of
+# the level walker powered by constant-energy toe-off pulses, at V = 0.25 with ρ_32 ≤ 0.95.
 
 # %%
+import json
 import pathlib
 
-import jax
 import matplotlib.pyplot as plt
 import numpy as np
-import optax
 
-jax.config.update("jax_enable_x64", True)
-import jaxgait  # noqa: E402
-from jaxgait import design, gait, walking  # noqa: E402
-from jaxgait.plotting import plot_root_locus  # noqa: E402
+from jaxgait import design
+from jaxgait.plotting import plot_cycle, plot_root_locus
+from jaxgait.running import CycleTrajectory
 
-# (no persistent compilation cache: jax 0.10.2 can crash reloading second-order executables)
 RESULTS = pathlib.Path("..") / "benchmarks" / "results"
 if not RESULTS.exists():
     RESULTS = pathlib.Path("benchmarks") / "results"
+STUDIES = ("stable-runner", "efficient-runner", "stable-walker", "toe-off-walker")
+MODES = {"stable-runner": ("speed", "swing", "totter", "slip"),
+         "efficient-runner": ("speed", "swing", "totter", "slip"),
+         "stable-walker": ("speed", "swing"), "toe-off-walker": ("speed", "swing")}
 
 # %% [markdown]
-# ## Saved studies: histories
+# ## Histories
 
 # %%
-studies = {}
-for name in ("stable-walker", "stable-runner", "efficient-runner"):
+studies, checks = {}, {}
+for name in STUDIES:
     path = RESULTS / f"design_{name}.npz"
     if path.exists():
         studies[name] = design.DesignResult.load(str(path))
+    vpath = RESULTS / f"design_{name}_verify.json"
+    if vpath.exists():
+        with open(vpath) as fh:
+            checks[name] = (json.load(fh), dict(np.load(RESULTS / f"design_{name}_verify.npz")))
 print("studies found:", list(studies) or "none (run benchmarks/design_studies.py)")
+print("verified:", list(checks))
 
 for name, res in studies.items():
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3), constrained_layout=True)
-    axes[0].plot(res.objective, ".-", ms=2)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.2), constrained_layout=True)
+    axes[0].plot(res.objective, ".-", ms=2, lw=0.7)
     axes[0].set(title=f"{name}: objective", xlabel="step")
-    axes[1].plot(res.max_abs_z, ".-", ms=2)
+    axes[1].plot(res.max_abs_z, ".-", ms=2, lw=0.7)
     axes[1].axhline(1.0, color="k", lw=0.5)
-    axes[1].set(title="true max |z| (non-speed modes)", xlabel="step")
+    axes[1].set(title="true max |z| (non-speed modes)", xlabel="step",
+                ylim=(0, min(3.0, np.nanmax(res.max_abs_z) * 1.05)))
     if res.constraints.shape[-1]:
+        styles = ("-", "--", ":")
         for j, cname in enumerate(res.constraint_names):
-            axes[2].plot(np.abs(res.constraints[:, :, j]) + 1e-16, ".-", ms=2)
-        axes[2].set(yscale="log", title="|constraint − target| (" +
-                    ", ".join(res.constraint_names) + ")", xlabel="step")
+            c = res.constraints[:, :, j]
+            # violation: |h| for an equality, max(0, g) for an inequality
+            v = np.abs(c) if res.constraint_kinds[j] == "eq" else np.maximum(c, 0.0)
+            axes[2].plot(v + 1e-12, styles[j % 3], lw=0.7)
+        axes[2].set(yscale="log", title="violation (" + ", ".join(
+            f"{n} {s}" for n, s in zip(res.constraint_names, ("—", "- -", "··"))) + ")",
+            xlabel="step")
     else:
         axes[2].plot(res.accepted.mean(axis=1), ".-")
         axes[2].set(title="fraction of steps accepted", xlabel="step")
     plt.show()
+    print(f"{name}: {res.theta.shape[1]} starts with a cycle, "
+          f"{len(res.meta.get('dropped_starts', []))} dropped, {res.meta['steps_done']} steps, "
+          f"{res.meta.get('wall_s', float('nan')):.0f} s; steps accepted "
+          f"{res.accepted[1:].mean():.0%}")
     try:
         b = res.best()
-        print(f"{name}: best start {b}, objective {res.objective[-1, b]:.5f}, true max|z| "
-              f"{res.max_abs_z[-1, b]:.5f}")
+        print(f"  best feasible start {b}: objective {res.objective[-1, b]:.5g}, true max|z| "
+              f"{res.max_abs_z[-1, b]:.4f}")
         print("  design:", {k: round(v, 4) for k, v in res.design(b).items()})
     except ValueError as e:
-        print(f"{name}: {e}")
+        i = int(np.nanargmin(res.max_abs_z[-1]))
+        print(f"  {e}; lowest final max|z|: start {i}, {res.max_abs_z[-1, i]:.4f}, "
+              f"constraints {dict(zip(res.constraint_names, res.constraints[-1, i].round(4)))}")
 
 # %% [markdown]
-# ## The most stable walker found: root locus in the step angle
+# ## Verification: re-solved from the default guess
 #
-# Eigenvalues of ∇S of the best design's cycles as α0 varies around the design point (0.3).
+# For every start's final design: the status of the cold solve, the largest difference of its
+# cycle state from the optimiser's warm one, and max |z| both ways (they agree when the cold
+# solve finds the same cycle).  Below, the analysed start's root locus, its cycle, and the
+# deviation of a nonlinear simulation from a perturbed state against the decay that max |z|
+# over *all* modes predicts (the speed mode included: a dissipative cycle's speed mode is not
+# neutral).
 
 # %%
-if "stable-walker" in studies:
-    res = studies["stable-walker"]
-    d = res.design(res.best())
-    model = walking.ExactWalker()
-    params = walking.ExactWalkerParams(walker=walking.WalkerParams().replace(**d))
-    fam = gait.trace_family(model, "alpha0", 0.3, 0.4, params, max_steps=12)
-    fig, ax = plt.subplots(figsize=(5, 5))
-    plot_root_locus(fam.p, fam.eigenvalues, fam.labels, param_name="α0", ax=ax,
-                    mode_names=model.mode_names)
-    plt.show()
+for name, (v, arr) in checks.items():
+    print(f"— {name}: analysed start {v['analysed_start']} "
+          f"({'feasible' if v['analysed_is_feasible'] else 'not feasible'})")
+    for d in v["lanes"]:
+        print(f"  start {d['start']:>2}: cold {d['status']:>10}, |Δx| "
+              f"{d['state_difference']:.1e}, max|z| {d['max_abs_z']:.4f} (warm "
+              f"{d['max_abs_z_warm']:.4f}), |z_speed| "
+              f"{max(d['speed_mode_abs_z'] or [np.nan]):.4f}, V {d['speed']:.4f}")
+    if "simulation" in v:
+        print("  simulation:", v["simulation"])
 
-# %% [markdown]
-# ## A small optimisation, live
-#
-# Find the step angle whose passive cycle needs the slope γ = 0.1, from three starts (one of
-# which falls from the default guess and is dropped): plain gradient steps on the augmented
-# Lagrangian; each accepted step's cycle is the previous one's Newton solution moved.
-
-# %%
-space = design.DesignSpace(walking.ExactWalker(),
-                           walking.ExactWalkerParams(walker=walking.WalkerParams()),
-                           {"alpha0": (0.05, 0.95)})
-live = design.optimise(space, lambda s, p: 0.0 * s.solved,
-                       constraints=[design.equal(lambda s, p: s.solved, 0.1, "gamma")],
-                       starts=np.array([[0.3], [0.93], [0.45]]), steps=30,
-                       optimizer=optax.sgd(0.1), rho=1e3, multiplier_every=5, order=1)
-print("dropped:", live.meta["dropped_starts"])
-fig, axes = plt.subplots(1, 2, figsize=(10, 3), constrained_layout=True)
-axes[0].plot(live.theta[:, :, 0], ".-")
-axes[0].set(xlabel="step", ylabel="α0")
-axes[1].semilogy(np.abs(live.constraints[:, :, 0]) + 1e-16, ".-")
-axes[1].set(xlabel="step", ylabel="|γ − 0.1|")
-plt.show()
+for name, (v, arr) in checks.items():
+    panels = [k for k in ("locus_p", "cycle_t", "simulation_deviation") if k in arr]
+    if not panels:
+        continue
+    if "locus_p" in arr:
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        plot_root_locus(arr["locus_p"], arr["locus_eigenvalues"], arr["locus_labels"],
+                        param_name=v["locus"]["param"], ax=ax, mode_names=MODES[name])
+        ax.set_title(f"{name}, start {v['analysed_start']}: eigenvalues vs "
+                     f"{v['locus']['param']}", fontsize=9)
+        plt.show()
+    if "cycle_t" in arr:
+        tr = CycleTrajectory(
+            t=arr["cycle_t"], theta_c=arr["cycle_theta_c"], theta_f=arr["cycle_theta_f"],
+            l_c=arr["cycle_l_c"], hip=arr["cycle_hip"],
+            phase=np.where(arr["cycle_phase"], "stance", "flight"),
+            tau_b=float(arr["cycle_tau"][0]), tau0=float(arr["cycle_tau"][1]),
+            params=type("P", (), {"R": float(arr["cycle_R"])}))
+        plot_cycle(tr)
+        plt.show()
+    if "simulation_deviation" in arr:
+        dev = arr["simulation_deviation"]
+        k = np.arange(1, len(dev) + 1)
+        zmax = v["simulation"]["max_abs_z_all_modes"]
+        fig, ax = plt.subplots(figsize=(6, 3))
+        ax.semilogy(k, dev, ".", ms=3, label="nonlinear simulation")
+        ax.semilogy(k, dev[0] * zmax ** (k - 1), "k--", lw=0.8,
+                    label=f"∝ max|z|ᵏ (all modes) = {zmax:.3f}ᵏ")
+        ax.set(xlabel="stride", ylabel="|x_k − x*|", title=f"{name}: perturbed cycle")
+        ax.legend(fontsize=8)
+        plt.show()
