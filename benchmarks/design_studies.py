@@ -27,8 +27,10 @@ lands with an impulse whose sign follows w's and is dissipative (γ ∝ impulse�
 w > 0 the ground would have to pull (status *negative impulse*, refused).  Without a limit in
 the loss, the gradient pointed across impulse = 0 and the lanes stalled at the symmetric
 designs (every trial refused).  The margin 10⁻³ (units m √(g l0)) keeps the accepted designs
-on the pushing side by more than the stride's own allowance (−10⁻⁶) and more than a typical
-step's change of the impulse, while costing almost nothing: an impulse of 10⁻³ dissipates
+on the pushing side by far more than the stride's own allowance (−10⁻⁶) and by about three
+typical steps' change of the impulse (in the 32-start run: median 3.8·10⁻⁴ per accepted step,
+90th percentile 1.8·10⁻³; 18 of ~1000 trials were still refused as negative impulse, against
+every trial of three lanes without the limit), while costing almost nothing: an impulse of 10⁻³ dissipates
 ~10⁻⁵ per stride (γ ~ 10⁻⁵), so a design at the margin is a conservative runner for every
 practical purpose.  The limit is imposed on impulse/0.01 so that its penalty weighs like the
 O(1) objective and speed target under one ρ.
@@ -380,7 +382,8 @@ def _verify_one(name, a):
             best = int(np.argmin(np.where(ok, np.asarray(sol.modes.max_magnitude), np.inf)))
     out = {"study": a.study, "lanes": lanes, "analysed_start": best,
            "analysed_is_feasible": bool(res.feasible()[best])}
-    arrays = {}
+    arrays = {"cold_state": np.asarray(sol.state), "cold_solved": np.asarray(sol.solved),
+              "warm_state": np.asarray(res.state), "warm_solved": np.asarray(res.solved)}
 
     def save():
         out["wall_s"] = time.perf_counter() - t0

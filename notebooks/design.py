@@ -109,7 +109,9 @@ for name, res in studies.items():
 # solve finds the same cycle).  Below, the analysed start's root locus, its cycle, and the
 # deviation of a nonlinear simulation from a perturbed state against the decay that max |z|
 # over *all* modes predicts (the speed mode included: a dissipative cycle's speed mode is not
-# neutral).
+# neutral).  (`stable-runner`'s |Δx| of 10⁻²–10⁻¹ is not a different cycle: that run was
+# stopped after a periodic save of the optimiser, which then wrote the next step's cycle beside
+# the last recorded design — fixed since; V, impulse and |z| agree to the digits printed.)
 
 # %%
 for name, (v, arr) in checks.items():

@@ -344,9 +344,11 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
                 opt_state = jax.tree.map(
                     lambda a, b: jnp.where(ok2.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
                     s_new, opt_state)
-                if history:
-                    result().save(history)
+            # record the step before a periodic save, so the saved history's last design is
+            # the one whose cycle is saved as ``state``/``solved``
             record(acc, why)
+            if constraints and (k + 1) % multiplier_every == 0 and history:
+                result().save(history)
             if show:
                 bar.set_postfix(best=f"{np.nanmin(aux_u['f']):.4g}",
                                 accepted=f"{acc.sum()}/{moving.sum()}")
