@@ -157,8 +157,8 @@ def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1, u):
         der = ((6 * u2 - 6 * u) * (g0 - g1) + (3 * u2 - 4 * u + 1) * d0 + (3 * u2 - 2 * u) * d1)
         return val, der
 
-    def body(_, carry):
-        u, lo, hi = carry
+    lo, hi = jnp.zeros_like(u), jnp.ones_like(u)
+    for _ in range(_HERMITE_ITERATIONS):
         val, der = cubic(u)
         before = jnp.sign(val) == jnp.sign(g0)
         lo, hi = jnp.where(before, u, lo), jnp.where(before, hi, u)
@@ -167,11 +167,6 @@ def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1, u):
         inside = (jnp.isfinite(u_new) & (u_new > lo - _ROUNDING) & (u_new < hi + _ROUNDING)
                   & (der != 0))
         u = jnp.where(val == 0, u, jnp.where(inside, jnp.clip(u_new, lo, hi), 0.5 * (lo + hi)))
-        return u, lo, hi
-
-    # a loop, not unrolled: the same scalar arithmetic, an eighth of it to compile
-    u, _, _ = lax.fori_loop(0, _HERMITE_ITERATIONS, body,
-                            (u, jnp.zeros_like(u), jnp.ones_like(u)))
     return h * jnp.where(jnp.isfinite(u), u, 0.5)
 
 
@@ -182,6 +177,32 @@ _HERMITE_ITERATIONS = 8
 _ROUNDING = 1e-12
 
 
+def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations, s0):
+    """Bracketed Newton for ``σ ∈ [0, h]`` with ``g_i(Φ_σ(x_k)) = 0`` from ``s0``; values
+    only."""
+
+    def G(s):
+        return phase.guards(rk_step_scan(phase.vector_field, rk, x_k, args, s,
+                                         phase.dynamic_size), args)[i]
+
+    # bracket [lo, hi] with sign(G(lo)) = sign(g0), sign(G(hi)) = sign(g1)
+
+    def body(_, carry):
+        s, lo, hi = carry
+        val, dval = jax.jvp(G, (s,), (jnp.ones_like(s),))
+        same_as_lo = jnp.sign(val) == jnp.sign(g0)
+        lo = jnp.where(same_as_lo, s, lo)
+        hi = jnp.where(same_as_lo, hi, s)
+        step = jnp.where(dval != 0, val / jnp.where(dval != 0, dval, 1.0), 0.0)
+        s_new = s - step
+        bad = (s_new < lo) | (s_new > hi) | ~jnp.isfinite(s_new) | (dval == 0)
+        s_new = jnp.where(bad & (val != 0), 0.5 * (lo + hi), jnp.where(val == 0, s, s_new))
+        return s_new, lo, hi
+
+    s, _, _ = lax.fori_loop(0, iterations, body, (s0, jnp.zeros_like(h), h))
+    return s
+
+
 #: Newton steps on ``G(σ) = g(Φ_σ(x_k))`` taken, *differentiated through*, from the located
 #: root σ̄ (held constant): step ``j`` makes the derivatives of order < 2^j of the event time
 #: exact (the root of a Newton iteration started at the root), so two give exact first and
@@ -190,51 +211,33 @@ _ROUNDING = 1e-12
 _EVENT_NEWTON_STEPS = 2
 
 
-def _event(phase, rk, x_k, args, h, i, g0, g1, iterations, s0, found):
-    """Event time and state, with exact forward-mode tangents of first and second order.
+def _event_state(phase, rk, x_k, args, s_bar, i):
+    """Event time and state with exact forward-mode tangents of first and second order.
 
-    One loop over ``G(σ) = g_i(Φ_σ(x_k, args), args)``, each pass one RK step Φ_σ with its
-    σ-rate (one traced RK step: a phase has one to compile here, not one per pass):
+    From the located σ̄ (``stop_gradient``), :data:`_EVENT_NEWTON_STEPS` Newton steps
+    ``σ ← σ − G(σ)/G_σ(σ)`` on ``G(σ) = g_i(Φ_σ(x_k, args), args)`` are taken with ``x_k``
+    and ``args`` live, then ``x* = Φ_σ*(x_k)``.  In value σ* = σ̄ to rounding (G(σ̄) ≈ 0); in
+    tangent the first step gives ``dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ`` (the implicit-
+    function theorem) and the second makes the second derivatives exact as well (the
+    curvature ``G_σσ`` of the guard along the step enters only there).
 
-    1. ``iterations`` bracketed Newton passes from ``s0`` on *values* (σ held constant by
-       ``stop_gradient``; the bracket ``[lo, hi]`` keeps sign(G(lo)) = sign(g0),
-       sign(G(hi)) = sign(g1), a step leaving it bisects) locate the root σ̄;
-    2. from σ̄ (σ = 0 for a lane without an event, ``found`` false), :data:`_EVENT_NEWTON_STEPS`
-       Newton steps ``σ ← σ − G(σ)/G_σ(σ)`` are taken with ``x_k`` and ``args`` live: in value
-       σ* = σ̄ to rounding; in tangent the first gives ``dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ``
-       (the implicit-function theorem) and the second makes the second derivatives exact
-       (the curvature ``G_σσ`` of the guard along the step enters only there);
-    3. a last pass gives ``x* = Φ_σ*(x_k)``.
-
-    The tangents of the locating passes are computed and dropped (a few RK steps of a
-    stride's tens).  **Returns** ``(σ*, x*)``.
+    The steps and Φ_σ* are one loop of :data:`_EVENT_NEWTON_STEPS` + 1 passes, each Φ_σ with
+    its σ-rate (the last pass moves σ no more): one traced RK step instead of three, the same
+    arithmetic.
     """
-    n_loc = iterations
-    n_all = iterations + _EVENT_NEWTON_STEPS
+    s = lax.stop_gradient(s_bar)
 
     def phi(s):
         return rk_step_scan(phase.vector_field, rk, x_k, args, s, phase.dynamic_size)
 
     def body(j, carry):
-        s, lo, hi, _ = carry
+        s, _ = carry
         x, dx = jax.jvp(phi, (s,), (jnp.ones_like(s),))
-        val, dval = jax.jvp(lambda y: phase.guards(y, args)[i], (x,), (dx,))
-        newton = s - val / jnp.where(dval != 0, dval, 1.0)
-        # the bracketed (locating) pass, on values only
-        v, dv, sv = lax.stop_gradient((val, dval, s))
-        same_as_lo = jnp.sign(v) == jnp.sign(g0)
-        lo = jnp.where(same_as_lo, sv, lo)
-        hi = jnp.where(same_as_lo, hi, sv)
-        step = jnp.where(dv != 0, v / jnp.where(dv != 0, dv, 1.0), 0.0)
-        s_new = sv - step
-        bad = (s_new < lo) | (s_new > hi) | ~jnp.isfinite(s_new) | (dv == 0)
-        located = jnp.where(bad & (v != 0), 0.5 * (lo + hi), jnp.where(v == 0, sv, s_new))
-        located = jnp.where((j == n_loc - 1) & ~found, 0.0, located)
-        s_next = jnp.where(j < n_loc, located, jnp.where(j < n_all, newton, s))
-        return s_next, lo, hi, x
+        g, dg = jax.jvp(lambda y: phase.guards(y, args)[i], (x,), (dx,))
+        s_new = s - g / jnp.where(dg != 0, dg, 1.0)
+        return jnp.where(j < _EVENT_NEWTON_STEPS, s_new, s), x
 
-    init = (lax.stop_gradient(s0), jnp.zeros_like(h), h, x_k)
-    s, _, _, x = lax.fori_loop(0, n_all + 1, body, init)
+    s, x = lax.fori_loop(0, _EVENT_NEWTON_STEPS + 1, body, (s, x_k))
     return s, x
 
 
@@ -323,7 +326,7 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     event_found = stopped & jnp.any(crossed) & jnp.all(jnp.isfinite(g_next))
 
     # Locate the crossed guard whose secant estimate comes first (values only; derivatives
-    # come from the differentiated Newton steps of _event).
+    # come from the differentiated Newton steps of _event_state).
     xk_sg, args_sg = lax.stop_gradient(x_k), lax.stop_gradient(args)
     g0_sg, g1_sg = lax.stop_gradient(g_k), lax.stop_gradient(g_next)
     denom = jnp.where(g0_sg != g1_sg, g0_sg - g1_sg, 1.0)
@@ -333,8 +336,10 @@ def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions
     u_sec = jnp.where(jnp.isfinite(secant[event]), secant[event], 0.5)
     s0 = _hermite_root(phase, xk_sg, lax.stop_gradient(x_next), args_sg, h_sg, event,
                        g0_sg[event], g1_sg[event], u_sec)
-    s_star, x_event = _event(phase, rk, x_k, args, h_sg, event, g0_sg[event], g1_sg[event],
-                             options.event_iterations, s0, event_found)
+    s_loc = _locate(phase, rk, xk_sg, args_sg, h_sg, event, g0_sg[event], g1_sg[event],
+                    options.event_iterations, s0)
+    s_bar = jnp.where(event_found, s_loc, 0.0)
+    s_star, x_event = _event_state(phase, rk, x_k, args, s_bar, event)
     s_star = jnp.where(event_found, s_star, 0.0)
     x_end = jnp.where(event_found, x_event, x_k)
     t_end = k * h + s_star
