@@ -17,7 +17,7 @@ from jaxgait.running import _stride as st
 from jaxgait.running import default_params
 
 
-#: These tests found a bug in the event locator (then ``_locate``) (a converged root was bisected away because the bracket
+#: These tests found a bug in ``_locate`` (a converged root was bisected away because the bracket
 #: check used non-strict inequalities); it is fixed, and the tests below guard against it.
 
 
