@@ -8,8 +8,10 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 # JAX's persistent compilation cache is not turned on by the import: call
-# jaxgait.enable_compile_cache() (the command line does).
+# jaxgait.enable_compile_cache() (the command line does); nor are XLA's flags changed
+# (jaxgait.enable_fast_compile()).
 from ._config import enable_compile_cache as enable_compile_cache  # noqa: E402
+from ._config import enable_fast_compile as enable_fast_compile  # noqa: E402
 
 from . import hybrid as hybrid  # noqa: E402
 from . import gait as gait  # noqa: E402

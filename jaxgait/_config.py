@@ -49,3 +49,41 @@ def enable_compile_cache(path=None) -> str | None:
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     return path
+
+
+#: the XLA option :func:`enable_fast_compile` adds (XLA's CPU fusion emitters off)
+FAST_COMPILE_FLAG = "--xla_cpu_use_fusion_emitters=false"
+
+
+def enable_fast_compile() -> bool:
+    """Compile with XLA's CPU fusion emitters off: about a third less compile time, same results.
+
+    The stride maps are long programs of small operations (RK stages inside event loops, their
+    forward-mode tangents); compiling them is most of a cold start.  With jax/jaxlib 0.10.2 on
+    CPU, XLA's MLIR fusion emitters (``xla_cpu_use_fusion_emitters``, on by default) spend a
+    third or more of that time for no gain here: measured on the 2-core machine in process CPU
+    time, ``jit(stride_and_jacobian)`` compiles in 9–14 s instead of 18–23 s and the first
+    ``find_cycle`` (Newton programs, eigenvalues) in 58 s instead of 87 s, while the compiled
+    stride runs no slower and the cycle agrees to rounding (2e-15).  Benchmarks:
+    ``benchmarks/bench_compile.py``.
+
+    The option is the environment variable ``XLA_FLAGS``, which XLA reads once, when JAX first
+    creates its backend: call this before anything is computed.  The ``jaxgait`` command line
+    and the test suite call it; importing :mod:`jaxgait` does not.  An ``XLA_FLAGS`` that
+    already sets ``xla_cpu_use_fusion_emitters`` is left as it is, and
+    ``JAXGAIT_NO_FAST_COMPILE`` set to any non-empty value disables the function.
+
+    **Returns:** whether the option is in effect for this process (``False`` when disabled, when
+    the caller chose the option otherwise, or when the backend was already created).
+    """
+    if os.environ.get("JAXGAIT_NO_FAST_COMPILE"):
+        return False
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" in flags:
+        return FAST_COMPILE_FLAG in flags.split()
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():  # XLA has read its flags already
+        return False
+    os.environ["XLA_FLAGS"] = (flags + " " + FAST_COMPILE_FLAG).strip()
+    return True

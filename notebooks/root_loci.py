@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt
 
 import jaxgait
 jaxgait.enable_compile_cache()  # reuse compilations across processes
+jaxgait.enable_fast_compile()  # XLA CPU fusion emitters off: a third less compile time
 from jaxgait.running import RunningParams, find_cycle, trace_family
 from jaxgait.plotting import plot_root_locus, plot_cycle_outputs
 

@@ -30,6 +30,7 @@ jax.config.update("jax_enable_x64", True)
 import jaxgait.walking as W  # noqa: E402
 import jaxgait
 jaxgait.enable_compile_cache()  # reuse compilations across processes
+jaxgait.enable_fast_compile()  # XLA CPU fusion emitters off: a third less compile time
 
 base = W.WalkerParams()  # R = 0.4, r_gyr = 0.3, c = 0.5, m_H = 0.7
 print("synthetic wheel ω_F τ0 =", float(W.synthetic_wheel()))

@@ -20,6 +20,9 @@ import jaxgait  # noqa: E402
 # importing jaxgait no longer turns the persistent compilation cache on; the suite asks for it
 # (JAXGAIT_NO_COMPILE_CACHE=1 still disables it, JAXGAIT_COMPILE_CACHE=DIR moves it)
 jaxgait.enable_compile_cache()
+# and compiles with XLA's CPU fusion emitters off (a third less compile time, results equal to
+# rounding; JAXGAIT_NO_FAST_COMPILE=1 tests XLA's default instead)
+jaxgait.enable_fast_compile()
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402

@@ -29,7 +29,9 @@ option that has no effect for the chosen model, an output path that cannot be wr
 130 interrupted (Ctrl-C, at any moment: what was computed is kept and one line says so).
 ``jaxgait cycle --help`` (with ``--model walking`` for the walker) lists the parameters.
 The command turns on JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`;
-``JAXGAIT_NO_COMPILE_CACHE=1`` disables it, ``JAXGAIT_COMPILE_CACHE=DIR`` moves it).
+``JAXGAIT_NO_COMPILE_CACHE=1`` disables it, ``JAXGAIT_COMPILE_CACHE=DIR`` moves it) and
+compiles with XLA's CPU fusion emitters off, a third faster (:func:`jaxgait.enable_fast_compile`;
+``JAXGAIT_NO_FAST_COMPILE=1`` disables it).
 """
 from __future__ import annotations
 
@@ -87,8 +89,9 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     """The argument parser; ``model`` chooses which parameter table ``--help`` shows."""
     from jaxgait import __version__
 
-    text = __doc__.replace(":func:`jaxgait.enable_compile_cache`",
-                           "jaxgait.enable_compile_cache()").replace("``", "")
+    text = (__doc__.replace(":func:`jaxgait.enable_compile_cache`", "jaxgait.enable_compile_cache()")
+            .replace(":func:`jaxgait.enable_fast_compile`", "jaxgait.enable_fast_compile()")
+            .replace("``", ""))
     ap = _Parser(prog="jaxgait", description=text, allow_abbrev=False,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
@@ -240,9 +243,10 @@ def main(argv=None) -> int:
     except SystemExit as e:  # --help, --version (0) and usage errors (2)
         return int(e.code or 0) if not isinstance(e.code, str) else 2
     try:
-        from jaxgait import enable_compile_cache
+        from jaxgait import enable_compile_cache, enable_fast_compile
 
         enable_compile_cache()
+        enable_fast_compile()
     except Exception:  # pragma: no cover - the cache is an optimisation only
         pass
     import warnings

@@ -188,21 +188,39 @@ def test_enable_compile_cache(tmp_path, monkeypatch):
 
 def test_python_m_and_a_clean_import():
     """One subprocess: importing jaxgait changes no JAX option but x64 (the compile cache
-    is off until asked for), and ``python -m jaxgait.cli --version`` runs."""
-    code = ("import jax, runpy, sys\n"
+    is off until asked for) and no XLA flag; ``enable_fast_compile`` sets its flag only before
+    the backend exists; and ``python -m jaxgait.cli --version`` runs."""
+    code = ("import jax, os, runpy, sys\n"
             "before = dict(jax.config.values)\n"
             "import jaxgait\n"
             "after = dict(jax.config.values)\n"
             "changed = sorted(k for k in after if after[k] != before.get(k))\n"
             "assert changed == ['jax_enable_x64'], changed\n"
+            "assert 'XLA_FLAGS' not in os.environ\n"
+            "assert jaxgait.enable_fast_compile() is True\n"
+            "assert os.environ['XLA_FLAGS'] == '--xla_cpu_use_fusion_emitters=false'\n"
+            "jax.numpy.ones(2).block_until_ready()  # the backend reads XLA_FLAGS here\n"
+            "os.environ['XLA_FLAGS'] = ''\n"
+            "assert jaxgait.enable_fast_compile() is False and os.environ['XLA_FLAGS'] == ''\n"
             "sys.argv = ['jaxgait', '--version']\n"
             "runpy.run_module('jaxgait.cli', run_name='__main__', alter_sys=True)\n")
-    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX", "XLA_FLAGS"))}
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                        cwd=root, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == f"jaxgait {jaxgait.__version__}"
+
+
+def test_enable_fast_compile_leaves_a_chosen_setting(monkeypatch):
+    """The caller's own choice of the option, or JAXGAIT_NO_FAST_COMPILE, wins."""
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=true")
+    assert jaxgait.enable_fast_compile() is False
+    assert os.environ["XLA_FLAGS"] == "--xla_cpu_use_fusion_emitters=true"
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=false")
+    assert jaxgait.enable_fast_compile() is True
+    monkeypatch.setenv("JAXGAIT_NO_FAST_COMPILE", "1")
+    assert jaxgait.enable_fast_compile() is False
 
 
 def test_stable_ranges_increasing_whichever_way_the_branch_ran():
