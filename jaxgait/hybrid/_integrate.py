@@ -22,6 +22,7 @@ loops are ``lax.while_loop`` so reverse mode is not supported).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Callable
 
 import equinox as eqx
@@ -241,6 +242,12 @@ def _event_state(phase, rk, x_k, args, s_bar, i):
     return s, x
 
 
+# jitted so that its trace is made once per (phase, options, shapes) and reused: every program
+# that contains a stride (Newton steps, the queue, continuation, control, design, each test's
+# own jit) otherwise re-traces the phase loops, their tangents and their batching, seconds of
+# Python each (jit(stride_and_jacobian): 6-7 s of CPU per trace, 0.01 s once cached).  XLA
+# inlines the call, so the compiled program is unchanged.
+@functools.partial(jax.jit, static_argnames=("phase", "options", "record"))
 def integrate_phase(phase: Phase, x0, args, options: PhaseOptions = PhaseOptions(), *,
                     record: bool = False, max_time=None, max_steps=None, dt=None):
     """Integrate one phase from ``x0`` until its first guard event.
