@@ -360,8 +360,11 @@ def test_sharded_over_four_host_devices_equals_one_device(tmp_path):
     """The chunk's batch split over 4 forced host devices (a subprocess: the device count is
     fixed when JAX starts) gives the same store as this process's single device."""
     path = str(tmp_path / "four.zarr")
+    # this process's XLA flags (the suite's enable_fast_compile) plus the device count: the
+    # two stores are compared bit for bit, so both must be compiled alike
+    flags = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, TESTS]), JAX_PLATFORMS="cpu",
-               XLA_FLAGS="--xla_force_host_platform_device_count=4")
+               XLA_FLAGS=flags.strip())
     r = subprocess.run([sys.executable, "-c", SHARDED, path], env=env, capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
