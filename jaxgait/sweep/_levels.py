@@ -121,3 +121,62 @@ def cell_corners(shape, axes, flat, level, spacings):
         corners.append(np.ravel_multi_index(tuple(c), shape))
         weights.append(wt)
     return np.stack(corners, 1), np.stack(weights, 1)
+
+
+#: most nodes per axis of the higher-order guess (4: the cubic through the cell's two corners
+#: and their outer lattice neighbours)
+STENCIL = 4
+
+
+def _axis_nodes(i, n, t, v):
+    """Lagrange nodes and weights along one axis for the grid indices ``i`` on the
+    lattice of spacing ``t`` (every ``t``-th index and the last): an index on the lattice is
+    its own node (weight 1); one between lattice neighbours ``a < i < b`` gets the cubic
+    through ``a − t, a, b, b⁺`` (``b⁺`` the next lattice index after ``b``), the quadratic or
+    linear one where the axis ends.  **Returns** ``(nodes, weights)`` of shape
+    ``(m, STENCIL)`` (unused slots: node ``i`` or ``a``, weight 0)."""
+    m = i.shape[0]
+    nodes = np.repeat(i[:, None], STENCIL, 1)
+    wts = np.zeros((m, STENCIL))
+    on = _on_lattice(i, n, t)
+    wts[on, 0] = 1.0
+    for r in np.flatnonzero(~on):
+        a = (i[r] // t) * t
+        b = min(a + t, n - 1)
+        cand = [a - t, a, b, b + t if b + t <= n - 1 else (n - 1 if b < n - 1 else -1)]
+        nd = [c for c in cand if 0 <= c <= n - 1]
+        nd = sorted(set(nd))
+        x = v[np.array(nd)]
+        w = np.ones(len(nd))
+        for p in range(len(nd)):
+            for q in range(len(nd)):
+                if q != p:
+                    w[p] *= (v[i[r]] - x[q]) / (x[p] - x[q])
+        nodes[r, :len(nd)] = nd
+        nodes[r, len(nd):] = a
+        wts[r, :len(nd)] = w
+    return nodes, wts
+
+
+def cell_stencil(shape, axes, flat, level, spacings):
+    """The tensor-product Lagrange stencil of the coarser-level lattice for each grid point
+    ``flat`` (C-order indices) of level ``level ≥ 1``: cubic along each axis where the point
+    lies between lattice neighbours (see :func:`_axis_nodes`), so the guess from a smooth
+    cycle family is accurate to O(h⁴) in the lattice spacing ``h`` (at the cell midpoints
+    that the levels refine; the multilinear :func:`cell_corners`: O(h²)).  **Returns**
+    ``(nodes, weights)`` of shape ``(m, STENCIL^d)`` (C-order indices; weight-0 slots
+    repeat a node)."""
+    d = len(shape)
+    ij = np.array(np.unravel_index(flat, shape))
+    per = [_axis_nodes(ij[j], n, spacings[level - 1, j], np.asarray(axes[j], np.float64))
+           for j, n in enumerate(shape)]
+    m = ij.shape[1]
+    nodes, weights = [], []
+    for combo in np.ndindex(*(STENCIL,) * d):
+        c = np.stack([per[j][0][:, combo[j]] for j in range(d)])
+        w = np.ones(m)
+        for j in range(d):
+            w = w * per[j][1][:, combo[j]]
+        nodes.append(np.ravel_multi_index(tuple(c), shape))
+        weights.append(w)
+    return np.stack(nodes, 1), np.stack(weights, 1)

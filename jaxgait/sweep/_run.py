@@ -244,7 +244,8 @@ def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
 
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
-              coarse: int = _levels.COARSE, retry_cold: bool = True, driver: str = "queue",
+              coarse: int = _levels.COARSE, predictor: str = "cubic", retry_cold: bool = True,
+              driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
               threads: int | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool | None = None, callback=None,
@@ -267,7 +268,12 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       two) from the default guess, then each finer level (the spacing halved) as one big
       batch whose guesses are interpolated from the converged corners of the coarser cells
       (:mod:`jaxgait.sweep._levels`; the store holds the points level by level, its
-      ``grid_index`` array maps them to the grid).  ``"rows"``: the grid is solved in rows
+      ``grid_index`` array maps them to the grid).  ``predictor="cubic"`` (default): a
+      point whose tensor-product cubic stencil (:func:`~._levels.cell_stencil`: the cell's
+      corners and their outer lattice neighbours, 4 per axis, fewer where the axis ends)
+      converged everywhere starts from the cubic interpolation (O(h⁴) in the coarser
+      spacing; ``start`` 6), the others from the multilinear one of the converged corners
+      (``"linear"``: always the multilinear one, O(h²)).  ``"rows"``: the grid is solved in rows
       along its first axis; a point of row ``k`` starts from its row-``(k − 1)`` neighbour's
       cycle, extrapolated by a secant from row ``k − 2`` when both converged, else from the
       model's default guess; the chunk size is capped at the row length (the product of the
@@ -337,6 +343,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         raise ValueError("warm_start needs a grid (samples have no neighbours to start from)")
     order = None if not warm_start else "rows" if warm_start == "rows" else "multilevel"
     coarse = _levels.check_coarse(coarse)
+    if predictor not in ("cubic", "linear"):
+        raise ValueError(f"predictor must be 'cubic' or 'linear', got {predictor!r}")
     row = int(np.prod(definition.shape[1:])) if is_grid else 1
     if order == "rows":
         chunk = min(chunk, row)
@@ -363,6 +371,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     grid_index = None
     if order == "multilevel":
         identity["coarse"] = coarse
+        if predictor != "linear":  # (stores of the multilinear guesses keep their identity)
+            identity["predictor"] = predictor
         grid_index, _ = _levels.level_order(definition.shape, coarse)
         pts = pts[grid_index]
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
@@ -380,7 +390,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     if lanes is not None:
         kw["chunk_size"] = lanes
     job = _Job(model, params, definition, pts, pinned, bool(warm_start), bool(retry_cold), row,
-               kw, chunk, os.path.abspath(path), order, grid_index, coarse)
+               kw, chunk, os.path.abspath(path), order, grid_index, coarse, predictor)
     from tqdm.auto import tqdm
 
     points_done = int(sum(job.points_in(c) for c in np.flatnonzero(done)))
@@ -485,6 +495,7 @@ class _Job:
     order: str | None = None
     grid_index: np.ndarray | None = None
     coarse: int = _levels.COARSE
+    predictor: str = "linear"
 
     def __post_init__(self):
         if self.order == "multilevel":
@@ -578,6 +589,24 @@ class _Job:
         _, j = cKDTree(coords(coarser[ok])).query(coords(idx))
         return (x[ok], s[ok]), np.asarray(j, int)
 
+    def _cubic(self, g, local, sub, lev, guess, sguess, start):
+        """Where every node of a point's cubic stencil (:func:`~._levels.cell_stencil`)
+        converged: its guess from the stencil (``start`` 6), in place."""
+        c, w = _levels.cell_stencil(self.definition.shape, self.definition.axes,
+                                    self.grid_index[sub], lev, self.spacings)
+        q = self.position[c]
+        x, s, ok = self._lookup(g, local, q.ravel())
+        x = x.reshape(q.shape + (-1,))
+        s, ok = s.reshape(q.shape), ok.reshape(q.shape)
+        use = np.all(ok | (w == 0), axis=1)
+        if not use.any():
+            return
+        wu = w[use]
+        guess[use] = np.einsum("mc,mcn->mn", wu, np.where((wu != 0)[..., None], x[use], 0.0))
+        if self.model.solved is not None:
+            sguess[use] = np.einsum("mc,mc->m", wu, np.where(wu != 0, s[use], 0.0))
+        start[use] = 6
+
     def _keep(self, local, idx, res, outs):
         for ci in np.unique(idx // self.chunk):
             ci = int(ci)
@@ -627,6 +656,8 @@ class _Job:
                     sguess[has] = np.einsum("mc,mc->m", wn, np.where(ok[has], s[has], 0.0))
                 full = np.all(ok | (w == 0), axis=1)
                 start[has] = np.where(full[has], 4, 5)
+                if self.predictor == "cubic":
+                    self._cubic(g, local, sub, lev, guess, sguess, start)
                 if not has.all():  # no converged corner: the nearest converged coarser point
                     near, src = self._nearest(g, local, sub[~has], lev)
                     if near is not None:

@@ -31,7 +31,8 @@ FORMAT = 1
 START_NAMES = ("default guess", "neighbour's cycle", "secant from two neighbours",
                "warm start failed to converge, then the default guess",
                "interpolated from the coarser level (every corner converged)",
-               "interpolated from the coarser level's converged corners (others failed)")
+               "interpolated from the coarser level's converged corners (others failed)",
+               "cubic interpolation from the coarser level (every stencil node converged)")
 CORE = ("state", "solved", "residual", "max_magnitude", "eigenvalues", "mode_labels", "status",
         "iterations", "gait", "start")
 _FILL = {"f": np.nan, "c": complex(np.nan, 0.0), "b": False}

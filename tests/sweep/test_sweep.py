@@ -178,7 +178,7 @@ def test_multilevel_interpolation_is_exact_where_the_cycle_is_multilinear(tmp_pa
     and the store, put back in grid order, equals the analytic cycle."""
     b0, b1 = np.linspace(-1.0, 1.0, 9), np.linspace(0.5, 2.0, 6)
     ds = sweep.run_sweep(Affine(), BASE, sweep.grid(b0=b0, b1=b1), tmp_path / "m.zarr",
-                         chunk_size=7)
+                         chunk_size=7, predictor="linear")
     assert ds.attrs["complete"] and np.all(ds.status == 0)
     np.testing.assert_allclose(ds.state.sel(state_name="x0"),
                                np.repeat(b0[:, None], 6, 1) / (1 - BASE.a), atol=1e-12)
@@ -193,16 +193,51 @@ def test_multilevel_interpolation_is_exact_where_the_cycle_is_multilinear(tmp_pa
     assert np.all(ds.iterations.values[coarse] == 2)  # a default guess: a Newton step
 
 
+def test_cubic_stencil_error_shrinks_as_h4_and_multilinear_as_h2():
+    """The guesses' interpolation orders on analytic families (no solver involved): on the
+    interior points that each level refines (the cubic's outer nodes exist on both axes),
+    for f(u, v) = sin(3u + v)·exp(v/2) the cubic stencil's error shrinks ~16× and the
+    multilinear one's ~4× per halving of the coarser spacing (asserted: > 10×, and between
+    3× and 5×, which excludes the neighbouring orders h³ and h¹, h³); each reproduces a
+    polynomial of its own degree (bicubic, bilinear; non-uniform axis) to rounding."""
+    from jaxgait.sweep import _levels
+
+    def errors(fn, which, n=65):
+        axes = [np.linspace(0.0, 1.0, n) ** 1.2, np.linspace(-0.5, 0.5, n)]
+        lev, sp = _levels.grid_levels((n, n), 8)
+        U, V = np.meshgrid(*axes, indexing="ij")
+        f = fn(U, V).ravel()
+        ij = np.array(np.unravel_index(np.arange(n * n), (n, n)))
+        inner = np.all((ij >= 8) & (ij <= n - 9), axis=0)
+        out = []
+        for k in range(1, lev.max() + 1):
+            flat = np.flatnonzero((lev == k) & inner)
+            c, w = which((n, n), axes, flat, k, sp)
+            out.append(np.abs((w * f[c]).sum(1) - f[flat]).max())
+        return np.array(out)
+
+    smooth = lambda u, v: np.sin(3 * u + v) * np.exp(v / 2)  # noqa: E731
+    cub, lin = errors(smooth, _levels.cell_stencil), errors(smooth, _levels.cell_corners)
+    assert np.all(cub[:-1] / cub[1:] > 10.0), cub
+    assert np.all((lin[:-1] / lin[1:] > 3.0) & (lin[:-1] / lin[1:] < 5.0)), lin
+    bicubic = lambda u, v: u ** 3 - 2 * u * v ** 2 + u ** 2 * v ** 3 + v  # noqa: E731
+    bilinear = lambda u, v: 1 + 2 * u - v + 3 * u * v  # noqa: E731
+    assert np.all(errors(bicubic, _levels.cell_stencil) < 1e-12)
+    assert np.all(errors(bilinear, _levels.cell_corners) < 1e-12)
+
+
 def test_multilevel_failed_corners_never_enter_a_guess(tmp_path):
     """q ≥ 1 has no cycle (fatal).  The levels by hand: q (5 values) coarse indices {0, 4},
     a (3 values) {0, 2}; then q {0, 2, 4} × a all; then q {1, 3}.  A point between a
     converged and a failed corner starts from the converged ones alone (start 5) and gets
     the analytic cycle; one whose corners all failed starts from the nearest converged
     coarser point; a warm start that fails is solved again from the default guess (3); the
-    coarse level starts from the default guess (0)."""
+    coarse level starts from the default guess (0).  The cubic guess (6) only where every
+    node of its stencil converged: q = 0.2 between a = 0.1 and 0.5 (nodes {0.1, 0.5}); the
+    q = 0.4 row's q-stencil {0.2, 0.6, 1.6} holds a failed node, so it is multilinear (4)."""
     q, a = [0.2, 0.4, 0.6, 1.5, 1.6], [0.1, 0.3, 0.5]
     ds = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "f.zarr")
-    np.testing.assert_array_equal(ds.start.values, [[0, 4, 0], [4, 4, 4], [5, 5, 5],
+    np.testing.assert_array_equal(ds.start.values, [[0, 6, 0], [4, 4, 4], [5, 5, 5],
                                                     [3, 3, 3], [0, 3, 0]])
     ok = np.array(q)[:, None] < 1.0
     np.testing.assert_array_equal(ds.status.values == 0, np.repeat(ok, 3, 1))
