@@ -207,13 +207,14 @@ def study_atlas(a) -> dict:
         t0 = time.perf_counter()
         sweep.run_sweep(model, params, sweep.grid(K_hip=K[::max(1, a.n // 12)][:12],
                                                   theta_ct=T[::max(1, a.n // 12)][:12]),
-                        os.path.join(tmp, "compile.zarr"), coarse=4, progress=False)
+                        os.path.join(tmp, "compile.zarr"), coarse=4, progress=False,
+                        predictor=a.predictor)
         t_compile = time.perf_counter() - t0
         print(f"compile run: {t_compile:.1f} s (load {os.getloadavg()[0]:.1f})", flush=True)
         load["warm_start"] = os.getloadavg()
         t0 = time.perf_counter()
         warm = sweep.run_sweep(model, params, d, os.path.join(tmp, "warm.zarr"),
-                               coarse=a.coarse, progress=False)
+                               coarse=a.coarse, progress=False, predictor=a.predictor)
         t_warm = time.perf_counter() - t0
         load["warm_end"] = os.getloadavg()
         print(f"warm (multilevel): {t_warm:.1f} s (load {load['warm_end'][0]:.1f})", flush=True)
@@ -242,7 +243,7 @@ def study_atlas(a) -> dict:
               for k in range(len(sweep.START_NAMES)) if np.any(warm.start.values == k)}
     res = {
         "grid": f"{a.n} x {a.n}: K_hip in [0.05, 0.5] x theta_ct in [0.3, 0.7]",
-        "coarse": a.coarse, "machine": f"{platform.processor() or platform.machine()}, "
+        "coarse": a.coarse, "predictor": a.predictor, "machine": f"{platform.processor() or platform.machine()}, "
                                        f"{os.cpu_count()} cores (shared)",
         "load_average_1_5_15": {k: [round(x, 2) for x in v] for k, v in load.items()},
         "compile_run_s": round(t_compile, 2),
@@ -269,7 +270,7 @@ def study_atlas(a) -> dict:
     res["random_point_check"] = _check_points(model, params, warm, a.check, a.seed, ref=ref)
     c = res["random_point_check"]
     w, cs = res["warm"], res["cold"]
-    print(f"{res['grid']}, coarse {a.coarse}")
+    print(f"{res['grid']}, coarse {a.coarse}, predictor {a.predictor}")
     print(f"warm: {w['seconds']:.1f} s, {w['points_per_second']:.0f} points/s, "
           f"{w['trials_per_point']:.2f} trials/point; statuses {w['statuses']}")
     print(f"cold: {cs['points']} points, {cs['seconds']:.1f} s, {cs['points_per_second']:.0f} "
@@ -586,6 +587,8 @@ def main() -> None:
                     help="grid: the cold sweep on every k-th row only")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--coarse", type=int, default=8, help="atlas: coarse level's spacing")
+    ap.add_argument("--predictor", default="cubic", choices=("cubic", "linear"),
+                    help="atlas: the multilevel guesses (run_sweep's predictor)")
     ap.add_argument("--stall-n", type=int, default=1024, help="stall: random runners traced")
     ap.add_argument("--stall-trace", default=None, metavar="NPZ",
                     help="stall: load the trace from NPZ if it exists, else save it there")

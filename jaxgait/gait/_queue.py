@@ -134,7 +134,7 @@ def _features(p_leaves, pinned):
 
 def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2, show=False,
                 warm_start=False, desc="steady cycles", lanes=None, warm_guess=None,
-                warm_trials=WARM_TRIALS, info=None):
+                warm_trials=WARM_TRIALS, info=None, no_retry=None):
     """Solve ``n`` cycles (guesses ``x0`` (n, size), ``solved0`` (n,), batched ``params``)
     with ``workers`` threads sharing one pool of unsolved problems.  With ``warm_start`` a
     problem joining the pool starts from its nearest converged neighbour's cycle (and from its
@@ -148,6 +148,9 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     ``warm_trials`` trials (as ``warm_start``'s; a converged cycle whose stride has a flag
     status is kept), in the same pool; their ``iterations``
     count the warm trials too, and ``info["restarted"]`` (if ``info`` is a dict) marks them.
+    ``no_retry`` (bool (n,)): warm starts that are *not* solved again: one that fails or has
+    not converged after ``warm_trials`` trials ends there (status: the warm solve's, e.g.
+    max iterations) — a caller's early stop of problems whose cold solve is hopeless.
     **Returns** ``(CycleSolution of numpy arrays, done)``; the unsolved elements are NaN with
     status ``INTERRUPTED``."""
     it = model.for_iterations()
@@ -306,6 +309,11 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                               & np.isin(carry[leaf["stride_status"]][idx], usable))
                     restart = warm[idx] & ((d & ~ok) | (~d & (carry[leaf["k"]][idx]
                                                                >= warm_trials)))
+                    give_up = np.zeros(len(idx), bool)
+                    if no_retry is not None:
+                        give_up = restart & no_retry[idx]
+                        restart = restart & ~give_up
+                        carry[leaf["done"]][idx[give_up]] = True
                     again = idx[restart]
                     if warm_guess is not None:
                         spent[again] += carry[leaf["k"]][again]
@@ -313,7 +321,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                     for a, b in zip(carry, cold):
                         a[again] = b[again]
                     warm[again] = False
-                    fin = d & ~restart
+                    fin = (d & ~restart) | give_up
                     converged[idx[fin & ok]] = True
                     done[idx[fin]] = True
                     in_pool[idx[fin]] = False

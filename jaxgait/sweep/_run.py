@@ -123,7 +123,8 @@ def _solve(model, params, pv, guess, solved_guess, kw, size, partial=False):
     return sol
 
 
-def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None):
+def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None,
+                 no_retry=None):
     """The work-queue driver on the whole batch with a fixed lane count (``kw``'s
     ``chunk_size``, default 64): a batch of any size runs the executables of every other
     (a few problems: idle lanes, not padded copies solved in full).  ``warm``: ``(x, solved,
@@ -138,7 +139,8 @@ def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None,
     pb = jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
     sol, _ = solve_queue(model, x0, s, pb, kw["newton"], chunk_size=lanes,
                          workers=max(1, min(kw.get("workers") or 1, n)), lanes=lanes,
-                         warm_guess=warm, warm_trials=WARM_TRIALS, info=info)
+                         warm_guess=warm, warm_trials=WARM_TRIALS, info=info,
+                         no_retry=no_retry)
     sol = jax.tree.map(np.asarray, sol)
     if not partial and np.any(sol.status == Status.INTERRUPTED):
         raise _Interrupted
@@ -245,7 +247,7 @@ def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
               coarse: int = _levels.COARSE, predictor: str = "cubic", retry_cold: bool = True,
-              driver: str = "queue",
+              stop_hopeless: bool = True, driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
               threads: int | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool | None = None, callback=None,
@@ -279,7 +281,13 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       model's default guess; the chunk size is capped at the row length (the product of the
       other axes) so that every neighbour is solved first.  ``False``: every point from the
       default guess.  ``retry_cold``: a point whose warm start did not converge is solved
-      again from the default guess (its iterations count both).
+      again from the default guess (its iterations count both).  ``stop_hopeless``
+      (multilevel, with ``retry_cold``, queue driver): not where a corner of its coarser
+      cell was already solved from the default guess and failed (or was itself judged
+      hopeless) (there the cold solve rarely converges: on
+      the 100 × 100 atlas 86 of 440 such retries did, using 11,760 trials); it keeps the
+      warm solve's status after :data:`~jaxgait.gait._queue.WARM_TRIALS` trials (``start``
+      7).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
       (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
       count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or
@@ -373,6 +381,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         identity["coarse"] = coarse
         if predictor != "linear":  # (stores of the multilinear guesses keep their identity)
             identity["predictor"] = predictor
+        if stop_hopeless and retry_cold:
+            identity["stop_hopeless"] = True
         grid_index, _ = _levels.level_order(definition.shape, coarse)
         pts = pts[grid_index]
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
@@ -390,7 +400,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     if lanes is not None:
         kw["chunk_size"] = lanes
     job = _Job(model, params, definition, pts, pinned, bool(warm_start), bool(retry_cold), row,
-               kw, chunk, os.path.abspath(path), order, grid_index, coarse, predictor)
+               kw, chunk, os.path.abspath(path), order, grid_index, coarse, predictor,
+               bool(stop_hopeless and retry_cold))
     from tqdm.auto import tqdm
 
     points_done = int(sum(job.points_in(c) for c in np.flatnonzero(done)))
@@ -496,6 +507,7 @@ class _Job:
     grid_index: np.ndarray | None = None
     coarse: int = _levels.COARSE
     predictor: str = "linear"
+    stop_hopeless: bool = False
 
     def __post_init__(self):
         if self.order == "multilevel":
@@ -546,12 +558,15 @@ class _Job:
                             self.chunk)
 
     # -- the multilevel order ------------------------------------------------------------
-    def _lookup(self, g, local, q):
+    def _lookup(self, g, local, q, cold=False):
         """``(state, solved, converged)`` at stored positions ``q``: from ``local`` (chunks
-        solved here, not yet written) or from the store's finished chunks."""
+        solved here, not yet written) or from the store's finished chunks; with ``cold``
+        also ``cold_failed``: not converged from the default guess (``start`` 0, 3) or
+        judged hopeless (7)."""
         x = np.full((q.size, self.model.state_size), np.nan)
         s = np.full(q.size, np.nan)
         ok = np.zeros(q.size, bool)
+        cf = np.zeros(q.size, bool)
         c, r = q // self.chunk, q % self.chunk
         here = np.array([int(ci) in local and bool(local[int(ci)]["have"][ri])
                          for ci, ri in zip(c, r)], bool)
@@ -560,14 +575,16 @@ class _Job:
             e = local[int(ci)]["res"]
             x[m], s[m] = e["state"][r[m]], e["solved"][r[m]]
             ok[m] = np.isin(e["status"][r[m]], CONVERGED)
+            cf[m] = ~ok[m] & np.isin(e["start"][r[m]], (0, 3, 7))
         rest = ~here
         if rest.any():
             done = np.asarray(g["done"][:], bool)
-            xs, ss, st = _store.read_points(g, q[rest])
+            xs, ss, st, sd = _store.read_points(g, q[rest], start=True)
             fin = done[c[rest]]
             x[rest], s[rest] = xs, ss
             ok[rest] = fin & np.isin(st, CONVERGED)
-        return x, s, ok
+            cf[rest] = fin & ~ok[rest] & np.isin(sd, (0, 3, 7))
+        return (x, s, ok, cf) if cold else (x, s, ok)
 
     def _nearest(self, g, local, idx, lev):
         """For points ``idx`` of level ``lev``: the nearest (in grid index over the axis
@@ -641,11 +658,14 @@ class _Job:
             g0, s0 = np.array(g0, np.float64), np.array(s0, np.float64)
             guess, sguess = g0.copy(), s0.copy()
             start = np.zeros(len(sub), np.int32)
+            hopeless = np.zeros(len(sub), bool)
             if lev > 0 and self.warm:
                 q, w = self.corners(sub)
-                x, s, ok = self._lookup(g, local, q.ravel())
+                x, s, ok, cf = self._lookup(g, local, q.ravel(), cold=True)
                 x = x.reshape(q.shape + (-1,))
                 s, ok = s.reshape(q.shape), ok.reshape(q.shape)
+                # a corner whose default-guess solve failed: no second, cold try here
+                hopeless = np.any(cf.reshape(q.shape) & (w > 0), axis=1)
                 wk = np.where(ok, w, 0.0)
                 tot = wk.sum(1)
                 has = tot > 0
@@ -671,9 +691,15 @@ class _Job:
             if self.kw["driver"] == "queue" and self.retry and np.any(start > 0):
                 # warm starts and their cold retries in one pool (no second call's tail)
                 info = {}
+                give_up = (hopeless & (start > 0)) if self.stop_hopeless else None
                 sol = _solve_queue(model, p, pv, g0, s0, self.kw, True,
-                                   warm=(guess, sguess, start > 0), info=info)
+                                   warm=(guess, sguess, start > 0), info=info,
+                                   no_retry=give_up)
                 start = np.where(info["restarted"], 3, start).astype(np.int32)
+                if give_up is not None:
+                    start = np.where(give_up & ~np.isin(sol.status, CONVERGED)
+                                     & (sol.status != Status.INTERRUPTED), 7,
+                                     start).astype(np.int32)
                 res = _result(sol, np.asarray(sol.iterations, np.int32).copy(), start)
                 outs = _scalar_outputs(model, sol.stride, p)
             else:

@@ -32,7 +32,8 @@ START_NAMES = ("default guess", "neighbour's cycle", "secant from two neighbours
                "warm start failed to converge, then the default guess",
                "interpolated from the coarser level (every corner converged)",
                "interpolated from the coarser level's converged corners (others failed)",
-               "cubic interpolation from the coarser level (every stencil node converged)")
+               "cubic interpolation from the coarser level (every stencil node converged)",
+               "warm start failed, not solved again (a corner's default-guess solve failed)")
 CORE = ("state", "solved", "residual", "max_magnitude", "eigenvalues", "mode_labels", "status",
         "iterations", "gait", "start")
 _FILL = {"f": np.nan, "c": complex(np.nan, 0.0), "b": False}
@@ -146,14 +147,17 @@ def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict, lock=None):
     g["done"][c] = True
 
 
-def read_points(g, idx: np.ndarray):
-    """``(state, solved, status)`` of points ``idx`` (for warm starts)."""
+def read_points(g, idx: np.ndarray, start=False):
+    """``(state, solved, status)`` of points ``idx`` (for warm starts); with ``start``
+    also their ``start`` codes."""
     idx = np.asarray(idx)
     if idx.size == 0:
-        return np.zeros((0, g["state"].shape[1])), np.zeros(0), np.zeros(0, np.int32)
+        out = (np.zeros((0, g["state"].shape[1])), np.zeros(0), np.zeros(0, np.int32))
+        return out + (np.zeros(0, np.int32),) if start else out
     lo, hi = int(idx.min()), int(idx.max()) + 1
     rel = idx - lo
-    return (g["state"][lo:hi][rel], g["solved"][lo:hi][rel], g["status"][lo:hi][rel])
+    out = (g["state"][lo:hi][rel], g["solved"][lo:hi][rel], g["status"][lo:hi][rel])
+    return out + (g["start"][lo:hi][rel],) if start else out
 
 
 def open_sweep(path, *, lazy: bool = False):
