@@ -460,28 +460,55 @@ def _run_levels(job, g, done, finished) -> bool:
     """A multilevel grid in this process: level by level, the points of the chunks not
     ``done`` in batches of at most :data:`~._levels.LEVEL_BATCH`, each chunk written as soon
     as all its points are solved; **returns** False if interrupted (the chunks complete by
-    then are written)."""
-    local = {}
-    pos = np.concatenate([job.indices(c) for c in np.flatnonzero(~done)] or [np.zeros(0, int)])
+    then are written).  The writes run on a thread while the next batch is solved (on the
+    100 × 100 atlas 157 chunk writes took 12 s of a 240 s run, between levels); a chunk stays
+    in ``local`` (where the guesses read it) until its write, done flag last, has ended."""
+    from concurrent.futures import ThreadPoolExecutor
 
-    def flush():
+    local, pending = {}, {}
+    pos = np.concatenate([job.indices(c) for c in np.flatnonzero(~done)] or [np.zeros(0, int)])
+    writer = ThreadPoolExecutor(1, thread_name_prefix="jaxgait-sweep-write")
+
+    batch = [0]
+
+    def flush(wait=False):
+        """Write the chunks complete now (on the writer thread); finish those written
+        (``wait``: all), and wait for those of the batches before this one, so that a
+        chunk is reported done (``finished``: progress, callback) one batch after it is
+        complete at the latest."""
         for c in sorted(local):
-            if local[c]["have"].all():
-                _store.write_chunk(g, c, job.chunk, local[c]["res"], local[c]["outs"])
+            if c not in pending and local[c]["have"].all():
+                pending[c] = (batch[0], writer.submit(_store.write_chunk, g, c, job.chunk,
+                                                      local[c]["res"], local[c]["outs"]))
+        for c in sorted(pending):
+            b, f = pending[c]
+            if wait or b < batch[0] or f.done():
+                pending.pop(c)
+                f.result()
                 del local[c]
                 finished(c)
+        batch[0] += 1
 
     try:
-        for lev in np.unique(job.level[pos]):
-            todo = pos[job.level[pos] == lev]
-            for b in range(0, len(todo), _levels.LEVEL_BATCH):
-                ok = job.solve_points(g, todo[b:b + _levels.LEVEL_BATCH], local)
-                flush()
-                if not ok:
-                    return False
-    except KeyboardInterrupt:
-        flush()
+        try:
+            for lev in np.unique(job.level[pos]):
+                todo = pos[job.level[pos] == lev]
+                for b in range(0, len(todo), _levels.LEVEL_BATCH):
+                    ok = job.solve_points(g, todo[b:b + _levels.LEVEL_BATCH], local)
+                    flush()
+                    if not ok:
+                        flush(wait=True)
+                        return False
+            flush(wait=True)
+        except KeyboardInterrupt:
+            flush(wait=True)
+            return False
+    except KeyboardInterrupt:  # (a callback's, while the rest were written)
+        for _, f in pending.values():
+            f.result()
         return False
+    finally:
+        writer.shutdown(wait=True)
     return True
 
 
