@@ -41,7 +41,9 @@ from __future__ import annotations
 import numpy as np
 
 #: most points of one ``find_cycle`` call of a level (memory of the results; progress)
-LEVEL_BATCH = 4096
+#: (8192: the atlas's finest level, 7399 points, in one call — two calls of 4096 and 3303
+#: had two tails of idle lanes)
+LEVEL_BATCH = 8192
 #: default spacing of the coarse level, in grid indices
 COARSE = 8
 

@@ -1,0 +1,129 @@
+"""Where the multilevel atlas's time goes: per level (points, seconds, Newton trials, trials
+per second), compilations during the timed run, and the host-side pieces (chunk writes,
+finishing, guesses' lookups), then the trials by status and by start.
+
+Usage: ``PYTHONPATH=. python benchmarks/profile_atlas.py [N] [--predictor cubic|linear]
+[--no-stop-hopeless]`` (default N = 100: the 100 × 100 atlas, default runner, K_hip ∈
+[0.05, 0.5] × θ_CT ∈ [0.3, 0.7]).  A compile run on a 12 × 12 sub-grid first (untimed), as
+``bench_sweep.py --study atlas``.  Wrapped pieces run on other threads in part (the writer
+thread, the queue's finisher on the calling thread while the workers step), so their
+seconds overlap the levels'.  Prints the table and appends it to
+``benchmarks/results/atlas_profile.json`` under a key naming the options.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import pathlib
+import tempfile
+import time
+
+import numpy as np
+
+import jaxgait
+from jaxgait import running, status_word, sweep
+from jaxgait.gait import _queue
+from jaxgait.sweep import _run, _store
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("n", type=int, nargs="?", default=100)
+    ap.add_argument("--predictor", default="cubic", choices=("cubic", "linear"))
+    ap.add_argument("--no-stop-hopeless", action="store_true")
+    ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results"
+                                         / "atlas_profile.json"))
+    a = ap.parse_args()
+    jaxgait.enable_compile_cache()
+    secs, calls = collections.defaultdict(float), collections.Counter()
+
+    def wrap(owner, name, key):
+        f = getattr(owner, name)
+
+        def timed(*args, **kw):
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kw)
+            finally:
+                secs[key] += time.perf_counter() - t0
+                calls[key] += 1
+        setattr(owner, name, timed)
+
+    wrap(_store, "write_chunk", "chunk writes (writer thread)")
+    wrap(_store, "read_points", "store reads (guesses)")
+    wrap(_run._Job, "_lookup", "guess lookups")
+    wrap(_run._Job, "_nearest", "nearest-point fallback")
+    wrap(_run, "_scalar_outputs", "scalar outputs")
+    wrap(_queue._Finisher, "run", "finishing (eigenvalues, outputs; calling thread)")
+    compiles = []
+    get = _queue.EXECUTABLES.get
+
+    def counted(name, lanes, model, newton, example, phases=None, on_compile=None):
+        miss = (name, lanes, model, newton, phases) not in _queue.EXECUTABLES._cache
+        t0 = time.perf_counter()
+        r = get(name, lanes, model, newton, example, phases, on_compile)
+        if miss:
+            compiles.append({"piece": name, "lanes": lanes, "phases": phases,
+                             "seconds": round(time.perf_counter() - t0, 2)})
+        return r
+    _queue.EXECUTABLES.get = counted
+    levels = []
+    solve = _run._solve_queue
+
+    def per_level(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None,
+                  **more):
+        t0 = time.perf_counter()
+        sol = solve(model, params, pv, guess, solved_guess, kw, partial, warm, info, **more)
+        dt = time.perf_counter() - t0
+        it = np.asarray(sol.iterations)
+        levels.append({"points": len(guess), "seconds": round(dt, 2), "trials": int(it.sum()),
+                       "trials_per_s": round(float(it.sum()) / dt, 1)})
+        return sol
+    _run._solve_queue = per_level
+
+    model, params = running.running_model(), running.default_params()
+    n = a.n
+    K, T = np.linspace(0.05, 0.5, n), np.linspace(0.3, 0.7, n)
+    opts = {"predictor": a.predictor, "stop_hopeless": not a.no_stop_hopeless}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        s = max(1, n // 12)
+        sweep.run_sweep(model, params, sweep.grid(K_hip=K[::s][:12], theta_ct=T[::s][:12]),
+                        os.path.join(tmp, "c.zarr"), coarse=4, progress=False, **opts)
+        t_compile = time.perf_counter() - t0
+        first = list(compiles)
+        compiles.clear(), levels.clear(), secs.clear(), calls.clear()
+        load0 = os.getloadavg()
+        t0 = time.perf_counter()
+        ds = sweep.run_sweep(model, params, sweep.grid(K_hip=K, theta_ct=T),
+                             os.path.join(tmp, "w.zarr"), progress=False, **opts)
+        total = time.perf_counter() - t0
+        load1 = os.getloadavg()
+    it, st, sd = (ds.iterations.values.ravel(), ds.status.values.ravel(),
+                  ds.start.values.ravel())
+    res = {"grid": f"{n} x {n}", **opts, "compile_run_s": round(t_compile, 1),
+           "compiles_in_compile_run": first, "compiles_in_timed_run": compiles,
+           "total_s": round(total, 2), "load_1_5_15": [list(np.round(load0, 2)),
+                                                       list(np.round(load1, 2))],
+           "levels": levels, "levels_s": round(sum(v["seconds"] for v in levels), 2),
+           "host_pieces_s": {k: {"seconds": round(v, 2), "calls": calls[k]}
+                             for k, v in secs.items()},
+           "trials_per_point": round(float(it.mean()), 3), "trials_total": int(it.sum()),
+           "by_status": {status_word(int(c)): {"points": int(np.sum(st == c)),
+                                               "trials": int(it[st == c].sum())}
+                         for c in np.unique(st)},
+           "by_start": {sweep.START_NAMES[k]: {"points": int(np.sum(sd == k)),
+                                               "trials": int(it[sd == k].sum())}
+                        for k in np.unique(sd)}}
+    print(json.dumps(res, indent=1))
+    out = pathlib.Path(a.out)
+    allres = json.loads(out.read_text()) if out.exists() else {}
+    key = f"{n}x{n}_{a.predictor}" + ("" if opts["stop_hopeless"] else "_no_stop_hopeless")
+    allres[key] = res
+    out.write_text(json.dumps(allres, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
