@@ -247,7 +247,7 @@ def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
               coarse: int = _levels.COARSE, predictor: str = "cubic", retry_cold: bool = True,
-              stop_hopeless: bool = True, driver: str = "queue",
+              stop_hopeless: bool | str = True, driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
               threads: int | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool | None = None, callback=None,
@@ -283,11 +283,12 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       default guess.  ``retry_cold``: a point whose warm start did not converge is solved
       again from the default guess (its iterations count both).  ``stop_hopeless``
       (multilevel, with ``retry_cold``, queue driver): not where a corner of its coarser
-      cell was already solved from the default guess and failed (or was itself judged
-      hopeless) (there the cold solve rarely converges: on
-      the 100 × 100 atlas 86 of 440 such retries did, using 11,760 trials); it keeps the
-      warm solve's status after :data:`~jaxgait.gait._queue.WARM_TRIALS` trials (``start``
-      7).
+      cell was already solved from the default guess and failed (there the cold solve
+      rarely converges: on the 100 × 100 atlas 86 of 440 such retries did, using 11,760
+      trials); it keeps the warm solve's status after
+      :data:`~jaxgait.gait._queue.WARM_TRIALS` trials (``start`` 7).  ``"propagate"``: a
+      corner not solved again counts as failed cold too (fewer trials, fewer cycles:
+      README, Sweeps).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
       (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
       count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or
@@ -351,6 +352,9 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         raise ValueError("warm_start needs a grid (samples have no neighbours to start from)")
     order = None if not warm_start else "rows" if warm_start == "rows" else "multilevel"
     coarse = _levels.check_coarse(coarse)
+    if stop_hopeless not in (True, False, "propagate"):
+        raise ValueError(f"stop_hopeless must be True, False or 'propagate', got "
+                         f"{stop_hopeless!r}")
     if predictor not in ("cubic", "linear"):
         raise ValueError(f"predictor must be 'cubic' or 'linear', got {predictor!r}")
     row = int(np.prod(definition.shape[1:])) if is_grid else 1
@@ -382,7 +386,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         if predictor != "linear":  # (stores of the multilinear guesses keep their identity)
             identity["predictor"] = predictor
         if stop_hopeless and retry_cold:
-            identity["stop_hopeless"] = True
+            identity["stop_hopeless"] = stop_hopeless
         grid_index, _ = _levels.level_order(definition.shape, coarse)
         pts = pts[grid_index]
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
@@ -401,7 +405,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         kw["chunk_size"] = lanes
     job = _Job(model, params, definition, pts, pinned, bool(warm_start), bool(retry_cold), row,
                kw, chunk, os.path.abspath(path), order, grid_index, coarse, predictor,
-               bool(stop_hopeless and retry_cold))
+               stop_hopeless if retry_cold else False)
     from tqdm.auto import tqdm
 
     points_done = int(sum(job.points_in(c) for c in np.flatnonzero(done)))
@@ -534,7 +538,11 @@ class _Job:
     grid_index: np.ndarray | None = None
     coarse: int = _levels.COARSE
     predictor: str = "linear"
-    stop_hopeless: bool = False
+    stop_hopeless: bool | str = False
+
+    @property
+    def _cold_starts(self):
+        return (0, 3, 7) if self.stop_hopeless == "propagate" else (0, 3)
 
     def __post_init__(self):
         if self.order == "multilevel":
@@ -588,8 +596,8 @@ class _Job:
     def _lookup(self, g, local, q, cold=False):
         """``(state, solved, converged)`` at stored positions ``q``: from ``local`` (chunks
         solved here, not yet written) or from the store's finished chunks; with ``cold``
-        also ``cold_failed``: not converged from the default guess (``start`` 0, 3) or
-        judged hopeless (7)."""
+        also ``cold_failed``: not converged from the default guess (``start`` 0, 3; and 7,
+        not solved again, with ``stop_hopeless="propagate"``)."""
         x = np.full((q.size, self.model.state_size), np.nan)
         s = np.full(q.size, np.nan)
         ok = np.zeros(q.size, bool)
@@ -602,7 +610,7 @@ class _Job:
             e = local[int(ci)]["res"]
             x[m], s[m] = e["state"][r[m]], e["solved"][r[m]]
             ok[m] = np.isin(e["status"][r[m]], CONVERGED)
-            cf[m] = ~ok[m] & np.isin(e["start"][r[m]], (0, 3, 7))
+            cf[m] = ~ok[m] & np.isin(e["start"][r[m]], self._cold_starts)
         rest = ~here
         if rest.any():
             done = np.asarray(g["done"][:], bool)
@@ -610,7 +618,7 @@ class _Job:
             fin = done[c[rest]]
             x[rest], s[rest] = xs, ss
             ok[rest] = fin & np.isin(st, CONVERGED)
-            cf[rest] = fin & ~ok[rest] & np.isin(sd, (0, 3, 7))
+            cf[rest] = fin & ~ok[rest] & np.isin(sd, self._cold_starts)
         return (x, s, ok, cf) if cold else (x, s, ok)
 
     def _nearest(self, g, local, idx, lev):

@@ -236,9 +236,10 @@ def test_multilevel_failed_corners_never_enter_a_guess(tmp_path):
     node of its stencil converged: q = 0.2 between a = 0.1 and 0.5 (nodes {0.1, 0.5}); the
     q = 0.4 row's q-stencil {0.2, 0.6, 1.6} holds a failed node, so it is multilinear (4).
     With ``stop_hopeless`` (default) the failed warm starts next to a corner whose
-    default-guess solve failed (q = 1.6), or that was itself not solved again, are not
-    solved again (7) and stop after at most
-    WARM_TRIALS trials; without it they are (3)."""
+    default-guess solve failed (q = 1.6) are not solved again (7) and stop after at most
+    WARM_TRIALS trials; without it they are (3).  (q = 1.5, a = 0.3: its corners are q = 0.6,
+    converged, and q = 1.6, a = 0.3, itself not solved again — not a cold failure: solved
+    again.)"""
     from jaxgait.gait._queue import WARM_TRIALS
 
     q, a = [0.2, 0.4, 0.6, 1.5, 1.6], [0.1, 0.3, 0.5]
@@ -248,8 +249,12 @@ def test_multilevel_failed_corners_never_enter_a_guess(tmp_path):
                                                        [3, 3, 3], [0, 3, 0]])
     ds = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "f.zarr")
     np.testing.assert_array_equal(ds.start.values, [[0, 6, 0], [4, 4, 4], [5, 5, 5],
-                                                    [7, 7, 7], [0, 7, 0]])
+                                                    [7, 3, 7], [0, 7, 0]])
     assert np.all(ds.iterations.values[ds.start.values == 7] <= WARM_TRIALS)
+    # "propagate": the corner not solved again counts as failed, so q = 1.5, a = 0.3 is not
+    prop = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "p.zarr",
+                           stop_hopeless="propagate")
+    np.testing.assert_array_equal(prop.start.values[3:], [[7, 7, 7], [0, 7, 0]])
     np.testing.assert_array_equal(ds.status.values == 0, again.status.values == 0)
     ok = np.array(q)[:, None] < 1.0
     np.testing.assert_array_equal(ds.status.values == 0, np.repeat(ok, 3, 1))
