@@ -20,7 +20,11 @@ of two or more axes):
   1; grid-index distance over the axis lengths, so a cycle branch reaches into a region
   where the default guess fails), or with none from the default guess (``start`` 0).  Interpolation inside a cell
   is second-order accurate in the spacing (a neighbour's cycle, as the row order uses, is
-  first-order), which is what brings the warm solves to ~2–3 Newton trials.
+  first-order).  With ``predictor="cubic"`` (default) a point whose whole cubic stencil
+  converged (:func:`cell_stencil`: per axis the cell's two corners and their outer lattice
+  neighbours, tensor product) starts from that cubic interpolation instead (``start`` 6):
+  O(h⁴) at the midpoints each level refines; on the 100 × 100 atlas 2.36 Newton trials per
+  point against 3.48 from the multilinear guess (README, Sweeps).
 - **One batch per level.** Every point of a level depends only on coarser levels, so a
   level is solved as one big batch (at most :data:`LEVEL_BATCH` points per
   ``find_cycle`` call) through the work-queue driver, whose lanes are refilled as problems
