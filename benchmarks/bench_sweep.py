@@ -243,8 +243,9 @@ def study_atlas(a) -> dict:
               for k in range(len(sweep.START_NAMES)) if np.any(warm.start.values == k)}
     res = {
         "grid": f"{a.n} x {a.n}: K_hip in [0.05, 0.5] x theta_ct in [0.3, 0.7]",
-        "coarse": a.coarse, "predictor": a.predictor, "machine": f"{platform.processor() or platform.machine()}, "
-                                       f"{os.cpu_count()} cores (shared)",
+        "coarse": a.coarse, "predictor": a.predictor,
+        "machine": f"{platform.processor() or platform.machine()}, "
+                   f"{os.cpu_count()} cores (shared)",
         "load_average_1_5_15": {k: [round(x, 2) for x in v] for k, v in load.items()},
         "compile_run_s": round(t_compile, 2),
         "warm": _summary(warm, t_warm), "warm_starts": starts,
