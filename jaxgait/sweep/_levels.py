@@ -20,7 +20,11 @@ of two or more axes):
   1; grid-index distance over the axis lengths, so a cycle branch reaches into a region
   where the default guess fails), or with none from the default guess (``start`` 0).  Interpolation inside a cell
   is second-order accurate in the spacing (a neighbour's cycle, as the row order uses, is
-  first-order), which is what brings the warm solves to ~2–3 Newton trials.
+  first-order).  With ``predictor="cubic"`` (default) a point whose whole cubic stencil
+  converged (:func:`cell_stencil`: per axis the cell's two corners and their outer lattice
+  neighbours, tensor product) starts from that cubic interpolation instead (``start`` 6):
+  O(h⁴) at the midpoints each level refines; on the 100 × 100 atlas 2.36 Newton trials per
+  point against 3.48 from the multilinear guess (README, Sweeps).
 - **One batch per level.** Every point of a level depends only on coarser levels, so a
   level is solved as one big batch (at most :data:`LEVEL_BATCH` points per
   ``find_cycle`` call) through the work-queue driver, whose lanes are refilled as problems
@@ -41,7 +45,9 @@ from __future__ import annotations
 import numpy as np
 
 #: most points of one ``find_cycle`` call of a level (memory of the results; progress)
-LEVEL_BATCH = 4096
+#: (8192: the atlas's finest level, 7399 points, in one call — two calls of 4096 and 3303
+#: had two tails of idle lanes)
+LEVEL_BATCH = 8192
 #: default spacing of the coarse level, in grid indices
 COARSE = 8
 
@@ -121,3 +127,62 @@ def cell_corners(shape, axes, flat, level, spacings):
         corners.append(np.ravel_multi_index(tuple(c), shape))
         weights.append(wt)
     return np.stack(corners, 1), np.stack(weights, 1)
+
+
+#: most nodes per axis of the higher-order guess (4: the cubic through the cell's two corners
+#: and their outer lattice neighbours)
+STENCIL = 4
+
+
+def _axis_nodes(i, n, t, v):
+    """Lagrange nodes and weights along one axis for the grid indices ``i`` on the
+    lattice of spacing ``t`` (every ``t``-th index and the last): an index on the lattice is
+    its own node (weight 1); one between lattice neighbours ``a < i < b`` gets the cubic
+    through ``a − t, a, b, b⁺`` (``b⁺`` the next lattice index after ``b``), the quadratic or
+    linear one where the axis ends.  **Returns** ``(nodes, weights)`` of shape
+    ``(m, STENCIL)`` (unused slots: node ``i`` or ``a``, weight 0)."""
+    m = i.shape[0]
+    nodes = np.repeat(i[:, None], STENCIL, 1)
+    wts = np.zeros((m, STENCIL))
+    on = _on_lattice(i, n, t)
+    wts[on, 0] = 1.0
+    for r in np.flatnonzero(~on):
+        a = (i[r] // t) * t
+        b = min(a + t, n - 1)
+        cand = [a - t, a, b, b + t if b + t <= n - 1 else (n - 1 if b < n - 1 else -1)]
+        nd = [c for c in cand if 0 <= c <= n - 1]
+        nd = sorted(set(nd))
+        x = v[np.array(nd)]
+        w = np.ones(len(nd))
+        for p in range(len(nd)):
+            for q in range(len(nd)):
+                if q != p:
+                    w[p] *= (v[i[r]] - x[q]) / (x[p] - x[q])
+        nodes[r, :len(nd)] = nd
+        nodes[r, len(nd):] = a
+        wts[r, :len(nd)] = w
+    return nodes, wts
+
+
+def cell_stencil(shape, axes, flat, level, spacings):
+    """The tensor-product Lagrange stencil of the coarser-level lattice for each grid point
+    ``flat`` (C-order indices) of level ``level ≥ 1``: cubic along each axis where the point
+    lies between lattice neighbours (see :func:`_axis_nodes`), so the guess from a smooth
+    cycle family is accurate to O(h⁴) in the lattice spacing ``h`` (at the cell midpoints
+    that the levels refine; the multilinear :func:`cell_corners`: O(h²)).  **Returns**
+    ``(nodes, weights)`` of shape ``(m, STENCIL^d)`` (C-order indices; weight-0 slots
+    repeat a node)."""
+    d = len(shape)
+    ij = np.array(np.unravel_index(flat, shape))
+    per = [_axis_nodes(ij[j], n, spacings[level - 1, j], np.asarray(axes[j], np.float64))
+           for j, n in enumerate(shape)]
+    m = ij.shape[1]
+    nodes, weights = [], []
+    for combo in np.ndindex(*(STENCIL,) * d):
+        c = np.stack([per[j][0][:, combo[j]] for j in range(d)])
+        w = np.ones(m)
+        for j in range(d):
+            w = w * per[j][1][:, combo[j]]
+        nodes.append(np.ravel_multi_index(tuple(c), shape))
+        weights.append(w)
+    return np.stack(nodes, 1), np.stack(weights, 1)

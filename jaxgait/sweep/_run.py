@@ -123,7 +123,8 @@ def _solve(model, params, pv, guess, solved_guess, kw, size, partial=False):
     return sol
 
 
-def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None):
+def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None,
+                 no_retry=None):
     """The work-queue driver on the whole batch with a fixed lane count (``kw``'s
     ``chunk_size``, default 64): a batch of any size runs the executables of every other
     (a few problems: idle lanes, not padded copies solved in full).  ``warm``: ``(x, solved,
@@ -138,7 +139,8 @@ def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None,
     pb = jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
     sol, _ = solve_queue(model, x0, s, pb, kw["newton"], chunk_size=lanes,
                          workers=max(1, min(kw.get("workers") or 1, n)), lanes=lanes,
-                         warm_guess=warm, warm_trials=WARM_TRIALS, info=info)
+                         warm_guess=warm, warm_trials=WARM_TRIALS, info=info,
+                         no_retry=no_retry)
     sol = jax.tree.map(np.asarray, sol)
     if not partial and np.any(sol.status == Status.INTERRUPTED):
         raise _Interrupted
@@ -244,7 +246,8 @@ def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
 
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
-              coarse: int = _levels.COARSE, retry_cold: bool = True, driver: str = "queue",
+              coarse: int = _levels.COARSE, predictor: str = "cubic", retry_cold: bool = True,
+              stop_hopeless: bool | str = True, driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
               threads: int | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool | None = None, callback=None,
@@ -267,13 +270,25 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       two) from the default guess, then each finer level (the spacing halved) as one big
       batch whose guesses are interpolated from the converged corners of the coarser cells
       (:mod:`jaxgait.sweep._levels`; the store holds the points level by level, its
-      ``grid_index`` array maps them to the grid).  ``"rows"``: the grid is solved in rows
+      ``grid_index`` array maps them to the grid).  ``predictor="cubic"`` (default): a
+      point whose tensor-product cubic stencil (:func:`~._levels.cell_stencil`: the cell's
+      corners and their outer lattice neighbours, 4 per axis, fewer where the axis ends)
+      converged everywhere starts from the cubic interpolation (O(h⁴) in the coarser
+      spacing; ``start`` 6), the others from the multilinear one of the converged corners
+      (``"linear"``: always the multilinear one, O(h²)).  ``"rows"``: the grid is solved in rows
       along its first axis; a point of row ``k`` starts from its row-``(k − 1)`` neighbour's
       cycle, extrapolated by a secant from row ``k − 2`` when both converged, else from the
       model's default guess; the chunk size is capped at the row length (the product of the
       other axes) so that every neighbour is solved first.  ``False``: every point from the
       default guess.  ``retry_cold``: a point whose warm start did not converge is solved
-      again from the default guess (its iterations count both).
+      again from the default guess (its iterations count both).  ``stop_hopeless``
+      (multilevel, with ``retry_cold``, queue driver): not where a corner of its coarser
+      cell was already solved from the default guess and failed (there the cold solve
+      rarely converges: on the 100 × 100 atlas 86 of 440 such retries did, using 11,760
+      trials); it keeps the warm solve's status after
+      :data:`~jaxgait.gait._queue.WARM_TRIALS` trials (``start`` 7).  ``"propagate"``: a
+      corner not solved again counts as failed cold too (fewer trials, fewer cycles:
+      README, Sweeps).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
       (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
       count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or
@@ -337,6 +352,11 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         raise ValueError("warm_start needs a grid (samples have no neighbours to start from)")
     order = None if not warm_start else "rows" if warm_start == "rows" else "multilevel"
     coarse = _levels.check_coarse(coarse)
+    if stop_hopeless not in (True, False, "propagate"):
+        raise ValueError(f"stop_hopeless must be True, False or 'propagate', got "
+                         f"{stop_hopeless!r}")
+    if predictor not in ("cubic", "linear"):
+        raise ValueError(f"predictor must be 'cubic' or 'linear', got {predictor!r}")
     row = int(np.prod(definition.shape[1:])) if is_grid else 1
     if order == "rows":
         chunk = min(chunk, row)
@@ -363,6 +383,10 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     grid_index = None
     if order == "multilevel":
         identity["coarse"] = coarse
+        if predictor != "linear":  # (stores of the multilinear guesses keep their identity)
+            identity["predictor"] = predictor
+        if stop_hopeless and retry_cold:
+            identity["stop_hopeless"] = stop_hopeless
         grid_index, _ = _levels.level_order(definition.shape, coarse)
         pts = pts[grid_index]
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
@@ -380,7 +404,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     if lanes is not None:
         kw["chunk_size"] = lanes
     job = _Job(model, params, definition, pts, pinned, bool(warm_start), bool(retry_cold), row,
-               kw, chunk, os.path.abspath(path), order, grid_index, coarse)
+               kw, chunk, os.path.abspath(path), order, grid_index, coarse, predictor,
+               stop_hopeless if retry_cold else False)
     from tqdm.auto import tqdm
 
     points_done = int(sum(job.points_in(c) for c in np.flatnonzero(done)))
@@ -439,28 +464,55 @@ def _run_levels(job, g, done, finished) -> bool:
     """A multilevel grid in this process: level by level, the points of the chunks not
     ``done`` in batches of at most :data:`~._levels.LEVEL_BATCH`, each chunk written as soon
     as all its points are solved; **returns** False if interrupted (the chunks complete by
-    then are written)."""
-    local = {}
-    pos = np.concatenate([job.indices(c) for c in np.flatnonzero(~done)] or [np.zeros(0, int)])
+    then are written).  The writes run on a thread while the next batch is solved (on the
+    100 × 100 atlas 157 chunk writes took 12 s of a 240 s run, between levels); a chunk stays
+    in ``local`` (where the guesses read it) until its write, done flag last, has ended."""
+    from concurrent.futures import ThreadPoolExecutor
 
-    def flush():
+    local, pending = {}, {}
+    pos = np.concatenate([job.indices(c) for c in np.flatnonzero(~done)] or [np.zeros(0, int)])
+    writer = ThreadPoolExecutor(1, thread_name_prefix="jaxgait-sweep-write")
+
+    batch = [0]
+
+    def flush(wait=False):
+        """Write the chunks complete now (on the writer thread); finish those written
+        (``wait``: all), and wait for those of the batches before this one, so that a
+        chunk is reported done (``finished``: progress, callback) one batch after it is
+        complete at the latest."""
         for c in sorted(local):
-            if local[c]["have"].all():
-                _store.write_chunk(g, c, job.chunk, local[c]["res"], local[c]["outs"])
+            if c not in pending and local[c]["have"].all():
+                pending[c] = (batch[0], writer.submit(_store.write_chunk, g, c, job.chunk,
+                                                      local[c]["res"], local[c]["outs"]))
+        for c in sorted(pending):
+            b, f = pending[c]
+            if wait or b < batch[0] or f.done():
+                pending.pop(c)
+                f.result()
                 del local[c]
                 finished(c)
+        batch[0] += 1
 
     try:
-        for lev in np.unique(job.level[pos]):
-            todo = pos[job.level[pos] == lev]
-            for b in range(0, len(todo), _levels.LEVEL_BATCH):
-                ok = job.solve_points(g, todo[b:b + _levels.LEVEL_BATCH], local)
-                flush()
-                if not ok:
-                    return False
-    except KeyboardInterrupt:
-        flush()
+        try:
+            for lev in np.unique(job.level[pos]):
+                todo = pos[job.level[pos] == lev]
+                for b in range(0, len(todo), _levels.LEVEL_BATCH):
+                    ok = job.solve_points(g, todo[b:b + _levels.LEVEL_BATCH], local)
+                    flush()
+                    if not ok:
+                        flush(wait=True)
+                        return False
+            flush(wait=True)
+        except KeyboardInterrupt:
+            flush(wait=True)
+            return False
+    except KeyboardInterrupt:  # (a callback's, while the rest were written)
+        for _, f in pending.values():
+            f.result()
         return False
+    finally:
+        writer.shutdown(wait=True)
     return True
 
 
@@ -485,6 +537,12 @@ class _Job:
     order: str | None = None
     grid_index: np.ndarray | None = None
     coarse: int = _levels.COARSE
+    predictor: str = "linear"
+    stop_hopeless: bool | str = False
+
+    @property
+    def _cold_starts(self):
+        return (0, 3, 7) if self.stop_hopeless == "propagate" else (0, 3)
 
     def __post_init__(self):
         if self.order == "multilevel":
@@ -535,12 +593,15 @@ class _Job:
                             self.chunk)
 
     # -- the multilevel order ------------------------------------------------------------
-    def _lookup(self, g, local, q):
+    def _lookup(self, g, local, q, cold=False):
         """``(state, solved, converged)`` at stored positions ``q``: from ``local`` (chunks
-        solved here, not yet written) or from the store's finished chunks."""
+        solved here, not yet written) or from the store's finished chunks; with ``cold``
+        also ``cold_failed``: not converged from the default guess (``start`` 0, 3; and 7,
+        not solved again, with ``stop_hopeless="propagate"``)."""
         x = np.full((q.size, self.model.state_size), np.nan)
         s = np.full(q.size, np.nan)
         ok = np.zeros(q.size, bool)
+        cf = np.zeros(q.size, bool)
         c, r = q // self.chunk, q % self.chunk
         here = np.array([int(ci) in local and bool(local[int(ci)]["have"][ri])
                          for ci, ri in zip(c, r)], bool)
@@ -549,14 +610,16 @@ class _Job:
             e = local[int(ci)]["res"]
             x[m], s[m] = e["state"][r[m]], e["solved"][r[m]]
             ok[m] = np.isin(e["status"][r[m]], CONVERGED)
+            cf[m] = ~ok[m] & np.isin(e["start"][r[m]], self._cold_starts)
         rest = ~here
         if rest.any():
             done = np.asarray(g["done"][:], bool)
-            xs, ss, st = _store.read_points(g, q[rest])
+            xs, ss, st, sd = _store.read_points(g, q[rest], start=True)
             fin = done[c[rest]]
             x[rest], s[rest] = xs, ss
             ok[rest] = fin & np.isin(st, CONVERGED)
-        return x, s, ok
+            cf[rest] = fin & ~ok[rest] & np.isin(sd, self._cold_starts)
+        return (x, s, ok, cf) if cold else (x, s, ok)
 
     def _nearest(self, g, local, idx, lev):
         """For points ``idx`` of level ``lev``: the nearest (in grid index over the axis
@@ -577,6 +640,24 @@ class _Job:
 
         _, j = cKDTree(coords(coarser[ok])).query(coords(idx))
         return (x[ok], s[ok]), np.asarray(j, int)
+
+    def _cubic(self, g, local, sub, lev, guess, sguess, start):
+        """Where every node of a point's cubic stencil (:func:`~._levels.cell_stencil`)
+        converged: its guess from the stencil (``start`` 6), in place."""
+        c, w = _levels.cell_stencil(self.definition.shape, self.definition.axes,
+                                    self.grid_index[sub], lev, self.spacings)
+        q = self.position[c]
+        x, s, ok = self._lookup(g, local, q.ravel())
+        x = x.reshape(q.shape + (-1,))
+        s, ok = s.reshape(q.shape), ok.reshape(q.shape)
+        use = np.all(ok | (w == 0), axis=1)
+        if not use.any():
+            return
+        wu = w[use]
+        guess[use] = np.einsum("mc,mcn->mn", wu, np.where((wu != 0)[..., None], x[use], 0.0))
+        if self.model.solved is not None:
+            sguess[use] = np.einsum("mc,mc->m", wu, np.where(wu != 0, s[use], 0.0))
+        start[use] = 6
 
     def _keep(self, local, idx, res, outs):
         for ci in np.unique(idx // self.chunk):
@@ -612,11 +693,14 @@ class _Job:
             g0, s0 = np.array(g0, np.float64), np.array(s0, np.float64)
             guess, sguess = g0.copy(), s0.copy()
             start = np.zeros(len(sub), np.int32)
+            hopeless = np.zeros(len(sub), bool)
             if lev > 0 and self.warm:
                 q, w = self.corners(sub)
-                x, s, ok = self._lookup(g, local, q.ravel())
+                x, s, ok, cf = self._lookup(g, local, q.ravel(), cold=True)
                 x = x.reshape(q.shape + (-1,))
                 s, ok = s.reshape(q.shape), ok.reshape(q.shape)
+                # a corner whose default-guess solve failed: no second, cold try here
+                hopeless = np.any(cf.reshape(q.shape) & (w > 0), axis=1)
                 wk = np.where(ok, w, 0.0)
                 tot = wk.sum(1)
                 has = tot > 0
@@ -627,6 +711,8 @@ class _Job:
                     sguess[has] = np.einsum("mc,mc->m", wn, np.where(ok[has], s[has], 0.0))
                 full = np.all(ok | (w == 0), axis=1)
                 start[has] = np.where(full[has], 4, 5)
+                if self.predictor == "cubic":
+                    self._cubic(g, local, sub, lev, guess, sguess, start)
                 if not has.all():  # no converged corner: the nearest converged coarser point
                     near, src = self._nearest(g, local, sub[~has], lev)
                     if near is not None:
@@ -640,9 +726,15 @@ class _Job:
             if self.kw["driver"] == "queue" and self.retry and np.any(start > 0):
                 # warm starts and their cold retries in one pool (no second call's tail)
                 info = {}
+                give_up = (hopeless & (start > 0)) if self.stop_hopeless else None
                 sol = _solve_queue(model, p, pv, g0, s0, self.kw, True,
-                                   warm=(guess, sguess, start > 0), info=info)
+                                   warm=(guess, sguess, start > 0), info=info,
+                                   no_retry=give_up)
                 start = np.where(info["restarted"], 3, start).astype(np.int32)
+                if give_up is not None:
+                    start = np.where(give_up & ~np.isin(sol.status, CONVERGED)
+                                     & (sol.status != Status.INTERRUPTED), 7,
+                                     start).astype(np.int32)
                 res = _result(sol, np.asarray(sol.iterations, np.int32).copy(), start)
                 outs = _scalar_outputs(model, sol.stride, p)
             else:
