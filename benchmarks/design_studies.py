@@ -216,6 +216,73 @@ def study(name: str, margin: float = IMPULSE_MARGIN):
     raise SystemExit(f"unknown study {name!r}")
 
 
+#: the designs of the (b) study's homotopy starts: the new variables' values at the starts
+#: (d_leg, d_hip, T_T, l_θ); d_leg = d_hip = 0 (the passive runner) is on the box's edge and
+#: cannot be a start
+#: cannot be a start.  Small: continued in geometric steps from 10⁻⁵ of these, every cycle near
+#: V = 2 of the stable-runner study was lost between d_leg = d_hip ≈ 5·10⁻⁴ and 10⁻³ (its
+#: speed moved by ~0.03 at 5·10⁻⁴ already: the cycle is very sensitive to damping there)
+HOMOTOPY_VARIANTS = ((2e-4, 2e-4, 0.0, 0.0), (4e-4, 1e-4, 0.0, 0.0))
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *a: jnp.stack([jnp.asarray(x, jnp.float64) for x in a]), *trees)
+
+
+def homotopy_starts(space, source="stable-runner", speed_window=0.1, steps=8,
+                    variants=HOMOTOPY_VARIANTS, first=1e-2, newton=None):
+    """Starts of the (b) study by homotopy from converged passive cycles: the verified final
+    designs of ``source`` (``design_<source>_verify.json`` / ``.npz``: re-solved cold) whose
+    speed is within ``speed_window`` of 2 are continued in (d_leg, d_hip, T_T, l_θ) from 0
+    (the passive runner) to each of ``variants`` in ``steps`` geometric steps (fractions
+    ``first`` … 1 of the variant's values: the cycle is very sensitive to small damping — e.g.
+    dV/dd_hip ≈ 87 at Table 1 — and equal steps of 1/8 lost every cycle), each step one
+    batched ``gait.find_cycle`` warm from the previous step's cycles (the default guess finds
+    no cycle there).  **Returns** ``(theta (N, d), state (N, n), solved (N,), log)``, only
+    the continuations that kept a clean cycle at every step."""
+    model = space.model
+    with open(RESULTS / f"design_{source}_verify.json") as fh:
+        ver = json.load(fh)
+    cold = np.load(RESULTS / f"design_{source}_verify.npz")
+    new = ("d_leg", "d_hip", "T_T", "l_theta")
+    lanes = [d for d in ver["lanes"] if d["status"] == "converged"
+             and abs(d["speed"] - 2.0) <= speed_window]
+    theta0, x, g, src = [], [], [], []
+    for d in lanes:
+        for v in variants:
+            base = dict(d["design"], **dict(zip(new, v)))
+            theta0.append([base[n] for n in space.names])
+            x.append(cold["cold_state"][d["start"]])
+            g.append(cold["cold_solved"][d["start"]])
+            src.append((d["start"], v))
+    theta0, x, g = np.array(theta0), np.array(x), np.array(g)
+    idx = [space.names.index(n) for n in new]
+    ok = np.ones(len(theta0), bool)
+    log = []
+    newton = gait.NewtonOptions(max_iterations=50) if newton is None else newton
+    for k, frac in enumerate(np.geomspace(first, 1.0, steps), start=1):
+        th = theta0.copy()
+        th[:, idx] *= frac
+        prm, pin = zip(*(space.at(t) for t in th))
+        sol = gait.find_cycle(model, _stack(prm), np.array(pin), guess=x, solved_guess=g,
+                              driver="while", progress=False, newton=newton)
+        st = np.asarray(sol.status)
+        ok &= st == 0
+        x = np.where(ok[:, None], np.asarray(sol.state), x)
+        g = np.where(ok, np.asarray(sol.solved), g)
+        log.append({"step": k, "fraction": float(frac),
+                    "residual": np.asarray(sol.residual).tolist(),
+                    "status": [status_word(int(v)) for v in st],
+                    "max_abs_z": np.asarray(sol.modes.max_magnitude).tolist(),
+                    "speed": np.asarray(sol.stride.speed).tolist(),
+                    "gamma": np.asarray(sol.solved).tolist()})
+        print(f"homotopy step {k}/{steps}: {ok.sum()}/{len(ok)} clean; max|z| "
+              + " ".join(f"{v:.4f}" for v in log[-1]["max_abs_z"]), flush=True)
+    meta = {"source": source, "lanes": [{"source_start": s_, "variant": list(v)}
+                                        for s_, v in src], "kept": ok.tolist(), "steps": log}
+    return theta0[ok], x[ok], g[ok], meta
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     if argv is None:
@@ -235,6 +302,9 @@ def main(argv=None) -> int:
                          "box (a parameter at a bound, e.g. d_leg = 0, cannot be a start)")
     ap.add_argument("--box-starts", type=int, default=0,
                     help="further Latin-hypercube starts from the whole box (seed + 1)")
+    ap.add_argument("--from-study", default=None, choices=STUDIES, metavar="STUDY",
+                    help="starts by homotopy from STUDY's verified cycles near V = 2 "
+                         "(homotopy_starts; for efficient-runner from stable-runner)")
     ap.add_argument("--near-default", type=float, default=None, metavar="FRACTION",
                     help="start from the model's default design and Latin-hypercube samples "
                          "within ±FRACTION of the box width around it (random designs in the "
@@ -246,6 +316,14 @@ def main(argv=None) -> int:
     RESULTS.mkdir(exist_ok=True)
     path = str(RESULTS / f"design_{a.study}")
     starts = a.starts
+    guess = solved_guess = homotopy = None
+    if a.from_study is not None:
+        starts, guess, solved_guess, homotopy = homotopy_starts(space, a.from_study)
+        with open(RESULTS / f"design_{a.study}_homotopy.json", "w") as fh:
+            json.dump(dict(homotopy, starts=starts.tolist(), names=list(space.names)), fh,
+                      indent=1)
+        if not len(starts):
+            raise SystemExit("no homotopy start kept its cycle")
     if a.near_default is not None:
         m = space.model
         d0 = np.array([space.pinned_value if n == m.pinned_name and space.pinned_value is not None
@@ -269,7 +347,8 @@ def main(argv=None) -> int:
     res = design.optimise(space, objective, constraints=constraints, starts=starts,
                           seed=a.seed, steps=a.steps, optimizer=optax.adam(a.lr), rho=20.0,
                           multiplier_every=10, order=2, history=path,
-                          newton=gait.NewtonOptions(max_iterations=a.newton_iterations))
+                          newton=gait.NewtonOptions(max_iterations=a.newton_iterations),
+                          guess=guess, solved_guess=solved_guess)
     wall = time.perf_counter() - t0
     res.meta["wall_s"] = wall
     res.meta["command"] = " ".join(["python benchmarks/design_studies.py"] + list(
@@ -277,6 +356,8 @@ def main(argv=None) -> int:
     res.meta["impulse_margin"] = a.impulse_margin
     res.meta["lr"] = a.lr
     res.meta["newton_iterations"] = a.newton_iterations
+    if homotopy is not None:
+        res.meta["homotopy"] = homotopy
     res.save(path)
     names = list(res.names)
     head = " ".join(f"{n:>8}" for n in names)

@@ -199,7 +199,8 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
              seed: int = 0, steps: int = 100, optimizer=None, rho: float = 10.0,
              multiplier_every: int = 10, order: int = 2,
              newton: NewtonOptions = NewtonOptions(), min_step_scale: float = 1e-4,
-             progress: bool | None = None, history: str | None = None) -> DesignResult:
+             progress: bool | None = None, history: str | None = None, guess=None,
+             solved_guess=None) -> DesignResult:
     """Minimise ``objective(sol, params)`` over ``space`` subject to ``constraints``.
 
     **Arguments:**
@@ -211,7 +212,7 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     - ``constraints``: :func:`equal`, :func:`at_most`, :func:`at_least` terms.
     - ``starts``: the number of starts (Latin hypercube of the box, from ``seed``) or an
       array (N, d) of initial designs.  Starts whose first cycle does not converge from the
-      model's default guess are dropped (listed with their status in ``meta``); the rest
+      model's default guess (or ``guess``) are dropped (listed with their status in ``meta``); the rest
       run together (one ``vmap``), each lane's cycle re-solved from its previous one.
     - ``steps``: optimiser steps; ``optimizer``: an ``optax.GradientTransformation``
       (default ``optax.adam(0.05)`` on the unconstrained coordinates).
@@ -222,6 +223,9 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
       (e.g. an eigenvalue loss with ``order=1``) raises ``ValueError``.
     - ``history``: a path; the result is saved there after every ``multiplier_every`` steps
       and at the end (so an interrupted run keeps its history).
+    - ``guess`` (N, n), ``solved_guess`` (N,): the first cycles' guesses (e.g. cycles
+      continued to the starts by homotopy, where the default guess finds none); default
+      ``model.default_guess`` of each start.
 
     **Returns** :class:`DesignResult`.  Ctrl-C stops after the current step and returns what
     was computed.
@@ -268,12 +272,25 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     value_grad = jax.jit(jax.vmap(jax.value_and_grad(loss_one, has_aux=True)))
     update = jax.jit(jax.vmap(opt.update))
 
-    # first cycles of every start, from the model's default guesses, by the same compiled
+    # first cycles of every start, from the model's default guesses (or ``guess``), by the same compiled
     # (vmapped) loss and gradient as the steps
     p_all, pin_all = jax.vmap(space.params)(jnp.asarray(u))
-    guess, solved_guess = jax.vmap(model.default_guess)(
+    g_def, s_def = jax.vmap(model.default_guess)(
         p_all, pin_all if model.pinned is not None else None)
-    guess, solved_guess = np.asarray(guess), np.asarray(solved_guess, np.float64)
+    if guess is None:
+        guess = np.asarray(g_def)
+    else:
+        guess = np.array(guess, np.float64)
+        if guess.shape != np.shape(g_def):
+            raise ValueError(f"guess must have shape {np.shape(g_def)} (starts, state), got "
+                             f"{guess.shape}")
+        if model.pinned is not None:
+            guess[:, model.pinned] = np.asarray(pin_all)
+    if solved_guess is None:
+        solved_guess = np.asarray(s_def, np.float64)
+    else:
+        solved_guess = np.broadcast_to(np.asarray(solved_guess, np.float64),
+                                       np.shape(s_def)).copy()
     lam = np.zeros((n_starts, len(constraints)))
     (loss, aux), grad = value_grad(jnp.asarray(u), guess, solved_guess, lam)
     loss, grad = np.asarray(loss), np.asarray(grad)

@@ -2,7 +2,8 @@
 through the augmented Lagrangian, checked by re-solving the final and every accepted design
 with the gait layer's batched driver (an independent compiled solve); starts without a cycle
 dropped with their status; box bounds respected; the history saved and read back exactly;
-bad requests refused."""
+bad requests refused; and design.verify on the running biped, whose neutral speed mode the
+verification must leave out."""
 import dataclasses
 
 import numpy as np
@@ -146,3 +147,65 @@ def test_verify_reports_an_unstable_design_as_growing_and_a_false_claim_as_faile
                           claimed_solved=v.solved)
     assert not other.same_cycle and not other.passed and other.cycle_difference > 0.04
     assert "not a cycle" in other.simulated and other.rate_agrees
+
+
+# ------------------------------------------------------- the runner: the neutral speed mode
+# A stable zero-slip runner of the stable-runner study (benchmarks/design_studies.py, start 2
+# of benchmarks/results/design_stable-runner.json, its final design; V = 2.011): a dissipative
+# cycle (w < 0, γ = 0.0031) whose speed eigenvalue, 1.00058, is not 1 and lies above every
+# counting mode (totter pair at |z| = 0.939, swing pair at 0.148).  The model labels it
+# neutral, so verify must measure the deviation without it: x_k − x* would show the speed
+# mode's 1.0006 (the study's first verify, which used |x_k − x*|, fitted 0.9967).
+STABLE_RUNNER = {"K_leg": 19.613118938893663, "K_hip": 0.18907279550623307,
+                 "m_T": 0.7849377721155755, "r_gyr": 0.1741366717088722,
+                 "c": 0.8045739392965133, "w": -0.02006880584543594, "R": 0.04412830549965788}
+STABLE_RUNNER_THETA_CT = 0.4338097880257582
+#: |−1.04813 ± 0.01916j|: the Table 1 runner's totter pair as quoted for this project
+#: (tests/running/test_stability.py::test_default_cycle_eigenvalues), an independent value
+TABLE1_TOTTER = float(np.hypot(1.04813, 0.01916))
+
+
+@pytest.fixture(scope="module")
+def runner_model():
+    from jaxgait import running
+    return running.running_model()
+
+
+def test_verify_stable_runner_decays_at_the_counting_modes_rate_not_the_speed_modes(
+        runner_model):
+    """The stable runner above: re-solved from the default guess, its one neutral mode is the
+    speed mode (|z| > 1), the rest decay; the simulated deviation decays at the largest
+    *counting* |z| (0.939, within STABLE_TOL), not at the speed mode's 1.0006 — it would
+    neither decay nor agree if the neutral mode were counted or left in the deviation."""
+    from jaxgait import running
+
+    p = running.RunningParams.create(**STABLE_RUNNER)
+    v = design.verify(runner_model, p, STABLE_RUNNER_THETA_CT)
+    assert v.resolve_status == Status.OK
+    z, neutral = np.abs(v.eigenvalues), v.neutral
+    assert neutral.sum() == 1 and z[neutral][0] > 1.0 > v.predicted_rate
+    assert v.predicted_rate == pytest.approx(np.max(z[~neutral]))
+    assert v.claimed_stable and v.decays and v.passed
+    # the window spans ≥ 8 strides (STABLE_TOL's premise), and no stride failed
+    assert v.window[0, 1] - v.window[0, 0] >= 8 and np.all(v.failed_at < 0)
+    np.testing.assert_allclose(v.observed[0], v.predicted_rate, rtol=STABLE_TOL)
+    # decisively away from the speed mode's rate (the pair's |z| is 0.06 below it)
+    assert abs(v.observed[0] - z[neutral][0]) > 0.05
+
+
+def test_verify_table1_runner_grows_at_the_quoted_totter_rate(runner_model, default_cycle):
+    """The Table 1 runner (conservative: speed eigenvalue 1, neutral, along the family;
+    totter pair |z| ≈ 1.048): claimed with the suite's cycle and the *quoted* totter |z|, it
+    re-solves from the default guess to that cycle, and the simulated deviation grows at the
+    quoted rate (STABLE_TOL: the pair grows slowly, ~150 strides across the fit window)."""
+    from jaxgait import running
+
+    v = design.verify(runner_model, running.default_params(), 0.45,
+                      claimed_state=np.asarray(default_cycle.state),
+                      claimed_solved=float(default_cycle.solved), claimed_rate=TABLE1_TOTTER)
+    assert v.resolve_status == Status.OK and v.same_cycle
+    z = v.eigenvalues
+    assert v.neutral.sum() == 1 and abs(z[v.neutral][0] - 1.0) < 1e-6
+    assert not v.claimed_stable and not v.decays
+    np.testing.assert_allclose(v.observed[0], TABLE1_TOTTER, rtol=STABLE_TOL)
+    assert v.recorded_agrees and v.rate_agrees and v.passed
