@@ -305,6 +305,10 @@ def main(argv=None) -> int:
     ap.add_argument("--from-study", default=None, choices=STUDIES, metavar="STUDY",
                     help="starts by homotopy from STUDY's verified cycles near V = 2 "
                          "(homotopy_starts; for efficient-runner from stable-runner)")
+    ap.add_argument("--continue-from", default=None, metavar="HISTORY",
+                    help="start from the final designs and cycles of a saved history "
+                         "(design.DesignResult .npz: its theta[-1], state, solved; the "
+                         "optimiser's moments and multipliers start afresh)")
     ap.add_argument("--near-default", type=float, default=None, metavar="FRACTION",
                     help="start from the model's default design and Latin-hypercube samples "
                          "within ±FRACTION of the box width around it (random designs in the "
@@ -324,6 +328,14 @@ def main(argv=None) -> int:
                       indent=1)
         if not len(starts):
             raise SystemExit("no homotopy start kept its cycle")
+    if a.continue_from is not None:
+        prev = design.DesignResult.load(a.continue_from)
+        if tuple(prev.names) != tuple(space.names):
+            raise SystemExit(f"{a.continue_from} has the variables {prev.names}")
+        starts, guess, solved_guess = prev.theta[-1], prev.state, prev.solved
+        homotopy = dict(prev.meta.get("homotopy") or {}, continued_from=dict(
+            path=a.continue_from, command=prev.meta.get("command"),
+            steps_done=prev.meta.get("steps_done")))
     if a.near_default is not None:
         m = space.model
         d0 = np.array([space.pinned_value if n == m.pinned_name and space.pinned_value is not None

@@ -4,7 +4,7 @@ float parameters R … T_T of Table 1 and the pinned θ_CT), by ``jax.jacfwd`` t
 :func:`jaxgait.gait.steady_cycle` under ``vmap`` (one lane per biped), against central
 differences of cycles re-solved by Newton (the session's ``solve_fn``, warm from each biped's
 cycle: an independent computation — no derivative of the cycle enters it), at the Table 1
-biped and at two other bipeds (see ``_bipeds``).
+biped and at two random bipeds around it (see ``_bipeds``), all in one batched call.
 
 (Order 2 — ∇S and eigenvalues — compiles for ~8 min on the runner: it is checked by
 benchmarks/bench_gradient.py --order2 and, on the walker, by tests/gait/test_implicit.py.)
@@ -17,7 +17,6 @@ import pytest
 from jaxgait import Status, gait
 from jaxgait._status import is_flag
 from jaxgait import running as R
-from running_helpers import CONSERVATIVE_CASES
 
 NAMES = ("R", "r_gyr", "c", "w", "m_T", "K_leg", "K_hip", "d_leg", "d_hip", "l_theta", "T_T")
 BASE = R.default_params()
@@ -28,22 +27,43 @@ LOWER = {"d_leg": 0.0, "d_hip": 0.0, "K_hip": 0.0, "R": 0.0, "m_T": 0.0}
 MODEL = R.running_model(BASE)
 
 
+#: the random bipeds' draw (numpy default_rng): seeds 0–7 were tried, two draws each, solved
+#: warm from the Table 1 cycle with the default NewtonOptions (as this test's steady_cycle
+#: solves them); 11 of 16 converged (the others: max iterations, negative impulse, swing
+#: foot touching down early); seed 7 is the first whose two draws both converge clean, with
+#: every damping coefficient ≥ 2e-5 (so central differences fit inside the allowed range)
+SEED = 7
+#: parameters at 0 in Table 1 (a relative perturbation would leave them there): drawn
+#: additively from these ranges instead.  Small damping, thrust and torque, and w ≤ 0: larger
+#: ones lost the cycle from the Table 1 guess (d_leg, d_hip ~ 0.01: all 16 draws of an
+#: earlier try ended "max iterations"; w > 0 lands with a negative impulse)
+ADDITIVE = {"R": (0.0, 0.02), "w": (-0.005, 0.0), "d_leg": (0.0, 1e-4), "d_hip": (0.0, 1e-4),
+            "l_theta": (-1e-3, 1e-3), "T_T": (-1e-3, 1e-3)}
+
+
+def random_bipeds(n=2, seed=SEED):
+    """``n`` random bipeds (θ (n, 12): NAMES and θ_CT) around Table 1 (θ_CT = 0.45): each
+    non-zero parameter and θ_CT ×(1 + 0.1·U(−1, 1)), the zero ones from :data:`ADDITIVE`."""
+    U = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, len(NAMES) + 1))
+    table1 = np.array([float(getattr(BASE, k)) for k in NAMES] + [0.45])
+    theta = table1 * (1.0 + 0.1 * U)
+    for k, (lo, hi) in ADDITIVE.items():
+        j = NAMES.index(k)
+        theta[:, j] = lo + (hi - lo) * (U[:, j] + 1.0) / 2.0
+    return theta
+
+
 def _bipeds(conservative_cycles):
-    """Table 1 (θ_CT = 0.45) and two other bipeds of the suite's conservative set
-    (running_helpers.CONSERVATIVE_CASES 1 and 3: K_leg 15, K_hip 0.15 at θ_CT 0.5; R 0.1,
-    m_T 0.6, c 0.5 at 0.45), with their cycles from the session's batched solve as guesses
-    (the guess does not enter the derivatives).  (Random draws ±5–8 % around Table 1 with
-    small damping mostly ended "max iterations" from the model's default guess: a Newton
-    question, not a derivative one; a cold compile of this test costs ~14 min on the loaded
-    2-core machine, so the conservative set, known to converge, is used.)"""
+    """Table 1 (θ_CT = 0.45, its cycle from the session's batched solve as the guess) and two
+    random bipeds (:func:`random_bipeds`: slightly dissipative, γ ≈ 7e-4, V 1.66 and 1.76),
+    guessed from the Table 1 cycle (the guess does not enter the derivatives; the model's
+    default guess rarely finds their cycles, warm from Table 1 they converge).  Three lanes,
+    as before: one compiled program, the same shapes."""
     _, theta_ct, sol = conservative_cycles
-    idx = [0, 1, 3]
-    thetas = []
-    for i in idx:
-        over = CONSERVATIVE_CASES[i][1]
-        thetas.append([float(over.get(n, getattr(BASE, n))) for n in NAMES] + [theta_ct[i]])
-    return (np.array(thetas), np.asarray(sol.state)[idx],
-            np.asarray(sol.solved, np.float64)[idx])
+    thetas = [[float(getattr(BASE, n)) for n in NAMES] + [theta_ct[0]]]
+    thetas = np.concatenate([np.array(thetas), random_bipeds()])
+    x1 = np.asarray(sol.state)[0]
+    return thetas, np.tile(x1, (3, 1)), np.full(3, float(np.asarray(sol.solved)[0]))
 
 
 def _params(theta):
@@ -64,7 +84,7 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
                                                                       solve_fn):
     """d(state, γ, V)/dθ for every θ: |implicit − FD| ≤ 2e-6 · max(1, |FD|).  Central
     differences, one-sided (second order, −3q(0) + 4q(h) − q(2h)) at the lower end of a
-    parameter's allowed range (the damping coefficients are 0 in these bipeds).
+    parameter's allowed range (the damping coefficients are 0 in Table 1).
 
     Step h = 1e-6 · max(1, |θ_j|) (one-sided: 1e-4): at h = 1e-4 the truncation error for w (at the symmetric
     w = 0) was 3e-5 relative (central differences of V at h = 1e-4, 1e-5, 1e-6, 1e-7:
@@ -74,7 +94,7 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
     — is ~1e-12 / h ≈ 1e-6 at worst (measured ~1e-9); so 2e-6 · max(1, |FD|) is above both
     and far below the size of any wrong term (the derivatives are O(0.1–100)).
 
-    Except d_hip, at 0 in these bipeds: the cycle's dependence on it is strongly curved (dV/dd_hip
+    Except d_hip (0 in Table 1, ≤ 1e-4 in the random bipeds): the cycle's dependence on it is strongly curved (dV/dd_hip
     ≈ 87, and the one-sided differences of the Table 1 biped's V at h = 1e-4, 1e-5, 1e-6, 1e-7
     are 71.0, 87.009, 87.0531, 87.0540 against the implicit 87.0537: truncation ~5e5·h², then
     rounding ~1e-11/h), so h = 3e-7 there and 1e-5 · max(1, |column|) (the measured FD error at
@@ -83,7 +103,9 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
     jac, (sols, status) = jax.jit(jax.vmap(jax.jacfwd(_cycle, has_aux=True)))(
         jnp.asarray(thetas), jnp.asarray(guesses), jnp.asarray(solved))
     jac, sols, status = np.asarray(jac), np.asarray(sols), np.asarray(status)
-    assert np.all(status == Status.OK)
+    # every lane converged (the random draws too: see SEED), so no lane is skipped
+    assert np.all(status == Status.OK), status
+    err = []
     for b, theta in enumerate(thetas):
         x_star, g_star = sols[b, :5], sols[b, 5]
 
@@ -113,6 +135,11 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
                 fd[:, j] = (-3 * sols[b] + 4 * resolved(theta + step)
                             - resolved(theta + 2 * step)) / (2 * h)
         others = [j for j in range(theta.size) if j != D_HIP]
+        err.append((np.abs(jac[b][:, others] - fd[:, others]).max()
+                    / max(1.0, np.abs(fd[:, others]).max()),
+                    np.abs(jac[b][:, D_HIP] - fd[:, D_HIP]).max()
+                    / max(1.0, np.abs(fd[:, D_HIP]).max())))
+        print(f"biped {b}: relative |implicit − FD| {err[-1][0]:.1e} (d_hip {err[-1][1]:.1e})")
         np.testing.assert_allclose(jac[b][:, others], fd[:, others], rtol=0,
                                    atol=2e-6 * max(1.0, np.abs(fd[:, others]).max()),
                                    err_msg=f"biped {b}")
