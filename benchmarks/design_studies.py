@@ -13,6 +13,10 @@
     when l_θ = T_T = 0, and with the actuators free it still counts their work (γ alone could
     be driven below zero by l_θ's thrust).  On a cycle it equals the energy dissipated per
     distance (dampers, landing impulse, spring energy lost at take-off), so it is ≥ 0.
+    Starts: ``--from-study stable-runner`` (no start has a cycle from the default guess with
+    dampers on): the verified (a) cycles near V = 2 continued in the dampers by warm-started
+    solves in geometric steps (:func:`homotopy_starts`), passed to ``design.optimise`` as the
+    first cycles' guesses; ``--continue-from`` carries a saved history's final designs on.
 (c1) ``stable-walker``: the most stable exact walker at step angle α0 = 0.3 (R, r_gyr, c, w,
     m_H free).
 (c2) ``toe-off-walker``: the least toe-off energy per weight and step length of the exact
@@ -415,21 +419,25 @@ def verify(argv) -> int:
     ap.add_argument("--locus-steps", type=int, default=24)
     ap.add_argument("--strides", type=int, default=200)
     ap.add_argument("--perturbation", type=float, default=1e-4)
-    ap.add_argument("--skip", nargs="*", default=[], choices=["simulation", "locus", "cycle"],
+    ap.add_argument("--skip", nargs="*", default=[],
+                    choices=["simulation", "locus", "cycle", "design-verify"],
                     help="parts of the analysis to leave out (they compile their own programs)")
     ap.add_argument("--start", type=int, default=None, help="the start to analyse (default: "
                     "the best feasible one, else the one with the lowest final max|z|)")
+    ap.add_argument("--history", nargs="*", default=None, metavar="PATH",
+                    help="histories to verify (without .npz; default "
+                         "benchmarks/results/design_<study>); each writes PATH_verify.*")
     a = ap.parse_args(argv)
     for name in a.studies:
-        _verify_one(name, a)
+        for path in (a.history or [str(RESULTS / f"design_{name}")]):
+            _verify_one(name, a, path[:-4] if path.endswith(".npz") else path)
     return 0
 
 
-def _verify_one(name, a):
+def _verify_one(name, a, path):
     t0 = time.perf_counter()
     a.study = name
     space, _, _ = study(a.study)
-    path = str(RESULTS / f"design_{a.study}")
     res = design.DesignResult.load(path + ".npz")
     model = space.model
     theta = res.theta[-1]
@@ -466,6 +474,22 @@ def _verify_one(name, a):
                 d.update(energy=float(sol.solved[i]), P=np.asarray(sol.stride.P[i]).tolist())
         lanes.append(d)
     ok = st == 0
+    if "design-verify" not in a.skip:
+        # the library's check (design.verify): re-solved from the default guess, and 200
+        # strides from perturbations along the counting modes, the deviation measured
+        # without the neutral speed mode (the simulation below measures |x_k − x*|)
+        for i, d in enumerate(lanes):
+            if int(res.status[i]) != 0:
+                continue
+            try:
+                v = res.verify(i, space=space, strides=a.strides)
+                d["design_verify"] = v.summary()
+            except ValueError as e:
+                d["design_verify"] = {"error": str(e)}
+            keys = ("passed", "resolved_from_default_guess", "same_cycle",
+                    "predicted_max_abs_z", "observed_rate", "observed", "error")
+            brief = {k: d["design_verify"][k] for k in keys if k in d["design_verify"]}
+            print(f"design.verify start {i}: {json.dumps(brief)}", flush=True)
     if a.start is not None:
         best = a.start
     else:

@@ -88,6 +88,9 @@ def test_bad_requests_are_refused():
         design.soft_spectral_radius(None, k=3)
     with pytest.raises(ValueError, match="steps"):
         design.optimise(space, lambda s, p: s.solved, steps=-1)
+    with pytest.raises(ValueError, match="guess must have shape"):
+        design.optimise(space, lambda s, p: s.solved, starts=np.array([[0.5]]),
+                        guess=np.zeros((2, MODEL.state_size)), progress=False)
 
 
 # ------------------------------------------------------------------ independent verification
