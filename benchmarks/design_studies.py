@@ -13,6 +13,10 @@
     when l_θ = T_T = 0, and with the actuators free it still counts their work (γ alone could
     be driven below zero by l_θ's thrust).  On a cycle it equals the energy dissipated per
     distance (dampers, landing impulse, spring energy lost at take-off), so it is ≥ 0.
+    Starts: ``--from-study stable-runner`` (no start has a cycle from the default guess with
+    dampers on): the verified (a) cycles near V = 2 continued in the dampers by warm-started
+    solves in geometric steps (:func:`homotopy_starts`), passed to ``design.optimise`` as the
+    first cycles' guesses; ``--continue-from`` carries a saved history's final designs on.
 (c1) ``stable-walker``: the most stable exact walker at step angle α0 = 0.3 (R, r_gyr, c, w,
     m_H free).
 (c2) ``toe-off-walker``: the least toe-off energy per weight and step length of the exact
@@ -216,6 +220,73 @@ def study(name: str, margin: float = IMPULSE_MARGIN):
     raise SystemExit(f"unknown study {name!r}")
 
 
+#: the designs of the (b) study's homotopy starts: the new variables' values at the starts
+#: (d_leg, d_hip, T_T, l_θ); d_leg = d_hip = 0 (the passive runner) is on the box's edge and
+#: cannot be a start
+#: cannot be a start.  Small: continued in geometric steps from 10⁻⁵ of these, every cycle near
+#: V = 2 of the stable-runner study was lost between d_leg = d_hip ≈ 5·10⁻⁴ and 10⁻³ (its
+#: speed moved by ~0.03 at 5·10⁻⁴ already: the cycle is very sensitive to damping there)
+HOMOTOPY_VARIANTS = ((2e-4, 2e-4, 0.0, 0.0), (4e-4, 1e-4, 0.0, 0.0))
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *a: jnp.stack([jnp.asarray(x, jnp.float64) for x in a]), *trees)
+
+
+def homotopy_starts(space, source="stable-runner", speed_window=0.1, steps=8,
+                    variants=HOMOTOPY_VARIANTS, first=1e-2, newton=None):
+    """Starts of the (b) study by homotopy from converged passive cycles: the verified final
+    designs of ``source`` (``design_<source>_verify.json`` / ``.npz``: re-solved cold) whose
+    speed is within ``speed_window`` of 2 are continued in (d_leg, d_hip, T_T, l_θ) from 0
+    (the passive runner) to each of ``variants`` in ``steps`` geometric steps (fractions
+    ``first`` … 1 of the variant's values: the cycle is very sensitive to small damping — e.g.
+    dV/dd_hip ≈ 87 at Table 1 — and equal steps of 1/8 lost every cycle), each step one
+    batched ``gait.find_cycle`` warm from the previous step's cycles (the default guess finds
+    no cycle there).  **Returns** ``(theta (N, d), state (N, n), solved (N,), log)``, only
+    the continuations that kept a clean cycle at every step."""
+    model = space.model
+    with open(RESULTS / f"design_{source}_verify.json") as fh:
+        ver = json.load(fh)
+    cold = np.load(RESULTS / f"design_{source}_verify.npz")
+    new = ("d_leg", "d_hip", "T_T", "l_theta")
+    lanes = [d for d in ver["lanes"] if d["status"] == "converged"
+             and abs(d["speed"] - 2.0) <= speed_window]
+    theta0, x, g, src = [], [], [], []
+    for d in lanes:
+        for v in variants:
+            base = dict(d["design"], **dict(zip(new, v)))
+            theta0.append([base[n] for n in space.names])
+            x.append(cold["cold_state"][d["start"]])
+            g.append(cold["cold_solved"][d["start"]])
+            src.append((d["start"], v))
+    theta0, x, g = np.array(theta0), np.array(x), np.array(g)
+    idx = [space.names.index(n) for n in new]
+    ok = np.ones(len(theta0), bool)
+    log = []
+    newton = gait.NewtonOptions(max_iterations=50) if newton is None else newton
+    for k, frac in enumerate(np.geomspace(first, 1.0, steps), start=1):
+        th = theta0.copy()
+        th[:, idx] *= frac
+        prm, pin = zip(*(space.at(t) for t in th))
+        sol = gait.find_cycle(model, _stack(prm), np.array(pin), guess=x, solved_guess=g,
+                              driver="while", progress=False, newton=newton)
+        st = np.asarray(sol.status)
+        ok &= st == 0
+        x = np.where(ok[:, None], np.asarray(sol.state), x)
+        g = np.where(ok, np.asarray(sol.solved), g)
+        log.append({"step": k, "fraction": float(frac),
+                    "residual": np.asarray(sol.residual).tolist(),
+                    "status": [status_word(int(v)) for v in st],
+                    "max_abs_z": np.asarray(sol.modes.max_magnitude).tolist(),
+                    "speed": np.asarray(sol.stride.speed).tolist(),
+                    "gamma": np.asarray(sol.solved).tolist()})
+        print(f"homotopy step {k}/{steps}: {ok.sum()}/{len(ok)} clean; max|z| "
+              + " ".join(f"{v:.4f}" for v in log[-1]["max_abs_z"]), flush=True)
+    meta = {"source": source, "lanes": [{"source_start": s_, "variant": list(v)}
+                                        for s_, v in src], "kept": ok.tolist(), "steps": log}
+    return theta0[ok], x[ok], g[ok], meta
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     if argv is None:
@@ -235,6 +306,13 @@ def main(argv=None) -> int:
                          "box (a parameter at a bound, e.g. d_leg = 0, cannot be a start)")
     ap.add_argument("--box-starts", type=int, default=0,
                     help="further Latin-hypercube starts from the whole box (seed + 1)")
+    ap.add_argument("--from-study", default=None, choices=STUDIES, metavar="STUDY",
+                    help="starts by homotopy from STUDY's verified cycles near V = 2 "
+                         "(homotopy_starts; for efficient-runner from stable-runner)")
+    ap.add_argument("--continue-from", default=None, metavar="HISTORY",
+                    help="start from the final designs and cycles of a saved history "
+                         "(design.DesignResult .npz: its theta[-1], state, solved; the "
+                         "optimiser's moments and multipliers start afresh)")
     ap.add_argument("--near-default", type=float, default=None, metavar="FRACTION",
                     help="start from the model's default design and Latin-hypercube samples "
                          "within ±FRACTION of the box width around it (random designs in the "
@@ -246,6 +324,22 @@ def main(argv=None) -> int:
     RESULTS.mkdir(exist_ok=True)
     path = str(RESULTS / f"design_{a.study}")
     starts = a.starts
+    guess = solved_guess = homotopy = None
+    if a.from_study is not None:
+        starts, guess, solved_guess, homotopy = homotopy_starts(space, a.from_study)
+        with open(RESULTS / f"design_{a.study}_homotopy.json", "w") as fh:
+            json.dump(dict(homotopy, starts=starts.tolist(), names=list(space.names)), fh,
+                      indent=1)
+        if not len(starts):
+            raise SystemExit("no homotopy start kept its cycle")
+    if a.continue_from is not None:
+        prev = design.DesignResult.load(a.continue_from)
+        if tuple(prev.names) != tuple(space.names):
+            raise SystemExit(f"{a.continue_from} has the variables {prev.names}")
+        starts, guess, solved_guess = prev.theta[-1], prev.state, prev.solved
+        homotopy = dict(prev.meta.get("homotopy") or {}, continued_from=dict(
+            path=a.continue_from, command=prev.meta.get("command"),
+            steps_done=prev.meta.get("steps_done")))
     if a.near_default is not None:
         m = space.model
         d0 = np.array([space.pinned_value if n == m.pinned_name and space.pinned_value is not None
@@ -269,7 +363,8 @@ def main(argv=None) -> int:
     res = design.optimise(space, objective, constraints=constraints, starts=starts,
                           seed=a.seed, steps=a.steps, optimizer=optax.adam(a.lr), rho=20.0,
                           multiplier_every=10, order=2, history=path,
-                          newton=gait.NewtonOptions(max_iterations=a.newton_iterations))
+                          newton=gait.NewtonOptions(max_iterations=a.newton_iterations),
+                          guess=guess, solved_guess=solved_guess)
     wall = time.perf_counter() - t0
     res.meta["wall_s"] = wall
     res.meta["command"] = " ".join(["python benchmarks/design_studies.py"] + list(
@@ -277,6 +372,8 @@ def main(argv=None) -> int:
     res.meta["impulse_margin"] = a.impulse_margin
     res.meta["lr"] = a.lr
     res.meta["newton_iterations"] = a.newton_iterations
+    if homotopy is not None:
+        res.meta["homotopy"] = homotopy
     res.save(path)
     names = list(res.names)
     head = " ".join(f"{n:>8}" for n in names)
@@ -322,21 +419,25 @@ def verify(argv) -> int:
     ap.add_argument("--locus-steps", type=int, default=24)
     ap.add_argument("--strides", type=int, default=200)
     ap.add_argument("--perturbation", type=float, default=1e-4)
-    ap.add_argument("--skip", nargs="*", default=[], choices=["simulation", "locus", "cycle"],
+    ap.add_argument("--skip", nargs="*", default=[],
+                    choices=["simulation", "locus", "cycle", "design-verify"],
                     help="parts of the analysis to leave out (they compile their own programs)")
     ap.add_argument("--start", type=int, default=None, help="the start to analyse (default: "
                     "the best feasible one, else the one with the lowest final max|z|)")
+    ap.add_argument("--history", nargs="*", default=None, metavar="PATH",
+                    help="histories to verify (without .npz; default "
+                         "benchmarks/results/design_<study>); each writes PATH_verify.*")
     a = ap.parse_args(argv)
     for name in a.studies:
-        _verify_one(name, a)
+        for path in (a.history or [str(RESULTS / f"design_{name}")]):
+            _verify_one(name, a, path[:-4] if path.endswith(".npz") else path)
     return 0
 
 
-def _verify_one(name, a):
+def _verify_one(name, a, path):
     t0 = time.perf_counter()
     a.study = name
     space, _, _ = study(a.study)
-    path = str(RESULTS / f"design_{a.study}")
     res = design.DesignResult.load(path + ".npz")
     model = space.model
     theta = res.theta[-1]
@@ -373,6 +474,22 @@ def _verify_one(name, a):
                 d.update(energy=float(sol.solved[i]), P=np.asarray(sol.stride.P[i]).tolist())
         lanes.append(d)
     ok = st == 0
+    if "design-verify" not in a.skip:
+        # the library's check (design.verify): re-solved from the default guess, and 200
+        # strides from perturbations along the counting modes, the deviation measured
+        # without the neutral speed mode (the simulation below measures |x_k − x*|)
+        for i, d in enumerate(lanes):
+            if int(res.status[i]) != 0:
+                continue
+            try:
+                v = res.verify(i, space=space, strides=a.strides)
+                d["design_verify"] = v.summary()
+            except ValueError as e:
+                d["design_verify"] = {"error": str(e)}
+            keys = ("passed", "resolved_from_default_guess", "same_cycle",
+                    "predicted_max_abs_z", "observed_rate", "observed", "error")
+            brief = {k: d["design_verify"][k] for k in keys if k in d["design_verify"]}
+            print(f"design.verify start {i}: {json.dumps(brief)}", flush=True)
     if a.start is not None:
         best = a.start
     else:
