@@ -75,7 +75,52 @@ def stride_jac_fn():
     return jax.jit(R.stride_and_jacobian)
 
 
+def _strong(tree):
+    """Every leaf as a strongly typed array (floats float64): a Python float (weakly typed)
+    and a float64 array are different argument types to ``jit``, so without this each test
+    that passes ``0.0`` where another passes an array compiled its own program."""
+    def leaf(a):
+        dtype = jnp.float64 if jnp.issubdtype(jnp.result_type(a), jnp.floating) else None
+        return jnp.array(a, dtype=dtype or jnp.result_type(a))
+
+    return jax.tree.map(leaf, tree)
+
+
 @pytest.fixture(scope="session")
 def solve_fn():
-    """``jit(solve_cycle)`` for one parameter set (no vmap)."""
-    return jax.jit(R.solve_cycle)
+    """``jit(solve_cycle)`` for one parameter set (no vmap), arguments made strongly typed
+    (one compiled program for every caller)."""
+    f = jax.jit(R.solve_cycle)
+
+    def call(state0, gamma0, params):
+        return f(*_strong((state0, gamma0, params)))
+
+    return call
+
+
+#: the files that take longest (seconds of one worker, measured on the 2-core machine with
+#: empty compile caches), run first: pytest-xdist (``--dist loadfile``) hands files to its
+#: two workers in collection order, and a long file collected last (the fuzz) used to run
+#: alone for minutes after the other worker had finished.
+SLOW_FIRST = (
+    "running/test_friction.py",         # 169 s
+    "gait/test_design.py",              # 165 s
+    "running/test_implicit_running.py", # 153 s
+    "running/test_family.py",           # 152 s
+    "running/test_fuzz.py",             # ~140 s
+    "cli/test_cli.py",                  # 123 s
+    "walking/test_control.py",          # 117 s
+    "running/test_errors.py",           # 97 s
+    "cli/test_optimise.py",             # 91 s
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item):
+        path = item.nodeid.split("::")[0]
+        for i, name in enumerate(SLOW_FIRST):
+            if path.endswith(name):
+                return i
+        return len(SLOW_FIRST)
+
+    items[:] = sorted(items, key=rank)  # stable: the order within a file is kept
