@@ -98,20 +98,22 @@ def solve_fn():
     return call
 
 
-#: the files that take longest (seconds of one worker, measured on the 2-core machine with
-#: empty compile caches), run first: pytest-xdist (``--dist loadfile``) hands files to its
-#: two workers in collection order, and a long file collected last (the fuzz) used to run
-#: alone for minutes after the other worker had finished.
+#: the files that take longest (seconds of one worker, measured on the idle 2-core machine with
+#: empty compile caches), run first: with ``--no-loadscope-reorder`` (pyproject's addopts)
+#: pytest-xdist (``--dist loadfile``) hands files to its two workers in collection order (by
+#: default it orders them by their number of tests, and a long file with few tests, the fuzz,
+#: ran alone for minutes after the other worker had finished).
 SLOW_FIRST = (
-    "running/test_friction.py",         # 169 s
-    "gait/test_design.py",              # 165 s
-    "running/test_implicit_running.py", # 153 s
-    "running/test_family.py",           # 152 s
-    "running/test_fuzz.py",             # ~140 s
-    "cli/test_cli.py",                  # 123 s
-    "walking/test_control.py",          # 117 s
-    "running/test_errors.py",           # 97 s
-    "cli/test_optimise.py",             # 91 s
+    "running/test_friction.py",         # 181 s
+    "gait/test_design.py",              # 180 s
+    "cli/test_cli.py",                  # 152 s
+    "running/test_fuzz.py",             # 138 s
+    "running/test_family.py",           # 127 s
+    "walking/test_control.py",          # 126 s
+    "running/test_errors.py",           # 120 s
+    "cli/test_optimise.py",             # 99 s
+    "running/test_implicit_running.py", # 95 s
+    "sweep/test_sweep.py",              # 83 s
 )
 
 
