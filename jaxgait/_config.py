@@ -56,16 +56,17 @@ FAST_COMPILE_FLAG = "--xla_cpu_use_fusion_emitters=false"
 
 
 def enable_fast_compile() -> bool:
-    """Compile with XLA's CPU fusion emitters off: about a third less compile time, same results.
+    """Compile with XLA's CPU fusion emitters off: less compile time, the same results.
 
     The stride maps are long programs of small operations (RK stages inside event loops, their
     forward-mode tangents); compiling them is most of a cold start.  With jax/jaxlib 0.10.2 on
     CPU, XLA's MLIR fusion emitters (``xla_cpu_use_fusion_emitters``, on by default) spend a
-    third or more of that time for no gain here: measured on the 2-core machine in process CPU
-    time, ``jit(stride_and_jacobian)`` compiles in 9–14 s instead of 18–23 s and the first
-    ``find_cycle`` (Newton programs, eigenvalues) in 58 s instead of 87 s, while the compiled
-    stride runs no slower and the cycle agrees to rounding (2e-15).  Benchmarks:
-    ``benchmarks/bench_compile.py``.
+    large share of that time for no gain here: measured on the idle 2-core machine in process
+    CPU time (``benchmarks/bench_compile.py``, ``results/compile.json``),
+    ``jit(stride_and_jacobian)`` compiles in 9.1 s instead of 22.5 s (0.40×) and the first
+    ``find_cycle`` of 8 bipeds (tracing, Newton programs, eigenvalues) takes 60 s instead of
+    77 s (0.78×), while the compiled stride runs no slower (4.5 against 4.8 ms) and the cycle
+    agrees to rounding (9e-15).
 
     The option is the environment variable ``XLA_FLAGS``, which XLA reads once, when JAX first
     creates its backend: call this before anything is computed.  The ``jaxgait`` command line

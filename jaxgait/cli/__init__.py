@@ -30,7 +30,7 @@ option that has no effect for the chosen model, an output path that cannot be wr
 ``jaxgait cycle --help`` (with ``--model walking`` for the walker) lists the parameters.
 The command turns on JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`;
 ``JAXGAIT_NO_COMPILE_CACHE=1`` disables it, ``JAXGAIT_COMPILE_CACHE=DIR`` moves it) and
-compiles with XLA's CPU fusion emitters off, a third faster (:func:`jaxgait.enable_fast_compile`;
+compiles with XLA's CPU fusion emitters off, faster (:func:`jaxgait.enable_fast_compile`;
 ``JAXGAIT_NO_FAST_COMPILE=1`` disables it).
 """
 from __future__ import annotations
