@@ -35,12 +35,15 @@ class Problem:
     max_newton: int
 
 
-def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, *, use_svd: bool):
+def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, use_svd):
     """Newton on ``[F(x) = 0; c . x = b]`` from ``x0``, then tangent, extras and test values.
 
     The tangent is the bordered solution of ``[F_x; t_ref^T] tau = e_last`` (so
-    ``tau . t_ref > 0``) or, with ``use_svd``, the SVD null vector of ``F_x`` oriented by
-    ``t_ref``.  The Jacobian is from ``jax.jacfwd`` (forward mode only).
+    ``tau . t_ref > 0``) or, where ``use_svd`` (a traced bool), the SVD null vector of ``F_x``
+    oriented by ``t_ref``.  Both are computed (an (n+1)-square solve and SVD: cheap next to
+    the Jacobian) and one is selected, so that the start and the steps of a branch run *one*
+    compiled program — the Newton loop around ``F`` is compiled once per problem, not twice.
+    The Jacobian is from ``jax.jacfwd`` (forward mode only).
     """
     args = tuple(bargs) + tuple(sargs)
     n1 = x0.shape[0]
@@ -83,16 +86,16 @@ def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, *, use_s
     )
     x, jac, k, conv, _, res, _ = jax.lax.while_loop(cond, body, init)
     jf = jac[:-1]
-    if use_svd:
-        _, _, vt = jnp.linalg.svd(jf, full_matrices=True)
-        tau = vt[-1]
-        sgn = jnp.sign(jnp.dot(tau, t_ref))
-        tau = tau * jnp.where(sgn == 0, 1.0, sgn)
-    else:
-        m = jnp.concatenate([jf, t_ref[None, :]], axis=0)
-        e = jnp.zeros((n1,), x.dtype).at[-1].set(1.0)
-        tau = jnp.linalg.solve(m, e)
-        tau = tau / jnp.linalg.norm(tau)
+    ok_jf = jnp.all(jnp.isfinite(jf))
+    _, _, vt = jnp.linalg.svd(jnp.where(ok_jf, jf, 0.0), full_matrices=True)
+    tau_svd = vt[-1]
+    sgn = jnp.sign(jnp.dot(tau_svd, t_ref))
+    tau_svd = tau_svd * jnp.where(sgn == 0, 1.0, sgn)
+    m = jnp.concatenate([jf, t_ref[None, :]], axis=0)
+    e = jnp.zeros((n1,), x.dtype).at[-1].set(1.0)
+    tau = jnp.linalg.solve(m, e)
+    tau = tau / jnp.linalg.norm(tau)
+    tau = jnp.where(use_svd, jnp.where(ok_jf, tau_svd, jnp.nan), tau)
     u, p = x[:-1], x[-1]
     if problem.extras_fn is None:
         extras = None
@@ -116,16 +119,27 @@ def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, *, use_s
 
 
 @functools.lru_cache(maxsize=128)
+def _jitted_corrector(problem: Problem, batched: bool) -> Callable:
+    impl = functools.partial(_correct_impl, problem)
+    if batched:
+        impl = jax.vmap(impl, in_axes=(0, 0, 0, 0, None, 0, None, None))
+    return jax.jit(impl)
+
+
 def corrector(problem: Problem, use_svd: bool, batched: bool = False) -> Callable:
-    """The jitted corrector for `problem` (cached: compiled once per problem and shapes).
+    """The jitted corrector for `problem` (cached: compiled once per problem and shapes; the
+    start's SVD tangent and the steps' bordered tangent share it, ``use_svd`` is traced).
 
     **Returns:** ``fn(x0, c, b, t_ref, tol, bargs, sargs) -> dict`` (vmapped over the leading
     axis of ``x0, c, b, t_ref, bargs`` when `batched`).
     """
-    impl = functools.partial(_correct_impl, problem, use_svd=use_svd)
-    if batched:
-        impl = jax.vmap(impl, in_axes=(0, 0, 0, 0, None, 0, None))
-    return jax.jit(impl)
+    fn = _jitted_corrector(problem, bool(batched))
+    flag = np.bool_(use_svd)
+    return functools.partial(_with_flag, fn, flag)
+
+
+def _with_flag(fn, flag, x0, c, b, t_ref, tol, bargs, sargs):
+    return fn(x0, c, b, t_ref, tol, bargs, sargs, flag)
 
 
 def to_host(out: dict) -> dict:

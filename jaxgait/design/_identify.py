@@ -51,7 +51,7 @@ import numpy as np
 
 from .._progress import progress_bar
 from .._status import Status, status_word
-from ..gait import CycleSolution, NewtonOptions, steady_cycle
+from ..gait import CycleSolution, NewtonOptions, default_guesses, steady_cycle
 from ._space import DesignSpace
 
 
@@ -262,8 +262,7 @@ class IdentificationProblem:
     def default_guesses(self, u):
         m = self.model
         p_all, pin_all = jax.vmap(self.space.params)(jnp.asarray(u))
-        g, s = jax.vmap(m.default_guess)(p_all, pin_all if m.pinned is not None else None)
-        return np.asarray(g, np.float64), np.asarray(s, np.float64)
+        return default_guesses(m, p_all, pin_all if m.pinned is not None else None)
 
     def target_vectors(self, targets: dict):
         """``(y, σ, fitted)`` flat over the problem's elements; quantities without a target

@@ -32,7 +32,7 @@ import optax
 
 from .._progress import progress_bar
 from .._status import Status, status_word
-from ..gait import NewtonOptions, steady_cycle
+from ..gait import NewtonOptions, default_guesses, steady_cycle
 from ._space import DesignSpace
 
 
@@ -275,8 +275,7 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     # first cycles of every start, from the model's default guesses (or ``guess``), by the same compiled
     # (vmapped) loss and gradient as the steps
     p_all, pin_all = jax.vmap(space.params)(jnp.asarray(u))
-    g_def, s_def = jax.vmap(model.default_guess)(
-        p_all, pin_all if model.pinned is not None else None)
+    g_def, s_def = default_guesses(model, p_all, pin_all if model.pinned is not None else None)
     if guess is None:
         guess = np.asarray(g_def)
     else:

@@ -28,6 +28,7 @@ from ._stability import normalise_eigenvectors as normalise_eigenvectors
 from ._implicit import steady_cycle as steady_cycle
 from ._api import DRIVERS as DRIVERS
 from ._api import batch_size as batch_size
+from ._api import default_guesses as default_guesses
 from ._api import find_cycle as find_cycle
 from ._family import FamilyExtras as FamilyExtras
 from ._family import FamilyProblem as FamilyProblem

@@ -47,6 +47,45 @@ def _broadcast_params(params, n):
     return jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
 
 
+_GUESS = {}
+
+
+def default_guesses(model: GaitModel, params, pinned_value=None):
+    """``model.default_guess`` over a batch: ``(x0 (B, n), solved0 (B,))`` as numpy arrays.
+
+    ``params`` with a leading batch axis ``(B,)`` on any fields (the others broadcast),
+    ``pinned_value`` a scalar or ``(B,)`` (ignored for a model without a pinned coordinate).
+    The guesses are computed by one ``jit(vmap(default_guess))`` per model in calls of a lane
+    bucket (:data:`~jaxgait.gait._queue.LANE_BUCKETS`: 1, 8 or 64 lanes, padded), so a guess
+    that is itself a computation (the walker's linearised cycle: ~20 s to compile) compiles
+    at most three times per model, whatever the batch sizes — not once per batch size.
+    """
+    sizes = {np.shape(a)[0] for a in jax.tree.leaves(params) if np.ndim(a) == 1}
+    if model.pinned is not None and pinned_value is not None and np.ndim(pinned_value) == 1:
+        sizes.add(np.shape(pinned_value)[0])
+    n = max(sizes) if sizes else 1
+    pb = _broadcast_params(params, n)
+    pinned = model.pinned is not None
+    pv = np.broadcast_to(np.asarray(model.default_pinned if pinned_value is None
+                                    else pinned_value, np.float64) if pinned else 0.0, (n,))
+    if model not in _GUESS:
+        if pinned:
+            fn = jax.vmap(lambda p, v: model.default_guess(p, v))
+        else:
+            fn = jax.vmap(lambda p, v: model.default_guess(p))
+        _GUESS[model] = jax.jit(fn)
+    fn = _GUESS[model]
+    lanes = _bucket(n, 64)
+    xs, ss = [], []
+    for start in range(0, n, lanes):
+        idx = np.arange(start, min(n, start + lanes))
+        pad = np.concatenate([idx, np.full(lanes - len(idx), idx[0])])
+        x, s = fn(jax.tree.map(lambda a: jnp.asarray(a[pad]), pb), jnp.asarray(pv[pad]))
+        xs.append(np.asarray(x, np.float64)[:len(idx)])
+        ss.append(np.asarray(s, np.float64)[:len(idx)])
+    return np.concatenate(xs), np.concatenate(ss)
+
+
 def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solved_guess=None,
                driver: str = "queue", newton: NewtonOptions = NewtonOptions(),
                chunk_size: int = 64, workers: int | None = None, warm_start: bool = False,
@@ -148,8 +187,7 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
               if guess is not None else np.full(n, model.default_pinned))
     pv = np.broadcast_to(np.asarray(pv if model.pinned is not None else 0.0, np.float64), (n,))
     if guess is None:
-        g, s = jax.vmap(model.default_guess)(jax.tree.map(jnp.asarray, pb), jnp.asarray(pv))
-        g, s = np.array(g), np.array(s)
+        g, s = default_guesses(model, pb, pv)
     else:
         g = np.array(np.broadcast_to(np.asarray(guess, np.float64), (n, n_state)))
         s = np.zeros(n)

@@ -80,11 +80,18 @@ EXECUTABLES = _Executables()
 _newton_init = jax.jit(newton_init, static_argnums=(0,))
 
 
+#: lane counts of compiled calls: a batch of ``n`` problems runs in the smallest bucket
+#: ``≥ n`` (capped by ``chunk_size``), its spare lanes idle, so batches of different sizes
+#: share executables — each (piece, lanes) is a compilation of 5–20 s on a 2-core CPU, and a
+#: vmapped call of a few lanes costs about as much as one of 8.  (Powers of two, before:
+#: batches of 1, 2, 3–4, 5–8 … each compiled their own.)  The queue's small calls use
+#: lanes / 8, again a bucket.
+LANE_BUCKETS = (1, 8, 64, 512, 4096)
+
+
 def _bucket(n: int, chunk_size: int) -> int:
-    b = 1
-    while b < n:
-        b *= 2
-    return min(b, chunk_size)
+    b = next((b for b in LANE_BUCKETS if b >= n), n)
+    return max(1, min(b, chunk_size))
 
 
 def _budget(expected, k, pauses):
@@ -161,7 +168,8 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     # the lanes are regrouped; a single lane waits for nobody and runs whole trials
     split = lanes > 1 and n_phases > 1
     pauses = np.zeros(n, np.int32)
-    small = lanes // 8 if lanes >= 64 else lanes
+    # calls with few problems waiting use a smaller bucket (shared with batches of that size)
+    small = max(b for b in LANE_BUCKETS if b <= lanes // 8) if lanes >= 64 else lanes
     p_leaves, p_def = jax.tree.flatten(jax.tree.map(np.asarray, params))
     p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
     one = jax.tree.unflatten(p_def, [a[0] for a in p_leaves])

@@ -13,7 +13,7 @@ import numpy as np
 
 from .._status import Status, codes_of_kind
 from ..gait import GaitModel, NewtonOptions, find_cycle
-from ..gait._api import DRIVERS, _positive_int, batch_size
+from ..gait._api import DRIVERS, _positive_int, batch_size, default_guesses
 from ..gait._queue import WARM_TRIALS, _bucket, solve_queue
 from . import _levels, _store
 from ._define import SweepDefinition
@@ -165,9 +165,7 @@ def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw, ch
     (grid index along the first axis) where those converged."""
     p = _batch_params(model, params, d, pts[idx])
     pv = _pinned_values(model, d, pts[idx], pinned)
-    g0, s0 = jax.vmap(model.default_guess)(jax.tree.map(jnp.asarray, p),
-                                           jnp.zeros(len(idx)) if pv is None else jnp.asarray(pv))
-    g0, s0 = np.array(g0, np.float64), np.array(s0, np.float64)
+    g0, s0 = default_guesses(model, p, np.zeros(len(idx)) if pv is None else pv)
     guess, sguess = g0.copy(), s0.copy()
     start = np.zeros(len(idx), np.int32)
     if warm:
@@ -687,10 +685,7 @@ class _Job:
             pts = self.pts[sub]
             p = _batch_params(model, self.params, self.definition, pts)
             pv = _pinned_values(model, self.definition, pts, self.pinned)
-            g0, s0 = jax.vmap(model.default_guess)(
-                jax.tree.map(jnp.asarray, p),
-                jnp.zeros(len(sub)) if pv is None else jnp.asarray(pv))
-            g0, s0 = np.array(g0, np.float64), np.array(s0, np.float64)
+            g0, s0 = default_guesses(model, p, np.zeros(len(sub)) if pv is None else pv)
             guess, sguess = g0.copy(), s0.copy()
             start = np.zeros(len(sub), np.int32)
             hopeless = np.zeros(len(sub), bool)

@@ -2,7 +2,7 @@
 
 1024 random parameter sets and initial guesses — half in physically sensible ranges, half far
 outside them (but valid for ``RunningParams.create``) — through the batched ``find_cycle``
-(one compiled chunk size, 256).  Invariants:
+(64 lanes per call, the library's default).  Invariants:
 
 * every element gets a known status code; failures are nonzero;
 * an element reported as converged (OK) is finite, has θ_CT pinned, an admissible slope, no
@@ -12,8 +12,9 @@ outside them (but valid for ``RunningParams.create``) — through the batched ``
   lane-order rounding only).
 
 The same batch also checks that a set's result does not depend on the batch it was solved in
-(eight of its sets solved again one by one; it shares the fuzz's compiled map and Newton
-options, so it costs no compilation of its own but the single-lane calls).
+(eight of its sets solved again as a batch of their own; it shares the fuzz's compiled map,
+Newton options and lane buckets, so it costs no compilation of its own but the finishing
+stage's 8-lane call).
 
 To keep the run short, the fuzz uses a coarse map (RK4 at dt 0.2 / 0.1, flight ≤ 3,
 stance ≤ 2 time units) and at most 10 Newton evaluations: the invariants concern the solver's
@@ -44,7 +45,7 @@ from jaxgait.running import _stride as st
 #: still give 11 converged cycles from the physical half and ~1000 failures of every kind;
 #: JAXGAIT_FUZZ_N=5000 runs the issue's larger fuzz
 N = int(os.environ.get("JAXGAIT_FUZZ_N", 1024))
-CHUNK = 256
+CHUNK = 64
 OPTIONS = R.StrideOptions(flight=PhaseOptions(dt=0.2, max_time=3.0, tableau="rk4"),
                           stance=PhaseOptions(dt=0.1, max_time=2.0, tableau="rk4"),
                           coarse_dt_scale=1.0)
@@ -173,10 +174,12 @@ def test_batch_solve_equals_one_by_one(fuzz):
     """Item 1 of issue 13: a set's status and numbers do not depend on the batch it was solved
     in (without warm_start).  Eight sets of the fuzz — four that converged, and the first of
     each of four failure statuses, "no landing" among them (flights that reach the time limit:
-    the ones a batch used to run longer) — are solved again one by one.  In the batch they ran
-    the queue's phase-split calls (strides paused and resumed in 256-lane calls); alone, a
-    single lane runs whole trials.  Tolerance: 1e-9, as for the vmapped solve vs the loop
-    (tests/running/test_batch.py): the same Newton iteration in a different fusion order."""
+    the ones a batch used to run longer) — are solved again as a batch of their own, by one
+    worker.  In the fuzz they shared 64-lane calls and the pool with 1,016 other sets (the
+    strides paused and resumed at step budgets set by their lane partners); here every call
+    holds only these eight.  (Paused against whole-trial strides: tests/gait/test_queue.py.)
+    Tolerance: 1e-9, as for the vmapped solve vs the loop (tests/running/test_batch.py): the
+    same Newton iteration in a different fusion order."""
     (kw, theta, guess, gamma_guess, _), params, whole, _ = fuzz
     codes = np.asarray(whole.status)
     ok = np.flatnonzero(codes == 0)[:4]
@@ -185,13 +188,14 @@ def test_batch_solve_equals_one_by_one(fuzz):
     others = [i for i in failures if i != no_landing][:3]
     picked = np.concatenate([ok, [no_landing], others])
     assert ok.size >= 2 and len(others) >= 2, jaxgait.status_words(codes[picked])
-    for i in picked:
-        one = R.find_cycle(jax.tree.map(lambda a: np.asarray(a)[i:i + 1], params),
-                           theta[i:i + 1], guess=guess[i:i + 1], gamma_guess=gamma_guess[i:i + 1],
-                           stride_options=OPTIONS, newton=NEWTON, progress=False)
-        assert int(one.status[0]) == codes[i], (i, jaxgait.status_word(int(one.status[0])),
-                                                jaxgait.status_word(codes[i]))
+    alone = R.find_cycle(jax.tree.map(lambda a: np.asarray(a)[picked], params),
+                         theta[picked], guess=guess[picked], gamma_guess=gamma_guess[picked],
+                         stride_options=OPTIONS, newton=NEWTON, chunk_size=CHUNK, workers=1,
+                         progress=False)
+    for j, i in enumerate(picked):
+        assert int(alone.status[j]) == codes[i], (
+            i, jaxgait.status_word(int(alone.status[j])), jaxgait.status_word(codes[i]))
         if codes[i] == 0:
-            np.testing.assert_allclose(np.asarray(one.state[0]), np.asarray(whole.state[i]),
+            np.testing.assert_allclose(np.asarray(alone.state[j]), np.asarray(whole.state[i]),
                                        atol=1e-9, rtol=0, err_msg=f"set {i}")
-            assert abs(float(one.gamma[0]) - float(whole.gamma[i])) < 1e-9
+            assert abs(float(alone.gamma[j]) - float(whole.gamma[i])) < 1e-9
