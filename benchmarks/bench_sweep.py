@@ -22,6 +22,8 @@ after each) and what stall rules would save and lose (:func:`stall_analysis`).
 ``--study atlas`` — the multilevel warm-started atlas (``--n``, ``--coarse``) against cold
 solves of the same points, with the ``--check`` random-point comparison (:func:`study_atlas`).
 ``--study devices`` — ``driver="sharded"`` throughput vs ``--devices`` forced host devices.
+``--study restarts`` — the atlas's restart policies (``--policies``) on the same points, and
+why its warm starts fail (:func:`study_restarts`).
 
 Usage: ``python benchmarks/bench_sweep.py [--study grid --n 100] [--study stall] ...`` (from a
 checkout other than the installed one, with ``PYTHONPATH=.``: the script's folder, not the
@@ -32,6 +34,7 @@ the other studies in the file are kept).
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import pathlib
@@ -285,6 +288,140 @@ def study_atlas(a) -> dict:
           f"neither {c['neither']}; |S(x) − x| at warm cycles ≤ {c['max_stride_residual_warm']}")
     print(f"load averages: {res['load_average_1_5_15']}")
     return res
+
+POLICIES = {"default": {}, "warm_trials=4": {"warm_trials": 4},
+            "warm_trials=3": {"warm_trials": 3},
+            "propagate": {"stop_hopeless": "propagate"},
+            "propagate, warm_trials=4": {"stop_hopeless": "propagate", "warm_trials": 4},
+            "no stop_hopeless": {"stop_hopeless": False}}
+
+
+def study_restarts(a) -> dict:
+    """The atlas's restart policies on the same points: the ``--policies`` (names of
+    :data:`POLICIES`: ``run_sweep`` keywords) each run on the ``--n × --n`` atlas after one
+    compile run, against one cold reference (as ``--study atlas``: every ``--cold-every``-th
+    K_hip row plus the ``--check`` points, one ``find_cycle`` batch from the default guess).
+    Per policy: trials per point, trials warm vs cold on the reference points, cycles found,
+    the cycles the cold reference finds that the atlas misses, the ``--check`` comparison,
+    and for the warm starts solved again from the default guess: how the warm start ended
+    (its statuses, its trials), whether the retry converged, and how far its cycle lies from
+    the warm guess (max |Δ| over the free state and γ)."""
+    import jax
+
+    from jaxgait.gait import find_cycle
+    from jaxgait.sweep import _run
+
+    model, params = running.running_model(), running.default_params()
+    K, T = np.linspace(0.05, 0.5, a.n), np.linspace(0.3, 0.7, a.n)
+    d = sweep.grid(K_hip=K, theta_ct=T)
+    shape = d.shape
+    calls = []
+    solve = _run._solve_queue
+
+    def capture(model_, p, pv, guess, sguess, kw, partial, warm=None, info=None, **more):
+        sol = solve(model_, p, pv, guess, sguess, kw, partial, warm, info, **more)
+        if warm is not None:
+            i = np.searchsorted(K, np.asarray(p.K_hip))
+            j = np.searchsorted(T, np.asarray(pv))
+            calls.append({"flat": np.ravel_multi_index((i, j), shape),
+                          "x": np.asarray(warm[0]), "s": np.asarray(warm[1]),
+                          "use": np.asarray(warm[2]), "restarted": info["restarted"],
+                          "warm_end": info["warm_end"]})
+        return sol
+    _run._solve_queue = capture
+    out = {"grid": f"{a.n} x {a.n}", "load_average_1_5_15": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        sweep.run_sweep(model, params, sweep.grid(K_hip=K[::max(1, a.n // 12)][:12],
+                                                  theta_ct=T[::max(1, a.n // 12)][:12]),
+                        os.path.join(tmp, "compile.zarr"), coarse=4, progress=False)
+        out["compile_run_s"] = round(time.perf_counter() - t0, 1)
+        rows = np.zeros(shape, bool)
+        rows[::a.cold_every] = True
+        flat = np.unique(np.concatenate([np.flatnonzero(rows.ravel()),
+                                         _check_flat(shape, a.check, a.seed)]))
+        i, j = np.unravel_index(flat, shape)
+        pc = model.set_param(jax.tree.map(lambda v: np.full(len(flat), v, np.float64),
+                                          params), "K_hip", K[i])
+        out["load_average_1_5_15"]["cold_start"] = os.getloadavg()
+        t0 = time.perf_counter()
+        cold = find_cycle(model, pc, T[j], chunk_size=64, progress=False)
+        it_c, st_c = np.asarray(cold.iterations), np.asarray(cold.status)
+        cc = np.isin(st_c, CONVERGED)
+        out["cold"] = {"points": int(len(flat)), "seconds": round(time.perf_counter() - t0, 1),
+                       "trials_per_point": round(float(it_c.mean()), 3),
+                       "converged": int(cc.sum())}
+        sel = np.searchsorted(flat, _check_flat(shape, a.check, a.seed))
+        ref = jax.tree.map(lambda v: np.asarray(v)[sel], cold)
+        out["policies"] = {}
+        for name in a.policies:
+            kw = POLICIES[name]
+            calls.clear()
+            out["load_average_1_5_15"][name] = os.getloadavg()
+            t0 = time.perf_counter()
+            ds = sweep.run_sweep(model, params, d, os.path.join(tmp, f"{len(out['policies'])}"
+                                                                     ".zarr"),
+                                 progress=False, **kw)
+            secs = time.perf_counter() - t0
+            it = ds.iterations.values.ravel()
+            st = ds.status.values.ravel()
+            conv = np.isin(st, CONVERGED)
+            x_all = np.concatenate([ds.state.values.reshape(-1, model.state_size),
+                                    ds[model.solved].values.reshape(-1, 1)], 1)
+            r = {"run_sweep": kw, "seconds": round(secs, 1),
+                 "trials_per_point": round(float(it.mean()), 3),
+                 "trials_total": int(it.sum()), "cycles": int(conv.sum()),
+                 "same_points_warm_trials_per_point": round(float(it[flat].mean()), 3),
+                 "ratio_cold_over_warm_same_points": round(float(it_c.mean()
+                                                                 / it[flat].mean()), 3),
+                 "same_points_cold_converged_warm_not": int(np.sum(cc & ~conv[flat])),
+                 "same_points_warm_converged_cold_not": int(np.sum(~cc & conv[flat])),
+                 "by_start": {sweep.START_NAMES[k]: {"points": int(np.sum(ds.start.values
+                                                                           == k)),
+                                                     "trials": int(it[ds.start.values.ravel()
+                                                                      == k].sum())}
+                              for k in np.unique(ds.start.values)}}
+            # the warm starts solved again from the default guess
+            fl = np.concatenate([c["flat"][c["restarted"]] for c in calls])
+            xg = np.concatenate([np.concatenate([c["x"], c["s"][:, None]], 1)[c["restarted"]]
+                                 for c in calls])
+            we = np.concatenate([c["warm_end"][c["restarted"]] for c in calls])
+            ended = collections.Counter(
+                "not converged within warm_trials" if e[0] < 0 else
+                f"{status_word(int(e[0]))} / stride {status_word(int(e[1]))}" for e in we)
+            ok = conv[fl]
+            dist = np.max(np.abs(xg - x_all[fl]), axis=1)
+            retried_trials = it[fl]
+            r["restarts"] = {
+                "points": int(len(fl)), "trials": int(retried_trials.sum()),
+                "warm_trials_spent": int(we[:, 2].sum()),
+                "warm_start_ended": dict(ended.most_common()),
+                "retry_converged": int(ok.sum()),
+                "retry_trials_converged": int(retried_trials[ok].sum()),
+                "retry_trials_failed": int(retried_trials[~ok].sum()),
+                "retry_final_status": {status_word(int(c)): int(np.sum(st[fl] == c))
+                                       for c in np.unique(st[fl])},
+                "guess_to_retry_cycle_max_abs_quantiles_10_50_90": (
+                    [float(q) for q in np.quantile(dist[ok], [0.1, 0.5, 0.9])]
+                    if ok.any() else None),
+                "retry_cycle_within_1e-2_of_guess": int(np.sum(ok & (dist < 1e-2))),
+            }
+            r["random_point_check"] = _check_points(model, params, ds, a.check, a.seed,
+                                                    ref=ref)
+            out["policies"][name] = r
+            c = r["random_point_check"]
+            print(f"{name}: {secs:.1f} s, {r['trials_per_point']:.3f} trials/pt, same pts "
+                  f"{r['same_points_warm_trials_per_point']:.2f} vs {it_c.mean():.2f} "
+                  f"({r['ratio_cold_over_warm_same_points']}x), cycles {r['cycles']}, "
+                  f"cold-only {r['same_points_cold_converged_warm_not']}; check "
+                  f"{c['same_cycle']}/{c['another_family']}/{c['converged_only_warm']}/"
+                  f"{c['converged_only_cold']}/{c['neither']}; restarts "
+                  f"{r['restarts']['points']} ({r['restarts']['trials']} trials, "
+                  f"{r['restarts']['retry_converged']} converged)", flush=True)
+            print("   ", json.dumps(r["restarts"]), flush=True)
+    _run._solve_queue = solve
+    out["load_average_1_5_15"]["end"] = os.getloadavg()
+    return out
 
 
 def _random_bipeds(n, seed):
@@ -573,7 +710,7 @@ def study_devices(a) -> dict:
 
 STUDIES = {"grid": study_grid, "stall": study_stall, "chunks": study_chunks,
            "dask": study_dask, "million": study_million,
-           "atlas": study_atlas, "devices": study_devices}
+           "atlas": study_atlas, "devices": study_devices, "restarts": study_restarts}
 
 
 def main() -> None:
@@ -590,6 +727,8 @@ def main() -> None:
     ap.add_argument("--coarse", type=int, default=8, help="atlas: coarse level's spacing")
     ap.add_argument("--predictor", default="cubic", choices=("cubic", "linear"),
                     help="atlas: the multilevel guesses (run_sweep's predictor)")
+    ap.add_argument("--policies", nargs="+", default=["default"], choices=tuple(POLICIES),
+                    help="restarts: the run_sweep restart policies compared")
     ap.add_argument("--stall-n", type=int, default=1024, help="stall: random runners traced")
     ap.add_argument("--stall-trace", default=None, metavar="NPZ",
                     help="stall: load the trace from NPZ if it exists, else save it there")
@@ -611,7 +750,7 @@ def main() -> None:
     res["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
     res["jaxgait_version"] = jaxgait.__version__
     for name in a.study or ["grid"]:
-        key = f"{name}_{a.n}x{a.n}" if name in ("grid", "atlas") else name
+        key = f"{name}_{a.n}x{a.n}" if name in ("grid", "atlas", "restarts") else name
         res["studies"][key] = STUDIES[name](a)
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(res, indent=2) + "\n")

@@ -147,7 +147,10 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     are solved again from ``x0``, ``solved0`` if that fails or has not converged after
     ``warm_trials`` trials (as ``warm_start``'s; a converged cycle whose stride has a flag
     status is kept), in the same pool; their ``iterations``
-    count the warm trials too, and ``info["restarted"]`` (if ``info`` is a dict) marks them.
+    count the warm trials too, and ``info["restarted"]`` (if ``info`` is a dict) marks them
+    (``info["warm_end"]`` (n, 3): how each abandoned warm start ended — its Newton status,
+    its stride's status, −1 both where it had not converged after ``warm_trials`` trials —
+    and its trials).
     ``no_retry`` (bool (n,)): warm starts that are *not* solved again: one that fails or has
     not converged after ``warm_trials`` trials ends there (status: the warm solve's, e.g.
     max iterations) — a caller's early stop of problems whose cold solve is hopeless.
@@ -189,6 +192,9 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     # read now, as models register their statuses when imported
     usable = codes_of_kind("ok") + codes_of_kind("flag")
     restarted = np.zeros(n, bool)
+    # how each abandoned warm start ended: its Newton status, its best stride's status
+    # (−1 both: not converged after warm_trials trials), its trials
+    warm_end = np.full((n, 3), -1, np.int64)
     if warm_guess is not None:
         xw, sw, use = (np.asarray(v) for v in warm_guess)
         use = np.asarray(use, bool)
@@ -318,6 +324,10 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                     if warm_guess is not None:
                         spent[again] += carry[leaf["k"]][again]
                         restarted[again] = True
+                        fail = restart & d
+                        warm_end[idx[fail], 0] = carry[leaf["status"]][idx[fail]]
+                        warm_end[idx[fail], 1] = carry[leaf["stride_status"]][idx[fail]]
+                        warm_end[again, 2] = carry[leaf["k"]][again]
                     for a, b in zip(carry, cold):
                         a[again] = b[again]
                     warm[again] = False
@@ -382,6 +392,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                               np.asarray(out.iterations).dtype))
         if info is not None:
             info["restarted"] = restarted
+            info["warm_end"] = warm_end
     return out, done
 
 

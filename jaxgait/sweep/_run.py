@@ -124,7 +124,7 @@ def _solve(model, params, pv, guess, solved_guess, kw, size, partial=False):
 
 
 def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None,
-                 no_retry=None):
+                 no_retry=None, warm_trials=WARM_TRIALS):
     """The work-queue driver on the whole batch with a fixed lane count (``kw``'s
     ``chunk_size``, default 64): a batch of any size runs the executables of every other
     (a few problems: idle lanes, not padded copies solved in full).  ``warm``: ``(x, solved,
@@ -139,7 +139,7 @@ def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None,
     pb = jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
     sol, _ = solve_queue(model, x0, s, pb, kw["newton"], chunk_size=lanes,
                          workers=max(1, min(kw.get("workers") or 1, n)), lanes=lanes,
-                         warm_guess=warm, warm_trials=WARM_TRIALS, info=info,
+                         warm_guess=warm, warm_trials=warm_trials, info=info,
                          no_retry=no_retry)
     sol = jax.tree.map(np.asarray, sol)
     if not partial and np.any(sol.status == Status.INTERRUPTED):
@@ -247,7 +247,8 @@ def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
               coarse: int = _levels.COARSE, predictor: str = "cubic", retry_cold: bool = True,
-              stop_hopeless: bool | str = True, driver: str = "queue",
+              stop_hopeless: bool | str = True, warm_trials: int = WARM_TRIALS,
+              driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
               threads: int | None = None, workers: int | None = None,
               scheduler: str | None = None, progress: bool | None = None, callback=None,
@@ -286,9 +287,10 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       cell was already solved from the default guess and failed (there the cold solve
       rarely converges: on the 100 × 100 atlas 86 of 440 such retries did, using 11,760
       trials); it keeps the warm solve's status after
-      :data:`~jaxgait.gait._queue.WARM_TRIALS` trials (``start`` 7).  ``"propagate"``: a
+      ``warm_trials`` trials (``start`` 7).  ``"propagate"``: a
       corner not solved again counts as failed cold too (fewer trials, fewer cycles:
-      README, Sweeps).
+      README, Sweeps).  ``warm_trials`` (multilevel, queue driver): the Newton trials a
+      warm start gets before it counts as failed (cubic guesses that work converge in 2–3).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
       (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
       count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or
@@ -355,6 +357,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     if stop_hopeless not in (True, False, "propagate"):
         raise ValueError(f"stop_hopeless must be True, False or 'propagate', got "
                          f"{stop_hopeless!r}")
+    warm_trials = _positive_int("warm_trials", warm_trials)
     if predictor not in ("cubic", "linear"):
         raise ValueError(f"predictor must be 'cubic' or 'linear', got {predictor!r}")
     row = int(np.prod(definition.shape[1:])) if is_grid else 1
@@ -387,6 +390,8 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
             identity["predictor"] = predictor
         if stop_hopeless and retry_cold:
             identity["stop_hopeless"] = stop_hopeless
+        if warm_trials != WARM_TRIALS:
+            identity["warm_trials"] = warm_trials
         grid_index, _ = _levels.level_order(definition.shape, coarse)
         pts = pts[grid_index]
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
@@ -405,7 +410,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
         kw["chunk_size"] = lanes
     job = _Job(model, params, definition, pts, pinned, bool(warm_start), bool(retry_cold), row,
                kw, chunk, os.path.abspath(path), order, grid_index, coarse, predictor,
-               stop_hopeless if retry_cold else False)
+               stop_hopeless if retry_cold else False, warm_trials)
     from tqdm.auto import tqdm
 
     points_done = int(sum(job.points_in(c) for c in np.flatnonzero(done)))
@@ -465,8 +470,10 @@ def _run_levels(job, g, done, finished) -> bool:
     ``done`` in batches of at most :data:`~._levels.LEVEL_BATCH`, each chunk written as soon
     as all its points are solved; **returns** False if interrupted (the chunks complete by
     then are written).  The writes run on a thread while the next batch is solved (on the
-    100 × 100 atlas 157 chunk writes took 12 s of a 240 s run, between levels); a chunk stays
-    in ``local`` (where the guesses read it) until its write, done flag last, has ended."""
+    100 × 100 atlas 157 chunk writes took 12 s of a 240 s run, between levels); the chunks
+    complete at once (all of the finest level's, at its end) are written together
+    (:func:`~._store.write_chunks`: arrays of every chunk, then their done flags); a chunk
+    stays in ``local`` (where the guesses read it) until its write has ended."""
     from concurrent.futures import ThreadPoolExecutor
 
     local, pending = {}, {}
@@ -480,10 +487,13 @@ def _run_levels(job, g, done, finished) -> bool:
         (``wait``: all), and wait for those of the batches before this one, so that a
         chunk is reported done (``finished``: progress, callback) one batch after it is
         complete at the latest."""
-        for c in sorted(local):
-            if c not in pending and local[c]["have"].all():
-                pending[c] = (batch[0], writer.submit(_store.write_chunk, g, c, job.chunk,
-                                                      local[c]["res"], local[c]["outs"]))
+        ready = [c for c in sorted(local) if c not in pending and local[c]["have"].all()]
+        if ready:  # one write of them all: each contiguous run one setitem per array
+            f = writer.submit(_store.write_chunks, g, ready, job.chunk,
+                              [local[c]["res"] for c in ready],
+                              [local[c]["outs"] for c in ready])
+            for c in ready:
+                pending[c] = (batch[0], f)
         for c in sorted(pending):
             b, f = pending[c]
             if wait or b < batch[0] or f.done():
@@ -539,6 +549,7 @@ class _Job:
     coarse: int = _levels.COARSE
     predictor: str = "linear"
     stop_hopeless: bool | str = False
+    warm_trials: int = WARM_TRIALS
 
     @property
     def _cold_starts(self):
@@ -729,7 +740,7 @@ class _Job:
                 give_up = (hopeless & (start > 0)) if self.stop_hopeless else None
                 sol = _solve_queue(model, p, pv, g0, s0, self.kw, True,
                                    warm=(guess, sguess, start > 0), info=info,
-                                   no_retry=give_up)
+                                   no_retry=give_up, warm_trials=self.warm_trials)
                 start = np.where(info["restarted"], 3, start).astype(np.int32)
                 if give_up is not None:
                     start = np.where(give_up & ~np.isin(sol.status, CONVERGED)

@@ -147,6 +147,38 @@ def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict, lock=None):
     g["done"][c] = True
 
 
+def write_chunks(g, cs, chunk: int, results, outputs):
+    """Write the chunks ``cs`` (sorted; ``results``, ``outputs``: theirs, as
+    :func:`write_chunk` takes them), then mark them done (last, after every array of every
+    chunk).  Each contiguous run of chunks is written with one zarr setitem per array, which
+    zarr splits into its chunk files and writes concurrently (the 157 chunks of the 100 × 100
+    atlas's end: 7.7 s one by one; README, Sweeps).  A process killed part-way leaves chunks
+    whose files are written but whose ``done`` flags are not: they are recomputed."""
+    cs = [int(c) for c in cs]
+    if not cs:
+        return
+    have = set(g.attrs["outputs"])
+    new = [k for k in dict.fromkeys(k for o in outputs for k in o) if k not in have]
+    if new:  # a stride output not yet in the store: its array first (one process writes)
+        n = g["status"].shape[0]
+        for k in new:
+            _create(g, f"outputs/{k}", (n,), (chunk,), "float64")
+        g.attrs["outputs"] = list(g.attrs["outputs"]) + new
+    runs, start = [], 0
+    for i in range(1, len(cs) + 1):
+        if i == len(cs) or cs[i] != cs[i - 1] + 1:
+            runs.append((start, i))
+            start = i
+    for a, b in runs:
+        sl = slice(cs[a] * chunk, cs[a] * chunk + sum(len(r["status"]) for r in results[a:b]))
+        for k in CORE:
+            g[k][sl] = np.concatenate([r[k] for r in results[a:b]])
+        for k in outputs[a]:
+            g[f"outputs/{k}"][sl] = np.concatenate([o[k] for o in outputs[a:b]])
+    for a, b in runs:
+        g["done"][cs[a]:cs[b - 1] + 1] = True
+
+
 def read_points(g, idx: np.ndarray, start=False):
     """``(state, solved, status)`` of points ``idx`` (for warm starts); with ``start``
     also their ``start`` codes."""
