@@ -291,6 +291,9 @@ def study_atlas(a) -> dict:
 
 POLICIES = {"default": {}, "warm_trials=4": {"warm_trials": 4},
             "warm_trials=3": {"warm_trials": 3},
+            "warm_trials=8": {"warm_trials": 8}, "warm_trials=10": {"warm_trials": 10},
+            "warm_trials=12": {"warm_trials": 12}, "warm_trials=16": {"warm_trials": 16},
+            "warm_trials=25": {"warm_trials": 25},
             "propagate": {"stop_hopeless": "propagate"},
             "propagate, warm_trials=4": {"stop_hopeless": "propagate", "warm_trials": 4},
             "no stop_hopeless": {"stop_hopeless": False}}
@@ -386,16 +389,21 @@ def study_restarts(a) -> dict:
             xg = np.concatenate([np.concatenate([c["x"], c["s"][:, None]], 1)[c["restarted"]]
                                  for c in calls])
             we = np.concatenate([c["warm_end"][c["restarted"]] for c in calls])
-            ended = collections.Counter(
-                "not converged within warm_trials" if e[0] < 0 else
-                f"{status_word(int(e[0]))} / stride {status_word(int(e[1]))}" for e in we)
+            how = np.array(["not converged within warm_trials" if e[0] < 0 else
+                            f"{status_word(int(e[0]))} / stride {status_word(int(e[1]))}"
+                            for e in we], dtype=object)
+            ended = collections.Counter(how)
             ok = conv[fl]
             dist = np.max(np.abs(xg - x_all[fl]), axis=1)
             retried_trials = it[fl]
             r["restarts"] = {
                 "points": int(len(fl)), "trials": int(retried_trials.sum()),
                 "warm_trials_spent": int(we[:, 2].sum()),
-                "warm_start_ended": dict(ended.most_common()),
+                "warm_start_ended": {h: {"points": int(m), "retry_converged":
+                                         int(np.sum(ok[how == h])),
+                                         "trials": int(it[fl][how == h].sum()),
+                                         "warm_trials": int(we[how == h, 2].sum())}
+                                     for h, m in ended.most_common()},
                 "retry_converged": int(ok.sum()),
                 "retry_trials_converged": int(retried_trials[ok].sum()),
                 "retry_trials_failed": int(retried_trials[~ok].sum()),

@@ -560,3 +560,44 @@ def test_flip_and_fold_curves_traced_through_the_atlas_are_the_analytic_ones(tmp
     assert "flip (z = −1)" in labels and "fold (z = +1)" in labels
     with pytest.raises(ValueError, match="kinds must be some of"):
         sweep.bifurcation_curves(Quad(), Q(0.0, 0.0), ds, x="p", y="q", kinds=("hopf",))
+
+
+def test_chunks_written_together_equal_chunks_written_one_by_one(tmp_path):
+    """``write_chunks`` (contiguous runs in one setitem per array, done flags last) against
+    ``write_chunk`` called per chunk (the one-by-one route): the same arrays bit for bit,
+    for runs with a gap, a short last chunk and a stride output new to the store; the chunks
+    not given stay unwritten (fill values, not done).  No solver: random results."""
+    from jaxgait.sweep import _store
+
+    n, chunk, n_state = 23, 5, 3  # chunks 0–4, the last one of 3 points
+    rng = np.random.default_rng(1)
+
+    def results(c):
+        m = min(chunk, n - c * chunk)
+        res = {"state": rng.normal(size=(m, n_state)), "solved": rng.normal(size=m),
+               "residual": rng.random(m), "max_magnitude": rng.random(m),
+               "eigenvalues": rng.normal(size=(m, n_state)) + 1j * rng.normal(size=(m, n_state)),
+               "mode_labels": rng.integers(0, 3, (m, n_state), dtype=np.int32)}
+        for k in ("status", "iterations", "gait", "start"):
+            res[k] = rng.integers(0, 5, m, dtype=np.int32)
+        return res, {"speed": rng.normal(size=m), "period": rng.normal(size=m)}
+
+    written = {c: results(c) for c in (0, 1, 3, 4)}  # chunk 2 left out: two runs
+    stores = []
+    for name in ("one_by_one", "together"):
+        g = _store.open_for_writing(str(tmp_path / name), {"x": 1}, {}, np.zeros((n, 1)),
+                                    ["a"], chunk, n_state, False)
+        if name == "one_by_one":
+            for c, (res, outs) in written.items():
+                _store.write_chunk(g, c, chunk, res, outs)
+        else:
+            cs = sorted(written)
+            _store.write_chunks(g, cs, chunk, [written[c][0] for c in cs],
+                                [written[c][1] for c in cs])
+        stores.append(zarr.open_group(str(tmp_path / name), mode="r"))
+    a, b = stores
+    assert list(a.attrs["outputs"]) == list(b.attrs["outputs"]) == ["speed", "period"]
+    np.testing.assert_array_equal(b["done"][:], [True, True, False, True, True])
+    for k in _store.CORE + ("outputs/speed", "outputs/period", "done"):
+        np.testing.assert_array_equal(a[k][:], b[k][:])
+    assert np.all(b["status"][10:15] == int(Status.INTERRUPTED))  # the fill: not written
