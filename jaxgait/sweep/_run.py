@@ -15,6 +15,14 @@ from .._status import Status, codes_of_kind
 from ..gait import GaitModel, NewtonOptions, find_cycle
 from ..gait._api import DRIVERS, _positive_int, batch_size, default_guesses
 from ..gait._queue import WARM_TRIALS, _bucket, solve_queue
+
+#: Newton trials a multilevel grid's warm start gets before it counts as failed (``run_sweep``'s
+#: ``warm_trials``).  Measured on the 100 × 100 atlas (``benchmarks/bench_sweep.py --study
+#: restarts``; README, Sweeps): 3 / 4 / 6 / 8 / 10 / 12 trials gave 6.82 / 5.79 / 3.98 /
+#: 3.73 / 3.65 / 3.67 trials per point and 7,459 / 8,374 / 9,424 / 9,639 / 9,699 / 9,672
+#: cycles: a cubic guess that works can need 5–10 trials near a fold, and each one given
+#: up costs a cold solve (~20 trials) that often finds another cycle.
+GRID_WARM_TRIALS = 10
 from . import _levels, _store
 from ._define import SweepDefinition
 from ._sharded import device_lanes, solve_sharded
@@ -245,7 +253,7 @@ def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
               coarse: int = _levels.COARSE, predictor: str = "cubic", retry_cold: bool = True,
-              stop_hopeless: bool | str = True, warm_trials: int = WARM_TRIALS,
+              stop_hopeless: bool | str = True, warm_trials: int = GRID_WARM_TRIALS,
               driver: str = "queue",
               newton: NewtonOptions = NewtonOptions(), lanes: int | None = None,
               threads: int | None = None, workers: int | None = None,
@@ -287,8 +295,10 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
       trials); it keeps the warm solve's status after
       ``warm_trials`` trials (``start`` 7).  ``"propagate"``: a
       corner not solved again counts as failed cold too (fewer trials, fewer cycles:
-      README, Sweeps).  ``warm_trials`` (multilevel, queue driver): the Newton trials a
-      warm start gets before it counts as failed (cubic guesses that work converge in 2–3).
+      README, Sweeps).  ``warm_trials`` (multilevel, queue driver; default
+      :data:`GRID_WARM_TRIALS`, 10): the Newton trials a warm start gets before it counts as
+      failed (most cubic guesses converge in 2–3, but fewer than 10 trials gave up on enough
+      slow ones to cost more trials and fewer cycles on the atlas).
     - ``driver``, ``newton``, ``lanes`` (``find_cycle``'s ``chunk_size``), ``threads``
       (``find_cycle``'s ``workers``: threads of its queue in each process; default the CPU
       count, at most 8, or 1 on Dask workers): as :func:`~jaxgait.gait.find_cycle`; or
@@ -388,8 +398,7 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
             identity["predictor"] = predictor
         if stop_hopeless and retry_cold:
             identity["stop_hopeless"] = stop_hopeless
-        if warm_trials != WARM_TRIALS:
-            identity["warm_trials"] = warm_trials
+        identity["warm_trials"] = warm_trials
         grid_index, _ = _levels.level_order(definition.shape, coarse)
         pts = pts[grid_index]
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
@@ -547,7 +556,7 @@ class _Job:
     coarse: int = _levels.COARSE
     predictor: str = "linear"
     stop_hopeless: bool | str = False
-    warm_trials: int = WARM_TRIALS
+    warm_trials: int = GRID_WARM_TRIALS
 
     @property
     def _cold_starts(self):

@@ -237,10 +237,10 @@ def test_multilevel_failed_corners_never_enter_a_guess(tmp_path):
     q = 0.4 row's q-stencil {0.2, 0.6, 1.6} holds a failed node, so it is multilinear (4).
     With ``stop_hopeless`` (default) the failed warm starts next to a corner whose
     default-guess solve failed (q = 1.6) are not solved again (7) and stop after at most
-    WARM_TRIALS trials; without it they are (3).  (q = 1.5, a = 0.3: its corners are q = 0.6,
+    ``warm_trials`` trials; without it they are (3).  (q = 1.5, a = 0.3: its corners are q = 0.6,
     converged, and q = 1.6, a = 0.3, itself not solved again — not a cold failure: solved
     again.)"""
-    from jaxgait.gait._queue import WARM_TRIALS
+    from jaxgait.sweep._run import GRID_WARM_TRIALS
 
     q, a = [0.2, 0.4, 0.6, 1.5, 1.6], [0.1, 0.3, 0.5]
     again = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "r.zarr",
@@ -250,7 +250,7 @@ def test_multilevel_failed_corners_never_enter_a_guess(tmp_path):
     ds = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "f.zarr")
     np.testing.assert_array_equal(ds.start.values, [[0, 6, 0], [4, 4, 4], [5, 5, 5],
                                                     [7, 3, 7], [0, 7, 0]])
-    assert np.all(ds.iterations.values[ds.start.values == 7] <= WARM_TRIALS)
+    assert np.all(ds.iterations.values[ds.start.values == 7] <= GRID_WARM_TRIALS)
     # "propagate": the corner not solved again counts as failed, so q = 1.5, a = 0.3 is not
     prop = sweep.run_sweep(Affine(), BASE, sweep.grid(q=q, a=a), tmp_path / "p.zarr",
                            stop_hopeless="propagate")
