@@ -96,8 +96,20 @@ def _save_figures(out, p, eigenvalues, labels, outputs, param, mode_names=None):
 
 
 def _special_points(branch, param):
-    return [{"kind": sp.kind, param: float(sp.p)}
-            for sp in getattr(branch, "special_points", ())]
+    """The branch's special points in its order; those of one step at the same parameter
+    (to 1e-8: e.g. a Neimark–Sacker crossing that is the stability boundary, located
+    separately, their order otherwise a matter of rounding) by kind, so the text is
+    deterministic."""
+    sps = list(getattr(branch, "special_points", ()))
+    key = [(getattr(sp, "index", i), round(float(sp.p), 8)) for i, sp in enumerate(sps)]
+    out, i = [], 0
+    while i < len(sps):
+        j = i + 1
+        while j < len(sps) and key[j] == key[i]:
+            j += 1
+        out += sorted(sps[i:j], key=lambda sp: sp.kind)
+        i = j
+    return [{"kind": sp.kind, param: float(sp.p)} for sp in out]
 
 
 def _summary_text(biped, args, summary, ranges, margin, out, points_line, extra=()):
