@@ -290,11 +290,11 @@ def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solv
                              f"({', '.join(model.state_names)}), got {cs.shape}")
         guesses.append(cs)
         solved_guesses.append(0.0 if claimed_solved is None else float(claimed_solved))
-    # one lane per solve (chunk_size=1): the same compiled step for one design or many
+    # one or two guesses: the 2-lane bucket's compiled step, as every single cycle solves
     sol = find_cycle(model, params, pinned_value, guess=np.stack(guesses),
                      solved_guess=(np.asarray(solved_guesses) if model.solved is not None
                                    else None),
-                     driver="queue", workers=1, chunk_size=1, newton=newton, progress=False)
+                     driver="queue", workers=1, newton=newton, progress=False)
     status = np.asarray(sol.status)
     states = np.asarray(sol.state)
     solved = np.asarray(sol.solved, np.float64)

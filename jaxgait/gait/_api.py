@@ -56,9 +56,10 @@ def default_guesses(model: GaitModel, params, pinned_value=None):
     ``params`` with a leading batch axis ``(B,)`` on any fields (the others broadcast),
     ``pinned_value`` a scalar or ``(B,)`` (ignored for a model without a pinned coordinate).
     The guesses are computed by one ``jit(vmap(default_guess))`` per model in calls of a lane
-    bucket (:data:`~jaxgait.gait._queue.LANE_BUCKETS`: 8 or 64 lanes, padded), so a guess
-    that is itself a computation (the walker's linearised cycle: ~20 s to compile) compiles
-    at most twice per model, whatever the batch sizes — not once per batch size.
+    bucket (:data:`~jaxgait.gait._queue.LANE_BUCKETS`: 2, 8 or 64 lanes, padded), so a
+    guess that is itself a computation (the walker's linearised cycle: ~20 s to compile)
+    compiles at most three times per model, whatever the batch sizes — not once per batch
+    size.
     """
     sizes = {np.shape(a)[0] for a in jax.tree.leaves(params) if np.ndim(a) == 1}
     if model.pinned is not None and pinned_value is not None and np.ndim(pinned_value) == 1:

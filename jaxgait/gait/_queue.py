@@ -84,10 +84,11 @@ _newton_init = jax.jit(newton_init, static_argnums=(0,))
 #: ``≥ n`` (capped by ``chunk_size``: ``chunk_size=1`` still solves one lane per call), its
 #: spare lanes idle, so batches of different sizes share executables — each (piece, lanes)
 #: is a compilation of 5–20 s on a 2-core CPU, and a vmapped call of a few lanes costs about
-#: as much as one of 8.  A single problem runs in 8 lanes too, in the pieces a small batch
-#: compiles anyway (no program of its own).  (Powers of two, before: batches of 1, 2, 3–4,
-#: 5–8 … each compiled their own.)  The queue's small calls use lanes / 8, again a bucket.
-LANE_BUCKETS = (8, 64, 512, 4096)
+#: as much as one of 8.  A single problem runs in 2 lanes, with the pairs (a batch of 2–4
+#: split over two workers), so it has no programs of its own.  (Powers of two, before:
+#: batches of 1, 2, 3–4, 5–8 … each compiled their own.)  The queue's small calls use
+#: lanes / 8, again a bucket.
+LANE_BUCKETS = (2, 8, 64, 512, 4096)
 
 
 def _bucket(n: int, chunk_size: int) -> int:

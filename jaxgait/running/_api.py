@@ -46,7 +46,7 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
       every ``mu`` is infinite, else the finite-friction model with 6 take-off variables
       ``(θ_C, θ_F, Ω_C, Ω_F, l̇_C, v_foot)``).
     - ``chunk_size``: lanes per worker (at most; a smaller batch rounds up to a lane bucket,
-      8, 64, 512 or 4096, so batches of other sizes share its compilation;
+      2, 8, 64, 512 or 4096, so batches of other sizes share its compilation;
       on 2 cores 64 lanes solved 3,000 random bipeds 14 % faster than 128, 256 was slower).
 
     **Returns:** :class:`~jaxgait.gait.CycleSolution` with a leading batch axis if

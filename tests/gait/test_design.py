@@ -36,9 +36,10 @@ def run(tmp_path_factory):
 
 
 def _resolve(alpha):
-    # one lane per call, as tests/walking/test_gait_model.py solves: the same compiled step
+    # two lanes per call, as a single cycle is solved (walking_cycle_report, verify) and as
+    # tests/walking/test_gait_model.py solves: the same compiled step
     return gait.find_cycle(MODEL, BASE, np.ravel(alpha), driver="queue", workers=1,
-                           chunk_size=1, progress=False)
+                           chunk_size=2, progress=False)
 
 
 def test_equality_target_is_met_and_confirmed_independently(run):

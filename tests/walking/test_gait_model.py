@@ -34,10 +34,10 @@ def guesses(linear_cycle):
 
 
 def _find(model, guesses, driver):
-    # one lane per call (workers=1, chunk_size=1 for the queue): the same compiled Newton
-    # step as walking_cycle_report(exact=True), which solves one cycle
+    # two lanes per call (workers=1, chunk_size=2 for the queue): the same compiled Newton
+    # step as walking_cycle_report(exact=True), which solves one cycle (in the 2-lane bucket)
     x0, g0 = guesses
-    kw = dict(workers=1, chunk_size=1) if driver == "queue" else {}
+    kw = dict(workers=1, chunk_size=2) if driver == "queue" else {}
     return gait.find_cycle(model, W.ExactWalkerParams(walker=P), ALPHAS, guess=x0,
                            solved_guess=g0, driver=driver, progress=False, **kw)
 
