@@ -3,6 +3,7 @@ branch and two figures (root locus, cycle outputs), and summarise where the gait
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import os
@@ -100,16 +101,10 @@ def _special_points(branch, param):
     (to 1e-8: e.g. a Neimark–Sacker crossing that is the stability boundary, located
     separately, their order otherwise a matter of rounding) by kind, so the text is
     deterministic."""
-    sps = list(getattr(branch, "special_points", ()))
-    key = [(getattr(sp, "index", i), round(float(sp.p), 8)) for i, sp in enumerate(sps)]
-    out, i = [], 0
-    while i < len(sps):
-        j = i + 1
-        while j < len(sps) and key[j] == key[i]:
-            j += 1
-        out += sorted(sps[i:j], key=lambda sp: sp.kind)
-        i = j
-    return [{"kind": sp.kind, param: float(sp.p)} for sp in out]
+    runs = itertools.groupby(getattr(branch, "special_points", ()),
+                             key=lambda sp: (sp.index, round(float(sp.p), 8)))
+    return [{"kind": sp.kind, param: float(sp.p)}
+            for _, run in runs for sp in sorted(run, key=lambda sp: sp.kind)]
 
 
 def _summary_text(biped, args, summary, ranges, margin, out, points_line, extra=()):

@@ -15,6 +15,9 @@ from .._status import Status, codes_of_kind
 from ..gait import GaitModel, NewtonOptions, find_cycle
 from ..gait._api import DRIVERS, _positive_int, batch_size, default_guesses
 from ..gait._queue import WARM_TRIALS, _bucket, solve_queue
+from . import _levels, _store
+from ._define import SweepDefinition
+from ._sharded import device_lanes, solve_sharded
 
 #: Newton trials a multilevel grid's warm start gets before it counts as failed (``run_sweep``'s
 #: ``warm_trials``).  Measured on the 100 × 100 atlas (``benchmarks/bench_sweep.py --study
@@ -23,9 +26,6 @@ from ..gait._queue import WARM_TRIALS, _bucket, solve_queue
 #: cycles: a cubic guess that works can need 5–10 trials near a fold, and each one given
 #: up costs a cold solve (~20 trials) that often finds another cycle.
 GRID_WARM_TRIALS = 10
-from . import _levels, _store
-from ._define import SweepDefinition
-from ._sharded import device_lanes, solve_sharded
 
 #: statuses whose numbers are a converged cycle (kind ok or flag): warm starts come from these
 CONVERGED = codes_of_kind("ok") + codes_of_kind("flag")
@@ -173,7 +173,7 @@ def _solve_chunk(model, g, d, pts, idx, params, pinned, warm, retry, row, kw, ch
     (grid index along the first axis) where those converged."""
     p = _batch_params(model, params, d, pts[idx])
     pv = _pinned_values(model, d, pts[idx], pinned)
-    g0, s0 = default_guesses(model, p, np.zeros(len(idx)) if pv is None else pv)
+    g0, s0 = default_guesses(model, p, pv)
     guess, sguess = g0.copy(), s0.copy()
     start = np.zeros(len(idx), np.int32)
     if warm:
@@ -705,7 +705,7 @@ class _Job:
             pts = self.pts[sub]
             p = _batch_params(model, self.params, self.definition, pts)
             pv = _pinned_values(model, self.definition, pts, self.pinned)
-            g0, s0 = default_guesses(model, p, np.zeros(len(sub)) if pv is None else pv)
+            g0, s0 = default_guesses(model, p, pv)
             guess, sguess = g0.copy(), s0.copy()
             start = np.zeros(len(sub), np.int32)
             hopeless = np.zeros(len(sub), bool)
