@@ -101,35 +101,4 @@ for name, fam in [("K_hip", fam_k), ("θ_CT", fam_th), ("d_leg (K_hip=0.3)", fam
     print(f"{name:18s} stable for {rng}")
 
 # %% [markdown]
-# ## Friction (figures 18–19), across the whole range of μ
-# With finite μ the foot slides after touchdown where no landing impulse can stop it, then
-# sticks — or slips again — before take-off; the cycle gains a sixth take-off variable (the
-# foot's sliding speed) and a "slip" mode.  The stride map is only piecewise smooth: where the
-# sequence of stance boundary conditions changes, the branch has a kink.  `trace_family("mu")`
-# steps across each change at ordinary step sizes and reports it as a `regime_change` special
-# point (continuation's `regime_fn`, fed by the running model's slip sequence).  Above
-# μ = cot θ_CT ≈ 2.07 the sticking force at take-off is inside the cone and the zero-slip cycle
-# itself is a Coulomb cycle; the sweep at μ = 3 … 1000 shows the distance to it.
-
-# %%
-fam_mu = trace_family("mu", 0.25, 2.3, max_steps=80, ds=0.05)
-changes = [sp for sp in fam_mu.branch.special_points if sp.kind == "regime_change"]
-for sp in changes:
-    print(f"μ = {sp.p:.5f}: {sp.extras['regime_from']} → {sp.extras['regime_to']}")
-print(f"{len(fam_mu.p)} cycles, the family ends: {fam_mu.end}; cot θ_CT = {1 / np.tan(0.45):.5f}")
-high = np.array([3.0, 10.0, 100.0, 1000.0])
-fric = find_cycle(RunningParams.create(mu=high))
-dist = np.abs(np.asarray(fric.state)[:, :5] - np.asarray(cyc.state)).max(axis=1)
-print("μ ≥ 3:", jaxgait.status_words(fric.status), "distance to the zero-slip cycle", dist)
-fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-plot_root_locus(fam_mu.p, fam_mu.eigenvalues, fam_mu.labels, param_name="μ", ax=ax[0])
-for sp in changes:
-    z = np.asarray(sp.extras["eigenvalues"])
-    ax[0].plot(z.real, z.imag, "kx", ms=9)
-ax[1].plot(fam_mu.p, fam_mu.max_magnitude, "-", label="largest non-speed |z|")
-ax[1].plot(fam_mu.p, 1e4 * np.asarray(fam_mu.gamma), "--", label="slope γ × 10⁴")
-for sp in changes:
-    ax[1].axvline(sp.p, color="k", lw=0.8, ls=":")
-    ax[1].text(sp.p, ax[1].get_ylim()[1], f" {sp.extras['regime_to']}", rotation=90, va="top",
-               fontsize=8)
-ax[1].set_xlabel("μ"); ax[1].legend(loc="center left");
+# Friction (figures 18–19, the whole range of μ) is in `friction.ipynb`.
