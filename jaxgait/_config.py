@@ -38,6 +38,16 @@ def enable_compile_cache(path=None) -> str | None:
     Caveat (jax/jaxlib 0.10.2, CPU): executables built with unrolled RK stages
     (``PhaseOptions(scan_stages=False)``) can crash the process when reloaded from the cache;
     the library defaults do not use them (see :class:`jaxgait.hybrid.PhaseOptions`).
+
+    Caveat (jax 0.10.2): the cache keys depend on the directory's *path* (JAX writes the path
+    of its GPU autotuning cache, a subdirectory, into the compile options it hashes, on CPU
+    too), so a cache copied or moved to another path is never hit; processes share
+    compilations only when they name the same directory (CI's notebooks reuse the test
+    suite's because both use the default).  Found comparing the keys of one program in two
+    processes (``jax._src.cache_key`` at debug level: only the compile options differed);
+    ``jax.config.update("jax_persistent_cache_enable_xla_caches", "none")`` (before the first
+    compilation) makes the keys independent of the path, at the cost of the GPU autotuning
+    cache — left to the caller, since on a GPU that cache saves compile time.
     """
     if os.environ.get("JAXGAIT_NO_COMPILE_CACHE"):
         return None
