@@ -75,10 +75,7 @@ def main() -> int:
     (RESULTS / "friction_family.json").write_text(json.dumps({
         "mu": fam.p.tolist(), "slip_sequences": seqs,
         "changes": [{"mu": float(sp.p), "from": str(sp.extras["regime_from"]),
-                     "to": str(sp.extras["regime_to"]),
-                     "eigenvalues_re": np.real(sp.extras["eigenvalues"]).tolist(),
-                     "eigenvalues_im": np.imag(sp.extras["eigenvalues"]).tolist()}
-                    for sp in changes],
+                     "to": str(sp.extras["regime_to"])} for sp in changes],
         "cot_theta_ct": mu_theory,
         "high_mu": {"mu": list(HIGH_MU), "status": high_words,
                     "distance_to_zero_slip": dist.tolist()},

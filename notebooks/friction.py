@@ -44,30 +44,31 @@ if not RESULTS.exists():
 if RECOMPUTE:
     jaxgait.enable_compile_cache()  # reuse compilations across processes
     jaxgait.enable_fast_compile()  # XLA CPU fusion emitters off: a third less compile time
-    from jaxgait.running import trace_family
+    from jaxgait.running import RunningParams, find_cycle, trace_family
 
     fam_mu = trace_family("mu", 0.25, 2.3, max_steps=80, ds=0.05)
-    changes = [(float(sp.p), str(sp.extras["regime_from"]), str(sp.extras["regime_to"]),
-                np.asarray(sp.extras["eigenvalues"]))
-               for sp in fam_mu.branch.special_points if sp.kind == "regime_change"]
-    high = None
+    mus = np.array([3.0, 10.0, 100.0, 1000.0])
+    fric = find_cycle(RunningParams.create(mu=mus))
+    dist = np.abs(np.asarray(fric.state)[:, :5] - np.asarray(find_cycle().state)).max(axis=1)
+    high = {"mu": mus.tolist(), "status": jaxgait.status_words(fric.status),
+            "distance_to_zero_slip": dist.tolist()}
 else:
     fam_mu = GaitFamily.load(str(RESULTS / "friction_family"))
     study = json.loads((RESULTS / "friction_family.json").read_text())
-    changes = [(c["mu"], c["from"], c["to"],
-                np.asarray(c["eigenvalues_re"]) + 1j * np.asarray(c["eigenvalues_im"]))
-               for c in study["changes"]]
     high = study["high_mu"]
     print("checks of the stored study:", {k: "ok" if v else "FAILED"
                                           for k, v in study["checks"].items()})
+# the located changes of the slip sequence (special points of the branch, saved with it)
+changes = [(float(sp.p), str(sp.extras["regime_from"]), str(sp.extras["regime_to"]),
+            np.asarray(sp.extras["eigenvalues"]))
+           for sp in fam_mu.branch.special_points if sp.kind == "regime_change"]
 
 # %%
 for mu, a, b, _ in changes:
     print(f"μ = {mu:.5f}: {a} → {b}")
 print(f"{len(fam_mu.p)} cycles, the family ends: {fam_mu.end}; cot θ_CT = {1 / np.tan(0.45):.5f}")
-if high is not None:
-    print("μ ≥ 3:", dict(zip(high["mu"], high["status"])), "distance to the zero-slip cycle",
-          np.asarray(high["distance_to_zero_slip"]))
+print("μ ≥ 3:", dict(zip(high["mu"], high["status"])), "distance to the zero-slip cycle",
+      np.asarray(high["distance_to_zero_slip"]))
 fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
 plot_root_locus(fam_mu.p, fam_mu.eigenvalues, fam_mu.labels, param_name="μ", ax=ax[0],
                 mode_names=fam_mu.mode_names)
