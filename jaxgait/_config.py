@@ -8,7 +8,7 @@ import os
 DEFAULT_COMPILE_CACHE = os.path.join(os.path.expanduser("~"), ".cache", "jaxgait", "xla")
 
 
-def enable_compile_cache(path=None) -> str | None:
+def enable_compile_cache(path=None, min_compile_time_secs: float = 1.0) -> str | None:
     """Turn on JAX's persistent compilation cache, so that later processes reuse compilations.
 
     jaxgait's stride, Newton and continuation functions take tens of seconds to compile; with
@@ -21,15 +21,19 @@ def enable_compile_cache(path=None) -> str | None:
 
     **Arguments:** ``path``: the cache directory (created by JAX when first written).  Default:
     the environment variable ``JAXGAIT_COMPILE_CACHE`` if set and non-empty, else
-    ``~/.cache/jaxgait/xla``.
+    ``~/.cache/jaxgait/xla``.  ``min_compile_time_secs``: only compilations slower than this
+    are stored (JAX's default, 1 s, skips the many small programs that eager operations
+    compile; the test suite stores them all, since its processes — two workers, notebook
+    kernels, command-line subprocesses — each compile the same ones).
 
     **Environment:** ``JAXGAIT_NO_COMPILE_CACHE`` set to any non-empty value disables the cache:
     the function then changes nothing and returns ``None``, whatever ``path`` is (benchmarks
     use it to measure cold compile times).
 
     **Effect:** sets the JAX options ``jax_compilation_cache_dir`` to the directory and
-    ``jax_persistent_cache_min_compile_time_secs`` to 1 s (only compilations slower than that
-    are stored).  These are process-wide.  JAX decides whether to use the cache at the first
+    ``jax_persistent_cache_min_compile_time_secs`` to ``min_compile_time_secs`` (a process
+    reads every program it compiles from the cache if stored there, whatever its own
+    threshold).  These are process-wide.  JAX decides whether to use the cache at the first
     compilation of the process, so call this before anything is compiled; a later call has no
     effect on that process.  Calling it again with the same directory is harmless.
 
@@ -54,10 +58,12 @@ def enable_compile_cache(path=None) -> str | None:
     if path is None:
         path = os.environ.get("JAXGAIT_COMPILE_CACHE") or DEFAULT_COMPILE_CACHE
     path = os.path.abspath(os.path.expanduser(os.fspath(path)))
+    if not min_compile_time_secs >= 0:
+        raise ValueError(f"min_compile_time_secs must be >= 0, got {min_compile_time_secs!r}")
     import jax
 
     jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_time_secs))
     return path
 
 

@@ -18,8 +18,10 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 import jaxgait  # noqa: E402
 
 # importing jaxgait no longer turns the persistent compilation cache on; the suite asks for it
-# (JAXGAIT_NO_COMPILE_CACHE=1 still disables it, JAXGAIT_COMPILE_CACHE=DIR moves it)
-jaxgait.enable_compile_cache()
+# (JAXGAIT_NO_COMPILE_CACHE=1 still disables it, JAXGAIT_COMPILE_CACHE=DIR moves it), storing
+# every program, the small ones too: the two workers, the notebooks' kernels and the command
+# line's subprocesses otherwise each compile the same ~2,000 small programs (eager operations)
+jaxgait.enable_compile_cache(min_compile_time_secs=0.0)
 # and compiles with XLA's CPU fusion emitters off (a third less compile time, results equal to
 # rounding; JAXGAIT_NO_FAST_COMPILE=1 tests XLA's default instead)
 jaxgait.enable_fast_compile()
@@ -114,6 +116,12 @@ SLOW_FIRST = (
     "cli/test_optimise.py",             # 99 s
     "running/test_implicit_running.py", # 95 s
     "sweep/test_sweep.py",              # 83 s
+    # the two notebooks that compute (``testpaths`` holds ``notebooks``, ``addopts``
+    # ``--nbmake``: each runs in a kernel of its own while its worker waits), after the slow
+    # files so that they reuse the compilations those left in the persistent cache, before
+    # the many short files that even out the two workers' ends
+    "notebooks/root_loci.ipynb",        # ~100 s
+    "notebooks/walking.ipynb",          # ~75 s
 )
 
 

@@ -173,6 +173,7 @@ def test_enable_compile_cache(tmp_path, monkeypatch):
     import jax
 
     old = jax.config.jax_compilation_cache_dir
+    old_min = jax.config.jax_persistent_cache_min_compile_time_secs
     try:
         monkeypatch.setenv("JAXGAIT_NO_COMPILE_CACHE", "1")
         assert jaxgait.enable_compile_cache(tmp_path) is None
@@ -182,8 +183,16 @@ def test_enable_compile_cache(tmp_path, monkeypatch):
         assert jaxgait.enable_compile_cache() == str(tmp_path / "env")
         assert jaxgait.enable_compile_cache(tmp_path / "arg") == str(tmp_path / "arg")
         assert jax.config.jax_compilation_cache_dir == str(tmp_path / "arg")
+        assert jax.config.jax_persistent_cache_min_compile_time_secs == 1.0  # JAX's default
+        jaxgait.enable_compile_cache(tmp_path / "arg", min_compile_time_secs=0)
+        assert jax.config.jax_persistent_cache_min_compile_time_secs == 0.0
+        for bad in (-1.0, float("nan")):
+            with pytest.raises(ValueError, match="min_compile_time_secs"):
+                jaxgait.enable_compile_cache(tmp_path / "bad", min_compile_time_secs=bad)
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "arg")  # unchanged
     finally:
         jax.config.update("jax_compilation_cache_dir", old)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", old_min)
 
 
 def test_python_m_and_a_clean_import():
