@@ -284,6 +284,13 @@ def flight_accelerations(q, qd, p):
     return sm.to_array(sm.solve_spd(M, [sm.sub(x, y) for x, y in zip(Q, b)]), q[0])
 
 
+# The vector fields (and the friction model's stance accelerations) are jitted: each is traced
+# once per process and argument types, and every program that contains a stride reuses that
+# trace (jvp and vmap transform the stored jaxpr) instead of re-tracing thousands of scalar
+# operations at each call site.  Measured (process CPU, 2-core machine): tracing
+# jit(solve_cycle) 8.5 → 4.9 s, with friction 14.3 → 7.9 s, vmapped with friction 33.8 →
+# 17.2 s; XLA inlines the calls (compile time unchanged) and the Table 1 cycle is bitwise equal.
+@jax.jit
 def flight_vector_field(x, p):
     """Eqs 62–63 in first-order form, state ``(x_H, y_H, θ_C, θ_F, ẋ_H, ẏ_H, Ω_C, Ω_F)``."""
     q, qd = _split(x)
@@ -340,6 +347,7 @@ def _stance_rolling(ql, qdl, p):
     return qdd, phi, bias, M, b, Q, f_leg
 
 
+@jax.jit
 def stance_solve(q, qd, p):
     """Zero-slip stance: accelerations and the tangential contact force ``F_y = λ``.
 
@@ -355,6 +363,7 @@ def stance_solve(q, qd, p):
     return sm.to_array(qdd, q[0]), lam, f_leg
 
 
+@jax.jit
 def stance_vector_field(x, p):
     """Eq 80 in first-order form, state ``(y_c, θ_C, θ_F, l_C, ẏ_c, Ω_C, Ω_F, l̇_C)``."""
     q, qd = _split(x)

@@ -91,6 +91,7 @@ def _direction(mode):
     return jnp.where(mode > 0, 1.0, -1.0)
 
 
+@jax.jit  # traced once per process (see the note above flight_vector_field in _dynamics)
 def _mode_accelerations(x, p, mode):
     q, qd = x[0:4], x[4:8]
     qdd_stick, _, _, _, _, _, _ = dyn._stance_rolling(sm.from_array(q), sm.from_array(qd), p)
