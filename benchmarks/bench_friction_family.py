@@ -11,7 +11,7 @@ and the branch, traced from μ = 0.25 to 2.3 at ds = 0.05, reaches the end of th
 crawling (≤ 20 points).  Above the range, the cycles at μ = 3, 10, 100, 1000 (one batched
 ``find_cycle``) must be the zero-slip cycle to within 1e-6.
 
-(Out of the unit tests and of the notebooks' CI run: ~2.5–5 minutes of compilation and tracing
+(Out of the unit tests and of the notebooks' run: ~2.5–5 minutes of compilation and tracing
 on 2 cores for this one family.  ``tests/running/test_friction.py`` checks the cycles at
 μ = 0.25 … 1000 themselves.)
 

@@ -23,16 +23,18 @@
 # The family takes minutes to compile and trace on a 2-core CPU, so this notebook plots the one
 # stored by `python benchmarks/bench_friction_family.py` (which traces it with
 # `trace_family("mu", 0.25, 2.3, max_steps=80, ds=0.05)`, checks the located changes against
-# cot θ_CT and saves it with `GaitFamily.save`).  Set `RECOMPUTE = True` to trace it here.
+# cot θ_CT and saves it with `GaitFamily.save`).  Set `RECOMPUTE = True` to run that study
+# again from here (minutes) before the stored results are loaded.
 
 # %%
 import json
 import pathlib
+import subprocess
+import sys
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-import jaxgait
 from jaxgait.gait import GaitFamily
 from jaxgait.plotting import plot_root_locus
 
@@ -41,23 +43,13 @@ RESULTS = pathlib.Path("..") / "benchmarks" / "results"
 if not RESULTS.exists():
     RESULTS = pathlib.Path("benchmarks") / "results"
 
-if RECOMPUTE:
-    jaxgait.enable_compile_cache()  # reuse compilations across processes
-    jaxgait.enable_fast_compile()  # XLA CPU fusion emitters off: a third less compile time
-    from jaxgait.running import RunningParams, find_cycle, trace_family
-
-    fam_mu = trace_family("mu", 0.25, 2.3, max_steps=80, ds=0.05)
-    mus = np.array([3.0, 10.0, 100.0, 1000.0])
-    fric = find_cycle(RunningParams.create(mu=mus))
-    dist = np.abs(np.asarray(fric.state)[:, :5] - np.asarray(find_cycle().state)).max(axis=1)
-    high = {"mu": mus.tolist(), "status": jaxgait.status_words(fric.status),
-            "distance_to_zero_slip": dist.tolist()}
-else:
-    fam_mu = GaitFamily.load(str(RESULTS / "friction_family"))
-    study = json.loads((RESULTS / "friction_family.json").read_text())
-    high = study["high_mu"]
-    print("checks of the stored study:", {k: "ok" if v else "FAILED"
-                                          for k, v in study["checks"].items()})
+if RECOMPUTE:  # the study's own script traces, checks and stores the family again
+    subprocess.run([sys.executable, str(RESULTS.parent / "bench_friction_family.py")])
+fam_mu = GaitFamily.load(str(RESULTS / "friction_family"))
+study = json.loads((RESULTS / "friction_family.json").read_text())
+high = study["high_mu"]
+print("checks of the stored study:", {k: "ok" if v else "FAILED"
+                                      for k, v in study["checks"].items()})
 # the located changes of the slip sequence (special points of the branch, saved with it)
 changes = [(float(sp.p), str(sp.extras["regime_from"]), str(sp.extras["regime_to"]),
             np.asarray(sp.extras["eigenvalues"]))
