@@ -327,7 +327,7 @@ class _Worker:
         self._err.close()
 
 
-def compare_cycles(other_root, n, chunk, rounds, use_compile_cache, population):
+def compare_cycles(other_root, n, chunk, rounds, use_compile_cache, population, seed=0):
     """The steady-cycle benchmark (``find_cycle``, library defaults, the first ``n`` of
     ``population`` random bipeds, as :func:`make_params` draws them) with this checkout (A)
     and the one at ``other_root`` (B), each in its own worker process, timed alternately
@@ -335,11 +335,12 @@ def compare_cycles(other_root, n, chunk, rounds, use_compile_cache, population):
     workers = os.cpu_count() or 1
     n_warm = min(n, 4 * workers * chunk)
     args = ["--cycles", str(n), "--chunk-size", str(chunk), "--theta-ct", str(THETA_CT),
-            "--warm-cycles", str(n_warm), "--population", str(population)]
+            "--warm-cycles", str(n_warm), "--population", str(population),
+            "--seed", str(seed)]
     if use_compile_cache:
         args.append("--use-compile-cache")
     out = dict(cycles=n, chunk_size=chunk, rounds=rounds, order=" ".join(["A B"] * rounds),
-               theta_ct=THETA_CT, note="each checkout in its own process (same Python, same "
+               theta_ct=THETA_CT, seed=seed, note="each checkout in its own process (same Python, same "
                "environment, that checkout first on sys.path); find_cycle(params, theta_ct, "
                "chunk_size, progress=False) with the library's default options; one warm-up "
                "call each (compiles), then the timed calls alternate")
