@@ -157,6 +157,21 @@ def is_flag(code):
     return out
 
 
+def is_converged(code):
+    """Boolean array (traceable): True where a *cycle* status says the numbers are a cycle's
+    (kind ``"ok"``, or ``"flag"``: converged, valid numbers, not physical); False for a
+    failure (``"fatal"``), a paused or interrupted solve (``"pending"``) and unregistered
+    codes.  The results of the elements where it is False are NaN
+    (:func:`jaxgait.gait.mask_failed`)."""
+    import jax.numpy as jnp
+
+    code = jnp.asarray(code)
+    out = jnp.zeros(code.shape, dtype=bool)
+    for c in codes_of_kind("ok") + codes_of_kind("flag"):
+        out = out | (code == c)
+    return out
+
+
 class SolveError(RuntimeError):
     """Raised by a front door called with ``throw=True`` when an element did not succeed."""
 

@@ -169,9 +169,13 @@ def _cycle_features(model, space: DesignSpace, newton, u, guess, solved_guess):
             p = model.set_param(p, name, w[n + 1 + k])
         return it.stride(w[:n], p)[0]
 
-    s_now = sol.solved if model.solved is not None else jnp.zeros(())
+    # at the iteration's last point: the cycle where it converged; where it did not (the
+    # cycle's state is NaN, the start or trial is refused by its status) a finite point, so
+    # that the stride costs no more than in the solve
+    s_now = sol.last_solved if model.solved is not None else jnp.zeros(())
     c_now = [jnp.asarray(model.get_param(prm, c), jnp.float64) for c in controls]
-    w0 = jnp.concatenate([sol.state, jnp.reshape(s_now, (1,)).astype(sol.state.dtype)]
+    w0 = jnp.concatenate([sol.last_iterate,
+                          jnp.reshape(s_now, (1,)).astype(sol.last_iterate.dtype)]
                          + [jnp.reshape(c, (1,)) for c in c_now])
     jw = jax.jacfwd(step)(w0)
     return CycleFeatures(sol=sol, params=prm,

@@ -14,6 +14,7 @@ from ._newton import CycleSolution as CycleSolution
 from ._newton import NewtonOptions as NewtonOptions
 from ._newton import NewtonState as NewtonState
 from ._newton import evaluate as evaluate
+from ._newton import mask_failed as mask_failed
 from ._newton import newton_finish as newton_finish
 from ._newton import newton_init as newton_init
 from ._newton import newton_step as newton_step

@@ -34,7 +34,7 @@ import numpy as np
 
 import continuation
 
-from .._status import Status, status_word
+from .._status import Status, is_converged, status_word
 from ._model import GaitModel
 from ._problem import pack, unpack
 from ._stability import modes
@@ -146,6 +146,9 @@ class GaitFamily(eqx.Module):
       the family ends, in words);
     - ``branch``: the :class:`continuation.Branch` (special points: stability boundary, flip,
       Neimark–Sacker, branch point, fold).
+
+    Only converged cycles carry results (as :class:`~jaxgait.gait.CycleSolution`): a point
+    whose stride failed has NaN states, solved value, eigenvalues and outputs.
     """
 
     param: str = eqx.field(static=True)
@@ -348,8 +351,19 @@ def family_from_branch(model: GaitModel, param: str, br, end: str | None = None)
     skip = {"eigenvalues", "eigenvectors", "labels", "neutral", "multipliers", "state",
             "solved", "status"}
     outputs = {k: np.asarray(v) for k, v in ex.items() if k not in skip}
-    return GaitFamily(param=param, p=np.asarray(br.p), states=np.asarray(ex["state"]),
-                      solved=np.asarray(ex["solved"]), outputs=outputs, eigenvalues=z,
+    states, solved = np.asarray(ex["state"]), np.asarray(ex["solved"])
+    # only converged points carry results (CycleSolution's rule): a point whose stride failed
+    # (kind fatal: only ever a batch branch's start that its status_fn rejected, as trace
+    # stores no rejected point) is NaN; a flagged stride keeps its numbers
+    failed = ~np.asarray(is_converged(np.asarray(ex["status"]))).reshape(-1)
+    if failed.any():
+        def nan(a):
+            return np.where(failed.reshape((-1,) + (1,) * (a.ndim - 1)), np.nan, a)
+
+        states, solved, z = nan(states), nan(solved), nan(z)
+        outputs = {k: nan(v) if v.dtype.kind in "fc" else v for k, v in outputs.items()}
+    return GaitFamily(param=param, p=np.asarray(br.p), states=states,
+                      solved=solved, outputs=outputs, eigenvalues=z,
                       labels=lab, neutral=neutral, mode_names=tuple(model.mode_names),
                       stop_reason=br.stop_reason,
                       end=end or _REASONS.get(br.stop_reason, br.stop_reason), branch=br)

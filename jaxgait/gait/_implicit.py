@@ -20,7 +20,8 @@ with ``w_iᴴ`` the rows of ``V⁻¹`` (left eigenvectors; McGeer 1989 eq 6 for 
 repeated eigenvalue (where a complex pair meets the real axis), as the eigenvalues themselves
 are not differentiable there.  Quantities whose derivative is not computed carry NaN
 derivatives, never zeros: the eigenvectors, ∇S with ``order=1``, and everything of a cycle that
-did not converge (its ``status`` says why).
+did not converge (its ``status`` says why; its values are NaN too, as every
+:class:`~jaxgait.gait.CycleSolution`'s).
 """
 from __future__ import annotations
 
@@ -106,7 +107,9 @@ def _cycle_jvp(model, newton, order, primals, tangents):
     if model.pinned is None:  # no pinned coordinate: its slot is inert
         dtheta = dtheta.at[-1].set(0.0)
 
-    z = pack(model, sol.state, sol.solved if model.solved is not None else None)
+    # the iteration's last point (a failure's state is NaN; its derivatives are NaN anyway,
+    # and a stride at a finite point costs what it did in the solve)
+    z = pack(model, sol.last_iterate, sol.last_solved if model.solved is not None else None)
     q_fn = lambda zt: _quantities(model, order, (unravel, static), zt[:nz], zt[nz:])  # noqa: E731
     dq = jax.jacfwd(q_fn)(jnp.concatenate([z, theta]))
     q_z, q_t = dq[:, :nz], dq[:, nz:]
@@ -139,7 +142,8 @@ def _cycle_jvp(model, newton, order, primals, tangents):
         state=dx, solved=jnp.asarray(d_solved, sol.solved.dtype), jacobian=d_jac,
         dS_dsolved=d_dsds, stride=d_stride, residual=jnp.zeros_like(sol.residual),
         iterations=_zero_tangent(sol.iterations), status=_zero_tangent(sol.status),
-        modes=d_modes, gait=_zero_tangent(sol.gait))
+        modes=d_modes, gait=_zero_tangent(sol.gait), last_iterate=dx,
+        last_solved=jnp.asarray(d_solved, sol.last_solved.dtype))
     return sol, d_sol
 
 
@@ -159,7 +163,7 @@ def steady_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, sol
     **Returns** a :class:`CycleSolution`; differentiable: ``state``, ``solved`` (γ), the float
     leaves of ``stride`` (the model's outputs), and with ``order=2`` ``jacobian``,
     ``dS_dsolved`` and ``modes.eigenvalues``.  A cycle that did not converge has NaN
-    derivatives and keeps its status.
+    values and derivatives (its last iterate in ``last_iterate``) and keeps its status.
     """
     if not isinstance(model, GaitModel):
         raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from .._linalg import solve_small
-from .._status import Status, is_fatal, is_flag
+from .._status import Status, is_converged, is_fatal, is_flag
 from ._model import GaitModel
 from ._problem import full_jacobian, newton_matrix, pack, solved_value, unpack
 from ._stability import Modes, modes
@@ -64,7 +64,7 @@ class NewtonOptions:
 
 
 class CycleSolution(eqx.Module):
-    """A steady cycle (or the best attempt, with a status saying why it failed).
+    """A steady cycle (or a failed solve, with a status saying why).
 
     - ``state``: the cycle's state (take-off state for the runner);
     - ``solved``: the solved parameter (γ for McGeer's models; NaN if the model has none),
@@ -73,12 +73,24 @@ class CycleSolution(eqx.Module):
       ``dS_dgamma``);
     - ``stride``: the model's stride outputs at the cycle (for the runner a
       :class:`~jaxgait.running.StrideResult`: τ0, τ_c, τ_b, s, V, impulse …);
-    - ``residual``: max|S(x) − x|; ``iterations`` (stride evaluations); ``status``;
+    - ``residual``: max|S(x) − x| (of the last iterate); ``iterations`` (stride evaluations);
+      ``status``;
     - ``modes``: eigen-analysis of ∇S (:class:`Modes`);
-    - ``gait``: which of the model's ``gait_names`` the cycle is (−1 if it did not converge).
+    - ``gait``: which of the model's ``gait_names`` the cycle is (−1 if it did not converge);
+    - ``last_iterate``, ``last_solved``: the Newton iteration's last (best) point, state and
+      solved parameter (e.g. to start another solve from; equal to ``state``, ``solved`` for
+      a converged cycle; NaN for an element never computed).
 
-    A converged cycle may carry a model's *flag* status (e.g. swing clearance); a cycle that
-    did not converge never does, and its numbers are those of the best iterate.
+    **Only converged elements carry results.**  Where ``status`` is of kind ``"ok"`` or
+    ``"flag"`` (converged; a flag, e.g. the runner's swing-foot clearance or another gait,
+    means valid numbers of a cycle that is not physical) every field is the cycle's.  Where
+    it is ``"fatal"`` or ``"pending"`` (no cycle: max iterations, non-finite, fell,
+    interrupted …) the results are NaN — ``state``, ``solved``, ``jacobian``,
+    ``dS_dsolved``, the float outputs of ``stride``, ``modes.eigenvalues`` and
+    ``modes.eigenvectors`` (so ``modes.max_magnitude``) — and the iteration's last point is
+    in ``last_iterate``/``last_solved`` only; ``residual``, ``iterations``, the integer
+    fields and ``status`` are kept (:func:`mask_failed`).  Families, sweeps, surveys, designs
+    and the command line's JSON follow the same rule.
     """
 
     state: jax.Array
@@ -91,6 +103,8 @@ class CycleSolution(eqx.Module):
     status: jax.Array
     modes: Modes
     gait: jax.Array
+    last_iterate: jax.Array
+    last_solved: jax.Array
 
     @property
     def gamma(self):
@@ -99,6 +113,38 @@ class CycleSolution(eqx.Module):
     @property
     def dS_dgamma(self):
         return self.dS_dsolved
+
+
+def _nan_where(keep, a):
+    """``a`` where ``keep`` (broadcast over ``a``'s trailing axes), NaN elsewhere; integer and
+    boolean leaves unchanged."""
+    if not jnp.issubdtype(jnp.result_type(a), jnp.inexact):
+        return a
+    keep = jnp.reshape(keep, jnp.shape(keep) + (1,) * (jnp.ndim(a) - jnp.ndim(keep)))
+    return jnp.where(keep, a, jnp.nan)
+
+
+def mask_failed(sol: CycleSolution) -> CycleSolution:
+    """``sol`` with the results of its failed elements NaN (:class:`CycleSolution`: "only
+    converged elements carry results"), unbatched or batched (any leading axes of
+    ``status``).  A ``jnp.where`` per result field, applied once where a solution is built
+    (:func:`newton_finish`), not in the Newton iteration.
+
+    **Arguments:** ``sol``: a :class:`CycleSolution` whose ``last_iterate``/``last_solved``
+    hold the iteration's last point.
+
+    **Returns:** the :class:`CycleSolution` with ``state``, ``solved``, ``jacobian``,
+    ``dS_dsolved``, the float leaves of ``stride`` and ``modes.eigenvalues``/``eigenvectors``
+    NaN where :func:`~jaxgait._status.is_converged` of ``status`` is False.
+    """
+    keep = is_converged(sol.status)
+    nan = lambda a: _nan_where(keep, a)  # noqa: E731
+    return eqx.tree_at(
+        lambda s: (s.state, s.solved, s.jacobian, s.dS_dsolved, s.stride, s.modes.eigenvalues,
+                   s.modes.eigenvectors), sol,
+        (nan(sol.state), nan(sol.solved), nan(sol.jacobian), nan(sol.dS_dsolved),
+         jax.tree.map(nan, sol.stride), nan(sol.modes.eigenvalues),
+         nan(sol.modes.eigenvectors)))
 
 
 class NewtonState(eqx.Module):
@@ -322,11 +368,14 @@ def newton_finish(model: GaitModel, c: NewtonState, params) -> CycleSolution:
     status = jnp.where((status == Status.OK) & is_flag(st), st, status)
     ok_jac = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(dsds))
     m = modes(model, jnp.where(ok_jac, jac, jnp.eye(jac.shape[0])), jnp.where(ok_jac, dsds, 1.0))
-    converged = (status == Status.OK) | is_flag(status)
+    converged = is_converged(status)
     gait = jnp.where(converged, model.classify(x, solved, out), -1).astype(jnp.int32)
-    return CycleSolution(state=x, solved=solved, jacobian=jac, dS_dsolved=dsds, stride=out,
-                         residual=c.score, iterations=c.k, status=status.astype(jnp.int32),
-                         modes=m, gait=gait)
+    # only converged elements carry results: a failure's numbers are NaN, its last iterate
+    # kept apart (on the finished cycle, outside the Newton loop)
+    return mask_failed(CycleSolution(
+        state=x, solved=solved, jacobian=jac, dS_dsolved=dsds, stride=out, residual=c.score,
+        iterations=c.k, status=status.astype(jnp.int32), modes=m, gait=gait, last_iterate=x,
+        last_solved=jnp.asarray(solved, x.dtype)))
 
 
 def solve_cycle(model: GaitModel, x0, solved0, params,

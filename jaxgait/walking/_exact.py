@@ -32,8 +32,9 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from .._status import Status
+from .._status import Status, is_converged
 from ..gait import NewtonOptions, newton_init, newton_step, unpack
+from ..gait._newton import _nan_where
 from ._status import WalkingStatus
 from ..hybrid import Phase, PhaseOptions, integrate_phase
 from . import _bodies, _transfer
@@ -162,7 +163,9 @@ class ExactCycle(eqx.Module):
     """A period-one cycle of the exact walker: ``alpha0, tau0, gamma, omega`` (start-of-step
     speeds), ``S`` (rows ``α, Ω_C, Ω_F, τ`` by columns ``α, Ω_C, Ω_F``), ``eigenvalues`` of its
     state block, ``max_abs_z``, ``residual`` (max-norm of the fixed-point equations at the last
-    Newton iterate) and ``status``."""
+    Newton iterate) and ``status``.  Only a converged cycle carries results (as
+    :class:`~jaxgait.gait.CycleSolution`): where ``status`` is not OK the solved numbers are
+    NaN."""
 
     alpha0: jax.Array
     tau0: jax.Array
@@ -199,7 +202,9 @@ def _solve_exact(model, x0, solved0, params, tol, newton: NewtonOptions) -> Exac
     value (to the converged residual) and exact in tangent, and ``τ0`` follows to first order
     (``τ̄ + S_τ·Δx + h_τ·Δγ``), so forward derivatives of ``(α0, Ω0, γ, τ0)`` are exact.
     ``S`` itself is that at ``z̄`` (its derivatives lack the second-order terms).  A solve
-    that did not converge (residual ≥ ``tol``) returns its best iterate without the step.
+    that did not converge (residual ≥ ``tol``) returns NaN for the unknowns and all that is
+    evaluated at them (``tau0``, ``omega``, ``S``, ``eigenvalues``, ``max_abs_z``; ``gamma``
+    or ``alpha0``, whichever is solved), with its ``residual`` and ``status``.
     """
     sg = lax.stop_gradient
     x0 = jnp.asarray(x0, float)
@@ -233,8 +238,14 @@ def _solve_exact(model, x0, solved0, params, tol, newton: NewtonOptions) -> Exac
                        jnp.where(c.status != Status.OK, c.status, Status.MAX_ITERATIONS))
     status = jnp.where(step_status != Status.OK, step_status,
                        jnp.where(converged, Status.OK, not_ok))
-    return ExactCycle(alpha0=x[0], tau0=tau, gamma=gamma, omega=x[1:], S=S, eigenvalues=eig,
-                      max_abs_z=jnp.max(jnp.abs(eig)), residual=resid,
+    # only a converged cycle carries results (as the gait layer's CycleSolution): the solved
+    # unknowns and everything evaluated at them are NaN for a failure; the given α0 (or γ)
+    # and the residual are kept
+    nan = lambda a: _nan_where(is_converged(status), a)  # noqa: E731
+    return ExactCycle(alpha0=x[0] if model.pinned is not None else nan(x[0]), tau0=nan(tau),
+                      gamma=nan(gamma) if model.solved is not None else gamma,
+                      omega=nan(x[1:]), S=nan(S), eigenvalues=nan(eig),
+                      max_abs_z=nan(jnp.max(jnp.abs(eig))), residual=resid,
                       status=status.astype(jnp.int32))
 
 

@@ -134,6 +134,37 @@ def test_fuzz_find_cycle(fuzz):
         jaxgait.status_word(c) for c in status[nonfinite & ~fatal])
     assert not np.any(status == Status.INTERRUPTED)
 
+    # issue 28: only converged elements carry results.  Kinds from the registry, per code
+    # (not the library's mask): failed = fatal or pending; flagged = converged, not physical
+    kinds = np.array([jaxgait.status_kind(int(c)) for c in status])
+    failed = np.isin(kinds, ("fatal", "pending"))
+    flag = kinds == "flag"
+    assert failed.sum() >= 0.9 * N and flag.sum() >= 4, collections.Counter(kinds)
+    results = {"state": np.asarray(sol.state), "gamma": np.asarray(sol.gamma)[:, None],
+               "eigenvalues": np.asarray(sol.modes.eigenvalues),
+               "max_magnitude": np.asarray(sol.modes.max_magnitude)[:, None],
+               "eigenvectors": np.asarray(sol.modes.eigenvectors).reshape(N, -1),
+               "jacobian": np.asarray(sol.jacobian).reshape(N, -1),
+               "dS_dgamma": np.asarray(sol.dS_dgamma),
+               **{k: np.asarray(getattr(sol.stride, k)).reshape(N, -1)
+                  for k in ("tau0", "speed", "s", "impulse", "energy_change")}}
+    for name, a in results.items():
+        assert not np.any(np.isfinite(a[failed])), (
+            name, collections.Counter(jaxgait.status_word(c)
+                                      for c in status[failed & np.any(np.isfinite(a), 1)]))
+        assert np.all(np.isfinite(a[~failed])), name  # converged and flagged: numbers
+    # the count the issue found (96 failures with max|z| < 1) is now that of cycles only
+    mag = np.asarray(sol.modes.max_magnitude)
+    assert np.sum(mag < 1) == np.sum(mag[~failed] < 1)
+    # the last iterate, apart: finite for every element solved (the best point of an
+    # iteration that starts at the finite guess), θ_CT pinned, and the cycle where converged
+    last = np.asarray(sol.last_iterate)
+    assert np.all(np.isfinite(last)) and np.all(np.isfinite(np.asarray(sol.last_solved)))
+    np.testing.assert_array_equal(last[:, 0], theta)
+    np.testing.assert_array_equal(last[~failed], np.asarray(sol.state)[~failed])
+    np.testing.assert_array_equal(np.asarray(sol.last_solved)[~failed],
+                                  np.asarray(sol.gamma)[~failed])
+
     x = np.asarray(sol.state)[ok]
     g = np.asarray(sol.gamma)[ok]
     assert np.all(np.isfinite(x)) and np.all(np.isfinite(g))
@@ -148,9 +179,12 @@ def test_fuzz_find_cycle(fuzz):
     assert np.all(np.asarray(sol.stride.status)[ok] == 0)
     assert np.all(np.asarray(sol.stride.impulse)[ok] >= st.NEGATIVE_IMPULSE_TOL)
 
-    # independent re-evaluation of S at the reported cycles
+    # independent re-evaluation of S at the reported cycles, the flagged ones too (their
+    # numbers are kept: a cycle of the map, whose stride carries the same flag); all in the
+    # one 64-lane call while there are at most 64 of them
     f = jax.jit(jax.vmap(lambda x_, p_: R.stride(x_, p_, OPTIONS)))
-    idx = np.flatnonzero(ok)
+    idx = np.flatnonzero(ok | flag)
+    x = np.asarray(sol.state)[idx]
     pad = np.resize(idx, -(-idx.size // CHUNK) * CHUNK) if idx.size > CHUNK else \
         np.resize(idx, CHUNK)
     p_ok = jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[pad]), params)
@@ -164,9 +198,10 @@ def test_fuzz_find_cycle(fuzz):
         out_status.append(np.asarray(r.status))
     s_next = np.concatenate(out_s)[: idx.size]
     re_status = np.concatenate(out_status)[: idx.size]
-    assert np.all(re_status == 0)
+    np.testing.assert_array_equal(re_status, status[idx])  # 0, or the cycle's flag
     err = np.max(np.abs(s_next - x), axis=1)
-    print(f"fuzz: max |S(x) − x| over the {idx.size} converged cycles: {err.max():.1e}")
+    print(f"fuzz: max |S(x) − x| over the {idx.size} converged cycles ({flag.sum()} flagged): "
+          f"{err.max():.1e}")
     assert np.all(err < PERIODIC_TOL), np.sort(err)[-5:]
 
 
@@ -199,3 +234,7 @@ def test_batch_solve_equals_one_by_one(fuzz):
             np.testing.assert_allclose(np.asarray(alone.state[j]), np.asarray(whole.state[i]),
                                        atol=1e-9, rtol=0, err_msg=f"set {i}")
             assert abs(float(alone.gamma[j]) - float(whole.gamma[i])) < 1e-9
+        else:  # a failure carries no numbers in either batch, its last iterate apart
+            assert np.all(np.isnan(np.asarray(alone.state[j])))
+            assert np.isnan(float(alone.modes.max_magnitude[j]))
+            assert float(alone.last_iterate[j][0]) == theta[i]
