@@ -74,6 +74,95 @@ def test_failures_carry_their_status_and_throw_raises():
         find_cycle(Affine(), bad, throw=True)
 
 
+class TwoGaits(Affine):
+    """Affine, its cycles labelled by the sign of x1 (b1/(1 − q))."""
+
+    gait_names: ClassVar[tuple] = ("down", "up")
+
+    def classify(self, x, solved, outputs):
+        return (x[1] > 0).astype(jnp.int32)
+
+
+@pytest.mark.parametrize("driver", ["queue", "while"])
+def test_only_converged_elements_carry_results(driver):
+    """Issue 28: a batch of a converged set, a failed one (q ≥ 1: the map's stride fails,
+    NO_EVENT) and a flagged one (converged to the gait not asked for).  The failure's results
+    are NaN, its last iterate (the default guess, the origin: no trial was ever accepted)
+    kept apart; the converged and flagged sets carry their closed-form cycles and
+    multipliers, as each solved alone."""
+    sets = P(a=np.array([0.3, 0.3, 0.3]), q=np.array([0.5, 1.5, 0.5]), b0=1.0,
+             b1=np.array([-2.0, -2.0, 2.0]))
+    sol = find_cycle(TwoGaits(), sets, driver=driver, chunk_size=4, gaits=("down",))
+    np.testing.assert_array_equal(np.asarray(sol.status),
+                                  [Status.OK, Status.NO_EVENT, Status.OTHER_GAIT])
+    for name, a in [("state", sol.state), ("jacobian", sol.jacobian),
+                    ("dS_dsolved", sol.dS_dsolved), ("norm", sol.stride["norm"]),
+                    ("eigenvalues", sol.modes.eigenvalues),
+                    ("eigenvectors", sol.modes.eigenvectors),
+                    ("max_magnitude", sol.modes.max_magnitude)]:
+        a = np.asarray(a).reshape(3, -1)
+        assert np.all(np.isnan(a[1])), name
+        assert np.all(np.isfinite(a[[0, 2]])), name
+    np.testing.assert_array_equal(np.asarray(sol.last_iterate[1]), [0.0, 0.0])
+    # kept: a failed stride scores +inf, and the trial was counted
+    assert float(sol.residual[1]) == np.inf and int(sol.iterations[1]) >= 1
+    assert int(sol.gait[1]) == -1 and int(sol.gait[2]) == 1
+    for i in (0, 2):
+        pi = P(0.3, float(sets.q[i]), 1.0, float(sets.b1[i]))
+        np.testing.assert_allclose(np.asarray(sol.state[i]), fixed_point(pi), atol=1e-12)
+        np.testing.assert_array_equal(np.asarray(sol.last_iterate[i]), np.asarray(sol.state[i]))
+        np.testing.assert_allclose(np.sort(np.asarray(sol.modes.eigenvalues[i]).real),
+                                   [0.3, 0.5], atol=1e-14)
+        np.testing.assert_allclose(float(sol.modes.max_magnitude[i]), 0.5, atol=1e-14)
+    with pytest.raises(jaxgait.SolveError, match="no event"):
+        find_cycle(TwoGaits(), sets, driver=driver, chunk_size=4, throw=True)
+
+
+def test_steady_cycle_of_a_failure_is_nan_and_differentiates_to_nan():
+    """The differentiable door follows the rule: NaN values and derivatives for a failed
+    cycle (its JVP evaluated at the last iterate, a finite point), exact ones where it
+    converged (x0* = b0/(1 − a): ∂x0*/∂b0 = 1/(1 − a)); the last iterate of a converged
+    cycle differentiates as its state."""
+    import jax
+
+    from jaxgait.gait import steady_cycle
+
+    def x0_and_last(b0, q):
+        sol = steady_cycle(Affine(), BASE._replace(b0=b0, q=q), order=1)
+        return sol.state[0], sol.last_iterate[0], sol.status
+
+    one = jnp.float64(1.0)  # arrays: a weakly typed Python float's tangent is dropped
+    f = jax.jit(lambda b0, q: jax.jvp(lambda b: x0_and_last(b, q)[:2], (b0,), (one,)))
+    (x, last), (dx, dlast) = f(one, jnp.float64(0.5))
+    assert abs(float(x) - 1.0 / 0.7) < 1e-12 and float(last) == float(x)
+    assert abs(float(dx) - 1.0 / 0.7) < 1e-10 and float(dlast) == float(dx)
+    (x, last), (dx, dlast) = f(one, jnp.float64(1.5))
+    assert np.isnan(float(x)) and float(last) == 0.0
+    assert np.isnan(float(dx)) and np.isnan(float(dlast))
+
+
+def test_a_batch_branch_whose_start_fails_has_no_numbers():
+    """family_from_branch on continuation.trace_batch's branches: a start whose stride fails
+    (q = 1.5: the corrector converges on S(x) − x, the status rejects it) keeps its single
+    point, NaN; the other branch is the closed-form family x0 = b0/(1 − a)."""
+    import continuation
+    from jaxgait.gait import FamilyExtras, family_from_branch, family_problem
+
+    model = Affine()
+    prob, args = family_problem(model, "q", BASE)
+    u0 = np.array([[BASE.b0 / 0.7, -4.0], [BASE.b0 / 0.7, 4.0]])
+    brs = continuation.trace_batch(
+        prob, u0, np.array([0.5, 1.5]), ds=0.05, max_steps=4, p_min=0.0, p_max=2.0,
+        extras_fn=FamilyExtras(prob), args=args,
+        status_fn=lambda u, p, ex: int(np.asarray(ex["status"])) == Status.OK)
+    good, bad = (family_from_branch(model, "q", br) for br in brs)
+    assert len(bad.p) == 1 and np.all(np.isnan(bad.states)) and np.isnan(bad.solved).all()
+    assert np.all(np.isnan(bad.eigenvalues)) and np.all(np.isnan(bad.max_magnitude))
+    assert np.all(np.isnan(bad.outputs["norm"]))
+    assert len(good.p) >= 2 and np.all(np.isfinite(good.eigenvalues))
+    np.testing.assert_allclose(good.states[:, 1], BASE.b1 / (1 - good.p), atol=1e-10)
+
+
 def test_bad_requests_are_refused_at_the_front_door():
     with pytest.raises(ValueError, match="guess must have shape"):
         find_cycle(Affine(), BASE, guess=np.zeros(3))
