@@ -52,8 +52,12 @@ class Modes(eqx.Module):
 
     @property
     def max_magnitude(self):
-        """Largest |z| of the modes that count (the stability margin of the gait)."""
-        return jnp.max(jnp.where(self.neutral, 0.0, jnp.abs(self.eigenvalues)), axis=-1)
+        """Largest |z| of the modes that count (the stability margin of the gait); NaN where
+        an eigenvalue is NaN (a failed solve)."""
+        mag = jnp.where(self.neutral, 0.0, jnp.abs(self.eigenvalues))
+        # NaN said explicitly: XLA:CPU's max over the last axis of a batch of ~900 rows or
+        # more returns −inf for a row holding NaN (jax 0.10.2), i.e. "|z| < 1, stable"
+        return jnp.where(jnp.any(jnp.isnan(mag), axis=-1), jnp.nan, jnp.max(mag, axis=-1))
 
     @property
     def multipliers(self):

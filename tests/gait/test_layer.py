@@ -229,3 +229,24 @@ def test_readme_lists_every_status_word():
     table = table[:table.index("\n\n")]
     for info in jaxgait.all_statuses():
         assert f"| {info.word} | {info.kind} ({type(info.member).__name__})" in table, info
+
+
+def test_max_magnitude_is_nan_where_an_eigenvalue_is_nan_in_a_large_batch():
+    """max_magnitude of a failure is NaN, never a number below 1, in a batch of any size:
+    against NumPy's max (which propagates NaN).  XLA:CPU's own max over the last axis of
+    4096 rows returned −inf for a row holding NaN (and −inf < 1 reads as stable)."""
+    from jaxgait.gait import Modes
+
+    n = 4096
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=(n, 5)) + 1j * rng.normal(size=(n, 5))
+    z[::3] = np.nan
+    z[1::3, 2] = np.nan
+    neutral = np.zeros((n, 5), bool)
+    neutral[:, 0] = True
+    m = Modes(eigenvalues=jnp.asarray(z), eigenvectors=jnp.zeros((n, 5, 5), complex),
+              labels=jnp.zeros((n, 5), jnp.int32), neutral=jnp.asarray(neutral))
+    got = np.asarray(m.max_magnitude)
+    np.testing.assert_array_equal(got, np.abs(z)[:, 1:].max(axis=1))
+    assert np.isnan(got[::3]).all() and np.isnan(got[1::3]).all()
+    assert np.isfinite(got[2::3]).all()

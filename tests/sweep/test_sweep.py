@@ -84,6 +84,11 @@ def test_grid_store_equals_direct_find_cycle(tmp_path):
         np.testing.assert_array_equal(ds[name].values.reshape(np.shape(v)), np.asarray(v), name)
     assert np.all(ds.status.sel(q=1.5) == Status.NO_EVENT)
     assert "no event" in ds.attrs["status_words"]
+    # issue 28: the failed column (q ≥ 1 has no cycle) carries no numbers, the rest do
+    for name in ("state", "eigenvalues", "max_magnitude", "norm"):
+        v = ds[name]
+        assert np.all(np.isnan(v.sel(q=1.5).values)), name
+        assert np.all(np.isfinite(v.sel(q=[0.2, 0.6]).values)), name
     assert np.all(ds.start == 0)
     # reopening gives the same Dataset
     xr.testing.assert_identical(sweep.open_sweep(tmp_path / "s.zarr"), ds)
