@@ -112,7 +112,9 @@ class Survey:
     ``pinned_name``/``pinned_value``, ``params`` (``{name: value}``), ``seed``, ``ranges``,
     ``tol`` (clustering), ``periodicity_tol``, ``newton`` (the options, as a dict).
     Per start: ``guesses`` (M, n), ``solved_guesses`` (M,), the Newton outcome ``state``,
-    ``solved``, ``status``, ``gait`` (−1: not converged), ``residual``, ``iterations``;
+    ``solved`` (NaN, as the outputs, where it did not converge: only converged starts carry
+    results, as :class:`~jaxgait.gait.CycleSolution`), ``status``, ``gait`` (−1: not
+    converged), ``residual``, ``iterations``;
     ``periodicity`` (max|S(x) − x| re-strided; NaN if not converged), ``restride_status``;
     ``done`` (computed; false after an interruption); ``outputs`` ``{name: (M,)}`` (the
     model's survey outputs) and ``family`` (M,) (−1: in none).  ``families``: list of

@@ -261,7 +261,9 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               overwrite: bool = False):
     """Solve the steady cycles of ``model`` at every point of ``definition`` into the zarr
     store at ``path``, chunk by chunk; **returns** the store as an :class:`xarray.Dataset`
-    (:func:`open_sweep`).
+    (:func:`open_sweep`).  Only converged points carry results (the rule of
+    :class:`~jaxgait.gait.CycleSolution`): a failed point's state, solved parameter,
+    eigenvalues, ``max_magnitude`` and outputs are NaN, its ``status`` says why.
 
     **Arguments:**
 

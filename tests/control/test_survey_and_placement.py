@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxgait import Status, control, gait, running as R
+from jaxgait import Status, control, gait, running as R, status_kind
 from jaxgait.gait import GaitModel
 
 THETA_CT = 0.45
@@ -161,6 +161,15 @@ def test_survey_reports_flags_in_words(runner_survey):
     for f in s.families:
         if f.status == R.RunningStatus.NEGATIVE_IMPULSE:
             assert f.outputs["impulse"] < -1e-6  # the ground would have to pull
+    # issue 28: a start that did not converge (kind fatal, from the registry) carries no
+    # numbers; a converged or flagged one does
+    kind = np.array([status_kind(int(c)) for c in s.status])
+    failed = kind == "fatal"
+    assert failed.any() and (~failed).any() and s.done.all()
+    for name, a in [("state", s.state), ("solved", s.solved[:, None])] + [
+            (k, v[:, None]) for k, v in s.outputs.items()]:
+        assert np.all(np.isnan(a[failed])), name
+        assert np.all(np.isfinite(a[~failed])), name
 
 
 # ------------------------------------------------------------------ foot placement

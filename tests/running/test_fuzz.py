@@ -214,7 +214,9 @@ def test_batch_solve_equals_one_by_one(fuzz):
     strides paused and resumed at step budgets set by their lane partners); here every call
     holds only these eight.  (Paused against whole-trial strides: tests/gait/test_queue.py.)
     Tolerance: 1e-9, as for the vmapped solve vs the loop (tests/running/test_batch.py): the
-    same Newton iteration in a different fusion order."""
+    same Newton iteration in a different fusion order.  (The "failure statuses" picked are
+    fell and, with this seed, the two flags: converged cycles, compared as the four; the
+    failures — no landing, fell — carry NaN in both batches, issue 28.)"""
     (kw, theta, guess, gamma_guess, _), params, whole, _ = fuzz
     codes = np.asarray(whole.status)
     ok = np.flatnonzero(codes == 0)[:4]
@@ -230,7 +232,7 @@ def test_batch_solve_equals_one_by_one(fuzz):
     for j, i in enumerate(picked):
         assert int(alone.status[j]) == codes[i], (
             i, jaxgait.status_word(int(alone.status[j])), jaxgait.status_word(codes[i]))
-        if codes[i] == 0:
+        if jaxgait.status_kind(codes[i]) in ("ok", "flag"):  # a cycle (flagged or not)
             np.testing.assert_allclose(np.asarray(alone.state[j]), np.asarray(whole.state[i]),
                                        atol=1e-9, rtol=0, err_msg=f"set {i}")
             assert abs(float(alone.gamma[j]) - float(whole.gamma[i])) < 1e-9
