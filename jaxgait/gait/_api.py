@@ -273,8 +273,9 @@ def solve_while(model, x0, solved0, params, newton, *, chunk_size=64, show=False
             a[~done] = np.nan
     out = jax.tree.unflatten(odef, leaves)
     if not done.all():
-        st = np.array(out.status)
+        st, gait = np.array(out.status), np.array(out.gait)
         st[~done] = int(Status.INTERRUPTED)
-        out = eqx.tree_at(lambda c: c.status, out, st)
+        gait[~done] = -1  # no cycle, no gait label
+        out = eqx.tree_at(lambda c: (c.status, c.gait), out, (st, gait))
     return out, done
 

@@ -449,7 +449,8 @@ class _Finisher:
                 a[missing] = np.nan if a.dtype.kind in "fc" else 0
         out = jax.tree.unflatten(o_def, o_leaves)
         if missing.any():
-            status = np.array(out.status)
+            status, gait = np.array(out.status), np.array(out.gait)
             status[missing] = int(Status.INTERRUPTED)
-            out = eqx.tree_at(lambda s: s.status, out, status)
+            gait[missing] = -1  # no cycle, no gait label
+            out = eqx.tree_at(lambda s: (s.status, s.gait), out, (status, gait))
         return out

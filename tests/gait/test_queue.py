@@ -139,6 +139,10 @@ def test_interrupt_keeps_what_was_solved(sweep, monkeypatch):
     np.testing.assert_allclose(np.asarray(sol.state)[kept], np.asarray(full.state)[kept],
                                atol=1e-13)
     assert np.all(np.isnan(np.asarray(sol.state)[stopped]))
+    # never computed: no numbers, no last iterate, no gait label (issue 28)
+    assert np.all(np.isnan(np.asarray(sol.last_iterate)[stopped]))
+    assert np.all(np.isnan(np.asarray(sol.modes.max_magnitude)[stopped]))
+    assert np.all(np.asarray(sol.gait)[stopped] == -1)
 
 
 def test_warm_start_finds_the_same_cycles_in_fewer_iterations():
