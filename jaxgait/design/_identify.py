@@ -310,6 +310,8 @@ class IdentificationResult:
       (N, m, d) ``∂r/∂θ`` at the final designs (for :meth:`directions`);
     - ``status`` (N,) of the final cycles (−1: a start that never had a cycle), ``state``
       (N, n), ``solved`` (N,), ``jacobian`` (N, n, n) ∇S; ``dS_dsolved`` (N, n);
+      only starts with a cycle carry results (:class:`~jaxgait.gait.CycleSolution`'s rule):
+      a start of status −1 is NaN in every per-start array but ``theta0``;
     - ``cost_history`` (T, N), ``damping_history`` (T, N); ``meta`` (algorithm, timings,
       ``stop_reason`` per start: a minimum is a start stopped by ``gtol`` or ``xtol``; one
       stopped by the damping limit or the iteration count may still be on its way).
@@ -534,14 +536,21 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
         se = np.stack([_std_error(jr_now[i], cur["dtheta_du"][i]) for i in range(N)])
         with np.errstate(divide="ignore", invalid="ignore"):
             jt = jr_now / cur["dtheta_du"][:, None, :]
+        # only starts with a cycle carry results: a dead start's lane ran a copy of a live
+        # one, whose numbers are not its own (NaN; its start is in theta0)
+        def nan(a, axis=0):
+            a = np.array(a, dtype=np.float64)
+            np.moveaxis(a, axis, 0)[~alive] = np.nan
+            return a
+
         return IdentificationResult(
             names=space.names, bounds=space.bounds, labels=problem.labels, target=y,
-            tol=sig, theta0=theta0, theta=theta, q=cur["q"], residual=r_now,
-            cost=0.5 * np.sum(r_now**2, axis=1), std_error=se, residual_jacobian=jt,
-            status=status,
-            state=cur["state"], solved=cur["solved"], jacobian=cur["jacobian"],
-            dS_dsolved=cur["dS_dsolved"], cost_history=np.array(hist_cost),
-            damping_history=np.array(hist_lam),
+            tol=sig, theta0=theta0, theta=nan(theta), q=nan(cur["q"]), residual=nan(r_now),
+            cost=nan(0.5 * np.sum(r_now**2, axis=1)), std_error=nan(se),
+            residual_jacobian=nan(jt), status=status,
+            state=nan(cur["state"]), solved=nan(cur["solved"]), jacobian=nan(cur["jacobian"]),
+            dS_dsolved=nan(cur["dS_dsolved"]), cost_history=nan(hist_cost, 1),
+            damping_history=nan(hist_lam, 1),
             meta=dict(meta, iterations_done=len(hist_cost) - 1,
                       wall_s=time.perf_counter() - t0,
                       lanes_stopped=int((~active).sum()), stop_reason=list(stop)))

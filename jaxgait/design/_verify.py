@@ -61,8 +61,9 @@ class Verification:
 
     - ``design``: the design variables' values (names → floats); ``pinned_value``;
     - ``resolve_status``: status of the cycle re-solved from the model's default guess;
-      ``state``/``solved``: that cycle; ``claimed_state``/``claimed_solved``: the optimiser's
-      (``None`` when not given); ``cycle_difference``: max |Δ| over state and solved
+      ``state``/``solved``: that cycle (NaN where it did not converge);
+      ``claimed_state``/``claimed_solved``: the optimiser's (``None`` when not given);
+      ``cycle_difference``: max |Δ| over state and solved
       parameter between the two (NaN without a claim or without a re-solved cycle);
       ``same_cycle``: ``cycle_difference ≤ cycle_tol``;
     - ``eigenvalues`` (n,) of ∇S at the simulated cycle (the re-solved one, or, if Newton from

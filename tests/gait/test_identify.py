@@ -167,6 +167,28 @@ def test_unidentifiable_directions_show_as_distinct_minima(prob):
     assert sv[-1] <= 1e-10 * sv[0] and abs(abs(vt[-1, 1]) - 1.0) < 1e-9
 
 
+def test_a_start_without_a_cycle_carries_no_numbers(prob):
+    """Issue 28: a start where the wheel has no cycle (α = 0.55, ω = 1.4: the closed form's
+    sin γ* = ω² tan² 2α / (4 sin α) ≈ 3.6 > 1) is carried as a copy of a live lane and
+    reported with status −1; none of that copy's numbers are reported as its own (NaN), its
+    start is (theta0).  The same 4-start batch as the other tests (one compilation)."""
+    assert np.isnan(float(_gamma_star(0.55, 1.4)))  # arcsin of 3.6: no slope has a cycle
+    starts = np.array([[0.25, 0.7], [0.35, 0.9], [0.27, 1.0], [0.55, 1.4]])
+    q = np.asarray(_closed_form(*TRUE))
+    res = design.identify(prob, {"grad_S": design.printed(_rounded(q[0], 2))}, starts=starts,
+                          iterations=2, progress=False)
+    np.testing.assert_array_equal(res.status, [Status.OK] * 3 + [-1])
+    np.testing.assert_array_equal(res.theta0, starts)
+    for name in ("theta", "q", "residual", "cost", "std_error", "residual_jacobian", "state",
+                 "solved", "jacobian", "dS_dsolved"):
+        a = np.asarray(getattr(res, name)).reshape(4, -1)
+        assert np.all(np.isnan(a[3])), name
+        assert np.all(~np.isnan(a[:3])), name
+    assert np.all(np.isnan(res.cost_history[:, 3]))
+    assert np.all(np.isfinite(res.cost_history[:, :3]))
+    assert res.best() in (0, 1, 2) and res.meta["stop_reason"][3] == "no cycle at the start"
+
+
 class _NoControls(gait.GaitModel):
     state_names: ClassVar[tuple] = ("omega",)
 
