@@ -166,10 +166,12 @@ def test_survey_reports_flags_in_words(runner_survey):
     kind = np.array([status_kind(int(c)) for c in s.status])
     failed = kind == "fatal"
     assert failed.any() and (~failed).any() and s.done.all()
-    for name, a in [("state", s.state), ("solved", s.solved[:, None])] + [
-            (k, v[:, None]) for k, v in s.outputs.items()]:
+    assert np.all(np.isfinite(s.state[~failed])) and np.all(np.isfinite(s.solved[~failed]))
+    for name, a in [("state", s.state), ("solved", s.solved)] + list(s.outputs.items()):
         assert np.all(np.isnan(a[failed])), name
-        assert np.all(np.isfinite(a[~failed])), name
+    # (an output of a cycle may be NaN by its definition: hopping in place has no specific
+    # resistance, s = 0)
+    assert np.all(np.isfinite(s.outputs["impulse"][~failed]))
 
 
 # ------------------------------------------------------------------ foot placement
