@@ -12,6 +12,7 @@ _jax.config.update("jax_enable_x64", True)
 # (jaxgait.enable_fast_compile()).
 from ._config import enable_compile_cache as enable_compile_cache  # noqa: E402
 from ._config import enable_fast_compile as enable_fast_compile  # noqa: E402
+from ._signals import sigterm_as_interrupt as sigterm_as_interrupt  # noqa: E402
 
 from . import hybrid as hybrid  # noqa: E402
 from . import gait as gait  # noqa: E402

@@ -26,7 +26,8 @@ store is complete, its failed points are data), 1 no cycle (the solve failed: th
 why, and what to try are printed), 2 a usage error (one line on
 stderr: a bad option, an unknown ``--set`` name or a value outside its allowed range, an
 option that has no effect for the chosen model, an output path that cannot be written),
-130 interrupted (Ctrl-C, at any moment: what was computed is kept and one line says so).
+130 interrupted (Ctrl-C, at any moment: what was computed is kept and one line says so), 143
+terminated (SIGTERM, as sent by kill, timeout and batch schedulers: handled as Ctrl-C).
 ``jaxgait cycle --help`` (with ``--model walking`` for the walker) lists the parameters.
 The command turns on JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`;
 ``JAXGAIT_NO_COMPILE_CACHE=1`` disables it, ``JAXGAIT_COMPILE_CACHE=DIR`` moves it) and
@@ -252,7 +253,7 @@ def main(argv=None) -> int:
     import warnings
 
     from ._common import spinning
-    from ._interrupt import EXIT_CODE, Interrupts
+    from ._interrupt import Interrupts
 
     with Interrupts(args.command) as intr, warnings.catch_warnings(), spinning(args):
         # the library's "interrupted: k of n cycles computed" warning: the command says it
@@ -278,4 +279,4 @@ def main(argv=None) -> int:
         except KeyboardInterrupt:
             intr.acknowledge()
             print(intr.line(intr.kept), file=sys.stderr)
-            return EXIT_CODE
+            return intr.exit_code

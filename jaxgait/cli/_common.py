@@ -9,6 +9,8 @@ import sys
 
 import numpy as np
 
+from jaxgait._validate import npz_json, writable_dir, writable_files
+
 
 class UsageError(Exception):
     """A bad command line: printed as one line on stderr, exit code 2."""
@@ -26,9 +28,15 @@ def parse_sets(items, model: str) -> dict[str, float]:
         if "=" not in item:
             raise UsageError(f"--set expects NAME=VALUE, got {item!r}")
         name, raw = (s.strip() for s in item.split("=", 1))
+        if name == "gamma" and model == "walking":
+            raise UsageError("--set gamma has no effect on the walker: the slope is solved for, "
+                             "given the step angle alpha0 (--set alpha0=...); to prescribe the "
+                             "slope, trace `jaxgait locus --model walking --param gamma`")
         if name not in known:
             raise UsageError(f"--set {name}: unknown {model} parameter; known: "
                              f"{', '.join(known)}")
+        if name in out:
+            raise UsageError(f"--set {name} is given twice; give each parameter once")
         try:
             value = float(raw)
         except ValueError:
@@ -92,7 +100,7 @@ def check_plot_path(path: str, option: str = "--plot"):
                          f"{', '.join('.' + k for k in formats)}")
     if os.path.isdir(path):
         raise UsageError(f"{option} {path}: is a directory; give a file name")
-    _check_parent(path, option)
+    _usage(writable_files, path, ("",), option)
     if os.path.exists(path):
         if not os.access(path, os.W_OK):
             raise UsageError(f"{option} {path}: the file exists and is not writable")
@@ -107,27 +115,24 @@ def check_plot_path(path: str, option: str = "--plot"):
 
 def check_out_dir(path: str, option: str = "--out"):
     """Refuse, before any computing, an output directory that cannot be written (an existing
-    directory, or a new one in an existing, writable directory)."""
-    if os.path.exists(path):
-        if not os.path.isdir(path):
-            raise UsageError(f"{option} {path}: exists and is not a directory")
-        if not os.access(path, os.W_OK | os.X_OK):
-            raise UsageError(f"{option} {path}: the directory is not writable")
-        return
-    _check_parent(path, option)
-    try:  # create it (and remove it again): the only sure test of a location
-        os.mkdir(path)
-        os.rmdir(path)
-    except OSError as e:
-        raise UsageError(f"{option} {path}: cannot create the directory ({e.strerror})") from None
+    directory files can be created in, or a new one in an existing, writable directory:
+    tried, not asked of ``os.access``, which says yes to root on ``/proc``)."""
+    return _usage(writable_dir, path, option)
 
 
-def _check_parent(path, option):
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise UsageError(f"{option} {path}: the directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"{option} {path}: the directory {parent} is not writable")
+def check_out_files(path: str, option: str = "--out") -> str:
+    """Refuse, before any computing, a ``FILE.npz`` + ``FILE.json`` result that cannot be
+    written there; **returns** ``FILE`` (without ``.npz``)."""
+    return _usage(npz_json, path, option)
+
+
+def _usage(check, *args):
+    """``check(*args)`` (a :mod:`jaxgait._validate` check) with its refusal as a usage
+    error."""
+    try:
+        return check(*args)
+    except (TypeError, ValueError) as e:
+        raise UsageError(" ".join(str(e).split())) from None
 
 
 # ------------------------------------------------------------------ numbers

@@ -144,13 +144,57 @@ def _model(args):
     return (*_model_and_params(args, sets), sets)
 
 
+class _NoDesign(Exception):
+    """No LQR design at the cycle computed (not stabilisable, the solver failed): a result
+    (exit 1), not a usage error — it comes after the work."""
+
+
+def _check_mode(args, model):
+    """``--mode`` against the model's mode names (or ``closed:I`` against its state size),
+    before any computing; **returns** ``(mode or None, closed-loop index or None)``."""
+    mode = args.mode
+    if mode is None:
+        return None, None
+    if mode.startswith("closed:"):
+        try:
+            i = int(mode.split(":", 1)[1])
+        except ValueError:
+            raise UsageError(f"--mode closed:I needs an integer I, got {mode!r}") from None
+        if args.loop != "closed":
+            raise UsageError("--mode closed:I is a closed-loop mode; it needs --loop closed")
+        if not 0 <= i < model.state_size:
+            raise UsageError(f"--mode closed:I: I must lie in [0, {model.state_size}) (the "
+                             f"{model.state_size} closed-loop modes, 0 = largest |z|), got {i}")
+        return None, i
+    if mode not in model.mode_names:
+        closed = ", or closed:I" if args.command == "transient" else ""
+        raise UsageError(f"--mode must be one of {', '.join(model.mode_names)}{closed}, got "
+                         f"{mode!r}")
+    return mode, None
+
+
+def _no_such_mode(args, message) -> int:
+    """The cycle computed has no mode of the name asked for (e.g. a slip mode without
+    friction): a result, exit 1."""
+    if args.json:
+        print(json.dumps({"status": "no such mode", "message": message}))
+    else:
+        print_lines([f"status: no such mode — {message}"])
+    return 1
+
+
 def _linearise(args):
     """Solve the cycle and linearise it; ``(lin, None)`` or ``(None, failure result)``."""
     from jaxgait import gait, status_message, status_word
+    from jaxgait._validate import cycle_inputs, model_params
     from jaxgait.control import linearise
 
     model, params, pinned, sets = _model(args)
     controls = _controls(args, model.control_names)
+    try:  # what find_cycle refuses, before the "compiling …" line
+        cycle_inputs(model, model_params(model, params), pinned)
+    except (TypeError, ValueError) as e:
+        raise UsageError(" ".join(str(e).split())) from None
     working(args, "solving the steady cycle and its control derivatives")
     try:
         sol = gait.find_cycle(model, params, pinned, progress=False)
@@ -164,6 +208,8 @@ def _linearise(args):
 
 
 def _lqr_result(args, system, controls, state_names):
+    """The LQR design; a refusal of the printed matrices is a usage error (nothing computed
+    yet), one at a computed cycle :class:`_NoDesign` (exit 1)."""
     from jaxgait.control import lqr
 
     try:
@@ -171,7 +217,10 @@ def _lqr_result(args, system, controls, state_names):
                    control_names=None if not isinstance(system, tuple) else
                    ("l_theta", "T_T"))
     except ValueError as e:
-        raise UsageError(" ".join(str(e).split())) from None
+        msg = " ".join(str(e).split())
+        if isinstance(system, tuple):
+            raise UsageError(msg) from None
+        raise _NoDesign(msg) from None
 
 
 def _eigen_rows(res):
@@ -292,15 +341,7 @@ def run_transient(args) -> int:
         raise UsageError(f"--strides must lie in [1, 10000], got {args.strides}")
     if args.plot:
         check_plot_path(args.plot)
-    mode = args.mode
-    closed_mode = None
-    if mode is not None and mode.startswith("closed:"):
-        try:
-            closed_mode = int(mode.split(":", 1)[1])
-        except ValueError:
-            raise UsageError(f"--mode closed:I needs an integer I, got {mode!r}") from None
-        if args.loop != "closed":
-            raise UsageError("--mode closed:I is a closed-loop mode; it needs --loop closed")
+    mode, closed_mode = _check_mode(args, _model(args)[0])
     lin, failure, controls = _linearise(args)
     if failure is not None:
         print_lines([f"status: {failure['status']} — no steady cycle, no transient",
@@ -314,8 +355,8 @@ def run_transient(args) -> int:
             direction, z = mode_direction(res, closed_mode, args.phase)
         else:
             direction, z = mode_direction(lin, mode, args.phase)
-    except ValueError as e:
-        raise UsageError(f"--mode {mode}: {' '.join(str(e).split())}") from None
+    except ValueError as e:  # the cycle has no such mode: known only now
+        return _no_such_mode(args, " ".join(str(e).split()))
     stop_on = codes_of_kind("flag") if args.stop_on_flags else ()
     tr = transient(lin, args.amplitude * direction, strides=args.strides,
                    gain=res if res is not None else None,
@@ -402,6 +443,10 @@ def run_basin(args) -> int:
         raise UsageError(f"--strides must lie in [1, 10000], got {args.strides}")
     if args.plot:
         check_plot_path(args.plot)
+    if args.mode is not None and args.mode.startswith("closed:"):
+        raise UsageError(f"--mode {args.mode}: basin slices the plane of an open-loop mode; "
+                         "give its name")
+    _check_mode(args, _model(args)[0])
     lin, failure, controls = _linearise(args)
     if failure is not None:
         print_lines([f"status: {failure['status']} — no steady cycle, no basin",
@@ -409,14 +454,12 @@ def run_basin(args) -> int:
         return 1
     model = lin.model
     mode = args.mode or ("totter" if args.model == "running" else "swing")
-    if mode not in model.mode_names:
-        raise UsageError(f"--mode must be one of {', '.join(model.mode_names)}, got {mode!r}")
     labels = np.asarray(lin.modes.labels)
     z = np.asarray(lin.modes.eigenvalues)
     v = np.asarray(lin.modes.eigenvectors)
     idx = np.flatnonzero(labels == model.mode_names.index(mode))
-    if idx.size == 0:
-        raise UsageError(f"--mode {mode}: the cycle has no {mode} mode")
+    if idx.size == 0:  # known only now
+        return _no_such_mode(args, f"the cycle has no {mode} mode")
     i = int(idx[np.argmax(np.abs(z[idx]))])
     if abs(z[i].imag) > 1e-12:
         d1, d2 = np.real(v[:, i]), np.imag(v[:, i])
@@ -470,8 +513,15 @@ def run_basin(args) -> int:
 
 
 def run(args) -> int:
-    if args.command == "lqr":
-        return run_lqr(args)
-    if args.command == "basin":
-        return run_basin(args)
-    return run_transient(args)
+    try:
+        if args.command == "lqr":
+            return run_lqr(args)
+        if args.command == "basin":
+            return run_basin(args)
+        return run_transient(args)
+    except _NoDesign as e:
+        if args.json:
+            print(json.dumps({"status": "no design", "message": str(e)}))
+        else:
+            print_lines([f"status: no design — {e}"])
+        return 1

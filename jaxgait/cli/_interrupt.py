@@ -1,4 +1,9 @@
-"""Ctrl-C (SIGINT) for the command line: one behaviour at every moment.
+"""Ctrl-C (SIGINT) and SIGTERM for the command line: one behaviour at every moment.
+
+SIGTERM (what ``kill``, ``timeout`` and batch schedulers send before SIGKILL) is handled
+exactly as Ctrl-C — the same stopping points, the same one line, what was computed kept —
+and ends the command with 143 (128 + 15) where Ctrl-C ends it with 130 (128 + 2), the
+codes a shell reports for a process those signals ended.
 
 The library already stops cleanly where it can (``find_cycle`` returns the cycles solved,
 the rest ``INTERRUPTED``; ``continuation.trace`` returns the branch so far), but a Ctrl-C can
@@ -14,8 +19,8 @@ which cannot be stopped and only returns after 20–90 s.  So:
 - a watchdog thread sees the signal at once (``signal.set_wakeup_fd``: the C-level handler
   writes a byte even while the main thread is inside a compiler call) and, if the command has
   not acknowledged it within :data:`GRACE_S` (a compilation in progress), or at a second
-  Ctrl-C before it has, prints the one line and ends the process with 130 — nothing was
-  computed yet that could be kept.
+  Ctrl-C before it has, prints the one line and ends the process with 130 (143 for a
+  SIGTERM) — nothing was computed yet that could be kept.
 """
 from __future__ import annotations
 
@@ -29,7 +34,10 @@ import time
 
 #: seconds the command has, after a Ctrl-C, to regain control before the watchdog ends it
 GRACE_S = 3.0
-EXIT_CODE = 130
+#: the signals handled, and the exit code of a command each one stopped (128 + the signal)
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+EXIT_CODE = EXIT_CODES[signal.SIGINT]
 
 
 class Interrupts:
@@ -38,6 +46,8 @@ class Interrupts:
     def __init__(self, command: str):
         self.command = command
         self.requested = False
+        #: the first signal received (``signal.SIGINT`` or ``signal.SIGTERM``), or ``None``
+        self.signum = None
         self._ack = threading.Event()
         self._protected = False
         self._signals = 0
@@ -59,8 +69,14 @@ class Interrupts:
         """From here on a Ctrl-C is only recorded (the command is writing its results)."""
         self._protected = True
 
+    @property
+    def exit_code(self) -> int:
+        """130 after a Ctrl-C (or none yet), 143 after a SIGTERM."""
+        return EXIT_CODES.get(self.signum, EXIT_CODE)
+
     def line(self, what: str) -> str:
-        return f"jaxgait {self.command}: interrupted — {what}"
+        by = " (SIGTERM)" if self.signum == signal.SIGTERM else ""
+        return f"jaxgait {self.command}: interrupted{by} — {what}"
 
     # ------------------------------------------------------------------ installation
     def __enter__(self):
@@ -75,7 +91,7 @@ class Interrupts:
             self._r.close()
             self._w.close()
             return self
-        self._old_handler = signal.signal(signal.SIGINT, self._handler)
+        self._old_handlers = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
         self._old_hook = sys.unraisablehook
         sys.unraisablehook = self._unraisable
         self._stop = threading.Event()
@@ -89,7 +105,8 @@ class Interrupts:
         if not self._active:
             return False
         self._stop.set()
-        signal.signal(signal.SIGINT, self._old_handler)
+        for sig, old in self._old_handlers.items():
+            signal.signal(sig, old)
         sys.unraisablehook = self._old_hook
         signal.set_wakeup_fd(self._old_fd)
         self._thread.join(1.0)
@@ -100,6 +117,8 @@ class Interrupts:
 
     def _handler(self, signum, frame):
         first = not self.requested or self._redeliver
+        if self.signum is None and not self._redeliver:
+            self.signum = signal.Signals(signum)
         self.requested = True
         self._redeliver = False
         if first and not self._protected:
@@ -127,7 +146,7 @@ class Interrupts:
                     data = self._r.recv(64)
                 except (BlockingIOError, OSError):
                     data = b""
-                self._signals += sum(1 for b in data if b == signal.SIGINT)
+                self._signals += sum(1 for b in data if b in SIGNALS)
                 taken = min(self._simulated, max(self._signals - 1, 0))
                 self._simulated -= taken
                 self._signals -= taken
@@ -156,4 +175,4 @@ class Interrupts:
             sys.stderr.flush()
         except Exception:  # noqa: BLE001
             pass
-        os._exit(EXIT_CODE)
+        os._exit(self.exit_code)

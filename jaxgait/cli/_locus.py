@@ -186,13 +186,11 @@ def _running(args, sets, params) -> int:
 def _interrupted_exit(args, n, p, where, extra=""):
     import sys
 
-    from ._interrupt import EXIT_CODE
-
     print(args.interrupts.line(
         f"kept the {n} cycle{'s' if n != 1 else ''} traced so far "
         f"({args.param} = {float(np.min(p)):.4g} … "
         f"{float(np.max(p)):.4g}) in {where}{extra}"), file=sys.stderr)
-    return EXIT_CODE
+    return args.interrupts.exit_code
 
 
 # ------------------------------------------------------------------ walking
@@ -225,10 +223,13 @@ def _walking(args, sets, params) -> int:
         raise UsageError(" ".join(str(e).split())) from None
     lo, hi = sorted((args.p_from, args.p_to))
     p0 = float(p0)
-    if not (lo - 1e-12 <= p0 <= hi + 1e-12):
-        raise UsageError(f"the starting cycle (α0 = {alpha0:g}) has {args.param} = {p0:.5g}, "
-                         f"outside [{lo:g}, {hi:g}]; widen the range or start at another step "
-                         f"angle (--set alpha0=...)")
+    if not (lo - 1e-12 <= p0 <= hi + 1e-12):  # known only from the cycle: exit 1
+        print_lines([f"Walking biped (McGeer 1988): no family to trace in [{lo:g}, {hi:g}]",
+                     f"why: the starting cycle (α0 = {alpha0:g}) has {args.param} = "
+                     f"{p0:.5g}, outside the range",
+                     "what to try: widen the range, or start at another step angle "
+                     "(--set alpha0=...)"])
+        return 1
     span = hi - lo
     # the starting cycle (α0 fixed) can lie anywhere in the range: trace both ways from it
     # (toward --to first), then join the two halves into one branch running from --from to --to

@@ -33,7 +33,8 @@ import sys
 
 import numpy as np
 
-from ._common import UsageError, check_params, jsonable, print_lines, working
+from ._common import (UsageError, check_out_files, check_params, jsonable, print_lines,
+                      working)
 
 #: top-level keys of a ``--spec`` file (tables: bounds, set, equal, at_most, at_least)
 SPEC_KEYS = ("model", "minimise", "maximise", "bounds", "set", "equal", "at_most", "at_least",
@@ -154,6 +155,8 @@ def _pairs(items, option, sep):
         if "=" not in item:
             raise UsageError(f"{option} expects NAME={sep}, got {item!r}")
         name, raw = (s.strip() for s in item.split("=", 1))
+        if name in out:
+            raise UsageError(f"{option} {name} is given twice; give each once")
         out[name] = raw
     return out
 
@@ -361,11 +364,7 @@ def check(args):
             + [design.at_least(quantity(model, q), v, f"{q} ≥ {v:g}")
                for q, v in pb.at_least.items()])
     if args.out is not None:
-        parent = os.path.dirname(os.path.abspath(args.out))
-        if not os.path.isdir(parent):
-            raise UsageError(f"--out {args.out}: the directory {parent} does not exist")
-        if not os.access(parent, os.W_OK | os.X_OK):
-            raise UsageError(f"--out {args.out}: the directory {parent} is not writable")
+        check_out_files(args.out)
     return pb, space, objective, cons
 
 

@@ -9,8 +9,8 @@ import os
 import sys
 import warnings
 
-from ._common import (UsageError, check_finite, jsonable, model_and_params, parse_range,
-                      parse_sets, print_lines, working)
+from ._common import (UsageError, check_finite, check_out_files, jsonable, model_and_params,
+                      parse_range, parse_sets, print_lines, working)
 
 _SYMBOLS = {"theta_c": "θ_C", "theta_f": "θ_F", "omega_c": "Ω_C", "omega_f": "Ω_F",
             "ldot_c": "l̇_C", "v_foot": "v_foot", "alpha": "α", "gamma": "γ"}
@@ -45,18 +45,24 @@ def check(args):
         raise UsageError(f"--tol must be > 0, got {args.tol:g}")
     sets = parse_sets(args.set, args.model)
     model, params, pinned = _model_and_params(args, sets)
-    ranges = dict(_parse_range(r) for r in args.range or [])
+    from ._sweep import _named
+
+    ranges = _named("--range", (_parse_range(r) for r in args.range or []))
     try:
         _check_ranges(model, ranges)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    out = args.out
-    base = out[:-4] if out.endswith(".npz") else out
-    parent = os.path.dirname(os.path.abspath(base))
-    if not os.path.isdir(parent):
-        raise UsageError(f"--out {out}: the directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {out}: the directory {parent} is not writable")
+    base = check_out_files(args.out)
+    from jaxgait.gait._survey import check_survey
+
+    try:  # every refusal of the survey (a saved survey of another definition at --out too)
+        check_survey(model, params, pinned, starts=args.starts, seed=args.seed, ranges=ranges,
+                     tol=args.tol, batch=args.batch, path=None if args.overwrite else base)
+    except (TypeError, ValueError) as e:
+        msg = " ".join(str(e).split())
+        if "another definition" in msg:
+            msg += ", or give --overwrite to replace it"
+        raise UsageError(msg) from None
     if args.overwrite:
         for ext in (".npz", ".json"):
             if os.path.exists(base + ext):

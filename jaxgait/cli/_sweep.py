@@ -8,6 +8,8 @@ import warnings
 
 import numpy as np
 
+from jaxgait._validate import fits_in_memory, writable_dir
+
 from ._common import (UsageError, check_plot_path, jsonable, model_and_params, parse_range,
                       parse_sets, save_figure, working)
 
@@ -22,11 +24,32 @@ def _parse_grid(item):
             n = int(n)
             if n < 1:
                 raise UsageError(f"--grid {name}: N must be >= 1, got {n}")
+            try:
+                fits_in_memory(8 * n, f"--grid {name}: {n:,} values")
+            except ValueError as e:
+                raise UsageError(str(e)) from None
             return name, np.linspace(float(lo), float(hi), n)
         return name, np.array([float(v) for v in spec.split(",")])
     except ValueError:
         raise UsageError(f"--grid {item}: expected NAME=LOW:HIGH:N or NAME=V1,V2,... with "
                          "numbers") from None
+
+
+def _named(option, pairs):
+    """``{name: value}`` of ``--grid`` or ``--range`` items, each name once (a usage error
+    otherwise: the second would silently replace the first)."""
+    out = {}
+    for name, value in pairs:
+        if name in out:
+            raise UsageError(f"{option} {name} is given twice; give each swept parameter once")
+        out[name] = value
+    return out
+
+
+def _usage(e) -> UsageError:
+    """The library's refusal in the command line's words (``--overwrite``, not
+    ``overwrite=True``)."""
+    return UsageError(" ".join(str(e).split()).replace("overwrite=True", "--overwrite"))
 
 
 def _model_and_params(args, sets):
@@ -58,14 +81,15 @@ def check(args):
             if args.range:
                 raise UsageError("--range goes with --lhs or --random; --grid gives its own "
                                  "values")
-            axes = dict(_parse_grid(g) for g in args.grid)
+            axes = _named("--grid", (_parse_grid(g) for g in args.grid))
             definition = sweep.grid(axes)
         else:
             if not args.range:
                 raise UsageError(f"{kinds[0]} needs --range NAME=LOW:HIGH (repeatable)")
             n = args.lhs or args.random
             fn = sweep.latin_hypercube if args.lhs else sweep.random_sample
-            definition = fn(n, dict(_parse_range(r) for r in args.range), seed=args.seed)
+            definition = fn(n, _named("--range", (_parse_range(r) for r in args.range)),
+                            seed=args.seed)
     except ValueError as e:
         raise UsageError(str(e)) from None
     for name in definition.names:
@@ -77,18 +101,27 @@ def check(args):
                              f"{len(definition.names)} ({', '.join(definition.names)})")
         check_plot_path(args.plot)
     model, params, pinned = _model_and_params(args, sets)
-    from jaxgait.sweep._run import _check_names
+    from jaxgait.sweep._run import _check_names, check_sweep
     from jaxgait.sweep._store import check_path
 
     try:
         _check_names(model, definition)
         check_path(args.out)
-    except ValueError as e:
-        raise UsageError(str(e)) from None
+        writable_dir(args.out, "--out")
+    except (TypeError, ValueError) as e:
+        raise _usage(e) from None
     if model.pinned_name in definition.names:
         if args.model == "running" and args.theta_ct is not None:
             raise UsageError("--theta-ct has no effect: the sweep varies theta_ct")
         pinned = None
+    try:  # every refusal of run_sweep (the points' parameters, memory, a store of another
+        # sweep at --out), before the "compiling …" line
+        check_sweep(model, params, definition, args.out, pinned_value=pinned,
+                    chunk_size=args.chunk_size, warm_start=False if args.cold else None,
+                    driver=args.driver, workers=args.workers, scheduler=args.scheduler,
+                    overwrite=args.overwrite)
+    except (TypeError, ValueError) as e:
+        raise _usage(e) from None
     return definition, model, params, pinned
 
 
@@ -106,7 +139,7 @@ def run(args) -> int:
                                  workers=args.workers, scheduler=args.scheduler,
                                  progress=not args.json and sys.stderr.isatty())
     except ValueError as e:
-        raise UsageError(str(e)) from None
+        raise _usage(e) from None
     st = ds.status.values.ravel()
     counts = {status_word(int(c)): int(np.sum(st == c)) for c in np.unique(st)}
     converged = np.isin(st, [c for c in np.unique(st) if status_kind(int(c)) in ("ok",)])

@@ -116,7 +116,9 @@ class LQRResult(eqx.Module):
 def _weight(name, w, k):
     if w is None:
         return np.eye(k)
-    w = np.asarray(w, np.float64)
+    from .._validate import real
+
+    w = real(name, w, finite=False)
     if w.ndim == 0:
         w = w * np.eye(k)
     elif w.ndim == 1:
@@ -191,7 +193,9 @@ def lqr(system, *, Q=None, R=None, controls=None, reference: int | None = None,
         except (TypeError, ValueError):
             raise ValueError("system must be a Linearisation or a pair (A, B) of matrices") \
                 from None
-        A, B = np.asarray(A, np.float64), np.asarray(B, np.float64)
+        from .._validate import real
+
+        A, B = real("A", A, finite=False), real("B", B, finite=False)
         if B.ndim == 1:
             B = B[:, None]
         n = A.shape[0] if A.ndim == 2 else 0

@@ -49,6 +49,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _validate
 from .._progress import progress_bar
 from .._status import Status, status_word
 from ..gait import CycleSolution, NewtonOptions, default_guesses, steady_cycle
@@ -477,6 +478,8 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
                          f"{type(problem).__name__}")
     if not (isinstance(iterations, int) and iterations >= 0):
         raise ValueError(f"iterations must be a non-negative integer, got {iterations!r}")
+    if history is not None:  # written after the work: refused before it
+        _validate.npz_json(history, "history")
     if not (damping > 0):
         raise ValueError(f"damping must be > 0, got {damping}")
     y, sig, fitted = problem.target_vectors(targets)

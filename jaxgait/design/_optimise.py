@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .. import _validate
 from .._progress import progress_bar
 from .._status import Status, status_word
 from ..gait import NewtonOptions, default_guesses, steady_cycle
@@ -232,6 +233,10 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
     """
     if not isinstance(space, DesignSpace):
         raise ValueError(f"space must be a DesignSpace, got {type(space).__name__}")
+    if history is not None:  # written after the work: refused before it
+        _validate.npz_json(history, "history")
+    guess, solved_guess = (None if v is None else _validate.real(k, v)
+                           for k, v in (("guess", guess), ("solved_guess", solved_guess)))
     constraints = tuple(constraints)
     for c in constraints:
         if not isinstance(c, Constraint):

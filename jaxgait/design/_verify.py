@@ -261,6 +261,7 @@ def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solv
     """
     from ..control import Linearisation, transient
     from ..gait import GaitModel, NewtonOptions, find_cycle, modes
+    from ..gait._api import _broadcast_params
 
     if not isinstance(model, GaitModel):
         raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
@@ -291,7 +292,9 @@ def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solv
         guesses.append(cs)
         solved_guesses.append(0.0 if claimed_solved is None else float(claimed_solved))
     # one or two guesses: the 2-lane bucket's compiled step, as every single cycle solves
-    sol = find_cycle(model, params, pinned_value, guess=np.stack(guesses),
+    n_guess = len(guesses)  # one problem per guess: the design as a batch of them
+    sol = find_cycle(model, _broadcast_params(params, n_guess), pinned_value,
+                     guess=np.stack(guesses),
                      solved_guess=(np.asarray(solved_guesses) if model.solved is not None
                                    else None),
                      driver="queue", workers=1, newton=newton, progress=False)

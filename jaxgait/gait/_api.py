@@ -127,7 +127,11 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
         raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
     if driver not in DRIVERS:
         raise ValueError(f"driver must be one of {DRIVERS}, got {driver!r}")
-    params = model.validate(params)
+    from .._validate import cycle_inputs, model_params  # TypeError/ValueError naming the input
+
+    params = model_params(model, params)
+    pinned_value, guess, solved_guess = cycle_inputs(model, params, pinned_value, guess,
+                                                     solved_guess)
     chunk_size = _positive_int("chunk_size", chunk_size)
     if gaits is not None:
         gaits = (gaits,) if isinstance(gaits, str) else tuple(gaits)

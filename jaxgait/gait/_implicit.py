@@ -165,7 +165,13 @@ def steady_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, sol
         raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
     if order not in (1, 2):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
-    params = _as_arrays(model.validate(params))
+    from .._validate import model_params, pinned as check_pinned, real
+
+    params = _as_arrays(model_params(model, params))
+    check_pinned(model, pinned_value, batch=False)  # NaN, strings, out of range: refused
+    for name, v in (("guess", guess), ("solved_guess", solved_guess)):
+        if v is not None:
+            real(name, v)
     if model.pinned is None:
         if pinned_value is not None:
             raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value "

@@ -43,9 +43,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _validate
 from .._progress import progress_bar
 from .._status import Status, is_fatal, is_flag, status_word
-from ._api import find_cycle
+from ._api import _broadcast_params, find_cycle
 from ._model import GaitModel
 from ._newton import NewtonOptions
 
@@ -413,6 +414,65 @@ def _output_names(model, params):
     return tuple(model.survey_outputs(zeros, params))
 
 
+def check_survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40,
+                 seed: int = 0, ranges: dict | None = None, tol: float = CLUSTER_TOL,
+                 periodicity_tol: float = PERIODICITY_TOL,
+                 newton: NewtonOptions = NewtonOptions(), batch: int = 256,
+                 path: str | None = None):
+    """Every refusal of :func:`survey` (same arguments), before anything is computed or
+    written: the arguments, the ranges, ``path`` (its directory writable; a survey of another
+    definition there).  **Returns** ``(params, pinned_value, ranges)`` as
+    the survey uses them (the ranges given, as floats); raises ``TypeError``/``ValueError``
+    naming the problem.  Computes nothing (not even the default guess some default ranges
+    come from)."""
+    if not isinstance(model, GaitModel):
+        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
+    for name, v in (("starts", starts), ("batch", batch)):
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral) or int(v) < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    for name, v in (("tol", tol), ("periodicity_tol", periodicity_tol)):
+        if not (isinstance(v, numbers.Real) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    params = _validate.model_params(model, params)
+    from ._api import batch_size
+
+    if batch_size(params) is not None:
+        raise ValueError("survey takes one parameter set (params must be unbatched)")
+    if model.pinned is not None:
+        pinned_value = float(_validate.pinned(model, model.default_pinned if pinned_value
+                                              is None else pinned_value, batch=False))
+    elif pinned_value is not None:
+        raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value must "
+                         "be None")
+    ranges = dict(ranges or {})
+    _check_ranges(model, ranges)
+    ranges = {k: (float(v[0]), float(v[1])) for k, v in ranges.items()}
+    if path is not None:
+        base = _validate.npz_json(path, "path")
+        if os.path.exists(base + ".npz") and os.path.exists(base + ".json"):
+            _check_saved(model, params, pinned_value, starts, seed, ranges, tol,
+                         periodicity_tol, newton, base)
+    return params, pinned_value, ranges
+
+
+def _check_saved(model, params, pinned_value, starts, seed, ranges, tol, periodicity_tol,
+                 newton, base):
+    """Refuse a saved survey of another definition at ``base``, without computing anything:
+    an unknown whose range neither ``ranges`` nor the model gives (a box around the default
+    guess, a computation) is compared as the saved one (``survey`` itself compares it)."""
+    old = Survey.load(base)
+    given = {**model.survey_ranges(), **ranges}
+    full = {n: given.get(n, old.ranges.get(n, (np.nan, np.nan))) for n in unknown_names(model)}
+    n = model.state_size
+    new = _empty(model, params, pinned_value, seed, full, float(tol), float(periodicity_tol),
+                 newton, np.zeros((int(starts), n)), np.zeros(int(starts)), ()).definition()
+    if _jsonable(old.definition()) != _jsonable(new):
+        raise ValueError(f"{base} holds a survey of another definition; remove it or choose "
+                         "another path")
+
+
 def survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40, seed: int = 0,
            ranges: dict | None = None, tol: float = CLUSTER_TOL,
            periodicity_tol: float = PERIODICITY_TOL, newton: NewtonOptions = NewtonOptions(),
@@ -442,35 +502,11 @@ def survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40, see
     finished is kept (and saved with ``path``), the rest marked not done (status
     ``interrupted``), with a warning.
     """
-    if not isinstance(model, GaitModel):
-        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
-    for name, v in (("starts", starts), ("batch", batch)):
-        if isinstance(v, bool) or not isinstance(v, numbers.Integral) or int(v) < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    for name, v in (("tol", tol), ("periodicity_tol", periodicity_tol)):
-        if not (isinstance(v, numbers.Real) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    params = model.validate(params)
-    from ._api import batch_size
-
-    if batch_size(params) is not None:
-        raise ValueError("survey takes one parameter set (params must be unbatched)")
-    if model.pinned is not None:
-        pinned_value = model.default_pinned if pinned_value is None else pinned_value
-        lo, hi = model.pinned_range
-        if not (np.ndim(pinned_value) == 0 and lo < float(pinned_value) < hi):
-            raise ValueError(f"{model.pinned_name} must be a scalar in ({lo:g}, {hi:g}), got "
-                             f"{pinned_value!r}")
-        pinned_value = float(pinned_value)
-    elif pinned_value is not None:
-        raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value must "
-                         "be None")
-    ranges = dict(ranges or {})
-    _check_ranges(model, ranges)
+    params, pinned_value, ranges = check_survey(
+        model, params, pinned_value, starts=starts, seed=seed, ranges=ranges, tol=tol,
+        periodicity_tol=periodicity_tol, newton=newton, batch=batch, path=path)
     full = default_ranges(model, params, pinned_value)
-    full.update({k: (float(v[0]), float(v[1])) for k, v in ranges.items()})
+    full.update(ranges)
     g, sg = draw_guesses(model, full, int(starts), int(seed), pinned_value)
     s = _empty(model, params, pinned_value, seed, full, float(tol), float(periodicity_tol),
                newton, g, sg, _output_names(model, params))
@@ -493,7 +529,9 @@ def survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40, see
             idx = todo[a:a + batch]
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message="interrupted:")
-                sol = find_cycle(model, params, pinned_value, guess=g[idx],
+                # one problem per guess: the parameter set given as a batch of len(idx)
+                sol = find_cycle(model, _broadcast_params(params, len(idx)), pinned_value,
+                                 guess=g[idx],
                                  solved_guess=sg[idx] if model.solved is not None else None,
                                  driver=driver, newton=newton, chunk_size=chunk_size,
                                  workers=workers, progress=False)

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import numbers
 
 import numpy as np
+
+from .. import _validate
 
 KINDS = ("grid", "latin_hypercube", "random")
 
@@ -43,11 +46,15 @@ class SweepDefinition:
 
     @property
     def size(self) -> int:
-        return int(np.prod(self.shape))
+        return math.prod(self.shape)  # (exact: np.prod wraps around past 2**63)
 
     def points(self) -> np.ndarray:
-        """``(size, len(names))`` parameter values, in solve order (C order for a grid)."""
+        """``(size, len(names))`` parameter values, in solve order (C order for a grid);
+        ``ValueError`` (with the numbers) where they would not fit in the memory available."""
         d = len(self.names)
+        _validate.fits_in_memory(16 * self.size * d, f"the {self.size:,} points of this "
+                                 f"{self.kind.replace('_', ' ')}", "define fewer points",
+                                 verb="need")
         if self.kind == "grid":
             mesh = np.meshgrid(*[np.asarray(a, np.float64) for a in self.axes], indexing="ij")
             return np.stack([m.ravel() for m in mesh], axis=1)

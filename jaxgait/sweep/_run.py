@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import types
 import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _validate
 from .._status import Status, codes_of_kind
 from ..gait import GaitModel, NewtonOptions, find_cycle
 from ..gait._api import DRIVERS, _positive_int, batch_size, default_guesses
@@ -250,6 +252,144 @@ def _solve_guessed(model, p, pv, guess, sguess, g0, s0, start, kw, size, retry,
     return res, _scalar_outputs(model, sol.stride, p)
 
 
+def check_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
+                pinned_value=None, chunk_size: int = 64, warm_start=None,
+                coarse: int = _levels.COARSE, predictor: str = "cubic",
+                retry_cold: bool = True, stop_hopeless=True,
+                warm_trials: int = GRID_WARM_TRIALS, driver: str = "queue",
+                newton: NewtonOptions = NewtonOptions(), threads=None, workers=None,
+                scheduler=None, overwrite: bool = False):
+    """Every refusal of :func:`run_sweep` (same arguments), before anything is computed or
+    written: the arguments, the names swept, the store's path (writable; a store of another
+    sweep there without ``overwrite``), the memory its set-up needs, every point's
+    parameters through the model's checks.  **Returns** what ``run_sweep`` goes on with (a
+    namespace: ``path``, ``chunk``, ``pts``, ``identity``, ``meta``, …); raises
+    ``ValueError`` naming the problem."""
+    from .. import __version__
+
+    if not isinstance(model, GaitModel):
+        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
+    if not isinstance(definition, SweepDefinition):
+        raise ValueError("definition must be a SweepDefinition (jaxgait.sweep.grid, "
+                         "latin_hypercube or random_sample)")
+    if workers is not None and scheduler is not None:
+        raise ValueError("give workers (an embedded LocalCluster) or scheduler (an existing "
+                         "Dask cluster), not both")
+    if workers is not None:
+        workers = _positive_int("workers", workers)
+    if scheduler is not None and not (isinstance(scheduler, str) and scheduler):
+        raise ValueError(f"scheduler must be a Dask scheduler address such as "
+                         f"'tcp://host:8786', got {scheduler!r}")
+    if threads is not None:
+        threads = _positive_int("threads", threads)
+    if driver not in DRIVERS + ("sharded",):
+        raise ValueError(f"driver must be one of {DRIVERS + ('sharded',)}, got {driver!r}")
+    _validate.model_params(model, params)  # a pytree of numbers with the model's names
+    _check_names(model, definition)
+    path = _store.check_path(path)
+    _validate.writable_dir(path, "path")
+    chunk = _positive_int("chunk_size", chunk_size)
+    if batch_size(params) is not None:
+        raise ValueError("params must be unbatched: the sweep definition gives the batch")
+    is_grid = definition.kind == "grid"
+    if warm_start is None:
+        warm_start = is_grid and len(definition.names) >= 2
+    if warm_start not in (False, True, "rows", "multilevel"):
+        raise ValueError(f"warm_start must be 'multilevel' (or True), 'rows' or False, got "
+                         f"{warm_start!r}")
+    if warm_start and not is_grid:
+        raise ValueError("warm_start needs a grid (samples have no neighbours to start from)")
+    order = None if not warm_start else "rows" if warm_start == "rows" else "multilevel"
+    coarse = _levels.check_coarse(coarse)
+    if stop_hopeless not in (True, False, "propagate"):
+        raise ValueError(f"stop_hopeless must be True, False or 'propagate', got "
+                         f"{stop_hopeless!r}")
+    warm_trials = _positive_int("warm_trials", warm_trials)
+    if predictor not in ("cubic", "linear"):
+        raise ValueError(f"predictor must be 'cubic' or 'linear', got {predictor!r}")
+    row = int(np.prod(definition.shape[1:])) if is_grid else 1
+    if order == "rows":
+        chunk = min(chunk, row)
+    if model.pinned is None:
+        if pinned_value is not None:
+            raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value "
+                             "must be None")
+        pinned = None
+    else:
+        pinned = float(_validate.pinned(model, model.default_pinned if pinned_value is None
+                                        else pinned_value, batch=False))
+    check_memory(model, params, definition)
+    pts = definition.points()
+    # the whole sweep's parameters through the model's checks, before anything is written
+    model.validate(_batch_params(model, params, definition, pts))
+    pv = _pinned_values(model, definition, pts, pinned)
+    if pv is not None:
+        lo, hi = model.pinned_range
+        if np.any(pv <= lo) or np.any(pv >= hi):
+            raise ValueError(f"{model.pinned_name} must lie in ({lo:g}, {hi:g}); the sweep "
+                             f"reaches {pv.min():g} … {pv.max():g}")
+    # (a rows-order store keeps warm_start: true, as before the multilevel order existed)
+    identity = _identity(model, params, pinned, definition, chunk,
+                         order if order == "multilevel" else bool(order), bool(retry_cold),
+                         newton, driver)
+    grid_index = None
+    if order == "multilevel":
+        identity["coarse"] = coarse
+        if predictor != "linear":  # (stores of the multilinear guesses keep their identity)
+            identity["predictor"] = predictor
+        if stop_hopeless and retry_cold:
+            identity["stop_hopeless"] = stop_hopeless
+        identity["warm_trials"] = warm_trials
+        grid_index, _ = _levels.level_order(definition.shape, coarse)
+        pts = pts[grid_index]
+    meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
+            "model": identity["model"], "state_names": list(model.state_names),
+            "solved_name": model.solved, "pinned_name": model.pinned_name,
+            "mode_names": list(model.mode_names), "gait_names": list(model.gait_names)}
+    if not overwrite:
+        _check_store(path, identity)
+    return types.SimpleNamespace(
+        path=path, chunk=chunk, warm_start=warm_start, order=order, coarse=coarse,
+        warm_trials=warm_trials, threads=threads, row=row, pinned=pinned, pts=pts,
+        identity=identity, grid_index=grid_index, meta=meta)
+
+
+def _check_store(path, identity):
+    """A store of another sweep at ``path`` (what ``_store.open_for_writing`` refuses without
+    ``overwrite``), found before any work."""
+    if not (os.path.isdir(path) and os.listdir(path)):
+        return
+    if not _store._is_sweep(path):
+        raise ValueError(f"path {path!r} exists and is not a jaxgait sweep store (use "
+                         "another path, or overwrite=True)")
+    import zarr
+
+    old = json.loads(zarr.open_group(path, mode="r").attrs["identity"])
+    diff = sorted(k for k in set(old) | set(identity)
+                  if json.dumps(old.get(k), sort_keys=True)
+                  != json.dumps(identity.get(k), sort_keys=True))
+    if diff:
+        raise ValueError(f"the store at {path!r} holds a different sweep (differs in "
+                         f"{', '.join(diff)}); use another path, or overwrite=True")
+
+
+def setup_bytes(n_points: int, n_names: int, n_param_leaves: int) -> int:
+    """Bytes of the arrays a sweep of ``n_points`` points over ``n_names`` names builds
+    before its first chunk (:func:`check_sweep`): the points (and a grid's mesh), every
+    point's parameters (``n_param_leaves`` float64 each), the pinned values, the store's
+    order."""
+    return 8 * int(n_points) * (3 * int(n_names) + int(n_param_leaves) + 2)
+
+
+def check_memory(model: GaitModel, params, definition: SweepDefinition):
+    """Refuse (``ValueError``, with the numbers) a sweep whose set-up
+    (:func:`setup_bytes`) would not fit in the memory available now."""
+    need = setup_bytes(definition.size, len(definition.names), len(jax.tree.leaves(params)))
+    shape = " × ".join(str(k) for k in definition.shape)
+    _validate.fits_in_memory(need, f"a sweep of {definition.size:,} points ({shape})",
+                             "sweep fewer points, or split the sweep into several")
+
+
 def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
               pinned_value=None, chunk_size: int = 64, warm_start: bool | str | None = None,
               coarse: int = _levels.COARSE, predictor: str = "cubic", retry_cold: bool = True,
@@ -328,83 +468,15 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     chunks not finished); the finished chunks stay in the store (a warning says how many
     points are done).
     """
-    from .. import __version__
-
-    if not isinstance(model, GaitModel):
-        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
-    if not isinstance(definition, SweepDefinition):
-        raise ValueError("definition must be a SweepDefinition (jaxgait.sweep.grid, "
-                         "latin_hypercube or random_sample)")
-    if workers is not None and scheduler is not None:
-        raise ValueError("give workers (an embedded LocalCluster) or scheduler (an existing "
-                         "Dask cluster), not both")
-    if workers is not None:
-        workers = _positive_int("workers", workers)
-    if scheduler is not None and not (isinstance(scheduler, str) and scheduler):
-        raise ValueError(f"scheduler must be a Dask scheduler address such as "
-                         f"'tcp://host:8786', got {scheduler!r}")
-    if threads is not None:
-        threads = _positive_int("threads", threads)
-    if driver not in DRIVERS + ("sharded",):
-        raise ValueError(f"driver must be one of {DRIVERS + ('sharded',)}, got {driver!r}")
-    _check_names(model, definition)
-    path = _store.check_path(path)
-    chunk = _positive_int("chunk_size", chunk_size)
-    if batch_size(params) is not None:
-        raise ValueError("params must be unbatched: the sweep definition gives the batch")
-    is_grid = definition.kind == "grid"
-    if warm_start is None:
-        warm_start = is_grid and len(definition.names) >= 2
-    if warm_start not in (False, True, "rows", "multilevel"):
-        raise ValueError(f"warm_start must be 'multilevel' (or True), 'rows' or False, got "
-                         f"{warm_start!r}")
-    if warm_start and not is_grid:
-        raise ValueError("warm_start needs a grid (samples have no neighbours to start from)")
-    order = None if not warm_start else "rows" if warm_start == "rows" else "multilevel"
-    coarse = _levels.check_coarse(coarse)
-    if stop_hopeless not in (True, False, "propagate"):
-        raise ValueError(f"stop_hopeless must be True, False or 'propagate', got "
-                         f"{stop_hopeless!r}")
-    warm_trials = _positive_int("warm_trials", warm_trials)
-    if predictor not in ("cubic", "linear"):
-        raise ValueError(f"predictor must be 'cubic' or 'linear', got {predictor!r}")
-    row = int(np.prod(definition.shape[1:])) if is_grid else 1
-    if order == "rows":
-        chunk = min(chunk, row)
-    if model.pinned is None:
-        if pinned_value is not None:
-            raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value "
-                             "must be None")
-        pinned = None
-    else:
-        pinned = float(model.default_pinned if pinned_value is None else pinned_value)
-    pts = definition.points()
-    # the whole sweep's parameters through the model's checks, before anything is written
-    model.validate(_batch_params(model, params, definition, pts))
-    pv = _pinned_values(model, definition, pts, pinned)
-    if pv is not None:
-        lo, hi = model.pinned_range
-        if np.any(pv <= lo) or np.any(pv >= hi):
-            raise ValueError(f"{model.pinned_name} must lie in ({lo:g}, {hi:g}); the sweep "
-                             f"reaches {pv.min():g} … {pv.max():g}")
-    # (a rows-order store keeps warm_start: true, as before the multilevel order existed)
-    identity = _identity(model, params, pinned, definition, chunk,
-                         order if order == "multilevel" else bool(order), bool(retry_cold),
-                         newton, driver)
-    grid_index = None
-    if order == "multilevel":
-        identity["coarse"] = coarse
-        if predictor != "linear":  # (stores of the multilinear guesses keep their identity)
-            identity["predictor"] = predictor
-        if stop_hopeless and retry_cold:
-            identity["stop_hopeless"] = stop_hopeless
-        identity["warm_trials"] = warm_trials
-        grid_index, _ = _levels.level_order(definition.shape, coarse)
-        pts = pts[grid_index]
-    meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
-            "model": identity["model"], "state_names": list(model.state_names),
-            "solved_name": model.solved, "pinned_name": model.pinned_name,
-            "mode_names": list(model.mode_names), "gait_names": list(model.gait_names)}
+    ok = check_sweep(model, params, definition, path, pinned_value=pinned_value,
+                     chunk_size=chunk_size, warm_start=warm_start, coarse=coarse,
+                     predictor=predictor, retry_cold=retry_cold, stop_hopeless=stop_hopeless,
+                     warm_trials=warm_trials, driver=driver, newton=newton, threads=threads,
+                     workers=workers, scheduler=scheduler, overwrite=overwrite)
+    (path, chunk, warm_start, order, coarse, warm_trials, threads, row, pinned, pts, identity,
+     grid_index, meta) = (ok.path, ok.chunk, ok.warm_start, ok.order, ok.coarse,
+                          ok.warm_trials, ok.threads, ok.row, ok.pinned, ok.pts, ok.identity,
+                          ok.grid_index, ok.meta)
     g = _store.open_for_writing(path, identity, meta, pts, definition.names, chunk,
                                 model.state_size, overwrite, grid_index)
     n, n_chunks = pts.shape[0], -(-pts.shape[0] // chunk)
