@@ -80,14 +80,14 @@ def pinned(model, value, *, batch: bool = True):
     if model.pinned is None:
         raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value must "
                          "be None")
-    name = f"pinned_value ({model.pinned_name})"
-    a = real(name, value, ndim=(0, 1) if batch else (0,))
+    name = model.pinned_name  # (the pinned_value of find_cycle, theta_ct of the runner's)
+    a = real(name, value, finite=False, ndim=(0, 1) if batch else (0,))
     if is_traced(a):
         return a
     if a.size == 0:
         raise ValueError(f"{name} must not be empty")
     lo, hi = model.pinned_range
-    if np.any(a <= lo) or np.any(a >= hi):
+    if not np.all((a > lo) & (a < hi)):  # NaN too
         raise ValueError(f"{name} must lie in ({lo:g}, {hi:g}); got "
                          f"{np.ravel(a)[:5].tolist()}")
     return a
@@ -156,7 +156,7 @@ def cycle_inputs(model, params, pinned_value=None, guess=None, solved_guess=None
         if model.solved is None:
             raise ValueError(f"{type(model).__name__} solves no parameter; solved_guess must "
                              "be None")
-        sg = real(f"solved_guess ({model.solved})", solved_guess, ndim=(0, 1))
+        sg = real(f"{model.solved}_guess", solved_guess, ndim=(0, 1))
     for what, a in (("guess", g), ("solved_guess", sg)):
         if a is None or np.ndim(a) != (2 if what == "guess" else 1):
             continue

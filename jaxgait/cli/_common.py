@@ -35,8 +35,6 @@ def parse_sets(items, model: str) -> dict[str, float]:
         if name not in known:
             raise UsageError(f"--set {name}: unknown {model} parameter; known: "
                              f"{', '.join(known)}")
-        if name in out:
-            raise UsageError(f"--set {name} is given twice; give each parameter once")
         try:
             value = float(raw)
         except ValueError:

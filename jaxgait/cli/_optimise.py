@@ -155,8 +155,6 @@ def _pairs(items, option, sep):
         if "=" not in item:
             raise UsageError(f"{option} expects NAME={sep}, got {item!r}")
         name, raw = (s.strip() for s in item.split("=", 1))
-        if name in out:
-            raise UsageError(f"{option} {name} is given twice; give each once")
         out[name] = raw
     return out
 
@@ -283,6 +281,8 @@ def check(args):
     from jaxgait import design
 
     pb = problem(args)
+    if args.out is not None:
+        check_out_files(args.out)
     allowed = _allowed(pb.model)
     pinned_name = "theta_ct" if pb.model == "running" else "alpha0"
     if pb.model == "running":
@@ -347,14 +347,14 @@ def check(args):
         params, model = ExactWalkerParams(walker=walker, gamma=0.0), ExactWalker()
         pinned = None if "alpha0" in pb.bounds else alpha0
     bounds = {(model.pinned_name if k == pinned_name else k): v for k, v in pb.bounds.items()}
-    try:
-        space = design.DesignSpace(model, params, bounds, pinned_value=pinned)
-    except ValueError as e:
-        raise UsageError(" ".join(str(e).split())) from None
     known = quantities(pb.model, model)
     for q in pb.quantities:
         if q not in known:
             raise UsageError(f"unknown quantity {q!r}; known ({pb.model}): {', '.join(known)}")
+    try:
+        space = design.DesignSpace(model, params, bounds, pinned_value=pinned)
+    except ValueError as e:
+        raise UsageError(" ".join(str(e).split())) from None
     sign = 1.0 if pb.sense == "minimise" else -1.0
     f = quantity(model, pb.objective)
     objective = (lambda s, p: f(s, p)) if sign > 0 else (lambda s, p: -f(s, p))
@@ -363,8 +363,6 @@ def check(args):
                for q, v in pb.at_most.items()]
             + [design.at_least(quantity(model, q), v, f"{q} ≥ {v:g}")
                for q, v in pb.at_least.items()])
-    if args.out is not None:
-        check_out_files(args.out)
     return pb, space, objective, cons
 
 

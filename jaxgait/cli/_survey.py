@@ -45,9 +45,7 @@ def check(args):
         raise UsageError(f"--tol must be > 0, got {args.tol:g}")
     sets = parse_sets(args.set, args.model)
     model, params, pinned = _model_and_params(args, sets)
-    from ._sweep import _named
-
-    ranges = _named("--range", (_parse_range(r) for r in args.range or []))
+    ranges = dict(_parse_range(r) for r in args.range or [])  # (the last of a name wins)
     try:
         _check_ranges(model, ranges)
     except ValueError as e:

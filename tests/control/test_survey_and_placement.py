@@ -32,6 +32,12 @@ SURVEY_STARTS, SURVEY_SEED = 16, 5
 LANES = dict(chunk_size=2, workers=2)
 
 
+def _batch(params, k):
+    """One parameter set as a batch of ``k`` (find_cycle solves a batch of guesses only for a
+    batch of problems)."""
+    return jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (k,)), params)
+
+
 # ------------------------------------------------------------------ a toy model: any GaitModel
 class SineP(NamedTuple):
     a: float
@@ -142,7 +148,7 @@ def test_survey_families_verified(runner_survey):
     k = len(reps)
     pad = np.arange(k)
     guess = reps[pad] + 1e-4 * rng.standard_normal((k, 5)) * (np.arange(5) > 0)
-    sol = gait.find_cycle(model, params, THETA_CT, guess=guess,
+    sol = gait.find_cycle(model, _batch(params, k), THETA_CT, guess=guess,
                           solved_guess=gam[pad] + 1e-5 * rng.standard_normal(k),
                           progress=False, **LANES)
     for i in range(k):
@@ -171,7 +177,7 @@ def stable_cycle():
     p = R.default_params().replace(K_hip=0.35)
     model = R.running_model()
     x0, _ = model.default_guess(p, THETA_CT)
-    sol = gait.find_cycle(model, p, THETA_CT, guess=np.tile(np.asarray(x0), (2, 1)),
+    sol = gait.find_cycle(model, _batch(p, 2), THETA_CT, guess=np.tile(np.asarray(x0), (2, 1)),
                           progress=False, **LANES)
     cyc = jax.tree.map(lambda a: a[0], sol)
     assert int(cyc.status) == Status.OK
