@@ -36,6 +36,30 @@ from jaxgait import running as R  # noqa: E402
 from running_helpers import BATCH, CONSERVATIVE_CASES, stack_params  # noqa: E402
 
 
+@pytest.fixture
+def sigterm_self(monkeypatch):
+    """``send()``: a SIGTERM to this process, as ``kill`` sends it, for the command line run
+    in-process (``jaxgait.cli.main``: its compilations are the test file's).  The test is
+    skipped outside the main thread (where the command installs no handler); the command's
+    watchdog is given minutes, not seconds (its forced exit would end pytest); a SIGTERM
+    outside the command is recorded here instead of ending the process."""
+    import signal
+    import threading
+
+    from jaxgait.cli import _interrupt
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signal handlers need the main thread")
+    monkeypatch.setattr(_interrupt, "GRACE_S", 600.0)
+    stray = []
+    previous = signal.signal(signal.SIGTERM, lambda *_: stray.append(True))
+    try:
+        yield lambda: os.kill(os.getpid(), signal.SIGTERM)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert not stray, "a SIGTERM arrived outside the command's handling"
+
+
 @pytest.fixture(scope="session")
 def conservative_cycles():
     """``(params (4,), theta (4,), CycleSolution (4,))`` from one batched ``find_cycle``."""

@@ -301,11 +301,13 @@ def _interrupt_lines(err):
     return lines[0]
 
 
-def test_sigint_while_the_library_loads_exits_130():
-    """Ctrl-C 0.6 s after the console script starts — inside the import of JAX (1–3 s here;
-    it used to end in a raw traceback from JAX's import machinery): exit 130, one line, no
-    traceback.  The installed ``jaxgait`` script is used when it sits beside this Python
-    (CI's fresh install), else its entry module (the same ``main``)."""
+@pytest.mark.parametrize("signame, exit_code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_sigint_while_the_library_loads_exits_130(signame, exit_code):
+    """Ctrl-C (or SIGTERM) 0.6 s after the console script starts — inside the import of JAX
+    (1–3 s here; it used to end in a raw traceback from JAX's import machinery, and a SIGTERM
+    ended it with no word): exit 130 (143), one line, no traceback.  The installed
+    ``jaxgait`` script is used when it sits beside this Python (CI's fresh install), else its
+    entry module (the same ``main``)."""
     import shutil
     import signal
     import time
@@ -319,9 +321,9 @@ def test_sigint_while_the_library_loads_exits_130():
     else:
         p = _cli_process(["cycle"], code=code)
     time.sleep(0.6)
-    p.send_signal(signal.SIGINT)
+    p.send_signal(getattr(signal, signame))
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err[-2000:]
+    assert p.returncode == exit_code, err[-2000:]
     line = _interrupt_lines(err)
     assert line.startswith("jaxgait") and "nothing" in line, line
 
@@ -372,6 +374,50 @@ def test_sigint_during_the_trace_keeps_the_branch(tmp_path):
     br = continuation.Branch.load(out_dir / "branch.npz")
     assert len(br) == 10 and br.stop_reason == "interrupted"
     assert sorted(os.listdir(out_dir)) == ["branch.npz"]
+
+
+def test_sigterm_during_the_trace_keeps_the_branch(tmp_path, monkeypatch, sigterm_self):
+    """SIGTERM (kill, timeout, a batch scheduler) as Ctrl-C: the branch traced so far kept,
+    one line saying so, exit 143 (in-process: the walking locus's compilations are those of
+    the test above)."""
+    import continuation
+
+    trace = continuation.trace
+
+    def interrupted_trace(*a, **k):
+        def cb(br):
+            if len(br) == 10:
+                sigterm_self()
+        return trace(*a, **dict(k, callback=cb))
+
+    monkeypatch.setattr(continuation, "trace", interrupted_trace)
+    out_dir = tmp_path / "locus"
+    rc, out, err = _run(_LOCUS + ["--out", str(out_dir)])
+    assert rc == 143, err[-2000:]
+    line = _interrupt_lines(err)
+    assert line.startswith("jaxgait locus: interrupted (SIGTERM) — kept the 10 cycles"), line
+    br = continuation.Branch.load(out_dir / "branch.npz")
+    assert len(br) == 10 and br.stop_reason == "interrupted"
+    assert sorted(os.listdir(out_dir)) == ["branch.npz"]
+
+
+def test_the_watchdog_exits_with_the_signal_s_code(monkeypatch, capsys):
+    """The forced exit (a signal during a compilation) ends with 130 after Ctrl-C, 143 after
+    SIGTERM, its one line naming SIGTERM."""
+    import signal
+
+    from jaxgait.cli._interrupt import Interrupts
+
+    codes = []
+    monkeypatch.setattr(os, "_exit", codes.append)
+    for signum in (None, signal.SIGINT, signal.SIGTERM):
+        intr = Interrupts("sweep")
+        intr.signum = signum
+        intr._force_exit()
+    assert codes == [130, 130, 143]
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln]
+    assert [ln.startswith("jaxgait sweep: interrupted") for ln in lines] == [True] * 3
+    assert "(SIGTERM)" in lines[2] and "SIGTERM" not in lines[0] + lines[1]
 
 
 def test_spinner_runs_on_a_terminal_until_anything_else_is_written():

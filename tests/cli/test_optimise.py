@@ -57,6 +57,38 @@ def test_walker_problem_json_and_history(walker):
     np.testing.assert_allclose(res.theta[-1, b["start"], 0], b["design"]["alpha0"], rtol=1e-15)
 
 
+def test_sigterm_keeps_the_history(tmp_path, monkeypatch, sigterm_self):
+    """A SIGTERM after the first step (as ``kill`` or a batch scheduler sends it): the
+    optimiser's history so far is kept at --out, one line says so, exit 143.  The walker
+    fixture's problem, so that its compilations serve."""
+    from jaxgait.design import _optimise
+
+    real = _optimise.progress_bar
+
+    class Bar:  # the steps' progress bar, with the signal sent before the second step
+        def __init__(self, it, **kw):
+            self.bar = real(it, **kw)
+
+        def __iter__(self):
+            for i, k in enumerate(self.bar):
+                if i == 1:
+                    sigterm_self()
+                yield k
+
+        def __getattr__(self, name):
+            return getattr(self.bar, name)
+
+    monkeypatch.setattr(_optimise, "progress_bar", Bar)
+    path = str(tmp_path / "history")
+    rc, out, err = _run(FLAGS + ["--out", path, "--json"])
+    assert rc == 143 and out == "", err[-2000:]
+    lines = [ln for ln in err.splitlines() if "interrupted" in ln]
+    assert lines == [f"jaxgait optimise: interrupted (SIGTERM) — 1 of 3 steps; the history is "
+                     f"in {path}.npz"], err[-2000:]
+    res = design.DesignResult.load(path)
+    assert res.meta["steps_done"] == 1 and res.theta.shape == (2, 2, 1)
+
+
 @pytest.mark.parametrize("argv, words", [
     (["--bound", "alpha0=0.2:1.5"], ["alpha0", "(0, 1)"]),  # outside the allowed range
     (["--bound", "alpha0=0.4:0.3"], ["alpha0", "LOW must be < HIGH"]),

@@ -8,6 +8,7 @@ grid against cold point-by-point solves.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -169,6 +170,58 @@ def test_ctrl_c_keeps_finished_chunks_and_resume_equals_uninterrupted(tmp_path):
                               warm_start="rows")
     assert [s["chunk"] for s in seen] == list(range(1, 7))  # chunk 0 was not recomputed
     xr.testing.assert_identical(resumed, full)
+
+
+def test_cli_sigterm_keeps_finished_chunks_and_the_same_command_resumes(tmp_path, monkeypatch,
+                                                                          capsys, sigterm_self):
+    """``jaxgait sweep`` (in-process, on this file's toy model: the command's choice of biped
+    monkeypatched) gets a SIGTERM after its first chunk: exit 143, one line saying what is
+    kept, the finished chunk in the store; the same command again finishes it, equal to an
+    uninterrupted sweep."""
+    from jaxgait.cli import _sweep as cli_sweep
+    from jaxgait.cli import main
+
+    monkeypatch.setattr(cli_sweep, "_model_and_params",
+                        lambda args, sets: (Bent(), B(0.0, 1.0), None))
+    run_sweep = sweep.run_sweep
+
+    def interrupted(*a, **k):
+        def cb(info):
+            if info["chunk"] == 0:
+                sigterm_self()
+        return run_sweep(*a, **dict(k, callback=cb))
+
+    monkeypatch.setattr(sweep, "run_sweep", interrupted)
+    path = str(tmp_path / "s.zarr")
+    argv = ["sweep", "--grid", "a=-0.4:0.4:7", "--grid", "b=0.5:2.0:6", "--chunk-size", "6",
+            "--cold", "--out", path]
+    assert main(argv) == 143
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "interrupted" in ln]
+    assert lines == [f"jaxgait sweep: interrupted (SIGTERM) — 6 of 42 points are in {path}; "
+                     "run the same command again to resume"]
+    part = sweep.open_sweep(path)
+    assert part.attrs["points_done"] == 6 and not part.attrs["complete"]
+    monkeypatch.setattr(sweep, "run_sweep", run_sweep)
+    assert main(argv) == 0
+    full = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "full.zarr",
+                           chunk_size=6, warm_start=False)
+    xr.testing.assert_identical(sweep.open_sweep(path), full)
+
+
+def test_sigterm_as_interrupt_keeps_a_python_driver_s_chunks(tmp_path, sigterm_self):
+    """``jaxgait.sigterm_as_interrupt()``: a SIGTERM stops a Python driver's sweep as Ctrl-C
+    does (finished chunks kept, the call returns), and says it came."""
+    d, prm = _bent_grid(), B(0.0, 1.0)
+
+    def stop(info):
+        if info["chunk"] == 0:
+            sigterm_self()
+
+    with jaxgait.sigterm_as_interrupt() as got:
+        with pytest.warns(UserWarning, match="sweep interrupted: 6 of 42 points"):
+            part = sweep.run_sweep(Bent(), prm, d, tmp_path / "p.zarr", callback=stop,
+                                   warm_start="rows")
+    assert got == [signal.SIGTERM] and part.attrs["points_done"] == 6
 
 
 def test_multilevel_interpolation_is_exact_where_the_cycle_is_multilinear(tmp_path):
