@@ -466,7 +466,9 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     resumed: finished chunks are kept, the rest computed, and the finished store equals that
     of an uninterrupted run.  Ctrl-C abandons the chunk in progress (on Dask: cancels the
     chunks not finished); the finished chunks stay in the store (a warning says how many
-    points are done).
+    points are done); so does a SIGTERM inside :func:`jaxgait.sigterm_as_interrupt`.  Every
+    refusal (``ValueError``: :func:`check_sweep`) comes before anything is computed or
+    written.
     """
     ok = check_sweep(model, params, definition, path, pinned_value=pinned_value,
                      chunk_size=chunk_size, warm_start=warm_start, coarse=coarse,
