@@ -54,11 +54,13 @@ def find_cycle(params: RunningParams | None = None, theta_ct=0.45, *, guess=None
     (``OK`` = converged to a physical cycle).  Ctrl-C stops after the Newton trial in
     progress and returns every cycle already solved, the rest marked ``INTERRUPTED``.
     """
-    params = default_params() if params is None else validate(params)
+    from .._validate import model_params, pinned, real
+
+    params = default_params() if params is None else model_params(running_model(), params)
     model = running_model(params, stride_options)
+    pinned(model, theta_ct)  # strings, NaN, outside (0, π/2): refused naming theta_ct
     for name, v in (("speed_guess", speed_guess), ("ldot_guess", ldot_guess)):
-        if not (np.ndim(v) == 0 and np.isfinite(v)):
-            raise ValueError(f"{name} must be a finite scalar, got {v!r}")
+        real(name, v, ndim=(0,))
     if guess is None:
         th = np.asarray(theta_ct, np.float64)
         if th.ndim > 1 or th.size == 0:

@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 
 import jaxgait
+import jaxgait.walking  # noqa: F401  (imported lazily by the walker's commands; its import
+#                         builds a few constants with JAX, which is not a refusal's work)
 from jaxgait import control, design, gait, running, sweep
 from jaxgait.cli import main
 
