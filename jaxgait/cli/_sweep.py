@@ -46,7 +46,7 @@ def _named(option, pairs):
     return out
 
 
-def _usage(e) -> UsageError:
+def _in_cli_words(e) -> UsageError:
     """The library's refusal in the command line's words (``--overwrite``, not
     ``overwrite=True``)."""
     return UsageError(" ".join(str(e).split()).replace("overwrite=True", "--overwrite"))
@@ -109,7 +109,7 @@ def check(args):
         check_path(args.out)
         writable_dir(args.out, "--out")
     except (TypeError, ValueError) as e:
-        raise _usage(e) from None
+        raise _in_cli_words(e) from None
     if model.pinned_name in definition.names:
         if args.model == "running" and args.theta_ct is not None:
             raise UsageError("--theta-ct has no effect: the sweep varies theta_ct")
@@ -121,7 +121,7 @@ def check(args):
                     driver=args.driver, workers=args.workers, scheduler=args.scheduler,
                     overwrite=args.overwrite)
     except (TypeError, ValueError) as e:
-        raise _usage(e) from None
+        raise _in_cli_words(e) from None
     return definition, model, params, pinned
 
 
@@ -139,7 +139,7 @@ def run(args) -> int:
                                  workers=args.workers, scheduler=args.scheduler,
                                  progress=not args.json and sys.stderr.isatty())
     except ValueError as e:
-        raise _usage(e) from None
+        raise _in_cli_words(e) from None
     st = ds.status.values.ravel()
     counts = {status_word(int(c)): int(np.sum(st == c)) for c in np.unique(st)}
     converged = np.isin(st, [c for c in np.unique(st) if status_kind(int(c)) in ("ok",)])
