@@ -33,7 +33,8 @@ import sys
 
 import numpy as np
 
-from ._common import UsageError, check_params, jsonable, print_lines, working
+from ._common import (UsageError, check_out_files, check_params, jsonable, print_lines,
+                      working)
 
 #: top-level keys of a ``--spec`` file (tables: bounds, set, equal, at_most, at_least)
 SPEC_KEYS = ("model", "minimise", "maximise", "bounds", "set", "equal", "at_most", "at_least",
@@ -280,6 +281,8 @@ def check(args):
     from jaxgait import design
 
     pb = problem(args)
+    if args.out is not None:
+        check_out_files(args.out)
     allowed = _allowed(pb.model)
     pinned_name = "theta_ct" if pb.model == "running" else "alpha0"
     if pb.model == "running":
@@ -344,14 +347,14 @@ def check(args):
         params, model = ExactWalkerParams(walker=walker, gamma=0.0), ExactWalker()
         pinned = None if "alpha0" in pb.bounds else alpha0
     bounds = {(model.pinned_name if k == pinned_name else k): v for k, v in pb.bounds.items()}
-    try:
-        space = design.DesignSpace(model, params, bounds, pinned_value=pinned)
-    except ValueError as e:
-        raise UsageError(" ".join(str(e).split())) from None
     known = quantities(pb.model, model)
     for q in pb.quantities:
         if q not in known:
             raise UsageError(f"unknown quantity {q!r}; known ({pb.model}): {', '.join(known)}")
+    try:
+        space = design.DesignSpace(model, params, bounds, pinned_value=pinned)
+    except ValueError as e:
+        raise UsageError(" ".join(str(e).split())) from None
     sign = 1.0 if pb.sense == "minimise" else -1.0
     f = quantity(model, pb.objective)
     objective = (lambda s, p: f(s, p)) if sign > 0 else (lambda s, p: -f(s, p))
@@ -360,12 +363,6 @@ def check(args):
                for q, v in pb.at_most.items()]
             + [design.at_least(quantity(model, q), v, f"{q} ≥ {v:g}")
                for q, v in pb.at_least.items()])
-    if args.out is not None:
-        parent = os.path.dirname(os.path.abspath(args.out))
-        if not os.path.isdir(parent):
-            raise UsageError(f"--out {args.out}: the directory {parent} does not exist")
-        if not os.access(parent, os.W_OK | os.X_OK):
-            raise UsageError(f"--out {args.out}: the directory {parent} is not writable")
     return pb, space, objective, cons
 
 
