@@ -13,7 +13,9 @@ Grids of two or more axes are warm-started in a multilevel order: a coarse sub-g
 the default guess, then each finer level as one batch whose guesses are interpolated from the
 converged corners of its coarser cells (:mod:`jaxgait.sweep._levels`; ``warm_start="rows"``:
 the older row-by-row secant order).  ``open_sweep(path, lazy=True)`` opens a store larger
-than memory as dask arrays.  ``bifurcation_curves(model, params, ds)`` traces the flip and
+than memory as dask arrays.  Every chunk of a store carries a checksum: ``open_sweep`` and
+``verify_sweep(path)`` report damaged chunks by index (their points read as ``damaged``,
+never as numbers), and running the same sweep again computes them again.  ``bifurcation_curves(model, params, ds)`` traces the flip and
 fold curves through an atlas (continuation's two-parameter tracing) for ``plot_atlas``.
 ``run_sweep(..., workers=N)`` or ``scheduler="tcp://…"`` solves the chunks on Dask workers
 (:mod:`jaxgait.sweep._dask`).
@@ -27,4 +29,8 @@ from ._define import random_sample as random_sample
 from ._plot import plot_atlas as plot_atlas
 from ._run import run_sweep as run_sweep
 from ._store import START_NAMES as START_NAMES
+from ._store import DamagedStoreWarning as DamagedStoreWarning
+from ._store import StoreReport as StoreReport
+from ._store import StoreStatus as StoreStatus
 from ._store import open_sweep as open_sweep
+from ._store import verify_sweep as verify_sweep

@@ -324,7 +324,11 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
 
     A store that already holds this sweep (same definition, model, parameters and options) is
     resumed: finished chunks are kept, the rest computed, and the finished store equals that
-    of an uninterrupted run.  Ctrl-C abandons the chunk in progress (on Dask: cancels the
+    of an uninterrupted run.  Before resuming every finished chunk is checked (its files
+    present, its checksums matching: :func:`~jaxgait.sweep.verify_sweep`); a damaged one is
+    not done — its files and flag are deleted and it is computed again — and a
+    :class:`~jaxgait.sweep.DamagedStoreWarning` says how many (``.chunks``: which).  A store
+    of format 1 (written before checksums) is not resumed (``ValueError``).  Ctrl-C abandons the chunk in progress (on Dask: cancels the
     chunks not finished); the finished chunks stay in the store (a warning says how many
     points are done).
     """
@@ -408,7 +412,17 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     g = _store.open_for_writing(path, identity, meta, pts, definition.names, chunk,
                                 model.state_size, overwrite, grid_index)
     n, n_chunks = pts.shape[0], -(-pts.shape[0] // chunk)
-    done = np.asarray(g["done"][:], bool)
+    # resuming: every finished chunk checked; the damaged ones and those not done made
+    # unwritten (flag, then files), so that they are computed as any chunk not done
+    report = _store.check_for_resuming(g, path)
+    if report.damaged or report.arrays:
+        warnings.warn(_store.DamagedStoreWarning(
+            f"{report.damage_words()}: "
+            + (f"computing {len(report.damaged)} chunk{'s' * (len(report.damaged) != 1)} "
+               "again" if report.damaged else "the definition's arrays rebuilt"),
+            sorted(report.damaged)), stacklevel=2)
+    _store.reset_unfinished(g, path, report, pts, definition.names, grid_index)
+    done = report.done.copy()
     distributed = workers is not None or scheduler is not None
     if threads is None:
         threads = 1 if distributed else min(os.cpu_count() or 1, 8)

@@ -7,10 +7,38 @@ the sweep's chunk size, so one sweep chunk is exactly one zarr chunk of each arr
   not computed); ``eigenvalues (N, n)`` complex128; ``mode_labels (N, n)``, ``status (N,)``
   (fill: ``Status.INTERRUPTED``), ``iterations (N,)``, ``gait (N,)``, ``start (N,)`` int32;
 - ``outputs/NAME (N,)``: the model's scalar stride outputs; ``params/NAME (N,)``: the swept
-  values of each point;
-- ``done (n_chunks,)`` bool, one zarr chunk per element, written *after* the chunk's arrays:
-  a chunk not marked done is ignored on reading and recomputed on resuming.  (zarr's local
-  store writes every chunk file to a temporary name and renames it, so each file is whole.)
+  values of each point (and ``grid_index (N,)`` for a multilevel grid), written when the
+  store is created;
+- ``done (n_chunks,)`` int32, one zarr chunk per element, written *after* the chunk's arrays:
+  0 (or no file) = not done; ``k > 0`` = done, and the chunk wrote the first ``k`` of the
+  store's *chunk arrays* (:func:`chunk_arrays`: :data:`CORE`, then ``outputs/NAME`` in the
+  order of the root's ``outputs`` attribute) — the arrays its flag vouches for.  A chunk not
+  done is ignored on reading and recomputed on resuming.  (zarr's local store writes every
+  chunk file to a temporary name and renames it, so each file is whole.)
+
+**Checksums (store format 2).**  Every chunk file of every array ends with the CRC-32C of
+its bytes (zarr v3's ``crc32c`` codec, after ``zstd``; the ``done`` flags: crc32c alone), and
+every chunk file is written even where it holds only fill values, so a finished chunk has a
+file in each array it covers.  So the protocol of a chunk stays: its arrays (each file
+checksummed as it is encoded), then its flag.  :func:`verify_sweep` (and :func:`open_sweep`,
+and :func:`~jaxgait.sweep.run_sweep` before resuming) checks every chunk flagged done: each
+of its files present and each checksum matching (``zarr`` refuses to decode a file whose
+checksum fails: a changed byte or a truncated file is never read as values), and, in a store
+marked ``complete``, that no flag is missing.  A chunk failing any of these is *damaged*: it
+is reported by index with the arrays at fault, its points read as status ``damaged``
+(:data:`StoreStatus.DAMAGED`; every value NaN or fill, never the damaged numbers), and
+running the same sweep again deletes its files and flag and computes it again (it is simply
+not done).  The definition's arrays (``params/NAME``, ``grid_index``) are checked too; where
+damaged they are rebuilt from the definition (which determines them).  What cannot be told
+apart from an interrupted run: a ``done`` file deleted in a store not yet complete (the
+chunk is then not done, and recomputed; nothing wrong is read).  The group's metadata
+(``zarr.json``: the attributes below) is not checksummed by zarr.
+
+**Older stores.**  Format 1 (jaxgait before checksums: ``done`` bool, no ``crc32c``, chunks
+of fill values not written) is read, unverified, and says so (``attrs["verified"]``; a chunk
+that cannot be decoded is still reported damaged); it is not resumed (``ValueError``: use
+``overwrite=True``, which computes it again, or another path).  A store of a newer format is
+refused.
 
 The root's attributes hold the sweep's definition, the library version, the model, the base
 parameters and the solver options (``identity``, a JSON string compared on resuming).
@@ -18,15 +46,26 @@ parameters and the solver options (``identity``, a JSON string compared on resum
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import enum
+import hashlib
 import json
 import os
+import warnings
 
 import numpy as np
 
-from .._status import Status
+from .._status import Status, register_status
 from ._define import SweepDefinition
 
-FORMAT = 1
+#: the store format written (2: checksummed chunks, ``done`` counts the arrays it covers)
+FORMAT = 2
+#: the store formats read (1: read unverified, not resumed)
+READ_FORMATS = (1, 2)
+#: ``open_sweep(path, lazy=True)`` checks every chunk's checksum (reading the whole store)
+#: when the store's arrays hold at most this many bytes (uncompressed); above, only that
+#: every finished chunk's files and flags are present (``verify=True`` forces the check)
+VERIFY_BYTES = 1 << 30
 #: how each point's Newton solve started (the ``start`` array)
 START_NAMES = ("default guess", "neighbour's cycle", "secant from two neighbours",
                "warm start failed to converge, then the default guess",
@@ -38,6 +77,27 @@ CORE = ("state", "solved", "residual", "max_magnitude", "eigenvalues", "mode_lab
         "iterations", "gait", "start")
 _FILL = {"f": np.nan, "c": complex(np.nan, 0.0), "b": False}
 _INT_FILL = {"status": int(Status.INTERRUPTED), "gait": -1, "mode_labels": -1}
+#: points read per zarr read when checking a store without keeping its values
+_BLOCK_POINTS = 1 << 20
+
+
+class StoreStatus(enum.IntEnum):
+    """The status of points a sweep store cannot give back (never stored: given by reading)."""
+
+    DAMAGED = 50  #: the point's chunk in the store is damaged (a file missing, a checksum)
+
+
+register_status(StoreStatus, {
+    StoreStatus.DAMAGED: "damaged: the sweep store's chunk holding this point has a file "
+    "missing or failing its checksum (run the same sweep again to compute it again)"})
+
+
+class DamagedStoreWarning(UserWarning):
+    """A sweep store holds damaged chunks (``chunks``: their indices)."""
+
+    def __init__(self, message, chunks=()):
+        super().__init__(message)
+        self.chunks = tuple(chunks)
 
 
 def check_path(path) -> str:
@@ -65,18 +125,53 @@ def _is_sweep(path) -> bool:
     return "jaxgait_sweep" in g.attrs
 
 
+def _codecs(compress: bool):
+    """The bytes-to-bytes codecs of a chunk: zstd (``compress``) then its CRC-32C."""
+    from zarr.codecs import Crc32cCodec, ZstdCodec
+
+    return (ZstdCodec(level=0, checksum=False), Crc32cCodec()) if compress else (Crc32cCodec(),)
+
+
 def _create(g, name, shape, chunks, dtype, compress=True):
     kind = np.dtype(dtype).kind
     fill = _INT_FILL.get(name.split("/")[-1], 0) if kind in "iu" else _FILL[kind]
-    kw = {} if compress else {"compressors": None}
-    return g.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill, **kw)
+    return g.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
+                          compressors=_codecs(compress))
+
+
+def _w(g, name):
+    """Array ``name`` of ``g`` for writing: every chunk file written, fill values or not (a
+    finished chunk has a file in each array it covers)."""
+    return g[name].with_config({"write_empty_chunks": True})
+
+
+def chunk_arrays(attrs) -> list:
+    """The arrays a chunk writes, in the order its ``done`` count refers to: :data:`CORE`,
+    then each stride output in the order of ``attrs["outputs"]``."""
+    return list(CORE) + [f"outputs/{k}" for k in attrs["outputs"]]
+
+
+def _covered(names_out, outputs) -> int:
+    """A chunk's ``done`` value: the chunk arrays it wrote (its stride outputs ``outputs``
+    among the store's ``names_out``), counted from the first."""
+    idx = [list(names_out).index(k) for k in outputs]
+    return len(CORE) + (max(idx) + 1 if idx else 0)
+
+
+def _format(g, path) -> int:
+    fmt = g.attrs["jaxgait_sweep"]
+    if fmt not in READ_FORMATS:
+        raise ValueError(f"the sweep store at {path!r} has format {fmt!r}, written by a newer "
+                         f"jaxgait; this one reads formats {', '.join(map(str, READ_FORMATS))}")
+    return int(fmt)
 
 
 def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names, chunk: int,
                      n_state: int, overwrite: bool, grid_index=None):
     """Create the store (or open an existing one of the same sweep, to resume).  ``points``:
     in store order; ``grid_index``: each stored point's C-order grid index where the store's
-    order is not the grid's (a multilevel grid).  **Returns** the zarr group."""
+    order is not the grid's (a multilevel grid).  **Returns** the zarr group.  A store of
+    format 1 (before checksums) is not resumed (``ValueError``)."""
     import zarr
 
     ident = json.dumps(identity, sort_keys=True)
@@ -85,6 +180,11 @@ def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names
             raise ValueError(f"path {path!r} exists and is not a jaxgait sweep store (use "
                              "another path, or overwrite=True)")
         g = zarr.open_group(path, mode="r+")
+        if _format(g, path) != FORMAT:
+            raise ValueError(f"the sweep store at {path!r} was written by an earlier jaxgait "
+                             f"(store format {g.attrs['jaxgait_sweep']}, without checksums): "
+                             "open_sweep reads it (unverified), but it is not resumed; use "
+                             "another path, or overwrite=True (computes it all again)")
         old = json.loads(g.attrs["identity"])
         if g.attrs["identity"] != ident:
             diff = sorted(k for k in set(old) | set(identity)
@@ -104,10 +204,12 @@ def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names
     for name in ("status", "iterations", "gait", "start"):
         _create(g, name, (n,), (chunk,), "int32")
     for j, name in enumerate(names):
-        _create(g, f"params/{name}", (n,), (chunk,), "float64")[:] = points[:, j]
-    _create(g, "done", (n_chunks,), (1,), "bool", compress=False)
+        _create(g, f"params/{name}", (n,), (chunk,), "float64")
+        _w(g, f"params/{name}")[:] = points[:, j]
+    _create(g, "done", (n_chunks,), (1,), "int32", compress=False)
     if grid_index is not None:
-        _create(g, "grid_index", (n,), (chunk,), "int64")[:] = grid_index
+        _create(g, "grid_index", (n,), (chunk,), "int64")
+        _w(g, "grid_index")[:] = grid_index
     g.attrs.update({"jaxgait_sweep": FORMAT, "identity": ident, "chunk": chunk,
                     "n_chunks": n_chunks, "outputs": [], "complete": False, **meta})
     return g
@@ -121,14 +223,16 @@ def reopen(path):
 
 
 def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict, lock=None):
-    """Write chunk ``c``'s arrays, then mark it done (last).
+    """Write chunk ``c``'s arrays, then mark it done (last: the number of chunk arrays it
+    wrote, :func:`chunk_arrays`).
 
     The first chunk to produce a stride output creates its array and lists it in the root's
     ``outputs`` attribute; with writers in several processes (Dask) that happens under
     ``lock`` (a context manager held by one writer at a time) on the group opened afresh.
     """
     sl = slice(c * chunk, c * chunk + len(res["status"]))
-    new = [k for k in outputs if k not in g.attrs["outputs"]]
+    names = list(g.attrs["outputs"])
+    new = [k for k in outputs if k not in names]
     if new:
         with lock if lock is not None else contextlib.nullcontext():
             if lock is not None:
@@ -139,12 +243,13 @@ def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict, lock=None):
             for k in new:
                 _create(g, f"outputs/{k}", (n,), (chunk,), "float64")
             if new:
-                g.attrs["outputs"] = names + new
+                names = names + new
+                g.attrs["outputs"] = names
     for k in CORE:
-        g[k][sl] = res[k]
+        _w(g, k)[sl] = res[k]
     for k, v in outputs.items():
-        g[f"outputs/{k}"][sl] = v
-    g["done"][c] = True
+        _w(g, f"outputs/{k}")[sl] = v
+    _w(g, "done")[c] = _covered(names, outputs)
 
 
 def write_chunks(g, cs, chunk: int, results, outputs):
@@ -164,6 +269,7 @@ def write_chunks(g, cs, chunk: int, results, outputs):
         for k in new:
             _create(g, f"outputs/{k}", (n,), (chunk,), "float64")
         g.attrs["outputs"] = list(g.attrs["outputs"]) + new
+    names = list(g.attrs["outputs"])
     runs, start = [], 0
     for i in range(1, len(cs) + 1):
         if i == len(cs) or cs[i] != cs[i - 1] + 1:
@@ -172,11 +278,13 @@ def write_chunks(g, cs, chunk: int, results, outputs):
     for a, b in runs:
         sl = slice(cs[a] * chunk, cs[a] * chunk + sum(len(r["status"]) for r in results[a:b]))
         for k in CORE:
-            g[k][sl] = np.concatenate([r[k] for r in results[a:b]])
+            _w(g, k)[sl] = np.concatenate([r[k] for r in results[a:b]])
         for k in outputs[a]:
-            g[f"outputs/{k}"][sl] = np.concatenate([o[k] for o in outputs[a:b]])
+            _w(g, f"outputs/{k}")[sl] = np.concatenate([o[k] for o in outputs[a:b]])
+    done = _w(g, "done")
     for a, b in runs:
-        g["done"][cs[a]:cs[b - 1] + 1] = True
+        done[cs[a]:cs[b - 1] + 1] = np.array([_covered(names, o) for o in outputs[a:b]],
+                                             np.int32)
 
 
 def read_points(g, idx: np.ndarray, start=False):
@@ -192,8 +300,347 @@ def read_points(g, idx: np.ndarray, start=False):
     return out + (g["start"][lo:hi][rel],) if start else out
 
 
-def open_sweep(path, *, lazy: bool = False):
-    """The sweep in the store at ``path`` as an :class:`xarray.Dataset`.
+# -- checking a store ------------------------------------------------------------------------
+def _reason(e) -> str:
+    text = str(e)
+    if "checksum" in text.lower():
+        return "checksum mismatch"
+    return f"unreadable ({type(e).__name__}: {text[:80]})"
+
+
+def _runs(mask) -> list:
+    """The contiguous runs ``[lo, hi)`` of True in ``mask``."""
+    idx = np.flatnonzero(mask)
+    if not idx.size:
+        return []
+    br = np.flatnonzero(np.diff(idx) > 1)
+    return list(zip(np.r_[idx[0], idx[br + 1]].tolist(), np.r_[idx[br] + 1, idx[-1] + 1].tolist()))
+
+
+def _read_runs(arr, chunk: int, runs, out=None) -> dict:
+    """Read the chunks ``runs`` (``[lo, hi)`` chunk indices) of ``arr`` (into ``out`` where
+    given), a block of them at a time; a block that cannot be read is bisected down to its
+    chunks.  **Returns** ``{chunk: why}`` for the chunks that cannot be read."""
+    n = arr.shape[0]
+    bad = {}
+
+    def read(lo, hi):
+        sl = slice(lo * chunk, min(n, hi * chunk))
+        try:
+            v = arr[sl]
+        except Exception as e:  # (KeyboardInterrupt is not one: still interruptible)
+            if hi - lo == 1:
+                bad[lo] = _reason(e)
+                return
+            read(lo, (lo + hi) // 2)
+            read((lo + hi) // 2, hi)
+            return
+        if out is not None:
+            out[sl] = v
+
+    step = max(1, _BLOCK_POINTS // (chunk * max(1, int(np.prod(arr.shape[1:])))))
+    for lo, hi in runs:
+        for b in range(lo, hi, step):
+            read(b, min(hi, b + step))
+    return bad
+
+
+def _chunk_files(path, arr, n_chunks: int) -> dict:
+    """``{chunk: file}`` for the chunks of ``arr`` (one zarr chunk along its first axis each)
+    whose file exists in the local store at ``path``."""
+    root = os.path.join(path, *arr.path.split("/"))
+    tail = (0,) * (arr.ndim - 1)
+    keys = {arr.metadata.encode_chunk_key((c,) + tail): c for c in range(n_chunks)}
+    found = {}
+    for r, _, files in os.walk(root):
+        for f in files:
+            full = os.path.join(r, f)
+            c = keys.get(os.path.relpath(full, root).replace(os.sep, "/"))
+            if c is not None:
+                found[c] = full
+    return found
+
+
+def _nbytes(g) -> int:
+    """The bytes of the store's arrays, uncompressed."""
+    return int(sum(int(np.prod(g[k].shape)) * g[k].dtype.itemsize
+                   for k in chunk_arrays(g.attrs) + ["done"]))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class StoreReport:
+    """What checking a sweep store found (:func:`verify_sweep`, :func:`open_sweep`).
+
+    - ``path``, ``format`` (the store format: 1 before checksums, 2), ``chunk`` (points per
+      chunk), ``points`` (of the sweep);
+    - ``flags``: per chunk, its ``done`` value as read (0: not done; ``k > 0``: done,
+      vouching for its first ``k`` chunk arrays; −1: the flag cannot be read);
+    - ``damaged``: chunk index → its problems, one ``"ARRAY: PROBLEM"`` each (``"state:
+      file missing"``, ``"max_magnitude: checksum mismatch"``, ``"done: flag checksum
+      mismatch"``, ``"done: flag missing (the store is marked complete)"``), for each chunk
+      flagged done (or whose flag is lost) that fails a check;
+    - ``arrays``: the definition's arrays that fail a check (``params/NAME``, ``grid_index``
+      → their problems; they are rebuilt from the definition);
+    - ``checksums``: whether every finished chunk's checksums were checked (False: its files
+      and flags only).
+
+    ``done`` (per chunk: flagged and not damaged), ``intact``, :meth:`lines` (in words) and
+    :meth:`summary` (JSON) are derived from these.
+    """
+
+    path: str
+    format: int
+    chunk: int
+    points: int
+    flags: np.ndarray
+    damaged: dict
+    arrays: dict
+    checksums: bool
+
+    @property
+    def n_chunks(self) -> int:
+        return len(self.flags)
+
+    @property
+    def done(self) -> np.ndarray:
+        """Per chunk: done and not damaged (its points are data)."""
+        ok = self.flags > 0
+        ok[list(self.damaged)] = False
+        return ok
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """Points per chunk."""
+        return np.minimum(self.chunk, self.points - self.chunk * np.arange(self.n_chunks))
+
+    @property
+    def intact(self) -> bool:
+        """Nothing damaged, and every check made (format 2, checksums read)."""
+        return (self.format == FORMAT and self.checksums and not self.damaged
+                and not self.arrays)
+
+    def damage_words(self, limit: int = 4) -> str:
+        """The damage in one line (the first ``limit`` chunks named)."""
+        k = len(self.damaged)
+        items = [f"chunk {c}: {', '.join(p)}" for c, p in sorted(self.damaged.items())]
+        items += [f"{name}: {', '.join(p)}" for name, p in self.arrays.items()]
+        more = f"; and {len(items) - limit} more" if len(items) > limit else ""
+        head = (f"{k} damaged chunk{'s' * (k != 1)}" if k else "no damaged chunk")
+        if self.arrays:
+            head += f", {len(self.arrays)} damaged definition array{'s' * (len(self.arrays) != 1)}"
+        return f"the sweep store at {self.path!r} has {head} ({'; '.join(items[:limit])}{more})"
+
+    def verified_words(self) -> str:
+        """What was checked, in words (``open_sweep``'s ``attrs["verified"]``)."""
+        if self.format < FORMAT:
+            return (f"no: a format-{self.format} store (written before checksums): its files "
+                    "and checksums cannot be checked, only chunks that cannot be decoded are "
+                    "found")
+        if self.checksums:
+            return "yes: every finished chunk's files present and checksums matching"
+        return ("files and flags only: the chunks' checksums were not read (a store over "
+                f"{VERIFY_BYTES / 2 ** 30:g} GiB opened lazily; open_sweep(path, lazy=True, "
+                "verify=True) reads them; a chunk failing its checksum raises when read)")
+
+    def lines(self) -> list:
+        """The report in words, one line each (``jaxgait sweep --verify``)."""
+        done = int(self.done.sum())
+        lost = np.zeros(self.n_chunks, bool)
+        lost[list(self.damaged)] = True
+        todo = int(np.sum((self.flags == 0) & ~lost))
+        out = [f"sweep store {self.path} (format {self.format}): {self.points} points in "
+               f"{self.n_chunks} chunks of {self.chunk}"]
+        rest = (f"; {todo} chunk{'s' * (todo != 1)} not computed yet (run the same sweep "
+                "again to finish it)") if todo else ""
+        if self.format < FORMAT:
+            out.append(f"cannot be verified: written by an earlier jaxgait, before checksums "
+                       f"(format {self.format}); {done} of {self.n_chunks} chunks done"
+                       + (f", {len(self.damaged)} of them cannot be decoded"
+                          if self.damaged else "") + rest)
+        elif not self.damaged and not self.arrays:
+            what = ("every file present and every checksum matching" if self.checksums else
+                    "every file and flag present (checksums not read)")
+            out.append(f"{'intact' if self.checksums else 'not damaged'}: {done} of "
+                       f"{self.n_chunks} chunks done, {what}{rest}")
+            return out
+        if self.damaged:
+            k = len(self.damaged)
+            out.append(f"damaged: {k} chunk{'s' * (k != 1)}, whose points are not data "
+                       f"(run the same sweep again to compute {'them' if k > 1 else 'it'} "
+                       "again):")
+            for c, probs in sorted(self.damaged.items()):
+                lo, hi = c * self.chunk, min(self.points, (c + 1) * self.chunk) - 1
+                out.append(f"  chunk {c} (points {lo}–{hi}): {'; '.join(probs)}")
+        for name, probs in self.arrays.items():
+            out.append(f"damaged: {name} (the definition's; running the same sweep again "
+                       f"rebuilds it): {'; '.join(probs)}")
+        if self.format == FORMAT:
+            out.append(f"good: {done} of {self.n_chunks} chunks done, every file present and "
+                       f"every checksum matching{rest}")
+        return out
+
+    def summary(self) -> dict:
+        """The report as JSON-able values (``jaxgait sweep --verify --json``)."""
+        return {"store": self.path, "format": self.format, "points": self.points,
+                "chunks": self.n_chunks, "chunk_size": self.chunk,
+                "chunks_done": int(self.done.sum()), "intact": self.intact,
+                "checksums_verified": self.checksums and self.format == FORMAT,
+                "damaged_chunks": {str(c): list(p) for c, p in sorted(self.damaged.items())},
+                "damaged_arrays": {k: list(p) for k, p in self.arrays.items()}}
+
+
+def _scan(g, path, checksums: bool, keep: bool = False):
+    """Check the store ``g`` at ``path``: every ``done`` flag read; for each chunk flagged
+    done, the file of each array it covers present (format 2) and, with ``checksums``, each
+    decoded (its CRC-32C checked); the definition's arrays likewise (``grid_index`` always
+    read).  **Returns** ``(StoreReport, values)``: ``values`` (with ``keep``) every array as
+    read (fill values where not done), and ``grid_index`` always."""
+    a = dict(g.attrs)
+    fmt = _format(g, path)
+    chunk, n = int(a["chunk"]), int(g["status"].shape[0])
+    n_chunks = int(g["done"].shape[0])
+    damaged: dict = {}
+
+    def bad(c, what):
+        damaged.setdefault(int(c), []).append(what)
+
+    raw = np.zeros(n_chunks, g["done"].dtype)
+    lost = _read_runs(g["done"], 1, [(0, n_chunks)], raw)
+    flags = raw.astype(np.int64)
+    for c, why in sorted(lost.items()):
+        flags[c] = -1
+        bad(c, f"done: flag {why}")
+    if a.get("complete"):
+        for c in np.flatnonzero(flags == 0):
+            bad(c, "done: flag missing (the store is marked complete)")
+    names = chunk_arrays(a)
+    if fmt < FORMAT:
+        covers = np.where(flags > 0, len(names), 0)
+    else:
+        covers = np.where(flags > 0, flags, 0)
+        for c in np.flatnonzero(flags > len(names)):
+            bad(c, f"done: vouches for {flags[c]} arrays, the store lists {len(names)}")
+    values = {}
+    for j, name in enumerate(names):
+        arr = g[name]
+        need = covers > j
+        if fmt >= FORMAT:
+            have = np.zeros(n_chunks, bool)
+            have[list(_chunk_files(path, arr, n_chunks))] = True
+            for c in np.flatnonzero(need & ~have):
+                bad(c, f"{name}: file missing")
+        if checksums or keep:
+            out = np.full(arr.shape, arr.fill_value, arr.dtype) if keep else None
+            for c, why in sorted(_read_runs(arr, chunk, _runs(need), out).items()):
+                bad(c, f"{name}: {why}")
+            if keep:
+                values[name] = out
+    arrays = {}
+    d = SweepDefinition.from_json(a["definition"])
+    for name in [f"params/{k}" for k in d.names] + (["grid_index"] if "grid_index" in g
+                                                       else []):
+        arr = g[name]
+        probs = []
+        if fmt >= FORMAT:
+            have = _chunk_files(path, arr, n_chunks)
+            probs += [f"chunk {c}: file missing" for c in range(n_chunks) if c not in have]
+        if checksums or keep or name == "grid_index":
+            out = np.full(arr.shape, arr.fill_value, arr.dtype)
+            probs += [f"chunk {c}: {why}" for c, why in
+                      sorted(_read_runs(arr, chunk, [(0, n_chunks)], out).items())]
+            values[name] = out
+        if probs:
+            arrays[name] = tuple(probs)
+    report = StoreReport(path, fmt, chunk, n, flags, {c: tuple(p) for c, p in damaged.items()},
+                         arrays, bool(checksums) and fmt >= FORMAT)
+    return report, values
+
+
+def _is_store(path):
+    path = check_path(path)
+    if not os.path.isdir(path) or not _is_sweep(path):
+        raise ValueError(f"path {path!r} is not a jaxgait sweep store")
+    return path
+
+
+def verify_sweep(path) -> StoreReport:
+    """Check the sweep store at ``path`` without computing anything: every chunk flagged done
+    has each of its files present and each checksum matching (the whole store is read), no
+    flag is missing in a store marked complete, the definition's arrays are whole.
+
+    **Arguments:** ``path``: the store (``ValueError`` if it is not a jaxgait sweep store, or
+    of a newer format).
+
+    **Returns** a :class:`StoreReport`: ``report.intact``, ``report.damaged`` (chunk index →
+    problems), ``report.lines()`` in words, ``report.summary()`` as JSON.  A format-1 store
+    (before checksums) is never ``intact``: only chunks that cannot be decoded are found.
+    """
+    import zarr
+
+    path = _is_store(path)
+    return _scan(zarr.open_group(path, mode="r"), path, checksums=True)[0]
+
+
+def check_for_resuming(g, path) -> StoreReport:
+    """:func:`verify_sweep` on the store being resumed (every finished chunk read)."""
+    return _scan(g, path, checksums=True)[0]
+
+
+def reset_unfinished(g, path, report: StoreReport, points, names, grid_index=None):
+    """Before resuming: every chunk not ``report.done`` (not done, or damaged) made unwritten
+    — the store marked incomplete, then its flag's file deleted, then its files in every
+    chunk array — so that it is simply not done; a damaged definition array written again
+    from ``points`` (store order; ``names``: the swept parameters) and ``grid_index``."""
+    keep = report.done
+    if not keep.all() and g.attrs.get("complete"):
+        g.attrs["complete"] = False
+    n_chunks = len(keep)
+    for name in ["done"] + chunk_arrays(g.attrs):
+        for c, f in sorted(_chunk_files(path, g[name], n_chunks).items()):
+            if not keep[c]:
+                os.remove(f)
+    for j, name in enumerate(names):
+        if f"params/{name}" in report.arrays:
+            for f in _chunk_files(path, g[f"params/{name}"], n_chunks).values():
+                os.remove(f)  # (a damaged last chunk would be read to write it part-way)
+            _w(g, f"params/{name}")[:] = points[:, j]
+    if "grid_index" in report.arrays and grid_index is not None:
+        for f in _chunk_files(path, g["grid_index"], n_chunks).values():
+            os.remove(f)
+        _w(g, "grid_index")[:] = grid_index
+
+
+class _Masked:
+    """A zarr array as :func:`dask.array.from_array` reads it: the chunks not done read as
+    their fill values (``state`` per chunk: 0 read, 1 not done → ``fills[0]``, 2 damaged →
+    ``fills[1]``) without touching their files."""
+
+    def __init__(self, arr, chunk, state, fills):
+        self.arr, self.chunk, self.state, self.fills = arr, chunk, state, fills
+        self.shape, self.dtype, self.ndim = tuple(arr.shape), np.dtype(arr.dtype), arr.ndim
+
+    def __getitem__(self, key):
+        key = key if isinstance(key, tuple) else (key,)
+        key = key + (slice(None),) * (self.ndim - len(key))
+        lo, hi, _ = key[0].indices(self.shape[0])
+        rest = key[1:]
+        tail = np.empty((0,) + self.shape[1:])[(slice(None),) + rest].shape[1:]
+        if hi <= lo:
+            return np.empty((0,) + tail, self.dtype)
+        c0, c1 = lo // self.chunk, (hi - 1) // self.chunk + 1
+        if not self.state[c0:c1].any():
+            return np.asarray(self.arr[key])
+        parts = []
+        for c in range(c0, c1):
+            a, b = max(lo, c * self.chunk), min(hi, (c + 1) * self.chunk)
+            s = self.state[c]
+            parts.append(np.asarray(self.arr[(slice(a, b),) + rest]) if s == 0 else
+                         np.full((b - a,) + tail, self.fills[s - 1], self.dtype))
+        return np.concatenate(parts)
+
+
+def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
+    """The sweep in the store at ``path`` as an :class:`xarray.Dataset`, checked first.
 
     A grid's variables have one dimension per swept parameter (coordinates: the grid's values,
     in the definition's order); a sample's have a ``point`` dimension with each swept
@@ -203,57 +650,94 @@ def open_sweep(path, *, lazy: bool = False):
     ``status`` (codes; ``attrs["status_words"]`` maps them to words), ``iterations``,
     ``gait``, ``start`` and each scalar stride output.  Points of chunks not finished (an
     interrupted sweep) read as NaN with status ``interrupted``; ``attrs["complete"]`` says
-    whether every chunk is.  A multilevel grid's store holds its points level by level
-    (``grid_index``); they are put back in grid order here.
+    whether every chunk is (and none damaged).  A multilevel grid's store holds its points
+    level by level (``grid_index``); they are put back in grid order here.
 
-    ``lazy=True``: nothing of the per-point arrays is read now — every variable (and a
-    sample's parameter coordinates) is a :mod:`dask` array over the store's zarr chunks,
-    read when computed (``ds.max_magnitude.max().compute()``, ``ds.sel(...).load()``), so a
-    store larger than memory opens; the values equal the eager ones.  (Read now: the
-    per-chunk ``done`` flags and, for a multilevel grid, its ``grid_index``; the
-    ``status_words`` then list every registered status instead of those present.)
+    **Checked** (the module's docstring; :func:`verify_sweep` does it alone): every chunk
+    flagged done must have each of its files present and each checksum matching.  A
+    *damaged* chunk's points read as status ``damaged`` (:data:`StoreStatus.DAMAGED`), every
+    value NaN or fill — never the damaged numbers — and a :class:`DamagedStoreWarning` names
+    the chunks; ``attrs["damaged_chunks"]`` (JSON: chunk index → its problems, ``"state: file
+    missing"``…), ``attrs["damaged_arrays"]`` (the definition's arrays, rebuilt from the
+    definition) and ``attrs["verified"]`` (what was checked, in words) say so.  Running the
+    same sweep again computes the damaged chunks again.  A store of format 1 (before
+    checksums) is read unverified (``attrs["verified"]`` says so).
+
+    **Arguments:**
+
+    - ``lazy=True``: nothing of the per-point arrays is kept now — every variable (and a
+      sample's parameter coordinates) is a :mod:`dask` array over the store's zarr chunks,
+      read when computed (``ds.max_magnitude.max().compute()``, ``ds.sel(...).load()``), so a
+      store larger than memory opens; the values equal the eager ones.  (Read now: the
+      per-chunk ``done`` flags and, for a multilevel grid, its ``grid_index``; the
+      ``status_words`` then list every registered status instead of those present.)
+    - ``verify`` (with ``lazy=True``): ``True`` reads every finished chunk now to check its
+      checksums; ``None`` (default) does so when the store's arrays hold at most
+      :data:`VERIFY_BYTES` (1 GiB, uncompressed), else checks that its files and flags are
+      present only (``attrs["verified"]`` says which) — a chunk failing its checksum then
+      raises when read, it is never read as values; ``False``: files and flags only.  Read
+      eagerly (``lazy=False``) every finished chunk is decoded, so checked, anyway.
     """
     import xarray as xr
     import zarr
 
     from .._status import all_statuses, status_word
 
-    path = check_path(path)
-    if not os.path.isdir(path) or not _is_sweep(path):
-        raise ValueError(f"path {path!r} is not a jaxgait sweep store")
+    path = _is_store(path)
+    if verify not in (None, True, False):
+        raise ValueError(f"verify must be True, False or None (the default), got {verify!r}")
+    if verify is False and not lazy:
+        raise ValueError("verify=False goes with lazy=True (read eagerly, every finished chunk "
+                         "is decoded, so its checksum checked, anyway)")
     g = zarr.open_group(path, mode="r")
+    _format(g, path)
     a = dict(g.attrs)
     d = SweepDefinition.from_json(a["definition"])
-    chunk, n = int(a["chunk"]), d.size
-    done_c = np.asarray(g["done"][:], bool)
+    checksums = (not lazy) or (verify if verify is not None else _nbytes(g) <= VERIFY_BYTES)
+    report, values = _scan(g, path, checksums, keep=not lazy)
+    chunk, n = report.chunk, d.size
+    state = np.where(report.done, 0, 1).astype(np.int8)  # per chunk: 0 data, 1 not done,
+    state[list(report.damaged)] = 2                       # 2 damaged
+    point_state = np.repeat(state, chunk)[:n]
+    if report.damaged or report.arrays:
+        what = (f"their {int(report.sizes[list(report.damaged)].sum())} points read as "
+                "'damaged'; run the same sweep again to compute them again"
+                if report.damaged else "rebuilt from the definition")
+        warnings.warn(DamagedStoreWarning(f"{report.damage_words()}: {what}",
+                                          sorted(report.damaged)), stacklevel=2)
     position = None  # C-order grid index → stored position
     if "grid_index" in g:
-        gi = np.asarray(g["grid_index"][:], np.int64)
+        gi = values["grid_index"].astype(np.int64)
+        if "grid_index" in report.arrays:  # rebuilt from the definition, which fixes it
+            from ._levels import level_order
+
+            gi = level_order(d.shape, json.loads(a["identity"])["coarse"])[0]
         position = np.empty_like(gi)
         position[gi] = np.arange(n)
     if lazy:
         import dask.array as da
 
-        done = da.repeat(da.from_array(done_c, chunks=1), chunk)[:n].rechunk(chunk)
-    else:
-        done = np.repeat(done_c, chunk)[:n]
-
-    def fill_of(name, v):
-        if v.dtype.kind in "fc":
-            return np.nan
+    def fills_of(name, dtype):
+        if np.dtype(dtype).kind in "fc":
+            return np.nan, np.nan
         if name == "status":
-            return int(Status.INTERRUPTED)
-        return _INT_FILL.get(name, 0)
+            return int(Status.INTERRUPTED), int(StoreStatus.DAMAGED)
+        fill = _INT_FILL.get(name, 0)
+        return fill, fill
 
     def read(name):
         arr = g[name]
+        fills = fills_of(name.split("/")[-1], arr.dtype)
         if lazy:
-            v = da.from_zarr(arr)
-            m = done.reshape((n,) + (1,) * (v.ndim - 1))
-            v = da.where(m, v, np.asarray(fill_of(name, v), v.dtype))
+            token = hashlib.sha1(f"{os.path.abspath(path)}|{name}|".encode()
+                                 + state.tobytes()).hexdigest()[:16]
+            v = da.from_array(_Masked(arr, chunk, state, fills), chunks=arr.chunks,
+                              name=f"sweep-{name.replace('/', '-')}-{token}",
+                              meta=np.empty((0,) * arr.ndim, arr.dtype))
         else:
-            v = np.asarray(arr[:])
-            v[~done] = fill_of(name, v)
+            v = values[name]
+            v[point_state == 1] = fills[0]
+            v[point_state == 2] = fills[1]
         return v if position is None else v[position]
 
     if d.kind == "grid":
@@ -263,9 +747,14 @@ def open_sweep(path, *, lazy: bool = False):
     else:
         dims, shape = ("point",), (n,)
         coords = {"point": np.arange(n)}
-        for k in d.names:
-            arr = g[f"params/{k}"]
-            coords[k] = ("point", da.from_zarr(arr) if lazy else np.asarray(arr[:]))
+        pts = d.points() if report.arrays else None
+        for j, k in enumerate(d.names):
+            name = f"params/{k}"
+            if name in report.arrays:  # rebuilt from the definition (store order = its order)
+                v = pts[:, j]
+            else:
+                v = da.from_zarr(g[name]) if lazy else values[name]
+            coords[k] = ("point", v)
     coords["state_name"] = list(a["state_names"])
     coords["mode"] = np.arange(len(a["state_names"]))
     data = {}
@@ -287,10 +776,12 @@ def open_sweep(path, *, lazy: bool = False):
     else:
         status = read("status")
         words = {int(c): status_word(int(c)) for c in np.unique(status)}
-    sizes = np.minimum(chunk, n - chunk * np.arange(len(done_c)))
+    done = report.done
     attrs = {"definition": a["definition"], "jaxgait_version": a["jaxgait_version"],
-             "model": a["model"], "identity": a["identity"], "complete": bool(done_c.all()),
-             "points_done": int(sizes[done_c].sum()), "status_words": json.dumps(words),
+             "model": a["model"], "identity": a["identity"], "complete": bool(done.all()),
+             "points_done": int(report.sizes[done].sum()), "status_words": json.dumps(words),
              "mode_names": json.dumps(a["mode_names"]), "gait_names": json.dumps(a["gait_names"]),
-             "start_names": json.dumps(list(START_NAMES))}
+             "start_names": json.dumps(list(START_NAMES)), "verified": report.verified_words(),
+             "damaged_chunks": json.dumps(report.summary()["damaged_chunks"]),
+             "damaged_arrays": json.dumps(report.summary()["damaged_arrays"])}
     return xr.Dataset(data, coords=coords, attrs=attrs)

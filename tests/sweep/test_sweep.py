@@ -299,7 +299,7 @@ def test_multilevel_ctrl_c_resumes_to_the_uninterrupted_store_and_opens_lazily(t
     assert all(isinstance(v.data, da.Array) for v in lazy.data_vars.values())
     xr.testing.assert_identical(lazy.compute().drop_attrs(), part.drop_attrs())
     seen = []
-    todo = np.flatnonzero(~zarr.open_group(tmp_path / "part.zarr", mode="r")["done"][:])
+    todo = np.flatnonzero(zarr.open_group(tmp_path / "part.zarr", mode="r")["done"][:] == 0)
     resumed = sweep.run_sweep(Bent(), prm, d, tmp_path / "part.zarr", chunk_size=5,
                               callback=seen.append)
     assert sorted(s["chunk"] for s in seen) == list(todo)  # the finished ones not redone
@@ -332,7 +332,7 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_store(tmp_path):
                        text=True, timeout=120)
     assert r.returncode == -9, r.stderr[-2000:]
     g = zarr.open_group(path, mode="r")
-    np.testing.assert_array_equal(g["done"][:], [True] * 3 + [False] * 4)
+    np.testing.assert_array_equal(g["done"][:] > 0, [True] * 3 + [False] * 4)
     assert np.all(g["state"][18:24] == 1e300)  # the half-written chunk is in the store …
     part = sweep.open_sweep(path)
     assert part.attrs["points_done"] == 18 and np.all(np.isnan(part.state.values[3]))  # … unread
@@ -597,7 +597,7 @@ def test_chunks_written_together_equal_chunks_written_one_by_one(tmp_path):
         stores.append(zarr.open_group(str(tmp_path / name), mode="r"))
     a, b = stores
     assert list(a.attrs["outputs"]) == list(b.attrs["outputs"]) == ["speed", "period"]
-    np.testing.assert_array_equal(b["done"][:], [True, True, False, True, True])
+    np.testing.assert_array_equal(b["done"][:] > 0, [True, True, False, True, True])
     for k in _store.CORE + ("outputs/speed", "outputs/period", "done"):
         np.testing.assert_array_equal(a[k][:], b[k][:])
     assert np.all(b["status"][10:15] == int(Status.INTERRUPTED))  # the fill: not written
