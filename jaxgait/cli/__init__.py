@@ -7,6 +7,7 @@
     jaxgait sweep [--model running|walking] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
                   --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
                   [--workers N | --scheduler ADDRESS] [--plot FILE]
+    jaxgait sweep --verify STORE [--json]   (check a store: exit 0 intact, 1 damaged)
     jaxgait survey [--model running|walking] [--starts 40] [--seed 0] [--range NAME=LOW:HIGH]
                    [--set ...] [--theta-ct 0.45] [--out FILE] [--json]
     jaxgait lqr [--model running|walking] [--set ...] [--controls l_theta,T_T] [--q W] [--r W]
@@ -137,8 +138,10 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
                         "hypercube or a random sample of its parameters (and θ_CT or the "
                         "walker's step angle alpha0) into a zarr store, chunk by chunk.  "
                         "Interrupted (Ctrl-C, kill), the same command resumes where it "
-                        "stopped.  Read the store with jaxgait.sweep.open_sweep(STORE) "
-                        "(an xarray Dataset).", formatter_class=fmt, allow_abbrev=False)
+                        "stopped, and computes again any chunk found damaged (every chunk "
+                        "carries a checksum).  Read the store with "
+                        "jaxgait.sweep.open_sweep(STORE) (an xarray Dataset); check it with "
+                        "--verify STORE.", formatter_class=fmt, allow_abbrev=False)
     sw.add_argument("--model", choices=("running", "walking"), default="running",
                     help="which biped (default: running; walking: the exact walker)")
     sw.add_argument("--grid", action="append", metavar="NAME=LOW:HIGH:N",
@@ -166,8 +169,14 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="solve the chunks on an existing Dask cluster (tcp://host:8786); "
                          "the store must be on a file system its workers share")
-    sw.add_argument("--out", required=True, metavar="STORE",
-                    help="the zarr store (a directory; its parent must exist)")
+    sw.add_argument("--out", metavar="STORE",
+                    help="the zarr store (a directory; its parent must exist); required "
+                         "unless --verify")
+    sw.add_argument("--verify", metavar="STORE", default=None,
+                    help="check the store STORE without computing: every finished chunk's "
+                         "files present and checksums matching; prints what is good and what "
+                         "is damaged (chunk indices, arrays); exit 0 intact, 1 damaged (or "
+                         "a store written before checksums), 2 not a store")
     sw.add_argument("--overwrite", action="store_true",
                     help="replace a store of another sweep at --out")
     sw.add_argument("--json", action="store_true", help="print a JSON summary")

@@ -29,6 +29,25 @@ def _parse_grid(item):
                          "numbers") from None
 
 
+def _say_damage(repaired: list):
+    """Within ``warnings.catch_warnings()``: run_sweep's :class:`DamagedStoreWarning` (damaged
+    chunks found, computed again) printed as one line on stderr, its chunks appended to
+    ``repaired``; any other warning shown as before."""
+    from jaxgait.sweep import DamagedStoreWarning
+
+    shown = warnings.showwarning
+
+    def show(message, category, *rest, **kw):
+        if isinstance(message, DamagedStoreWarning):
+            repaired.extend(int(c) for c in message.chunks)
+            print(f"jaxgait sweep: {message}", file=sys.stderr)
+        else:
+            shown(message, category, *rest, **kw)
+
+    warnings.simplefilter("always", DamagedStoreWarning)
+    warnings.showwarning = show
+
+
 def _model_and_params(args, sets):
     return model_and_params(args, sets, "--set alpha0=... or --grid alpha0=...")
 
@@ -40,6 +59,9 @@ def check(args):
     """Every refusal that needs no computing (exit 2); **returns** the sweep's arguments."""
     from jaxgait import sweep
 
+    if args.out is None:
+        raise UsageError("--out STORE is required (the zarr store to fill; or --verify STORE "
+                         "to check one)")
     kinds = [k for k, v in (("--grid", args.grid), ("--lhs", args.lhs),
                             ("--random", args.random)) if v]
     if len(kinds) != 1:
@@ -92,14 +114,43 @@ def check(args):
     return definition, model, params, pinned
 
 
+def verify(args) -> int:
+    """``--verify STORE``: the store checked, nothing computed; **returns** 0 intact, 1
+    damaged (or not verifiable: a store written before checksums)."""
+    from jaxgait.sweep import verify_sweep
+
+    others = [flag for flag, v in (
+        ("--grid", args.grid), ("--lhs", args.lhs), ("--random", args.random),
+        ("--range", args.range), ("--set", args.set), ("--out", args.out),
+        ("--plot", args.plot), ("--overwrite", args.overwrite), ("--cold", args.cold),
+        ("--workers", args.workers), ("--scheduler", args.scheduler),
+        ("--theta-ct", args.theta_ct)) if v not in (None, False, [])]
+    if others:
+        raise UsageError(f"--verify STORE checks a store and computes nothing: "
+                         f"{', '.join(others)} cannot go with it")
+    try:
+        report = verify_sweep(args.verify)
+    except ValueError as e:
+        raise UsageError(f"--verify: {e}") from None
+    if args.json:
+        print(json.dumps(jsonable(report.summary())))
+    else:
+        print("\n".join(report.lines()))
+    return 0 if report.intact else 1
+
+
 def run(args) -> int:
     from jaxgait import status_kind, status_word, sweep
 
+    if args.verify is not None:
+        return verify(args)
     definition, model, params, pinned = check(args)
     working(args, f"sweeping {definition.size} points into {args.out}")
+    repaired = []
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="sweep interrupted")
+            _say_damage(repaired)
             ds = sweep.run_sweep(model, params, definition, args.out, pinned_value=pinned,
                                  chunk_size=args.chunk_size, warm_start=False if args.cold
                                  else None, driver=args.driver, overwrite=args.overwrite,
@@ -118,7 +169,8 @@ def run(args) -> int:
                                                 [st != 13].mean()) if np.any(st != 13)
                else None,
                "dimensions": {k: int(v) for k, v in ds.sizes.items()
-                              if k not in ("state_name", "mode")}}
+                              if k not in ("state_name", "mode")},
+               "damaged_chunks_recomputed": repaired}
     if args.interrupts is not None and args.interrupts.requested:
         args.interrupts.acknowledge()
         args.interrupts.kept = (f"{summary['points_done']} of {summary['points']} points are "

@@ -361,9 +361,15 @@ def _chunk_files(path, arr, n_chunks: int) -> dict:
     return found
 
 
-def _nbytes(g) -> int:
-    """The bytes of the store's arrays, uncompressed."""
-    return int(sum(int(np.prod(g[k].shape)) * g[k].dtype.itemsize
+def _members(g) -> dict:
+    """Every array of the store by its path (one listing: each ``g[name]`` reads its
+    metadata again)."""
+    return {k: v for k, v in g.members(max_depth=None) if hasattr(v, "dtype")}
+
+
+def _nbytes(g, m) -> int:
+    """The bytes of the store's arrays (``m``: :func:`_members`), uncompressed."""
+    return int(sum(int(np.prod(m[k].shape)) * m[k].dtype.itemsize
                    for k in chunk_arrays(g.attrs) + ["done"]))
 
 
@@ -470,7 +476,7 @@ class StoreReport:
                        "again):")
             for c, probs in sorted(self.damaged.items()):
                 lo, hi = c * self.chunk, min(self.points, (c + 1) * self.chunk) - 1
-                out.append(f"  chunk {c} (points {lo}–{hi}): {'; '.join(probs)}")
+                out.append(f"  chunk {c} (stored points {lo}–{hi}): {'; '.join(probs)}")
         for name, probs in self.arrays.items():
             out.append(f"damaged: {name} (the definition's; running the same sweep again "
                        f"rebuilds it): {'; '.join(probs)}")
@@ -489,23 +495,65 @@ class StoreReport:
                 "damaged_arrays": {k: list(p) for k, p in self.arrays.items()}}
 
 
-def _scan(g, path, checksums: bool, keep: bool = False):
-    """Check the store ``g`` at ``path``: every ``done`` flag read; for each chunk flagged
-    done, the file of each array it covers present (format 2) and, with ``checksums``, each
-    decoded (its CRC-32C checked); the definition's arrays likewise (``grid_index`` always
-    read).  **Returns** ``(StoreReport, values)``: ``values`` (with ``keep``) every array as
-    read (fill values where not done), and ``grid_index`` always."""
+def _crc_problem(f):
+    """``"checksum mismatch"`` where the chunk file ``f`` does not end with the CRC-32C of
+    the rest of its bytes (as zarr's ``crc32c`` codec writes it, little-endian), else None:
+    checked on the raw bytes, nothing decoded."""
+    import google_crc32c  # (the crc32c codec's own dependency, installed with zarr)
+
+    with open(f, "rb") as fh:
+        data = fh.read()
+    if len(data) < 4 or google_crc32c.value(data[:-4]) != int.from_bytes(data[-4:], "little"):
+        return "checksum mismatch"
+    return None
+
+
+def _check_chunks(path, arr, chunk: int, need, checksums: bool, out=None, files=None) -> dict:
+    """The chunks ``need`` (bool per chunk) of ``arr``: **returns** ``{chunk: problem}`` —
+    ``"file missing"`` and, with ``checksums``, ``"checksum mismatch"`` where the array ends
+    in a ``crc32c`` codec (format 2: every chunk has a file); where it does not (format 1),
+    with ``checksums``, chunks that cannot be decoded.  The chunks found whole are read into
+    ``out`` where given (``files``: :func:`_chunk_files`, if known)."""
+    from zarr.codecs import Crc32cCodec
+
+    crc = isinstance(arr.metadata.codecs[-1], Crc32cCodec)
+    bad = {}
+    if crc:
+        files = _chunk_files(path, arr, len(need)) if files is None else files
+        for c in np.flatnonzero(need):
+            f = files.get(int(c))
+            why = "file missing" if f is None else _crc_problem(f) if checksums else None
+            if why:
+                bad[int(c)] = why
+    if out is not None or (checksums and not crc):
+        whole = np.array(need, bool)
+        whole[list(bad)] = False
+        bad.update(_read_runs(arr, chunk, _runs(whole), out))
+    return bad
+
+
+def _scan(g, path, checksums: bool, keep: bool = False, m=None):
+    """Check the store ``g`` at ``path``: every ``done`` flag read (its checksum checked);
+    for each chunk flagged done, the file of each array it covers present (format 2) and,
+    with ``checksums``, its CRC-32C matching; the definition's arrays likewise
+    (``grid_index`` always read).  ``m``: the store's arrays (:func:`_members`).
+    **Returns** ``(StoreReport, values)``: ``values`` (with ``keep``) every array as read
+    (fill values where not done or damaged), and ``grid_index`` always."""
     a = dict(g.attrs)
     fmt = _format(g, path)
-    chunk, n = int(a["chunk"]), int(g["status"].shape[0])
-    n_chunks = int(g["done"].shape[0])
+    m = _members(g) if m is None else m
+    chunk, n = int(a["chunk"]), int(m["status"].shape[0])
+    n_chunks = int(m["done"].shape[0])
     damaged: dict = {}
 
     def bad(c, what):
         damaged.setdefault(int(c), []).append(what)
 
-    raw = np.zeros(n_chunks, g["done"].dtype)
-    lost = _read_runs(g["done"], 1, [(0, n_chunks)], raw)
+    files = _chunk_files(path, m["done"], n_chunks)  # a flag's file missing: not done
+    present = np.zeros(n_chunks, bool)
+    present[list(files)] = True
+    raw = np.zeros(n_chunks, m["done"].dtype)
+    lost = _check_chunks(path, m["done"], 1, present, True, raw, files)
     flags = raw.astype(np.int64)
     for c, why in sorted(lost.items()):
         flags[c] = -1
@@ -522,32 +570,23 @@ def _scan(g, path, checksums: bool, keep: bool = False):
             bad(c, f"done: vouches for {flags[c]} arrays, the store lists {len(names)}")
     values = {}
     for j, name in enumerate(names):
-        arr = g[name]
-        need = covers > j
-        if fmt >= FORMAT:
-            have = np.zeros(n_chunks, bool)
-            have[list(_chunk_files(path, arr, n_chunks))] = True
-            for c in np.flatnonzero(need & ~have):
-                bad(c, f"{name}: file missing")
-        if checksums or keep:
-            out = np.full(arr.shape, arr.fill_value, arr.dtype) if keep else None
-            for c, why in sorted(_read_runs(arr, chunk, _runs(need), out).items()):
-                bad(c, f"{name}: {why}")
-            if keep:
-                values[name] = out
+        arr = m[name]
+        out = np.full(arr.shape, arr.fill_value, arr.dtype) if keep else None
+        for c, why in sorted(_check_chunks(path, arr, chunk, covers > j, checksums,
+                                           out).items()):
+            bad(c, f"{name}: {why}")
+        if keep:
+            values[name] = out
     arrays = {}
     d = SweepDefinition.from_json(a["definition"])
-    for name in [f"params/{k}" for k in d.names] + (["grid_index"] if "grid_index" in g
+    for name in [f"params/{k}" for k in d.names] + (["grid_index"] if "grid_index" in m
                                                        else []):
-        arr = g[name]
-        probs = []
-        if fmt >= FORMAT:
-            have = _chunk_files(path, arr, n_chunks)
-            probs += [f"chunk {c}: file missing" for c in range(n_chunks) if c not in have]
-        if checksums or keep or name == "grid_index":
-            out = np.full(arr.shape, arr.fill_value, arr.dtype)
-            probs += [f"chunk {c}: {why}" for c, why in
-                      sorted(_read_runs(arr, chunk, [(0, n_chunks)], out).items())]
+        arr = m[name]
+        out = (np.full(arr.shape, arr.fill_value, arr.dtype) if keep or name == "grid_index"
+               else None)
+        probs = [f"chunk {c}: {why}" for c, why in sorted(_check_chunks(
+            path, arr, chunk, np.ones(n_chunks, bool), checksums, out).items())]
+        if out is not None:
             values[name] = out
         if probs:
             arrays[name] = tuple(probs)
@@ -595,17 +634,18 @@ def reset_unfinished(g, path, report: StoreReport, points, names, grid_index=Non
     if not keep.all() and g.attrs.get("complete"):
         g.attrs["complete"] = False
     n_chunks = len(keep)
+    m = _members(g)
     for name in ["done"] + chunk_arrays(g.attrs):
-        for c, f in sorted(_chunk_files(path, g[name], n_chunks).items()):
+        for c, f in sorted(_chunk_files(path, m[name], n_chunks).items()):
             if not keep[c]:
                 os.remove(f)
     for j, name in enumerate(names):
         if f"params/{name}" in report.arrays:
-            for f in _chunk_files(path, g[f"params/{name}"], n_chunks).values():
+            for f in _chunk_files(path, m[f"params/{name}"], n_chunks).values():
                 os.remove(f)  # (a damaged last chunk would be read to write it part-way)
             _w(g, f"params/{name}")[:] = points[:, j]
     if "grid_index" in report.arrays and grid_index is not None:
-        for f in _chunk_files(path, g["grid_index"], n_chunks).values():
+        for f in _chunk_files(path, m["grid_index"], n_chunks).values():
             os.remove(f)
         _w(g, "grid_index")[:] = grid_index
 
@@ -693,8 +733,9 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
     _format(g, path)
     a = dict(g.attrs)
     d = SweepDefinition.from_json(a["definition"])
-    checksums = (not lazy) or (verify if verify is not None else _nbytes(g) <= VERIFY_BYTES)
-    report, values = _scan(g, path, checksums, keep=not lazy)
+    m = _members(g)
+    checksums = (not lazy) or (verify if verify is not None else _nbytes(g, m) <= VERIFY_BYTES)
+    report, values = _scan(g, path, checksums, keep=not lazy, m=m)
     chunk, n = report.chunk, d.size
     state = np.where(report.done, 0, 1).astype(np.int8)  # per chunk: 0 data, 1 not done,
     state[list(report.damaged)] = 2                       # 2 damaged
@@ -706,7 +747,7 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
         warnings.warn(DamagedStoreWarning(f"{report.damage_words()}: {what}",
                                           sorted(report.damaged)), stacklevel=2)
     position = None  # C-order grid index → stored position
-    if "grid_index" in g:
+    if "grid_index" in m:
         gi = values["grid_index"].astype(np.int64)
         if "grid_index" in report.arrays:  # rebuilt from the definition, which fixes it
             from ._levels import level_order
@@ -726,7 +767,7 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
         return fill, fill
 
     def read(name):
-        arr = g[name]
+        arr = m[name]
         fills = fills_of(name.split("/")[-1], arr.dtype)
         if lazy:
             token = hashlib.sha1(f"{os.path.abspath(path)}|{name}|".encode()
@@ -753,7 +794,7 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
             if name in report.arrays:  # rebuilt from the definition (store order = its order)
                 v = pts[:, j]
             else:
-                v = da.from_zarr(g[name]) if lazy else values[name]
+                v = da.from_zarr(m[name]) if lazy else values[name]
             coords[k] = ("point", v)
     coords["state_name"] = list(a["state_names"])
     coords["mode"] = np.arange(len(a["state_names"]))

@@ -7,7 +7,9 @@ grid against cold point-by-point solves.
 """
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -601,3 +603,230 @@ def test_chunks_written_together_equal_chunks_written_one_by_one(tmp_path):
     for k in _store.CORE + ("outputs/speed", "outputs/period", "done"):
         np.testing.assert_array_equal(a[k][:], b[k][:])
     assert np.all(b["status"][10:15] == int(Status.INTERRUPTED))  # the fill: not written
+
+
+# -- damaged stores: found, reported, repaired ----------------------------------------------
+@pytest.fixture(scope="module")
+def finished_store(tmp_path_factory):
+    """A finished multilevel store of the Bent grid in chunks of 5 (9 chunks, the last of
+    2 points: the store of the multilevel Ctrl-C test's uninterrupted run), never changed:
+    each damage test copies it.  **Returns** ``(path, its Dataset)``."""
+    path = tmp_path_factory.mktemp("finished") / "full.zarr"
+    full = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5)
+    assert full.attrs["complete"] and json.loads(full.attrs["damaged_chunks"]) == {}
+    return str(path), full
+
+
+def _chunk_file(path, array, c):
+    arr = zarr.open_group(path, mode="r")[array]
+    key = arr.metadata.encode_chunk_key((c,) + (0,) * (arr.ndim - 1))
+    f = os.path.join(path, *array.split("/"), *key.split("/"))
+    assert os.path.isfile(f), f
+    return f
+
+
+def _damage(path, array, c, how):
+    """Chunk ``c`` of ``array``: its file deleted, bytes in its middle changed (XOR with
+    random non-zero bytes), or truncated to half its length."""
+    f = _chunk_file(path, array, c)
+    if how == "delete":
+        os.remove(f)
+    elif how == "random":
+        b = bytearray(open(f, "rb").read())
+        lo = len(b) // 4
+        mask = np.random.default_rng(c).integers(1, 256, max(1, len(b) // 2))
+        for i, m in enumerate(mask):
+            b[lo + i] ^= int(m)
+        open(f, "wb").write(bytes(b))
+    else:
+        with open(f, "r+b") as fh:
+            fh.truncate(len(fh.read()) // 2)
+
+
+def _cli(argv, capsys):
+    from jaxgait.cli import main
+
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+#: per way of damaging: array → the chunk damaged (a data array, status, the done flag of the
+#: last, short chunk); random bytes go into both data arrays the issue found changed silently
+DAMAGES = {"delete": {"state": 1, "status": 4, "done": 8},
+           "random": {"max_magnitude": 1, "state": 2, "status": 4, "done": 8},
+           "truncate": {"max_magnitude": 1, "status": 4, "done": 8}}
+
+
+@pytest.mark.parametrize("how", list(DAMAGES))
+def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
+        finished_store, tmp_path, capsys, how):
+    """A finished store copied and damaged (a file deleted, random bytes, truncated) in a data
+    array, ``status`` and ``done``: ``verify_sweep``, ``open_sweep`` (eager, lazy) and
+    ``jaxgait sweep --verify`` name exactly the damaged chunks and arrays; their points read
+    as ``damaged`` with NaN numbers, every other point equals the undamaged store; read
+    lazily without checksums the deleted files and the flag are still found, and a chunk
+    failing its checksum raises rather than giving numbers.  Running the same sweep again
+    computes exactly the damaged chunks, says how many, and gives the undamaged store bit
+    for bit."""
+    from jaxgait.sweep import DamagedStoreWarning, StoreStatus
+
+    finished, full = finished_store
+    path = str(tmp_path / "s.zarr")
+    shutil.copytree(finished, path)
+    assert sweep.verify_sweep(path).intact
+    for array, c in DAMAGES[how].items():
+        _damage(path, array, c, how)
+    problem = {"delete": "file missing"}.get(how, "checksum mismatch")
+    expect = {}
+    for array, c in DAMAGES[how].items():
+        word = (f"done: flag {problem}" if array == "done" and how != "delete" else
+                "done: flag missing (the store is marked complete)" if array == "done" else
+                f"{array}: {problem}")
+        expect[c] = (word,)
+    report = sweep.verify_sweep(path)
+    assert report.damaged == expect and not report.intact and not report.arrays
+    # the damaged chunks' points, in grid order
+    gi = zarr.open_group(finished, mode="r")["grid_index"][:]
+    stored = np.zeros(42, bool)
+    for c in expect:
+        stored[c * 5:(c + 1) * 5] = True
+    bad = np.zeros(42, bool)
+    bad[gi[stored]] = True
+    bad = bad.reshape(7, 6)
+    with pytest.warns(DamagedStoreWarning, match=f"{len(expect)} damaged chunks") as w:
+        ds = sweep.open_sweep(path)
+    assert w[0].message.chunks == tuple(sorted(expect))
+    assert json.loads(ds.attrs["damaged_chunks"]) == {str(c): list(p) for c, p in expect.items()}
+    assert not ds.attrs["complete"] and ds.attrs["points_done"] == 42 - int(bad.sum())
+    np.testing.assert_array_equal(ds.status.values == StoreStatus.DAMAGED, bad)
+    assert np.all(np.isnan(ds.state.values[bad])) and np.all(np.isnan(ds.max_magnitude.values[bad]))
+    keep = xr.DataArray(~bad, dims=full.status.dims)  # every other point as undamaged
+    xr.testing.assert_identical(ds.drop_attrs().where(keep), full.drop_attrs().where(keep))
+    with pytest.warns(DamagedStoreWarning):
+        lazy = sweep.open_sweep(path, lazy=True)
+    some = ["state", "max_magnitude", "status"]
+    xr.testing.assert_identical(lazy[some].compute().drop_attrs(), ds[some].drop_attrs())
+    with pytest.warns(DamagedStoreWarning):
+        unchecked = sweep.open_sweep(path, lazy=True, verify=False)
+    assert unchecked.attrs["verified"].startswith("files and flags only")
+    found = json.loads(unchecked.attrs["damaged_chunks"])
+    if how == "delete":  # a missing file is found without reading the checksums
+        assert found == json.loads(ds.attrs["damaged_chunks"])
+    else:  # the flag is read; a data chunk failing its checksum raises when computed
+        assert found == {"8": [expect[8][0]]}
+        with pytest.raises(ValueError, match="checksum"):
+            unchecked.status.compute()
+    rc, out, err = _cli(["sweep", "--verify", path], capsys)
+    assert rc == 1, (out, err)
+    for c, (word,) in expect.items():
+        assert f"chunk {c} (stored points {5 * c}–{min(42, 5 * c + 5) - 1}): {word}" in out, out
+    assert f"good: {9 - len(expect)} of 9 chunks done" in out
+    seen = []
+    with pytest.warns(DamagedStoreWarning, match=f"computing {len(expect)} chunks again") as w:
+        repaired = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5,
+                                   callback=seen.append)
+    assert w[0].message.chunks == tuple(sorted(expect))
+    assert sorted(s["chunk"] for s in seen) == sorted(expect)  # only the damaged ones
+    xr.testing.assert_identical(repaired, full)
+    assert sweep.verify_sweep(path).intact
+    rc, out, _ = _cli(["sweep", "--verify", path], capsys)
+    assert rc == 0 and "intact: 9 of 9 chunks done" in out, out
+
+
+def test_damaged_definition_arrays_are_rebuilt_from_the_definition(finished_store, tmp_path,
+                                                                   capsys):
+    """``grid_index`` (a multilevel grid's stored order) with random bytes and a chunk of
+    ``params/a`` deleted: reported as the definition's arrays (no chunk of results is
+    damaged), read with both rebuilt from the definition (the Dataset equals the undamaged
+    one); running the sweep again computes nothing and writes them again."""
+    from jaxgait.sweep import DamagedStoreWarning
+
+    finished, full = finished_store
+    path = str(tmp_path / "s.zarr")
+    shutil.copytree(finished, path)
+    _damage(path, "grid_index", 2, "random")
+    _damage(path, "params/a", 0, "delete")
+    report = sweep.verify_sweep(path)
+    assert report.damaged == {} and not report.intact
+    assert report.arrays == {"params/a": ("chunk 0: file missing",),
+                             "grid_index": ("chunk 2: checksum mismatch",)}
+    with pytest.warns(DamagedStoreWarning, match="rebuilt from the definition"):
+        ds = sweep.open_sweep(path)
+    assert ds.attrs["complete"]
+    xr.testing.assert_identical(ds.drop_attrs(), full.drop_attrs())
+    rc, out, _ = _cli(["sweep", "--verify", path], capsys)
+    assert rc == 1 and "damaged: grid_index" in out and "damaged: params/a" in out, out
+    seen = []
+    with pytest.warns(DamagedStoreWarning, match="the definition's arrays rebuilt"):
+        again = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5,
+                                callback=seen.append)
+    assert seen == []
+    xr.testing.assert_identical(again, full)
+    assert sweep.verify_sweep(path).intact
+
+
+def _as_format_1(src, dst):
+    """The store ``src`` written as jaxgait wrote stores before checksums (format 1): zarr's
+    default codecs (zstd, no crc32c), ``done`` bool, chunks of fill values not written."""
+    a, b = zarr.open_group(src, mode="r"), zarr.open_group(dst, mode="w")
+    for name, arr in a.members(max_depth=None):
+        if hasattr(arr, "dtype"):
+            kw = ({"dtype": bool, "fill_value": False, "compressors": None} if name == "done"
+                  else {"dtype": arr.dtype, "fill_value": arr.fill_value})
+            b.create_array(name, shape=arr.shape, chunks=arr.chunks, **kw)[:] = arr[:]
+    b.attrs.update({**a.attrs, "jaxgait_sweep": 1})
+
+
+def test_stores_of_other_formats_and_verify_usage_errors(finished_store, tmp_path, capsys):
+    """A format-1 store (before checksums) is read, saying it is unverified, with the values
+    of the undamaged store; ``--verify`` says it cannot be verified (exit 1); it is not
+    resumed (a ``ValueError`` naming the format).  A newer format is refused; ``--verify``
+    of a directory that is no store, or with a sweep's options, is a usage error (2)."""
+    finished, full = finished_store
+    old = str(tmp_path / "old.zarr")
+    _as_format_1(finished, old)
+    assert not os.path.exists(os.path.join(old, "start", "c", "0"))  # (all 0: not written)
+    ds = sweep.open_sweep(old)
+    assert ds.attrs["verified"].startswith("no: a format-1 store")
+    xr.testing.assert_identical(ds.drop_attrs(), full.drop_attrs())
+    assert not sweep.verify_sweep(old).intact
+    rc, out, _ = _cli(["sweep", "--verify", old], capsys)
+    assert rc == 1 and "cannot be verified: written by an earlier jaxgait" in out, out
+    with pytest.raises(ValueError, match="store format 1, without checksums.*not resumed"):
+        sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), old, chunk_size=5)
+    newer = str(tmp_path / "newer.zarr")
+    shutil.copytree(finished, newer)
+    zarr.open_group(newer, mode="r+").attrs["jaxgait_sweep"] = 3
+    with pytest.raises(ValueError, match="format 3, written by a newer jaxgait"):
+        sweep.open_sweep(newer)
+    for argv, words in [([newer], "newer jaxgait"), ([str(tmp_path)], "not a jaxgait sweep "
+                        "store"), ([finished, "--grid", "a=0:1:2"], "--grid cannot go with it"),
+                        ([], None)]:
+        rc, out, err = _cli(["sweep", "--verify", *argv] if argv else
+                            ["sweep", "--grid", "K_hip=0.1:0.3:2"], capsys)
+        words = words or "--out STORE is required"
+        assert rc == 2 and out == "" and words in err and len(err.splitlines()) == 1, err
+
+
+def test_cli_sweep_says_how_many_damaged_chunks_it_computed_again(finished_store, tmp_path,
+                                                                 capsys, monkeypatch):
+    """``jaxgait sweep`` run again on a damaged store prints one line naming the damaged
+    chunks and lists them in its JSON.  (The command's ``run_sweep`` call is sent to the toy
+    store's sweep: the runner's would compile for minutes; what the command does with the
+    warning is the same.)"""
+    finished, full = finished_store
+    path = str(tmp_path / "s.zarr")
+    shutil.copytree(finished, path)
+    _damage(path, "status", 3, "truncate")
+    real = sweep.run_sweep
+    monkeypatch.setattr(sweep, "run_sweep", lambda *a, **k: real(
+        Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5, progress=False))
+    rc, out, err = _cli(["sweep", "--grid", "K_hip=0.1:0.3:2", "--out", path, "--json"],
+                        capsys)
+    assert rc == 0, err
+    assert json.loads(out)["damaged_chunks_recomputed"] == [3]
+    line = [s for s in err.splitlines() if "damaged" in s]
+    assert line == [f"jaxgait sweep: the sweep store at {path!r} has 1 damaged chunk (chunk 3: "
+                    "status: checksum mismatch): computing 1 chunk again"], err
+    xr.testing.assert_identical(sweep.open_sweep(path), full)
