@@ -651,24 +651,27 @@ def _cli(argv, capsys):
     return rc, out, err
 
 
-#: per way of damaging: array → the chunk damaged (a data array, status, the done flag of the
-#: last, short chunk); random bytes go into both data arrays the issue found changed silently
-DAMAGES = {"delete": {"state": 1, "status": 4, "done": 8},
-           "random": {"max_magnitude": 1, "state": 2, "status": 4, "done": 8},
-           "truncate": {"max_magnitude": 1, "status": 4, "done": 8}}
+#: per way of damaging: array → the chunk damaged — a data array, status, the done flag of
+#: the last (short) chunk, a definition array (grid_index: the stored order); random bytes go
+#: into both data arrays the issue found changed silently.  (Chunk 1 holds points of the
+#: coarse levels 0 and 1, chunks 4–8 of the finest level 2.)
+DAMAGES = {"delete": {"state": 1, "status": 4, "done": 8, "params/a": 0},
+           "random": {"max_magnitude": 5, "state": 6, "status": 7, "done": 8, "grid_index": 2},
+           "truncate": {"max_magnitude": 5, "status": 7, "done": 8}}
 
 
 @pytest.mark.parametrize("how", list(DAMAGES))
 def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
-        finished_store, tmp_path, capsys, how):
+        finished_store, tmp_path, capsys, monkeypatch, how):
     """A finished store copied and damaged (a file deleted, random bytes, truncated) in a data
-    array, ``status`` and ``done``: ``verify_sweep``, ``open_sweep`` (eager, lazy) and
-    ``jaxgait sweep --verify`` name exactly the damaged chunks and arrays; their points read
-    as ``damaged`` with NaN numbers, every other point equals the undamaged store; read
-    lazily without checksums the deleted files and the flag are still found, and a chunk
-    failing its checksum raises rather than giving numbers.  Running the same sweep again
-    computes exactly the damaged chunks, says how many, and gives the undamaged store bit
-    for bit."""
+    array, ``status`` and ``done`` (and the definition's arrays): ``verify_sweep``,
+    ``open_sweep`` (eager, lazy) and ``jaxgait sweep --verify`` name exactly the damaged
+    chunks and arrays; their points read as ``damaged`` with NaN numbers, every other point
+    equals the undamaged store (a damaged definition array rebuilt); read lazily without
+    checksums the deleted files and the flag are still found, and a chunk failing its
+    checksum raises rather than giving numbers.  Running the same sweep again (``run_sweep``;
+    for the truncated store the command line) computes exactly the damaged chunks, says how
+    many, and gives the undamaged store bit for bit."""
     from jaxgait.sweep import DamagedStoreWarning, StoreStatus
 
     finished, full = finished_store
@@ -678,14 +681,17 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
     for array, c in DAMAGES[how].items():
         _damage(path, array, c, how)
     problem = {"delete": "file missing"}.get(how, "checksum mismatch")
-    expect = {}
+    expect, arrays = {}, {}
     for array, c in DAMAGES[how].items():
-        word = (f"done: flag {problem}" if array == "done" and how != "delete" else
-                "done: flag missing (the store is marked complete)" if array == "done" else
-                f"{array}: {problem}")
-        expect[c] = (word,)
+        if array in ("params/a", "grid_index"):
+            arrays[array] = (f"chunk {c}: {problem}",)
+        elif array == "done":
+            expect[c] = ("done: flag missing (the store is marked complete)" if how == "delete"
+                         else f"done: flag {problem}",)
+        else:
+            expect[c] = (f"{array}: {problem}",)
     report = sweep.verify_sweep(path)
-    assert report.damaged == expect and not report.intact and not report.arrays
+    assert report.damaged == expect and report.arrays == arrays and not report.intact
     # the damaged chunks' points, in grid order
     gi = zarr.open_group(finished, mode="r")["grid_index"][:]
     stored = np.zeros(42, bool)
@@ -698,6 +704,7 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
         ds = sweep.open_sweep(path)
     assert w[0].message.chunks == tuple(sorted(expect))
     assert json.loads(ds.attrs["damaged_chunks"]) == {str(c): list(p) for c, p in expect.items()}
+    assert json.loads(ds.attrs["damaged_arrays"]) == {k: list(p) for k, p in arrays.items()}
     assert not ds.attrs["complete"] and ds.attrs["points_done"] == 42 - int(bad.sum())
     np.testing.assert_array_equal(ds.status.values == StoreStatus.DAMAGED, bad)
     assert np.all(np.isnan(ds.state.values[bad])) and np.all(np.isnan(ds.max_magnitude.values[bad]))
@@ -721,49 +728,34 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
     assert rc == 1, (out, err)
     for c, (word,) in expect.items():
         assert f"chunk {c} (stored points {5 * c}–{min(42, 5 * c + 5) - 1}): {word}" in out, out
+    for name in arrays:
+        assert f"damaged: {name} (the definition's" in out, out
     assert f"good: {9 - len(expect)} of 9 chunks done" in out
     seen = []
-    with pytest.warns(DamagedStoreWarning, match=f"computing {len(expect)} chunks again") as w:
-        repaired = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5,
-                                   callback=seen.append)
-    assert w[0].message.chunks == tuple(sorted(expect))
+    again = f"computing {len(expect)} chunks again"
+    if how == "truncate":  # the command line: its run_sweep call sent to the toy store's
+        real = sweep.run_sweep  # (the runner's would compile for minutes; the same warning)
+        monkeypatch.setattr(sweep, "run_sweep", lambda *a, **k: real(
+            Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5, callback=seen.append,
+            progress=False))
+        rc, out, err = _cli(["sweep", "--grid", "K_hip=0.1:0.3:2", "--out", path, "--json"],
+                            capsys)
+        assert rc == 0, err
+        assert json.loads(out)["damaged_chunks_recomputed"] == sorted(expect)
+        line = [s for s in err.splitlines() if "damaged chunk" in s]
+        assert len(line) == 1 and line[0].startswith(f"jaxgait sweep: {report.damage_words()}")
+        assert line[0].endswith(again), line
+        repaired = sweep.open_sweep(path)
+    else:
+        with pytest.warns(DamagedStoreWarning, match=again) as w:
+            repaired = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5,
+                                       callback=seen.append)
+        assert w[0].message.chunks == tuple(sorted(expect))
     assert sorted(s["chunk"] for s in seen) == sorted(expect)  # only the damaged ones
     xr.testing.assert_identical(repaired, full)
     assert sweep.verify_sweep(path).intact
     rc, out, _ = _cli(["sweep", "--verify", path], capsys)
     assert rc == 0 and "intact: 9 of 9 chunks done" in out, out
-
-
-def test_damaged_definition_arrays_are_rebuilt_from_the_definition(finished_store, tmp_path,
-                                                                   capsys):
-    """``grid_index`` (a multilevel grid's stored order) with random bytes and a chunk of
-    ``params/a`` deleted: reported as the definition's arrays (no chunk of results is
-    damaged), read with both rebuilt from the definition (the Dataset equals the undamaged
-    one); running the sweep again computes nothing and writes them again."""
-    from jaxgait.sweep import DamagedStoreWarning
-
-    finished, full = finished_store
-    path = str(tmp_path / "s.zarr")
-    shutil.copytree(finished, path)
-    _damage(path, "grid_index", 2, "random")
-    _damage(path, "params/a", 0, "delete")
-    report = sweep.verify_sweep(path)
-    assert report.damaged == {} and not report.intact
-    assert report.arrays == {"params/a": ("chunk 0: file missing",),
-                             "grid_index": ("chunk 2: checksum mismatch",)}
-    with pytest.warns(DamagedStoreWarning, match="rebuilt from the definition"):
-        ds = sweep.open_sweep(path)
-    assert ds.attrs["complete"]
-    xr.testing.assert_identical(ds.drop_attrs(), full.drop_attrs())
-    rc, out, _ = _cli(["sweep", "--verify", path], capsys)
-    assert rc == 1 and "damaged: grid_index" in out and "damaged: params/a" in out, out
-    seen = []
-    with pytest.warns(DamagedStoreWarning, match="the definition's arrays rebuilt"):
-        again = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5,
-                                callback=seen.append)
-    assert seen == []
-    xr.testing.assert_identical(again, full)
-    assert sweep.verify_sweep(path).intact
 
 
 def _as_format_1(src, dst):
@@ -807,26 +799,3 @@ def test_stores_of_other_formats_and_verify_usage_errors(finished_store, tmp_pat
                             ["sweep", "--grid", "K_hip=0.1:0.3:2"], capsys)
         words = words or "--out STORE is required"
         assert rc == 2 and out == "" and words in err and len(err.splitlines()) == 1, err
-
-
-def test_cli_sweep_says_how_many_damaged_chunks_it_computed_again(finished_store, tmp_path,
-                                                                 capsys, monkeypatch):
-    """``jaxgait sweep`` run again on a damaged store prints one line naming the damaged
-    chunks and lists them in its JSON.  (The command's ``run_sweep`` call is sent to the toy
-    store's sweep: the runner's would compile for minutes; what the command does with the
-    warning is the same.)"""
-    finished, full = finished_store
-    path = str(tmp_path / "s.zarr")
-    shutil.copytree(finished, path)
-    _damage(path, "status", 3, "truncate")
-    real = sweep.run_sweep
-    monkeypatch.setattr(sweep, "run_sweep", lambda *a, **k: real(
-        Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5, progress=False))
-    rc, out, err = _cli(["sweep", "--grid", "K_hip=0.1:0.3:2", "--out", path, "--json"],
-                        capsys)
-    assert rc == 0, err
-    assert json.loads(out)["damaged_chunks_recomputed"] == [3]
-    line = [s for s in err.splitlines() if "damaged" in s]
-    assert line == [f"jaxgait sweep: the sweep store at {path!r} has 1 damaged chunk (chunk 3: "
-                    "status: checksum mismatch): computing 1 chunk again"], err
-    xr.testing.assert_identical(sweep.open_sweep(path), full)
