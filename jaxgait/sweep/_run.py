@@ -409,20 +409,22 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
             "model": identity["model"], "state_names": list(model.state_names),
             "solved_name": model.solved, "pinned_name": model.pinned_name,
             "mode_names": list(model.mode_names), "gait_names": list(model.gait_names)}
+    resuming = not overwrite and os.path.isdir(path) and bool(os.listdir(path))
     g = _store.open_for_writing(path, identity, meta, pts, definition.names, chunk,
                                 model.state_size, overwrite, grid_index)
     n, n_chunks = pts.shape[0], -(-pts.shape[0] // chunk)
-    # resuming: every finished chunk checked; the damaged ones and those not done made
-    # unwritten (flag, then files), so that they are computed as any chunk not done
-    report = _store.check_for_resuming(g, path)
-    if report.damaged or report.arrays:
-        warnings.warn(_store.DamagedStoreWarning(
-            f"{report.damage_words()}: "
-            + (f"computing {len(report.damaged)} chunk{'s' * (len(report.damaged) != 1)} "
-               "again" if report.damaged else "the definition's arrays rebuilt"),
-            sorted(report.damaged)), stacklevel=2)
-    _store.reset_unfinished(g, path, report, pts, definition.names, grid_index)
-    done = report.done.copy()
+    done = np.zeros(n_chunks, bool)
+    if resuming:  # every finished chunk checked; the damaged ones and those not done made
+        # unwritten (flag, then files), so that they are computed as any chunk not done
+        report = _store.check_for_resuming(g, path)
+        if report.damaged or report.arrays:
+            k = len(report.damaged)
+            warnings.warn(_store.DamagedStoreWarning(
+                f"{report.damage_words()}: " + (f"computing {k} chunk{'s' * (k != 1)} again"
+                                                if k else "the definition's arrays rebuilt"),
+                sorted(report.damaged)), stacklevel=2)
+        _store.reset_unfinished(g, path, report, pts, definition.names, grid_index)
+        done = report.done.copy()
     distributed = workers is not None or scheduler is not None
     if threads is None:
         threads = 1 if distributed else min(os.cpu_count() or 1, 8)

@@ -444,9 +444,9 @@ class StoreReport:
                     "found")
         if self.checksums:
             return "yes: every finished chunk's files present and checksums matching"
-        return ("files and flags only: the chunks' checksums were not read (a store over "
-                f"{VERIFY_BYTES / 2 ** 30:g} GiB opened lazily; open_sweep(path, lazy=True, "
-                "verify=True) reads them; a chunk failing its checksum raises when read)")
+        return ("files and flags only: the chunks' checksums were not read (a lazy open "
+                f"reads them for stores up to {VERIFY_BYTES / 2 ** 30:g} GiB, or with "
+                "verify=True); a chunk failing its checksum raises when read")
 
     def lines(self) -> list:
         """The report in words, one line each (``jaxgait sweep --verify``)."""
@@ -604,7 +604,7 @@ def _is_store(path):
 
 def verify_sweep(path) -> StoreReport:
     """Check the sweep store at ``path`` without computing anything: every chunk flagged done
-    has each of its files present and each checksum matching (the whole store is read), no
+    has each of its files present and each checksum matching (every chunk file is read), no
     flag is missing in a store marked complete, the definition's arrays are whole.
 
     **Arguments:** ``path``: the store (``ValueError`` if it is not a jaxgait sweep store, or
