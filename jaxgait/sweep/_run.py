@@ -328,9 +328,9 @@ def run_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     present, its checksums matching: :func:`~jaxgait.sweep.verify_sweep`); a damaged one is
     not done — its files and flag are deleted and it is computed again — and a
     :class:`~jaxgait.sweep.DamagedStoreWarning` says how many (``.chunks``: which).  A store
-    of format 1 (written before checksums) is not resumed (``ValueError``).  Ctrl-C abandons the chunk in progress (on Dask: cancels the
-    chunks not finished); the finished chunks stay in the store (a warning says how many
-    points are done).
+    of format 1 (written before checksums) is not resumed (``ValueError``).  Ctrl-C abandons
+    the chunk in progress (on Dask: cancels the chunks not finished); the finished chunks stay
+    in the store (a warning says how many points are done).
     """
     from .. import __version__
 

@@ -24,15 +24,19 @@ checksummed as it is encoded), then its flag.  :func:`verify_sweep` (and :func:`
 and :func:`~jaxgait.sweep.run_sweep` before resuming) checks every chunk flagged done: each
 of its files present and each checksum matching (``zarr`` refuses to decode a file whose
 checksum fails: a changed byte or a truncated file is never read as values), and, in a store
-marked ``complete``, that no flag is missing.  A chunk failing any of these is *damaged*: it
-is reported by index with the arrays at fault, its points read as status ``damaged``
-(:data:`StoreStatus.DAMAGED`; every value NaN or fill, never the damaged numbers), and
-running the same sweep again deletes its files and flag and computes it again (it is simply
-not done).  The definition's arrays (``params/NAME``, ``grid_index``) are checked too; where
-damaged they are rebuilt from the definition (which determines them).  What cannot be told
-apart from an interrupted run: a ``done`` file deleted in a store not yet complete (the
-chunk is then not done, and recomputed; nothing wrong is read).  The group's metadata
-(``zarr.json``: the attributes below) is not checksummed by zarr.
+marked ``complete``, that no flag is missing.  (The checksums are checked on each file's
+bytes, nothing decoded: always by ``verify_sweep``, ``run_sweep`` and an eager ``open_sweep``;
+by a lazy one for stores up to :data:`VERIFY_BYTES`, or with ``verify=True`` — else a chunk
+failing its checksum raises when it is read; the files and flags are always checked.)  A
+chunk failing any of these is *damaged*: it is reported by index with the arrays at fault,
+its points read as status ``damaged`` (:data:`StoreStatus.DAMAGED`; every value NaN or
+fill, never the damaged numbers), and running the same sweep again deletes its files and
+flag and computes it again (it is simply not done).  The definition's arrays
+(``params/NAME``, ``grid_index``) are checked too; where damaged they are rebuilt from the
+definition (which determines them).  What cannot be told apart from an interrupted run: a
+``done`` file deleted in a store not yet complete (the chunk is then not done, and
+recomputed; nothing wrong is read).  The group's and arrays' metadata (``zarr.json``: the
+attributes below) is not checksummed by zarr.
 
 **Older stores.**  Format 1 (jaxgait before checksums: ``done`` bool, no ``crc32c``, chunks
 of fill values not written) is read, unverified, and says so (``attrs["verified"]``; a chunk
@@ -314,7 +318,8 @@ def _runs(mask) -> list:
     if not idx.size:
         return []
     br = np.flatnonzero(np.diff(idx) > 1)
-    return list(zip(np.r_[idx[0], idx[br + 1]].tolist(), np.r_[idx[br] + 1, idx[-1] + 1].tolist()))
+    return list(zip(np.r_[idx[0], idx[br + 1]].tolist(),
+                    np.r_[idx[br] + 1, idx[-1] + 1].tolist()))
 
 
 def _read_runs(arr, chunk: int, runs, out=None) -> dict:
@@ -433,7 +438,8 @@ class StoreReport:
         more = f"; and {len(items) - limit} more" if len(items) > limit else ""
         head = (f"{k} damaged chunk{'s' * (k != 1)}" if k else "no damaged chunk")
         if self.arrays:
-            head += f", {len(self.arrays)} damaged definition array{'s' * (len(self.arrays) != 1)}"
+            m = len(self.arrays)
+            head += f", {m} damaged definition array{'s' * (m != 1)}"
         return f"the sweep store at {self.path!r} has {head} ({'; '.join(items[:limit])}{more})"
 
     def verified_words(self) -> str:

@@ -703,11 +703,13 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
     with pytest.warns(DamagedStoreWarning, match=f"{len(expect)} damaged chunks") as w:
         ds = sweep.open_sweep(path)
     assert w[0].message.chunks == tuple(sorted(expect))
-    assert json.loads(ds.attrs["damaged_chunks"]) == {str(c): list(p) for c, p in expect.items()}
+    assert json.loads(ds.attrs["damaged_chunks"]) == {str(c): list(p)
+                                                      for c, p in expect.items()}
     assert json.loads(ds.attrs["damaged_arrays"]) == {k: list(p) for k, p in arrays.items()}
     assert not ds.attrs["complete"] and ds.attrs["points_done"] == 42 - int(bad.sum())
     np.testing.assert_array_equal(ds.status.values == StoreStatus.DAMAGED, bad)
-    assert np.all(np.isnan(ds.state.values[bad])) and np.all(np.isnan(ds.max_magnitude.values[bad]))
+    assert np.all(np.isnan(ds.state.values[bad]))
+    assert np.all(np.isnan(ds.max_magnitude.values[bad]))
     keep = xr.DataArray(~bad, dims=full.status.dims)  # every other point as undamaged
     xr.testing.assert_identical(ds.drop_attrs().where(keep), full.drop_attrs().where(keep))
     with pytest.warns(DamagedStoreWarning):
@@ -727,7 +729,8 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
     rc, out, err = _cli(["sweep", "--verify", path], capsys)
     assert rc == 1, (out, err)
     for c, (word,) in expect.items():
-        assert f"chunk {c} (stored points {5 * c}–{min(42, 5 * c + 5) - 1}): {word}" in out, out
+        where = f"stored points {5 * c}–{min(42, 5 * c + 5) - 1}"
+        assert f"chunk {c} ({where}): {word}" in out, out
     for name in arrays:
         assert f"damaged: {name} (the definition's" in out, out
     assert f"good: {9 - len(expect)} of 9 chunks done" in out
