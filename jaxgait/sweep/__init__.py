@@ -15,8 +15,9 @@ converged corners of its coarser cells (:mod:`jaxgait.sweep._levels`; ``warm_sta
 the older row-by-row secant order).  ``open_sweep(path, lazy=True)`` opens a store larger
 than memory as dask arrays.  Every chunk of a store carries a checksum: ``open_sweep`` and
 ``verify_sweep(path)`` report damaged chunks by index (their points read as ``damaged``,
-never as numbers), and running the same sweep again computes them again.  ``bifurcation_curves(model, params, ds)`` traces the flip and
-fold curves through an atlas (continuation's two-parameter tracing) for ``plot_atlas``.
+never as numbers), and running the same sweep again computes them again.
+``bifurcation_curves(model, params, ds)`` traces the flip and fold curves through an atlas
+(continuation's two-parameter tracing) for ``plot_atlas``.
 ``run_sweep(..., workers=N)`` or ``scheduler="tcp://…"`` solves the chunks on Dask workers
 (:mod:`jaxgait.sweep._dask`).
 """
