@@ -7,14 +7,16 @@ Runge–Kutta method, and when a guard changes sign inside a step it solves for 
 Newton iteration, started from the root of the cubic Hermite interpolant of ``g`` over the
 step (its values and rates ``ġ = ∇g·f`` at both ends: O(h⁴) accurate, so a few iterations
 reach rounding, also for a guard that dips through zero early in the step and turns back).
-From the converged σ̄ (held constant, ``stop_gradient``) two Newton steps
+The converged σ̄ (held constant, ``stop_gradient``) is the event time in value; its
+derivatives are those of the exact root σ*(x_k, args) of
 
-    σ ← σ − G(σ, x_k, args) / ∂_σ G(σ, x_k, args),      G(σ, x, a) = g(Φ_σ(x, a), a),
+    G(σ*, x_k, args) = 0,      G(σ, x, a) = g(Φ_σ(x, a), a),
 
-are taken *with* ``x_k`` and ``args`` live, and the event state is ``Φ_σ*(x_k)``: forward-mode
-derivatives of the event time and state are then exact derivatives of the discrete map to
-second order — the event-time sensitivity ``dσ* = −(G_x dx + G_a da)/G_σ`` comes from the first
-step, the second-order terms (``G_σσ``, ``G_σx``) from the second.
+given by the implicit-function theorem, ``dσ* = −(G_x dx + G_a da)/G_σ``, as a ``custom_jvp``
+rule whose partials are taken at σ* itself, so that differentiating the rule again gives the
+second-order terms (``G_σσ``, ``G_σx``) and so on; the event state is ``Φ_σ*(x_k)``.
+Forward-mode derivatives of the event time and state are then exact derivatives of the
+discrete map to every order.
 
 Everything is pure JAX: it works under ``jit``, ``vmap`` and ``jax.jacfwd`` (forward mode; the
 loops are ``lax.while_loop`` so reverse mode is not supported).
@@ -204,42 +206,49 @@ def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations, s0):
     return s
 
 
-#: Newton steps on ``G(σ) = g(Φ_σ(x_k))`` taken, *differentiated through*, from the located
-#: root σ̄ (held constant): step ``j`` makes the derivatives of order < 2^j of the event time
-#: exact (the root of a Newton iteration started at the root), so two give exact first and
-#: second derivatives — the second are what derivatives of ∇S with respect to the design
-#: (eigenvalue sensitivities, McGeer 1989 eq 6) need.
-_EVENT_NEWTON_STEPS = 2
+def _guard_after(phase, rk, s, x_k, args, i):
+    """``G(σ, x_k, args) = g_i(Φ_σ(x_k, args), args)``: guard ``i`` after an RK step σ."""
+    return phase.guards(rk_step_scan(phase.vector_field, rk, x_k, args, s, phase.dynamic_size),
+                        args)[i]
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def _event_time(phase, rk, s_bar, x_k, args, i):
+    """The event time σ*(x_k, args) within the step: in value the root σ̄ located on values
+    (:func:`_locate`), in tangent the implicit-function theorem on ``G(σ*, x_k, args) = 0``
+    (:func:`_event_time_jvp`)."""
+    return s_bar
+
+
+@_event_time.defjvp
+def _event_time_jvp(phase, rk, primals, tangents):
+    """``dσ* = −(G_x dx + G_a da) / G_σ`` with the partials taken at ``(σ*, x_k, args)``,
+    σ* being :func:`_event_time` itself: differentiating this rule again differentiates σ*
+    inside it by the same rule, so derivatives of every order are those of the exact root
+    (the second order — ``G_σσ``, ``G_σx`` — is what derivatives of ∇S, McGeer 1989 eq 6,
+    need)."""
+    s_bar, x_k, args, i = primals
+    _, dx, dargs, _ = tangents
+    s = _event_time(phase, rk, s_bar, x_k, args, i)
+    _, g_s = jax.jvp(lambda s: _guard_after(phase, rk, s, x_k, args, i), (s,),
+                     (jnp.ones_like(s),))
+    _, g_dir = jax.jvp(lambda x, a: _guard_after(phase, rk, s, x, a, i), (x_k, args),
+                       (dx, dargs))
+    return s, -g_dir / jnp.where(g_s != 0, g_s, 1.0)
 
 
 def _event_state(phase, rk, x_k, args, s_bar, i):
-    """Event time and state with exact forward-mode tangents of first and second order.
+    """Event time and state, ``(σ*, Φ_σ*(x_k, args))``, with exact forward-mode tangents of
+    every order.
 
-    From the located σ̄ (``stop_gradient``), :data:`_EVENT_NEWTON_STEPS` Newton steps
-    ``σ ← σ − G(σ)/G_σ(σ)`` on ``G(σ) = g_i(Φ_σ(x_k, args), args)`` are taken with ``x_k``
-    and ``args`` live, then ``x* = Φ_σ*(x_k)``.  In value σ* = σ̄ to rounding (G(σ̄) ≈ 0); in
-    tangent the first step gives ``dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ`` (the implicit-
-    function theorem) and the second makes the second derivatives exact as well (the
-    curvature ``G_σσ`` of the guard along the step enters only there).
-
-    The steps and Φ_σ* are one loop of :data:`_EVENT_NEWTON_STEPS` + 1 passes, each Φ_σ with
-    its σ-rate (the last pass moves σ no more): one traced RK step instead of three, the same
-    arithmetic.
+    σ̄ is the root located on values (``stop_gradient``); σ* (:func:`_event_time`) equals it
+    in value and carries the implicit-function derivative ``dσ* = −(∂G/∂(x, args))·d(x,
+    args)/G_σ``; the event state is one RK step of length σ* from ``x_k``, so its tangent is
+    ``Φ_x dx + Φ_a da + Φ_σ dσ*``.  A plain stride costs one RK step here; a first-order
+    Jacobian adds the two partials of ``G``; higher orders follow by differentiating the rule.
     """
-    s = lax.stop_gradient(s_bar)
-
-    def phi(s):
-        return rk_step_scan(phase.vector_field, rk, x_k, args, s, phase.dynamic_size)
-
-    def body(j, carry):
-        s, _ = carry
-        x, dx = jax.jvp(phi, (s,), (jnp.ones_like(s),))
-        g, dg = jax.jvp(lambda y: phase.guards(y, args)[i], (x,), (dx,))
-        s_new = s - g / jnp.where(dg != 0, dg, 1.0)
-        return jnp.where(j < _EVENT_NEWTON_STEPS, s_new, s), x
-
-    s, x = lax.fori_loop(0, _EVENT_NEWTON_STEPS + 1, body, (s, x_k))
-    return s, x
+    s = _event_time(phase, rk, lax.stop_gradient(s_bar), x_k, args, i)
+    return s, rk_step_scan(phase.vector_field, rk, x_k, args, s, phase.dynamic_size)
 
 
 # jitted so that its trace is made once per (phase, options, shapes) and reused: every program
