@@ -1,7 +1,6 @@
 """The SLIP runner of the README — a user's model on the public gait API — against SciPy.
 
-The test runs the python block of the README's SLIP section (or, until that section exists,
-of the draft ``/work/notes/slip_README.md``) as a user would, and checks what it computes
+The test runs the python block of the README's SLIP section as a user would, and checks what it computes
 against an independent computation: SciPy ``solve_ivp`` (DOP853, ``rtol = atol = 1e-12``,
 terminal events) on the same equations in *Cartesian* coordinates — both flights integrated
 too, the foot a fixed point on the ground, the spring force ``k(1 − r)`` along the leg — with
@@ -43,13 +42,12 @@ import jaxgait
 from jaxgait.gait import find_cycle
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-DRAFT = pathlib.Path("/work/notes/slip_README.md")
 
 
 # ----------------------------------------------------------------------------- the README block
-def slip_block(paths=(ROOT / "README.md", DRAFT)):
+def slip_block(paths=(ROOT / "README.md",)):
     """``(source, path)``: the first python block after a heading that names SLIP, from the
-    README if it has such a section, else from the draft."""
+    README."""
     for path in paths:
         if not path.exists():
             continue
