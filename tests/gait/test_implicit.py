@@ -111,8 +111,10 @@ def test_cycle_output_and_eigenvalue_derivatives_match_the_closed_form(wheel, al
     ref_jac = np.stack([np.asarray(d) for d in jax.jacfwd(ref, argnums=(0, 1))(a, g)], axis=1)
     np.testing.assert_allclose(np.asarray(jac), ref_jac, atol=1e-9)
     np.testing.assert_allclose(float(jac[2, 0]), -2 * np.sin(4 * alpha), atol=1e-9)
-    # reverse mode (the transposed tangent map) equals forward mode to rounding
-    np.testing.assert_allclose(np.asarray(grad), np.asarray(jac)[2], rtol=1e-12, atol=1e-14)
+    # reverse mode (the transposed tangent map) equals forward mode to rounding: rtol 1e-12,
+    # and atol 1e-13 for the derivative w.r.t. γ, analytically 0, which both modes obtain as a
+    # sum of O(1) terms (each mode's rounding measured at ~1e-13)
+    np.testing.assert_allclose(np.asarray(grad), np.asarray(jac)[2], rtol=1e-12, atol=1e-13)
 
 
 def test_pinned_coordinate_and_solved_slope_derivatives_match_the_closed_form():

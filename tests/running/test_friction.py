@@ -105,10 +105,10 @@ def test_slip_mode_labelled(friction_cycles):
 def test_jacobian_matches_finite_differences_with_switching(friction_solve, friction_stride):
     """∇S (6×6) through stick/slip switches vs central differences, away from grazing.
 
-    The Jacobian is the one the Newton solve returns with its last iterate (the SWITCHING
-    lane of the batched solve: μ = 0.3, d_hip = 0.02, which stops at the iteration limit —
-    a take-off state near, not on, a cycle; ``CycleSolution.jacobian`` is ∇S at the
-    returned state and γ whether or not Newton converged).  There the foot lands sliding
+    The point is the last iterate of the SWITCHING lane of the batched solve (μ = 0.3,
+    d_hip = 0.02, which stops at the iteration limit — a take-off state near, not on, a
+    cycle; as a failed element its ``jacobian`` is NaN, so ∇S there is the forward-mode
+    Jacobian of the jitted friction stride).  There the foot lands sliding
     forward clearly (v_foot ≈ 1.8) and the sequence F S F is unchanged under ±1e-4
     perturbations of every take-off variable (checked below), so S is smooth there.  (At a
     nearly conservative cycle the foot lands almost at rest — a grazing switch, where S has
@@ -117,9 +117,10 @@ def test_jacobian_matches_finite_differences_with_switching(friction_solve, fric
     amplification (measured |AD − FD| 1e-8).
     """
     params, sol = friction_solve
-    p = jax.tree.map(lambda a: a[-1], params).replace(gamma=float(sol.gamma[-1]))
-    x = sol.state[-1]
-    jac = sol.jacobian[-1]
+    assert not np.isfinite(np.asarray(sol.jacobian[-1])).any()  # a failed element: NaN
+    p = jax.tree.map(lambda a: a[-1], params).replace(gamma=float(sol.last_solved[-1]))
+    x = sol.last_iterate[-1]
+    jac = jax.jit(jax.jacfwd(lambda x, p: stride(x, p, FRICTION_OPTIONS).state))(x, p)
     full = friction_stride
     r = full(x, p)
     seq = slip_sequence_string(r.slip_sequence)
