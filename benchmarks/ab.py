@@ -63,6 +63,10 @@ def main() -> None:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)],
                            check=False)
     res["other"]["rev"] = a.rev
+    # no machine paths in what is written: the sides by their revisions
+    res["this"]["root"], res["other"]["root"] = "(this checkout)", f"(git worktree of {a.rev})"
+    for side in ("this", "other"):
+        res[side].pop("jaxgait_file", None)
     print(f"median A {res['this']['median_s']:.2f} s, B {res['other']['median_s']:.2f} s: "
           f"A/B time ratio {res['time_ratio']:.3f}; converged A {res['this']['converged']}, "
           f"B {res['other']['converged']}; max |dx| {res['max_state_diff']} over "
