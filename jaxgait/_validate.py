@@ -184,13 +184,18 @@ def _probe(directory: str) -> str | None:
     return None
 
 
+def _can_write_in(directory: str, name: str, path: str, shown: str = "") -> None:
+    """``ValueError`` naming ``name`` unless a file can be created in ``directory``."""
+    why = _probe(directory)
+    if why is not None:
+        raise ValueError(f"{name} {path}: cannot write in the directory{shown} ({why})")
+
+
 def _parent(path: str, name: str) -> str:
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         raise ValueError(f"{name} {path}: the directory {parent} does not exist")
-    why = _probe(parent)
-    if why is not None:
-        raise ValueError(f"{name} {path}: cannot write in the directory {parent} ({why})")
+    _can_write_in(parent, name, path, f" {parent}")
     return parent
 
 
@@ -206,9 +211,7 @@ def writable_dir(path, name: str = "path") -> str:
     if os.path.exists(path):
         if not os.path.isdir(path):
             raise ValueError(f"{name} {path}: exists and is not a directory")
-        why = _probe(path)
-        if why is not None:
-            raise ValueError(f"{name} {path}: cannot write in the directory ({why})")
+        _can_write_in(path, name, path)
         return path
     _parent(path, name)
     try:  # the parent takes files; does it take this directory?
