@@ -123,7 +123,10 @@ def _jitted_corrector(problem: Problem, batched: bool) -> Callable:
     impl = functools.partial(_correct_impl, problem)
     if batched:
         impl = jax.vmap(impl, in_axes=(0, 0, 0, 0, None, 0, None, None))
-    return jax.jit(impl)
+    # a residual may say how its corrector is compiled: ``f.compiler_options(batched)`` → the
+    # ``compiler_options`` of ``jax.jit`` (or None); e.g. jaxgait's cheaper-to-compile options
+    options = getattr(problem.f, "compiler_options", None)
+    return jax.jit(impl, compiler_options=options(batched) if callable(options) else None)
 
 
 def corrector(problem: Problem, use_svd: bool, batched: bool = False) -> Callable:

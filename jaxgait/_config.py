@@ -84,9 +84,17 @@ def enable_fast_compile() -> bool:
     77 s (0.78×), while the compiled stride runs no slower (4.5 against 4.8 ms) and the cycle
     agrees to rounding (9e-15).
 
+    The programs the library compiles itself (the cycle solvers' Newton and finishing
+    programs, continuation correctors, sweeps, control linearisations, the optimiser's and the
+    identification's evaluators) get this option without this function, per program
+    (``jaxgait._compile``; small programs also compile without LLVM optimisation).  This
+    function sets it for everything else in the process — programs the caller composes, such
+    as ``jax.jit(jax.grad(loss))`` around :func:`jaxgait.gait.steady_cycle`, and eager calls.
+
     The option is the environment variable ``XLA_FLAGS``, which XLA reads once, when JAX first
     creates its backend: call this before anything is computed.  The ``jaxgait`` command line
-    and the test suite call it; importing :mod:`jaxgait` does not.  An ``XLA_FLAGS`` that
+    and the test suite call it; importing :mod:`jaxgait` does not (an import that changed
+    every later program of the process, the caller's own included, would be a surprise).  An ``XLA_FLAGS`` that
     already sets ``xla_cpu_use_fusion_emitters`` is left as it is, and
     ``JAXGAIT_NO_FAST_COMPILE`` set to any non-empty value disables the function.
 

@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._compile import jit
 from .._status import Status, status_word
 from ..gait import GaitModel, Modes, modes as _modes
 
@@ -85,8 +86,8 @@ _JACOBIANS: dict = {}
 def _jacobian_fn(model, controls):
     key = (model, controls)
     if key not in _JACOBIANS:
-        _JACOBIANS[key] = jax.jit(
-            lambda x, p: stride_and_control_jacobian(model, x, p, controls))
+        _JACOBIANS[key] = jit(  # one linearisation: a small program
+            lambda x, p: stride_and_control_jacobian(model, x, p, controls), lanes=1)
     return _JACOBIANS[key]
 
 

@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, is_fatal
 from ._derivatives import Linearisation, set_controls
@@ -144,7 +145,7 @@ def transient_function(model, strides: int, controls: tuple, stop_on: tuple = ()
         it = model.for_iterations()
         fn = lambda dx0, xs, cs, k, p: _trajectory(  # noqa: E731
             it, key[1], key[2], key[3], dx0, xs, cs, k, p)
-        _FUNCTIONS[key] = jax.jit(jax.vmap(fn, in_axes=(0, None, None, None, None)))
+        _FUNCTIONS[key] = jit(jax.vmap(fn, in_axes=(0, None, None, None, None)))
     return _FUNCTIONS[key]
 
 

@@ -50,6 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _validate
+from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, status_word
 from ..gait import CycleSolution, NewtonOptions, default_guesses, steady_cycle
@@ -259,7 +260,7 @@ class IdentificationProblem:
         u = jnp.asarray(u, jnp.float64)
         N = u.shape[0]
         if N not in self._compiled:
-            self._compiled[N] = jax.jit(jax.vmap(self._one))
+            self._compiled[N] = jit(jax.vmap(self._one))
         out = self._compiled[N](u, jnp.asarray(guess, jnp.float64),
                                 jnp.asarray(solved_guess, jnp.float64))
         return {k: np.asarray(v) for k, v in out.items()}

@@ -31,6 +31,7 @@ import numpy as np
 import optax
 
 from .. import _validate
+from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, status_word
 from ..gait import NewtonOptions, default_guesses, steady_cycle
@@ -274,8 +275,8 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
                    max_abs_z=sol.modes.max_magnitude)
         return total, aux
 
-    value_grad = jax.jit(jax.vmap(jax.value_and_grad(loss_one, has_aux=True)))
-    update = jax.jit(jax.vmap(opt.update))
+    value_grad = jit(jax.vmap(jax.value_and_grad(loss_one, has_aux=True)))
+    update = jit(jax.vmap(opt.update))
 
     # first cycles of every start, from the model's default guesses (or ``guess``), by the same compiled
     # (vmapped) loss and gradient as the steps

@@ -10,6 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._compile import compile_lowered
+from .._compile import jit as _jit
 from .._progress import progress_bar
 from .._status import Status, check_throw
 from ._model import GaitModel
@@ -74,7 +76,8 @@ def default_guesses(model: GaitModel, params, pinned_value=None):
             fn = jax.vmap(lambda p, v: model.default_guess(p, v))
         else:
             fn = jax.vmap(lambda p, v: model.default_guess(p))
-        _GUESS[model] = jax.jit(fn)
+        # run once per batch: compiled as a small program (compile time is what it costs)
+        _GUESS[model] = _jit(fn, lanes=1)
     fn = _GUESS[model]
     lanes = _bucket(n, 64)
     xs, ss = [], []
@@ -236,7 +239,7 @@ def _while_executable(model, newton, lanes, example):
     key = (model, newton, lanes)
     if key not in _WHILE:
         fn = jax.vmap(lambda x, s, p: solve_cycle(model, x, s, p, newton))
-        _WHILE[key] = jax.jit(fn).lower(*example).compile()
+        _WHILE[key] = compile_lowered(jax.jit(fn).lower(*example), lanes)
     return _WHILE[key]
 
 

@@ -34,6 +34,7 @@ import numpy as np
 
 import continuation
 
+from .._compile import compiler_options
 from .._status import Status, is_converged, status_word
 from ._model import GaitModel
 from ._problem import pack, unpack
@@ -49,6 +50,12 @@ class FamilyProblem:
     model: GaitModel
     param: str
     adjust: Callable | None = None
+
+    def compiler_options(self, batched: bool):
+        """The corrector's compiler options (the continuation layer asks): one branch's
+        corrector is a small program (compile time is what it costs), a batch of branches a
+        batch."""
+        return compiler_options(None if batched else 1)
 
     @property
     def kind(self) -> str:

@@ -26,6 +26,8 @@ import equinox as eqx
 import jax
 import numpy as np
 
+from .._compile import compile_lowered
+from .._compile import jit as _jit
 from .._progress import progress_bar
 from .._status import Status, codes_of_kind
 from ._newton import newton_finish, newton_init, newton_step
@@ -70,14 +72,22 @@ class _Executables:
                     fn = lambda c, p, b: newton_step(model, c, p, newton, b, phases)  # noqa: E731
                 else:
                     fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
-                self._cache[key] = jax.jit(jax.vmap(fn)).lower(*example).compile()
+                self._cache[key] = compile_lowered(jax.jit(jax.vmap(fn)).lower(*example), lanes)
                 if on_compile is not None:
                     on_compile(None)
             return self._cache[key]
 
 
 EXECUTABLES = _Executables()
-_newton_init = jax.jit(newton_init, static_argnums=(0,))
+_NEWTON_INIT = []
+
+
+def _newton_init(model, x, s, p):
+    """``jit(newton_init)`` (one problem), built at its first call (not at import: the
+    compiler options ask for the backend)."""
+    if not _NEWTON_INIT:
+        _NEWTON_INIT.append(_jit(newton_init, lanes=1, static_argnums=(0,)))
+    return _NEWTON_INIT[0](model, x, s, p)
 
 
 #: lane counts of compiled calls: a batch of ``n`` problems runs in the smallest bucket

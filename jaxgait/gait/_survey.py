@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _validate
+from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, is_fatal, is_flag, status_word
 from ._api import _broadcast_params, find_cycle
@@ -323,7 +324,7 @@ def _restride_fn(model):
             xn, _, st = jax.vmap(one, in_axes=(0, 0, None))(xs, solved, params)
             return jnp.max(jnp.abs(xn - xs), axis=1), st
 
-        _RESTRIDE[model] = jax.jit(f)
+        _RESTRIDE[model] = jit(f)
     return _RESTRIDE[model]
 
 

@@ -14,6 +14,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .._compile import jit
 from ..gait import CycleSolution, solve_cycle
 
 _EXEC = {}
@@ -35,7 +36,7 @@ def solve_sharded(model, x0, solved0, params, newton) -> CycleSolution:
         mesh = Mesh(np.array(devices), ("batch",))
         spec = NamedSharding(mesh, PartitionSpec("batch"))
         fn = jax.vmap(lambda x, s, p: solve_cycle(model, x, s, p, newton))
-        _EXEC[key] = (jax.jit(fn, in_shardings=spec, out_shardings=spec), spec)
+        _EXEC[key] = (jit(fn, in_shardings=spec, out_shardings=spec), spec)
     fn, spec = _EXEC[key]
     args = jax.device_put((np.asarray(x0, np.float64), np.asarray(solved0, np.float64),
                            jax.tree.map(lambda a: np.asarray(a, np.float64), params)), spec)
