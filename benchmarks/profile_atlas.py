@@ -119,11 +119,12 @@ def main():
     compiles = []
     get = _queue.EXECUTABLES.get
 
-    def counted(name, lanes, model, newton, example, phases=None, on_compile=None):
-        miss = (name, lanes, model, newton, phases) not in _queue.EXECUTABLES._cache
+    def counted(name, lanes, model, newton, example, phases=None, on_compile=None,
+                solve_lanes=None):
+        n = len(_queue.EXECUTABLES._cache)
         t0 = time.perf_counter()
-        r = get(name, lanes, model, newton, example, phases, on_compile)
-        if miss:
+        r = get(name, lanes, model, newton, example, phases, on_compile, solve_lanes)
+        if len(_queue.EXECUTABLES._cache) > n:
             compiles.append({"piece": name, "lanes": lanes, "phases": phases,
                              "seconds": round(time.perf_counter() - t0, 2)})
         return r

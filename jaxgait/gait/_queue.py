@@ -26,7 +26,7 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from .._compile import compile_lowered
+from .._compile import FAST_COMPILE_LANES, compile_lowered
 from .._compile import jit as _jit
 from .._progress import progress_bar
 from .._status import Status, codes_of_kind
@@ -54,11 +54,18 @@ class _Executables:
         self._lock = threading.Lock()
         self._cache = {}
 
-    def get(self, name, lanes, model, newton, example, phases=None, on_compile=None):
+    def get(self, name, lanes, model, newton, example, phases=None, on_compile=None,
+            solve_lanes=None):
         """``phases``: the step restricted to those phases with a per-lane step budget (a
         third argument); ``None``: whole trials.  ``on_compile(what)``, if given, is called
-        (with words) before a compilation, ``on_compile(None)`` after it."""
-        key = (name, lanes, model, newton, phases)
+        (with words) before a compilation, ``on_compile(None)`` after it.  ``solve_lanes``:
+        the main lane count of the solve the call belongs to (default ``lanes``), which sets
+        the compiler options (:func:`jaxgait._compile.compiler_options`): a solve's small
+        calls compile like its main ones, so that which problems fall into them (the pool's
+        timing) changes no result, not even by rounding."""
+        solve_lanes = lanes if solve_lanes is None else solve_lanes
+        small = solve_lanes <= FAST_COMPILE_LANES
+        key = (name, lanes, model, newton, phases, small)
         with self._lock:
             if key not in self._cache:
                 if on_compile is not None:
@@ -72,7 +79,8 @@ class _Executables:
                     fn = lambda c, p, b: newton_step(model, c, p, newton, b, phases)  # noqa: E731
                 else:
                     fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
-                self._cache[key] = compile_lowered(jax.jit(jax.vmap(fn)).lower(*example), lanes)
+                self._cache[key] = compile_lowered(jax.jit(jax.vmap(fn)).lower(*example),
+                                                   solve_lanes)
                 if on_compile is not None:
                     on_compile(None)
             return self._cache[key]
@@ -312,7 +320,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                 if split:
                     args += (np.concatenate([budget, np.zeros(size - len(idx), np.int32)]),)
                 step = EXECUTABLES.get("step", size, model, newton, args, phases,
-                                       on_compile=say)
+                                       on_compile=say, solve_lanes=lanes)
                 m = len(idx)
                 out = [np.asarray(b)[:m] for b in jax.tree.leaves(step(*args))]
 
