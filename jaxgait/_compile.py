@@ -11,7 +11,11 @@ user gets them without setting ``XLA_FLAGS`` before JAX starts:
   the caller composes, e.g. ``jax.jit(jax.grad(loss))`` around ``steady_cycle``);
 - ``xla_backend_optimization_level=0`` (LLVM's optimisation off) for programs of at most
   :data:`FAST_COMPILE_LANES` lanes: one cycle, a handful of bipeds, a continuation corrector —
-  calls whose run time is milliseconds while their compile time is seconds.  Measured on the
+  calls whose run time is milliseconds while their compile time is seconds.  The work queue
+  decides by the lanes of the *solve* (its main calls), not of each call, so the small calls
+  of a large solve compile like its main ones: a problem's result never depends, even by
+  rounding, on which call the pool's timing put it in (a chunked or distributed sweep equals
+  the single-process store bit for bit).  Measured on the
   2-core CPU (``benchmarks/bench_xla_flags.py``, ``benchmarks/README.md``): those programs
   compile in ~0.6× the time and run ~1.5× slower per call; large batches (sweeps, 64 lanes and
   more) keep the full optimisation, where run time matters.
