@@ -19,6 +19,7 @@ Measured on the running biped (README, Performance): 10,000 random bipeds 61 s â
 """
 from __future__ import annotations
 
+import functools
 import threading
 import time
 
@@ -26,7 +27,7 @@ import equinox as eqx
 import jax
 import numpy as np
 
-from .._compile import FAST_COMPILE_LANES, compile_lowered
+from .._compile import compiler_options
 from .._compile import jit as _jit
 from .._progress import progress_bar
 from .._status import Status, codes_of_kind
@@ -63,9 +64,8 @@ class _Executables:
         the compiler options (:func:`jaxgait._compile.compiler_options`): a solve's small
         calls compile like its main ones, so that which problems fall into them (the pool's
         timing) changes no result, not even by rounding."""
-        solve_lanes = lanes if solve_lanes is None else solve_lanes
-        small = solve_lanes <= FAST_COMPILE_LANES
-        key = (name, lanes, model, newton, phases, small)
+        options = compiler_options(lanes if solve_lanes is None else solve_lanes)
+        key = (name, lanes, model, newton, phases, tuple(sorted((options or {}).items())))
         with self._lock:
             if key not in self._cache:
                 if on_compile is not None:
@@ -79,23 +79,21 @@ class _Executables:
                     fn = lambda c, p, b: newton_step(model, c, p, newton, b, phases)  # noqa: E731
                 else:
                     fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
-                self._cache[key] = compile_lowered(jax.jit(jax.vmap(fn)).lower(*example),
-                                                   solve_lanes)
+                self._cache[key] = jax.jit(jax.vmap(fn)).lower(*example).compile(
+                    compiler_options=options)
                 if on_compile is not None:
                     on_compile(None)
             return self._cache[key]
 
 
 EXECUTABLES = _Executables()
-_NEWTON_INIT = []
 
 
-def _newton_init(model, x, s, p):
-    """``jit(newton_init)`` (one problem), built at its first call (not at import: the
+@functools.cache
+def _newton_init_jit():
+    """``jit(newton_init)`` (one problem), built at its first use (not at import: the
     compiler options ask for the backend)."""
-    if not _NEWTON_INIT:
-        _NEWTON_INIT.append(_jit(newton_init, lanes=1, static_argnums=(0,)))
-    return _NEWTON_INIT[0](model, x, s, p)
+    return _jit(newton_init, lanes=1, static_argnums=(0,))
 
 
 #: lane counts of compiled calls: a batch of ``n`` problems runs in the smallest bucket
@@ -196,7 +194,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     p_leaves, p_def = jax.tree.flatten(jax.tree.map(np.asarray, params))
     p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
     one = jax.tree.unflatten(p_def, [a[0] for a in p_leaves])
-    template = jax.tree.map(np.asarray, _newton_init(model, x0[0], solved0[0], one))
+    template = jax.tree.map(np.asarray, _newton_init_jit()(model, x0[0], solved0[0], one))
     c_leaves, c_def = jax.tree.flatten(template)
     carry = jax.tree.unflatten(c_def, [np.array(np.broadcast_to(a, (n,) + a.shape))
                                        for a in c_leaves])

@@ -185,8 +185,7 @@ def _locate(phase, rk, x_k, args, h, i, g0, g1, iterations, s0):
     only."""
 
     def G(s):
-        return phase.guards(rk_step_scan(phase.vector_field, rk, x_k, args, s,
-                                         phase.dynamic_size), args)[i]
+        return _guard_after(phase, rk, s, x_k, args, i)
 
     # bracket [lo, hi] with sign(G(lo)) = sign(g0), sign(G(hi)) = sign(g1)
 
