@@ -217,18 +217,9 @@ def test_family_locates_the_flip_and_round_trips(tmp_path):
         sp.kind for sp in fam.branch.special_points]
 
 
-def test_readme_lists_every_status_word():
-    """The README's status table is the registry's: every registered word appears in it."""
-    import pathlib
-
-    import jaxgait.running  # noqa: F401  (registers the models' codes)
-    import jaxgait.walking  # noqa: F401
-
-    readme = (pathlib.Path(__file__).parents[2] / "README.md").read_text()
-    table = readme[readme.index("| status | kind |"):]
-    table = table[:table.index("\n\n")]
-    for info in jaxgait.all_statuses():
-        assert f"| {info.word} | {info.kind} ({type(info.member).__name__})" in table, info
+# The status table a user reads is generated from the registry into the documentation site
+# (docs/reference/statuses.md); tests/test_docs.py checks the built page holds every registered
+# code, word and kind, and nothing else.
 
 
 def test_max_magnitude_is_nan_where_an_eigenvalue_is_nan_in_a_large_batch():

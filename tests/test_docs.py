@@ -1,0 +1,141 @@
+"""The documentation site builds, strictly, and its generated pages are complete.
+
+``mkdocs build --strict`` (a subprocess, into a temporary folder) must succeed with no
+warning: no broken link, no missing cross-reference, no docstring griffe cannot read.  The
+built pages are then compared with the library itself, imported here (not with the hook's
+own lists):
+
+- every API page documents every public name of its package: the names its ``__init__.py``
+  re-exports or defines (``docs/_hooks.py``'s reading of the source) are each a heading of the
+  page, exist on the imported module, and include every public non-module attribute the
+  imported module has;
+- the CLI page has every subcommand that ``jaxgait --help`` lists, with every option string of
+  its parser;
+- the status page has one row per registered status — code, word, kind — and no other;
+- every notebook in ``notebooks/`` is a page, and the changelog page is ``CHANGELOG.md``;
+- the README stays short (≤ 200 lines), keeps the quick start's two commands, and names no
+  machine path; neither does any page source.
+
+The build takes ~40 s on 2 cores (griffe reads the sources statically: nothing is compiled
+but the handful of eager operations that importing jaxgait runs for the CLI and status pages).
+"""
+from __future__ import annotations
+
+import html
+import importlib
+import importlib.util
+import inspect
+import os
+import pathlib
+import re
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+QUICK_START = ("pip install . && jaxgait locus --param K_hip --from 0.05 --to 0.5",
+               "pip install '.[test]' && python -m pytest")
+PAGE = {"jaxgait": "jaxgait", "continuation": "continuation"}  # else the last component
+
+
+def _hooks():
+    spec = importlib.util.spec_from_file_location("jaxgait_docs_hooks", ROOT / "docs" / "_hooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    out = tmp_path_factory.mktemp("site")
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1",
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log
+    assert "WARNING" not in log, log
+    return out
+
+
+def _page(site, uri: str) -> str:
+    return (site / uri / "index.html").read_text()
+
+
+def _text(fragment: str) -> str:
+    return html.unescape(re.sub(r"<[^>]+>", "", fragment)).strip()
+
+
+@pytest.mark.parametrize("package", _hooks().API_PACKAGES)
+def test_api_page_documents_every_public_name(site, package):
+    hooks = _hooks()
+    names = hooks.documented_names(package)
+    module = importlib.import_module(package)
+    # the source's public names are the module's: each exists, and none is missing
+    for name in names:
+        assert hasattr(module, name), f"{package}.{name} in __init__.py but not on the module"
+    runtime = {n for n, v in vars(module).items()
+               if not n.startswith("_") and not inspect.ismodule(v)}
+    assert runtime <= set(names), f"{package}: public but undocumented: {runtime - set(names)}"
+    page = _page(site, "api/" + PAGE.get(package, package.rsplit(".", 1)[-1]))
+    ids = set(re.findall(r'id="([^"]+)"', page))
+    missing = [n for n in names if f"{package}.{n}" not in ids]
+    assert not missing, f"{package}: no heading for {missing}"
+
+
+def test_cli_page_has_every_subcommand_and_option(site):
+    import argparse
+
+    from jaxgait.cli import build_parser
+
+    parser = build_parser()
+    listed = re.search(r"\{([a-z,]+)\}", parser.format_usage()).group(1).split(",")
+    page = _text(_page(site, "reference/cli"))
+    subs = {a.dest: a for a in parser._actions if isinstance(a, argparse._SubParsersAction)}
+    choices = next(iter(subs.values())).choices
+    assert set(listed) == set(choices)
+    for name in listed:
+        assert f"usage: jaxgait {name}" in page, name
+        section = page[page.index(f"usage: jaxgait {name}"):]
+        for action in choices[name]._actions:
+            for option in action.option_strings:
+                assert re.search(rf"(?<![\w-]){re.escape(option)}(?![\w-])", section), (name, option)
+
+
+def test_status_page_is_the_registry(site):
+    import jaxgait
+
+    for package in ("jaxgait.running", "jaxgait.walking", "jaxgait.control", "jaxgait.sweep"):
+        importlib.import_module(package)
+    registry = {(int(i.member), i.word, i.kind) for i in jaxgait.all_statuses()}
+    page = _page(site, "reference/statuses")
+    rows = set()
+    for row in re.findall(r"<tr>(.*?)</tr>", page, flags=re.S):
+        cells = [_text(c) for c in re.findall(r"<td[^>]*>(.*?)</td>", row, flags=re.S)]
+        if cells:
+            rows.add((int(cells[0]), cells[1], cells[2]))
+    assert rows == registry
+
+
+def test_notebooks_and_changelog_are_pages(site):
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        assert (site / "notebooks" / nb.stem / "index.html").exists(), nb.name
+    first_entry = next(line for line in (ROOT / "CHANGELOG.md").read_text().splitlines()
+                       if line.startswith("## "))
+    assert _text(first_entry[3:]) in _text(_page(site, "changelog"))
+
+
+def test_readme_is_short_and_keeps_the_quick_start():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 200
+    block = re.search(r"## Quick start.*?```bash\n(.*?)```", readme, flags=re.S).group(1)
+    assert block.splitlines() == list(QUICK_START)
+
+
+def test_no_machine_paths_in_readme_or_pages():
+    sources = [ROOT / "README.md", ROOT / "mkdocs.yml", *sorted((ROOT / "docs").rglob("*.md"))]
+    for path in sources:
+        text = path.read_text()
+        for bad in ("/tmp/", "/work/", "/root/", "/home/"):
+            assert bad not in text, f"{path.relative_to(ROOT)} names {bad}"
