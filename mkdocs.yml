@@ -9,6 +9,12 @@ exclude_docs: |
   _hooks.py
 hooks:
   - docs/_hooks.py
+# with --strict every broken link, missing anchor or unrecognised link fails the build
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 
 theme:
   name: material
