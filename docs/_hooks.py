@@ -8,7 +8,7 @@
 - the CLI reference: ``<!-- gen:cli -->`` becomes the ``--help`` of ``jaxgait`` and of each
   subcommand, from :func:`jaxgait.cli.build_parser` (importing it compiles nothing);
 - the status table: ``<!-- gen:statuses -->`` becomes a table of every registered status
-  (``jaxgait.all_statuses()``, after importing the model packages that register theirs);
+  (``jaxgait.all_statuses()``, after importing every public package: each registers its own);
 - the notebooks in ``notebooks/`` are added as pages ``notebooks/NAME.ipynb`` (rendered by
   mkdocs-jupyter, not executed: the test suite executes them).
 
@@ -33,8 +33,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 API_PACKAGES = ("jaxgait", "jaxgait.running", "jaxgait.walking", "jaxgait.gait",
                 "jaxgait.hybrid", "jaxgait.sweep", "jaxgait.design", "jaxgait.control",
                 "jaxgait.plotting", "continuation")
-# the models whose status codes are registered when their package is imported
-STATUS_PACKAGES = ("jaxgait.running", "jaxgait.walking", "jaxgait.control", "jaxgait.sweep")
 
 
 def _source(package: str) -> pathlib.Path:
@@ -105,16 +103,28 @@ def cli_markdown() -> str:
     return "\n".join(parts)
 
 
-def status_rows() -> list[tuple[int, str, str, str, str]]:
-    """``(code, word, kind, enum member, why)`` for every registered status (``why``: the
-    message after its word, or a dash)."""
+def import_every_package() -> list[str]:
+    """Import every public subpackage and module of jaxgait (each registers its statuses on
+    import); their names."""
     _import_jaxgait()
     import importlib
+    import pkgutil
 
     import jaxgait
 
-    for package in STATUS_PACKAGES:
-        importlib.import_module(package)
+    names = [f"jaxgait.{m.name}" for m in pkgutil.iter_modules(jaxgait.__path__)
+             if not m.name.startswith("_")]
+    for name in names:
+        importlib.import_module(name)
+    return names
+
+
+def status_rows() -> list[tuple[int, str, str, str, str]]:
+    """``(code, word, kind, enum member, why)`` for every registered status (``why``: the
+    message after its word, or a dash)."""
+    import_every_package()
+    import jaxgait
+
     rows = []
     for info in jaxgait.all_statuses():
         # a message is "word: why (what to try)" or the word alone

@@ -5,10 +5,10 @@ warning: no broken link, no missing cross-reference, no docstring griffe cannot 
 built pages are then compared with the library itself, imported here (not with the hook's
 own lists):
 
-- every API page documents every public name of its package: the names its ``__init__.py``
-  re-exports or defines (``docs/_hooks.py``'s reading of the source) are each a heading of the
-  page, exist on the imported module, and include every public non-module attribute the
-  imported module has;
+- every public package has an API page, and the page documents every public name of the
+  package: the names its ``__init__.py`` re-exports or defines (``docs/_hooks.py``'s reading of
+  the source) are each a heading of the page, exist on the imported module, and include every
+  public non-module attribute the imported module has;
 - the CLI page has every subcommand that ``jaxgait --help`` lists, with every option string of
   its parser;
 - the status page has one row per registered status — code, word, kind — and no other;
@@ -103,10 +103,28 @@ def test_cli_page_has_every_subcommand_and_option(site):
                 assert re.search(rf"(?<![\w-]){re.escape(option)}(?![\w-])", section), (name, option)
 
 
+def _public_packages() -> list[str]:
+    import pkgutil
+
+    import jaxgait
+
+    return [f"jaxgait.{m.name}" for m in pkgutil.iter_modules(jaxgait.__path__)
+            if not m.name.startswith("_")]
+
+
+def test_every_public_package_has_an_api_page():
+    """A new public package needs its page: docs/api/NAME.md, the nav, and API_PACKAGES in
+    docs/_hooks.py (the command line is documented by the CLI reference instead)."""
+    documented = set(_hooks().API_PACKAGES)
+    assert {"jaxgait", "continuation"} <= documented
+    missing = [p for p in _public_packages() if p != "jaxgait.cli" and p not in documented]
+    assert not missing, f"no API page for {missing}"
+
+
 def test_status_page_is_the_registry(site):
     import jaxgait
 
-    for package in ("jaxgait.running", "jaxgait.walking", "jaxgait.control", "jaxgait.sweep"):
+    for package in _public_packages():  # each registers its statuses on import
         importlib.import_module(package)
     registry = {(int(i.member), i.word, i.kind) for i in jaxgait.all_statuses()}
     page = _page(site, "reference/statuses")
