@@ -98,9 +98,12 @@ def test_cli_page_has_every_subcommand_and_option(site):
     for name in listed:
         assert f"usage: jaxgait {name}" in page, name
         section = page[page.index(f"usage: jaxgait {name}"):]
+        end = section.find("usage: jaxgait ", 1)  # the next subcommand's help
+        section = section if end < 0 else section[:end]
         for action in choices[name]._actions:
             for option in action.option_strings:
-                assert re.search(rf"(?<![\w-]){re.escape(option)}(?![\w-])", section), (name, option)
+                pattern = rf"(?<![\w-]){re.escape(option)}(?![\w-])"
+                assert re.search(pattern, section), (name, option)
 
 
 def _public_packages() -> list[str]:
