@@ -29,6 +29,7 @@ import numpy as np
 
 from .._compile import compiler_options
 from .._compile import jit as _jit
+from .._exported import compile_program
 from .._progress import progress_bar
 from .._status import Status, codes_of_kind
 from ._newton import newton_finish, newton_init, newton_step
@@ -79,8 +80,9 @@ class _Executables:
                     fn = lambda c, p, b: newton_step(model, c, p, newton, b, phases)  # noqa: E731
                 else:
                     fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
-                self._cache[key] = jax.jit(jax.vmap(fn)).lower(*example).compile(
-                    compiler_options=options)
+                self._cache[key] = compile_program(
+                    jax.vmap(fn), example, options,
+                    key_parts=("gait.queue", name, lanes, model, newton, phases))
                 if on_compile is not None:
                     on_compile(None)
             return self._cache[key]
@@ -89,11 +91,22 @@ class _Executables:
 EXECUTABLES = _Executables()
 
 
-@functools.cache
-def _newton_init_jit():
-    """``jit(newton_init)`` (one problem), built at its first use (not at import: the
-    compiler options ask for the backend)."""
-    return _jit(newton_init, lanes=1, static_argnums=(0,))
+_INIT = {}
+_INIT_LOCK = threading.Lock()
+
+
+def _newton_init_one(model, x0, solved0, params):
+    """:func:`newton_init` of one problem, compiled once per model and argument shapes
+    (through the store of lowered programs: its trace is a whole stride's)."""
+    example = (x0, solved0, params)
+    leaves, tdef = jax.tree.flatten(example)
+    key = (model, tdef, tuple((np.shape(a), np.result_type(a)) for a in leaves))
+    with _INIT_LOCK:
+        if key not in _INIT:
+            _INIT[key] = compile_program(
+                lambda x, s, p: newton_init(model, x, s, p), example, compiler_options(1),
+                key_parts=("gait.newton_init", model))
+    return _INIT[key](*example)
 
 
 #: lane counts of compiled calls: a batch of ``n`` problems runs in the smallest bucket
@@ -194,7 +207,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     p_leaves, p_def = jax.tree.flatten(jax.tree.map(np.asarray, params))
     p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
     one = jax.tree.unflatten(p_def, [a[0] for a in p_leaves])
-    template = jax.tree.map(np.asarray, _newton_init_jit()(model, x0[0], solved0[0], one))
+    template = jax.tree.map(np.asarray, _newton_init_one(model, x0[0], solved0[0], one))
     c_leaves, c_def = jax.tree.flatten(template)
     carry = jax.tree.unflatten(c_def, [np.array(np.broadcast_to(a, (n,) + a.shape))
                                        for a in c_leaves])

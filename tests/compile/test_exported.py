@@ -1,0 +1,125 @@
+"""The store of lowered programs (``jaxgait._exported``): a warm process skips tracing.
+
+Each check runs ``find_cycle`` of a cheap toy model (``tests/toy_models.py`` ``Bent``, a
+nonlinear contraction: a few Newton trials) in fresh processes that share one temporary
+compilation cache.  The Newton pieces the work queue compiles (``newton_init``, ``newton_step``,
+``newton_finish``) are wrapped in counters: their Python bodies run only while a program is
+traced, so the counts say which process traced.  Independent references: a process with the
+store off (``JAXGAIT_NO_EXPORT_CACHE=1``) traces and compiles the programs itself; the warm
+process's cycles, eigenvalues and Jacobians must equal it bit for bit (the stored program is
+the same StableHLO, compiled with the same options), and the cycles must be fixed points of
+the toy map evaluated in NumPy (to 1e-9: Newton stops once max|S(x) − x| < 1e-10, and the
+map is a contraction, so the fixed-point error is of that order).
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TESTS = os.path.dirname(HERE)
+
+SCRIPT = textwrap.dedent("""
+    import json, sys, warnings
+    import numpy as np
+    import jaxgait
+    jaxgait.enable_compile_cache(sys.argv[1], min_compile_time_secs=0)
+    import jaxgait.gait._queue as Q
+    from jaxgait.gait import find_cycle
+    from toy_models import B, Bent
+    calls = {}
+    def counted(name, f):
+        def g(*a, **k):
+            calls[name] = calls.get(name, 0) + 1
+            return f(*a, **k)
+        return g
+    for name in ("newton_init", "newton_step", "newton_finish"):
+        setattr(Q, name, counted(name, getattr(Q, name)))
+    p = B(a=np.array([0.1, -0.3, 0.35]), b=np.array([0.2, 0.5, -0.4]))
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        c = find_cycle(Bent(), p, progress=False)
+    print(json.dumps({"calls": calls, "warnings": [str(x.message) for x in w],
+                      "state": np.asarray(c.state).tolist(),
+                      "status": np.asarray(c.status).tolist(),
+                      "jac": np.asarray(c.jacobian).tolist(),
+                      "eig": np.asarray(c.modes.eigenvalues).real.tolist()}))
+""")
+
+
+def _run(cache, **env_extra):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [TESTS] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    env.pop("JAXGAIT_NO_EXPORT_CACHE", None)
+    env.pop("JAXGAIT_NO_COMPILE_CACHE", None)
+    env.update(env_extra)
+    r = subprocess.run([sys.executable, "-c", SCRIPT, str(cache)], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _exports(cache):
+    d = os.path.join(cache, "jaxgait-exports")
+    return sorted(os.listdir(d)) if os.path.isdir(d) else []
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("xla")
+    off = _run(tmp_path_factory.mktemp("xla_off"), JAXGAIT_NO_EXPORT_CACHE="1")
+    cold = _run(cache)
+    files = _exports(cache)
+    warm = _run(cache)
+    return cache, off, cold, files, warm
+
+
+def test_a_warm_process_traces_nothing_and_agrees_bit_for_bit(runs):
+    cache, off, cold, files, warm = runs
+    # the counters work: without stored programs every piece is traced
+    assert set(off["calls"]) == set(cold["calls"]) == {"newton_init", "newton_step",
+                                                        "newton_finish"}
+    assert len(files) == 3  # init, step, finish (Bent has no phases)
+    assert warm["calls"] == {} and warm["warnings"] == []
+    for key in ("state", "status", "jac", "eig"):
+        assert warm[key] == off[key] == cold[key], key
+    # and the cycles are the toy map's fixed points (NumPy)
+    x = np.array(warm["state"])
+    a, b = np.array([0.1, -0.3, 0.35]), np.array([0.2, 0.5, -0.4])
+    xn = np.stack([0.5 * x[:, 0] + a * np.sin(x[:, 1]) + b,
+                   0.3 * x[:, 1] + 0.4 * np.tanh(x[:, 0]) + a * b], axis=1)
+    assert warm["status"] == [0, 0, 0]
+    np.testing.assert_allclose(xn, x, rtol=0, atol=1e-9)
+
+
+def test_a_damaged_program_is_reported_and_traced_again(runs):
+    cache, off, cold, files, warm = runs
+    path = os.path.join(cache, "jaxgait-exports", files[0])
+    with open(path, "r+b") as f:
+        f.seek(-20, os.SEEK_END)
+        f.write(b"\x00" * 20)
+    again = _run(cache)
+    assert any("ignoring the stored program" in w and "checksum" in w
+               for w in again["warnings"]), again["warnings"]
+    assert sum(again["calls"].values()) == 1  # only the damaged one was traced again
+    for key in ("state", "status", "jac", "eig"):
+        assert again[key] == off[key], key
+    assert _exports(cache) == files  # and stored again, intact
+    assert _run(cache)["calls"] == {}
+
+
+def test_the_key_follows_the_library_source_and_refuses_addresses(monkeypatch):
+    from jaxgait import _exported
+
+    k = _exported.program_key("step", 8, (1.0, "a"))
+    assert k == _exported.program_key("step", 8, (1.0, "a"))
+    assert k != _exported.program_key("step", 64, (1.0, "a"))
+    monkeypatch.setattr(_exported, "_library_digest", lambda: "edited")
+    assert k != _exported.program_key("step", 8, (1.0, "a"))
+    assert _exported.program_key("step", lambda x: x) is None
