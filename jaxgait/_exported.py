@@ -70,6 +70,37 @@ def _library_digest() -> str:
     return h.hexdigest()
 
 
+#: modules whose classes may key a stored program: jaxgait's own, whose source the key's
+#: digest covers.  A model defined elsewhere (a user's file, a notebook cell) is traced in
+#: every process: its class could be edited under the same name, and the key would not see
+#: it.  (The tests add their toy models' module here, in the subprocess that checks the store.)
+STORABLE_MODULES = ["jaxgait"]
+
+
+def model_part(model):
+    """What identifies ``model``'s programs in a key — its class (module and name), its pytree
+    structure (static fields included) and the bytes of its array fields — or ``None`` if its
+    class is not defined in one of :data:`STORABLE_MODULES`."""
+    cls = type(model)
+    if not any(cls.__module__ == m or cls.__module__.startswith(m + ".")
+               for m in STORABLE_MODULES):
+        return None
+    leaves, tdef = jax.tree.flatten(model)
+    arrays = tuple((np.shape(a), str(np.result_type(a)),
+                    hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest())
+                   for a in leaves)
+    return (f"{cls.__module__}.{cls.__qualname__}", str(tdef), arrays)
+
+
+_UNSTORABLE = object()
+
+
+def model_key(model):
+    """``model_part(model)``, or a marker that keeps :func:`compile_program` from storing."""
+    part = model_part(model)
+    return _UNSTORABLE if part is None else part
+
+
 def program_key(*parts) -> str | None:
     """The store key of a program determined by ``parts`` (strings, numbers, tuples, objects
     whose ``repr`` is their content), or ``None`` if a part's ``repr`` names an address."""
@@ -156,7 +187,8 @@ def compile_program(fn, example, compiler_options=None, key_parts=None):
     directory = store_dir()
     in_leaves, in_def = jax.tree.flatten(tuple(example))
     key = None
-    if directory is not None and key_parts is not None:
+    if directory is not None and key_parts is not None and not any(
+            p is _UNSTORABLE for p in key_parts):
         key = program_key(tuple(key_parts), str(in_def), _avals(in_leaves),
                           tuple(sorted((compiler_options or {}).items())))
     if key is None:

@@ -10,7 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._compile import compile_lowered
+from .._compile import compiler_options
+from .._exported import compile_program, model_key
 from .._compile import jit as _jit
 from .._progress import progress_bar
 from .._status import Status, check_throw
@@ -239,7 +240,8 @@ def _while_executable(model, newton, lanes, example):
     key = (model, newton, lanes)
     if key not in _WHILE:
         fn = jax.vmap(lambda x, s, p: solve_cycle(model, x, s, p, newton))
-        _WHILE[key] = compile_lowered(jax.jit(fn).lower(*example), lanes)
+        _WHILE[key] = compile_program(fn, example, compiler_options(lanes),
+                                      key_parts=("gait.while", model_key(model), newton, lanes))
     return _WHILE[key]
 
 

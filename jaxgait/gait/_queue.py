@@ -29,7 +29,7 @@ import numpy as np
 
 from .._compile import compiler_options
 from .._compile import jit as _jit
-from .._exported import compile_program
+from .._exported import compile_program, model_key
 from .._progress import progress_bar
 from .._status import Status, codes_of_kind
 from ._newton import newton_finish, newton_init, newton_step
@@ -82,7 +82,7 @@ class _Executables:
                     fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
                 self._cache[key] = compile_program(
                     jax.vmap(fn), example, options,
-                    key_parts=("gait.queue", name, lanes, model, newton, phases))
+                    key_parts=("gait.queue", name, lanes, model_key(model), newton, phases))
                 if on_compile is not None:
                     on_compile(None)
             return self._cache[key]
@@ -105,7 +105,7 @@ def _newton_init_one(model, x0, solved0, params):
         if key not in _INIT:
             _INIT[key] = compile_program(
                 lambda x, s, p: newton_init(model, x, s, p), example, compiler_options(1),
-                key_parts=("gait.newton_init", model))
+                key_parts=("gait.newton_init", model_key(model)))
     return _INIT[key](*example)
 
 

@@ -30,6 +30,8 @@ SCRIPT = textwrap.dedent("""
     import numpy as np
     import jaxgait
     jaxgait.enable_compile_cache(sys.argv[1], min_compile_time_secs=0)
+    import jaxgait._exported as E
+    E.STORABLE_MODULES.append("toy_models")  # the toys' source is fixed while the test runs
     import jaxgait.gait._queue as Q
     from jaxgait.gait import find_cycle
     from toy_models import B, Bent
@@ -123,3 +125,19 @@ def test_the_key_follows_the_library_source_and_refuses_addresses(monkeypatch):
     monkeypatch.setattr(_exported, "_library_digest", lambda: "edited")
     assert k != _exported.program_key("step", 8, (1.0, "a"))
     assert _exported.program_key("step", lambda x: x) is None
+
+
+def test_only_models_of_the_library_key_a_stored_program():
+    """A model class defined outside jaxgait (a user's file, a notebook cell) could be edited
+    under the same name: its programs are never stored.  Two built-in models that differ only
+    in a static field (the iteration variant's energy ledger off) have different keys."""
+    from toy_models import Bent
+
+    from jaxgait import _exported
+    from jaxgait.running import RunningModel
+
+    assert _exported.model_part(Bent()) is None
+    m = RunningModel()
+    assert _exported.model_part(m) is not None
+    assert _exported.model_part(m) == _exported.model_part(RunningModel())
+    assert _exported.model_part(m) != _exported.model_part(m.for_iterations())
