@@ -39,6 +39,16 @@ def enable_compile_cache(path=None, min_compile_time_secs: float = 1.0) -> str |
 
     **Returns:** the absolute cache directory, or ``None`` when disabled.
 
+    **Warm start:** with the cache on, the programs of the cycle solver (the work queue's
+    Newton pieces and the ``"while"`` driver, for jaxgait's own models) are also kept *lowered*
+    (:mod:`jax.export` StableHLO, in ``<path>/jaxgait-exports``), so that a later process skips
+    tracing and lowering them too, not only XLA's compilation (see ``jaxgait._exported``: keyed
+    on the model, options, shapes and a digest of the library's source; checksummed when read;
+    a damaged file is reported and traced again).  ``JAXGAIT_NO_EXPORT_CACHE`` set to any
+    non-empty value turns this part off.  A program that patches the library's functions at run
+    time (a test double inside a stride) should turn it off, since the key sees the source
+    files, not the patch.
+
     Caveat (jax/jaxlib 0.10.2, CPU): executables built with unrolled RK stages
     (``PhaseOptions(scan_stages=False)``) can crash the process when reloaded from the cache;
     the library defaults do not use them (see :class:`jaxgait.hybrid.PhaseOptions`).
