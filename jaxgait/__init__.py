@@ -32,4 +32,4 @@ from .running import RunningParams as RunningParams  # noqa: E402
 from .running import find_cycle as find_cycle  # noqa: E402
 from .running import stride as stride  # noqa: E402
 
-__version__ = "0.1.0"
+from ._version import __version__ as __version__  # noqa: E402

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 
+import jax.numpy as jnp
 import numpy as np
 
 
@@ -191,3 +192,12 @@ def check_throw(codes, throw: bool, what: str = "solve"):
         codes = np.asarray(codes)
         if np.any(codes != Status.OK):
             raise SolveError(codes, what)
+
+
+def nan_where(keep, a):
+    """``a`` where ``keep`` (broadcast over ``a``'s trailing axes), NaN elsewhere; integer and
+    boolean leaves unchanged."""
+    if not jnp.issubdtype(jnp.result_type(a), jnp.inexact):
+        return a
+    keep = jnp.reshape(keep, jnp.shape(keep) + (1,) * (jnp.ndim(a) - jnp.ndim(keep)))
+    return jnp.where(keep, a, jnp.nan)

@@ -9,13 +9,16 @@ only: their values are not known yet.
 """
 from __future__ import annotations
 
+import numbers
 import os
 import tempfile
 
+import jax
 import numpy as np
 
-__all__ = ["is_traced", "real", "pinned", "model_params", "cycle_inputs", "writable_dir",
-           "writable_files", "npz_json", "available_memory", "fits_in_memory", "format_bytes"]
+__all__ = ["is_traced", "real", "positive_int", "batch_size", "broadcast_params", "pinned",
+           "model_params", "cycle_inputs", "writable_dir", "writable_files",
+           "npz_json", "available_memory", "fits_in_memory", "format_bytes"]
 
 
 # ------------------------------------------------------------------ numbers
@@ -71,6 +74,37 @@ def _dims(ndim):
 
 
 # ------------------------------------------------------------------ a model's inputs
+def positive_int(name: str, v) -> int:
+    """``v`` as an ``int``; ``ValueError`` naming ``name`` unless a positive integer (not a bool)."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral) or int(v) < 1:
+        raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    return int(v)
+
+
+def batch_size(params) -> int | None:
+    """Leading batch length of a parameter pytree (``None``: unbatched).  Leaves must be
+    scalars or 1-D arrays of one common length."""
+    sizes = set()
+    for a in jax.tree.leaves(params):
+        nd = np.ndim(a)
+        if nd > 1:
+            raise ValueError(f"params must be unbatched or have one leading batch axis; a field "
+                             f"has shape {np.shape(a)}")
+        if nd == 1:
+            sizes.add(np.shape(a)[0])
+    if len(sizes) > 1:
+        raise ValueError(f"params fields have different batch lengths {sorted(sizes)}")
+    if 0 in sizes:
+        raise ValueError("params fields must not be empty arrays")
+    return sizes.pop() if sizes else None
+
+
+def broadcast_params(params, n: int):
+    """A batch of ``n`` parameter sets: every leaf of ``params`` as float64 broadcast to
+    ``(n,)`` (read-only views; a leaf already ``(n,)`` is kept)."""
+    return jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
+
+
 def pinned(model, value, *, batch: bool = True):
     """The pinned coordinate's value (``pinned_value``) of ``model``: real, finite, a scalar
     (or, with ``batch``, a non-empty 1-D array) inside ``model.pinned_range``; ``None``
@@ -135,8 +169,6 @@ def cycle_inputs(model, params, pinned_value=None, guess=None, solved_guess=None
 
     **Returns** ``(pinned_value, guess, solved_guess)`` as arrays (``None`` stays ``None``).
     """
-    from jaxgait.gait._api import batch_size
-
     pv = pinned(model, pinned_value)
     problems = {}
     bp = batch_size(params)

@@ -173,7 +173,7 @@ def verify(args) -> int:
 
 
 def run(args) -> int:
-    from jaxgait import status_kind, status_word, sweep
+    from jaxgait import Status, status_kind, status_word, sweep
 
     if args.verify is not None:
         return verify(args)
@@ -199,7 +199,8 @@ def run(args) -> int:
                "complete": ds.attrs["complete"], "converged": int(converged.sum()),
                "stable": stable, "statuses": counts,
                "newton_trials_per_point": float(ds.iterations.values.ravel()
-                                                [st != 13].mean()) if np.any(st != 13)
+                                                [st != Status.INTERRUPTED].mean())
+               if np.any(st != Status.INTERRUPTED)
                else None,
                "dimensions": {k: int(v) for k, v in ds.sizes.items()
                               if k not in ("state_name", "mode")},

@@ -49,14 +49,15 @@ import numpy as np
 
 from .._progress import progress_bar
 from .._status import Status, is_fatal, status_word
-from ..running import RunningParams, find_cycle, landing_stride, takeoff_to_landing
-from ..running._model import RunningModel
-from ..running._stride import DEFAULT_OPTIONS, StrideOptions
+from ..running import (RunningModel, RunningParams, StrideOptions, find_cycle, landing_stride,
+                       takeoff_to_landing)
 
 __all__ = ["LandingLinearisation", "Placement", "SteppingStones", "linearise_landing",
            "place_foot", "placement_feedback", "random_stones", "stepping_stones"]
 
 CONTROL_NAMES = RunningModel.control_names
+#: the running model's default stride options (equal to ``StrideOptions()``, as the stride's)
+DEFAULT_OPTIONS = StrideOptions()
 
 
 class LandingLinearisation(eqx.Module):

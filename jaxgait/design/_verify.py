@@ -262,7 +262,7 @@ def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solv
     """
     from ..control import Linearisation, transient
     from ..gait import GaitModel, NewtonOptions, find_cycle, modes
-    from ..gait._api import _broadcast_params
+    from .._validate import broadcast_params
 
     if not isinstance(model, GaitModel):
         raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
@@ -294,7 +294,7 @@ def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solv
         solved_guesses.append(0.0 if claimed_solved is None else float(claimed_solved))
     # one or two guesses: the 2-lane bucket's compiled step, as every single cycle solves
     n_guess = len(guesses)  # one problem per guess: the design as a batch of them
-    sol = find_cycle(model, _broadcast_params(params, n_guess), pinned_value,
+    sol = find_cycle(model, broadcast_params(params, n_guess), pinned_value,
                      guess=np.stack(guesses),
                      solved_guess=(np.asarray(solved_guesses) if model.solved is not None
                                    else None),

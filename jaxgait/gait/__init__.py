@@ -31,6 +31,10 @@ from ._api import DRIVERS as DRIVERS
 from ._api import batch_size as batch_size
 from ._api import default_guesses as default_guesses
 from ._api import find_cycle as find_cycle
+from ._queue import LANE_BUCKETS as LANE_BUCKETS
+from ._queue import WARM_TRIALS as WARM_TRIALS
+from ._queue import lane_bucket as lane_bucket
+from ._queue import solve_queue as solve_queue
 from ._family import FamilyExtras as FamilyExtras
 from ._family import FamilyProblem as FamilyProblem
 from ._family import GaitFamily as GaitFamily

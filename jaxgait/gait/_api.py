@@ -1,7 +1,6 @@
 """The front door of the gait layer: validated, batched steady cycles for any model."""
 from __future__ import annotations
 
-import numbers
 import os
 import warnings
 
@@ -14,39 +13,14 @@ from .._compile import compile_lowered
 from .._compile import jit as _jit
 from .._progress import progress_bar
 from .._status import Status, check_throw
+from .._validate import batch_size
+from .._validate import broadcast_params as _broadcast_params
+from .._validate import positive_int as _positive_int
 from ._model import GaitModel
 from ._newton import CycleSolution, NewtonOptions, solve_cycle
-from ._queue import _bucket, solve_queue
+from ._queue import lane_bucket, solve_queue
 
 DRIVERS = ("queue", "while")
-
-
-def _positive_int(name, v):
-    if isinstance(v, bool) or not isinstance(v, numbers.Integral) or int(v) < 1:
-        raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    return int(v)
-
-
-def batch_size(params) -> int | None:
-    """Leading batch length of a parameter pytree (``None``: unbatched).  Leaves must be
-    scalars or 1-D arrays of one common length."""
-    sizes = set()
-    for a in jax.tree.leaves(params):
-        nd = np.ndim(a)
-        if nd > 1:
-            raise ValueError(f"params must be unbatched or have one leading batch axis; a field "
-                             f"has shape {np.shape(a)}")
-        if nd == 1:
-            sizes.add(np.shape(a)[0])
-    if len(sizes) > 1:
-        raise ValueError(f"params fields have different batch lengths {sorted(sizes)}")
-    if 0 in sizes:
-        raise ValueError("params fields must not be empty arrays")
-    return sizes.pop() if sizes else None
-
-
-def _broadcast_params(params, n):
-    return jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
 
 
 _GUESS = {}
@@ -79,7 +53,7 @@ def default_guesses(model: GaitModel, params, pinned_value=None):
         # run once per batch: compiled as a small program (compile time is what it costs)
         _GUESS[model] = _jit(fn, lanes=1)
     fn = _GUESS[model]
-    lanes = _bucket(n, 64)
+    lanes = lane_bucket(n, 64)
     xs, ss = [], []
     for start in range(0, n, lanes):
         idx = np.arange(start, min(n, start + lanes))
@@ -248,7 +222,7 @@ def solve_while(model, x0, solved0, params, newton, *, chunk_size=64, show=False
     ``lax.while_loop`` Newton solve (:func:`~jaxgait.gait.solve_cycle`).  Ctrl-C stops
     between chunks.  **Returns** ``(CycleSolution of numpy arrays, done)``."""
     n = x0.shape[0]
-    lanes = _bucket(n, chunk_size)
+    lanes = lane_bucket(n, chunk_size)
     p_leaves, p_def = jax.tree.flatten(params)
     parts, done = [], np.zeros(n, bool)
     bar = progress_bar(None, desc="steady cycles", unit="cycle", disable=not show, total=n)

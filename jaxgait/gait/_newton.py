@@ -27,6 +27,7 @@ from jax import lax
 
 from .._linalg import solve_small
 from .._status import Status, is_converged, is_fatal, is_flag
+from .._status import nan_where as _nan_where
 from ._model import GaitModel
 from ._problem import full_jacobian, newton_matrix, pack, solved_value, unpack
 from ._stability import Modes, modes
@@ -113,15 +114,6 @@ class CycleSolution(eqx.Module):
     @property
     def dS_dgamma(self):
         return self.dS_dsolved
-
-
-def _nan_where(keep, a):
-    """``a`` where ``keep`` (broadcast over ``a``'s trailing axes), NaN elsewhere; integer and
-    boolean leaves unchanged."""
-    if not jnp.issubdtype(jnp.result_type(a), jnp.inexact):
-        return a
-    keep = jnp.reshape(keep, jnp.shape(keep) + (1,) * (jnp.ndim(a) - jnp.ndim(keep)))
-    return jnp.where(keep, a, jnp.nan)
 
 
 def mask_failed(sol: CycleSolution) -> CycleSolution:

@@ -107,7 +107,9 @@ def _newton_init_jit():
 LANE_BUCKETS = (2, 8, 64, 512, 4096)
 
 
-def _bucket(n: int, chunk_size: int) -> int:
+def lane_bucket(n: int, chunk_size: int) -> int:
+    """The lanes of a call for ``n`` problems: the smallest of :data:`LANE_BUCKETS` holding
+    them (or ``n`` beyond the largest), at most ``chunk_size``, at least 1."""
     b = next((b for b in LANE_BUCKETS if b >= n), n)
     return max(1, min(b, chunk_size))
 
@@ -183,7 +185,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     status ``INTERRUPTED``."""
     it = model.for_iterations()
     n = x0.shape[0]
-    lanes = _bucket(-(-n // workers), chunk_size) if lanes is None else int(lanes)
+    lanes = lane_bucket(-(-n // workers), chunk_size) if lanes is None else int(lanes)
     n_phases = len(it.phases)
     # calls advance one phase of their lanes' trial strides by a step budget per lane, then
     # the lanes are regrouped; a single lane waits for nobody and runs whole trials

@@ -47,7 +47,8 @@ from .. import _validate
 from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, is_fatal, is_flag, status_word
-from ._api import _broadcast_params, find_cycle
+from .._validate import broadcast_params as _broadcast_params
+from ._api import find_cycle
 from ._model import GaitModel
 from ._newton import NewtonOptions
 

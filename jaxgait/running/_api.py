@@ -117,7 +117,7 @@ def stride_trajectory(state, params: RunningParams | None = None, *, samples_per
         keep = np.isfinite(ts) & np.all(np.isfinite(xs), axis=1)
         ts, xs = ts[keep], xs[keep]
         out_t, out_x = [ts[0]], [xs[0]]
-        from ..hybrid._tableau import rk_step
+        from ..hybrid import rk_step
         step = jax.jit(lambda x, h: rk_step(phase.vector_field, options.flight.rk if phase is FLIGHT
                                             else options.stance.rk, x, params, h,
                                             phase.dynamic_size))

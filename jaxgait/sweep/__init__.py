@@ -19,7 +19,9 @@ never as numbers), and running the same sweep again computes them again.
 ``bifurcation_curves(model, params, ds)`` traces the flip and fold curves through an atlas
 (continuation's two-parameter tracing) for ``plot_atlas``.
 ``run_sweep(..., workers=N)`` or ``scheduler="tcp://…"`` solves the chunks on Dask workers
-(:mod:`jaxgait.sweep._dask`).
+(:mod:`jaxgait.sweep._dask`).  How each point's solve started is its ``start`` code,
+:class:`StartCode` (words: :data:`START_NAMES`); :data:`CONVERGED` lists the statuses whose
+numbers are a converged cycle.
 """
 from ._bifurcation import BifurcationCurve as BifurcationCurve
 from ._bifurcation import bifurcation_curves as bifurcation_curves
@@ -28,10 +30,12 @@ from ._define import grid as grid
 from ._define import latin_hypercube as latin_hypercube
 from ._define import random_sample as random_sample
 from ._plot import plot_atlas as plot_atlas
+from ._job import CONVERGED as CONVERGED
 from ._run import run_sweep as run_sweep
 from ._store import START_NAMES as START_NAMES
 from ._store import DamagedStoreWarning as DamagedStoreWarning
 from ._store import StoreReport as StoreReport
+from ._store import StartCode as StartCode
 from ._store import StoreStatus as StoreStatus
 from ._store import open_sweep as open_sweep
 from ._store import verify_sweep as verify_sweep

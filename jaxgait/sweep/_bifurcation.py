@@ -36,8 +36,7 @@ import numpy as np
 import continuation
 
 from .._status import Status
-from ..gait import GaitModel, find_cycle
-from ..gait._family import FamilyProblem, trace_family
+from ..gait import FamilyProblem, GaitModel, find_cycle, trace_family
 
 KINDS = ("flip", "fold")
 

@@ -11,7 +11,7 @@ one process, and either can resume the other.
   :class:`~dask.distributed.LocalCluster` of ``N`` processes with one thread each (closed
   again at the end); ``scheduler="tcp://host:8786"`` connects to a running scheduler
   (``dask scheduler`` / ``dask worker`` on the machines; see the README).
-- **One compiled kernel per worker**: the sweep's description (:class:`~._run._Job`: model,
+- **One compiled kernel per worker**: the sweep's description (:class:`~._job._Job`: model,
   parameters, points, options) is scattered to every worker once and kept per process, so
   all chunks of a worker run the executables its first chunk compiled.  When this process
   enabled JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`) the
@@ -84,7 +84,7 @@ def run_chunks(job, done, finished, *, workers=None, scheduler=None) -> bool:
     False if interrupted (Ctrl-C or a worker's solve interrupted)."""
     from distributed import as_completed
 
-    from ._run import _Interrupted
+    from ._job import _Interrupted
 
     key = hashlib.sha1(f"{job.path}|{_store.reopen(job.path).attrs['identity']}"
                        .encode()).hexdigest()[:16]

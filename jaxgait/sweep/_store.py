@@ -70,7 +70,27 @@ READ_FORMATS = (1, 2)
 #: when the store's arrays hold at most this many bytes (uncompressed); above, only that
 #: every finished chunk's files and flags are present (``verify=True`` forces the check)
 VERIFY_BYTES = 1 << 30
-#: how each point's Newton solve started (the ``start`` array)
+class StartCode(enum.IntEnum):
+    """How a sweep point's Newton solve started: the values of a store's ``start`` array (the
+    same integers as before this enumeration existed, so stored data is unchanged; the words
+    are :data:`START_NAMES`, indexed by the code)."""
+
+    DEFAULT_GUESS = 0  #: the model's default guess (a cold start)
+    NEIGHBOUR = 1  #: a converged neighbour's cycle (row order; multilevel: nearest coarser point)
+    SECANT = 2  #: the secant from two neighbours (row order)
+    COLD_RETRY = 3  #: the warm start failed to converge, then the default guess
+    INTERPOLATED = 4  #: interpolated from the coarser level (every corner converged)
+    INTERPOLATED_PARTIAL = 5  #: interpolated from the coarser level's converged corners
+    CUBIC = 6  #: cubic interpolation from the coarser level (every stencil node converged)
+    GAVE_UP = 7  #: warm start failed, not solved again (a corner's default-guess solve failed)
+
+    @property
+    def description(self) -> str:
+        """The words of :data:`START_NAMES` for this code."""
+        return START_NAMES[self.value]
+
+
+#: how each point's Newton solve started (the ``start`` array), indexed by :class:`StartCode`
 START_NAMES = ("default guess", "neighbour's cycle", "secant from two neighbours",
                "warm start failed to converge, then the default guess",
                "interpolated from the coarser level (every corner converged)",

@@ -18,12 +18,12 @@ from ._cycle import slope_independent_impulse as slope_independent_impulse
 from ._cycle import steady_cycle as steady_cycle
 from ._cycle import step_function as step_function
 from ._cycle import step_to_step as step_to_step
-from ._exact import ExactCycle as ExactCycle
+from ._exact_cycle import ExactCycle as ExactCycle
 from ._exact import ExactStep as ExactStep
 from ._exact import accelerations as exact_accelerations
 from ._exact import exact_step as exact_step
-from ._exact import exact_steady_cycle as exact_steady_cycle
-from ._exact import exact_steady_cycle_at_slope as exact_steady_cycle_at_slope
+from ._exact_cycle import exact_steady_cycle as exact_steady_cycle
+from ._exact_cycle import exact_steady_cycle_at_slope as exact_steady_cycle_at_slope
 from ._exact import mechanical_energy as mechanical_energy
 from ._exact import simplest_walker_params as simplest_walker_params
 from ._model import MODE_NAMES as EXACT_MODE_NAMES

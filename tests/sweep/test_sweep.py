@@ -867,3 +867,14 @@ def test_stores_of_other_formats_and_verify_usage_errors(finished_store, tmp_pat
                             ["sweep", "--grid", "K_hip=0.1:0.3:2"], capsys)
         words = words or "--out STORE is required"
         assert rc == 2 and out == "" and words in err and len(err.splitlines()) == 1, err
+
+
+def test_start_codes_name_the_integers_stores_hold():
+    """``StartCode`` names the integers of a store's ``start`` array: stores written before the
+    enumeration existed (and the words of ``START_NAMES``, indexed by code) read the same."""
+    assert [int(c) for c in sweep.StartCode] == list(range(len(sweep.START_NAMES)))
+    assert [c.description for c in sweep.StartCode] == list(sweep.START_NAMES)
+    assert (sweep.StartCode.DEFAULT_GUESS, sweep.StartCode.NEIGHBOUR, sweep.StartCode.SECANT,
+            sweep.StartCode.COLD_RETRY, sweep.StartCode.CUBIC, sweep.StartCode.GAVE_UP) == (
+        0, 1, 2, 3, 6, 7)
+    assert sweep.START_NAMES[sweep.StartCode.COLD_RETRY].startswith("warm start failed")
