@@ -13,8 +13,6 @@ Usage: ``python benchmarks/ab.py [REV] [--cycles N] [--rounds R] [--seed S] [--o
 """
 from __future__ import annotations
 
-import argparse
-import json
 import pathlib
 import subprocess
 import sys
@@ -24,15 +22,16 @@ HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
+from _harness import parser, write_result  # noqa: E402
+
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__)
     ap.add_argument("rev", nargs="?", default="main", help="git revision B (default: main)")
     ap.add_argument("--cycles", type=int, default=2000, help="bipeds per timed call")
     ap.add_argument("--rounds", type=int, default=3, help="timed calls per side")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0, help="NumPy seed of the random bipeds")
-    ap.add_argument("--out", default=None, help="JSON file (default: print only)")
     a = ap.parse_args()
     for name in ("cycles", "rounds", "chunk_size"):
         if getattr(a, name) < 1:
@@ -71,8 +70,7 @@ def main() -> None:
           f"A/B time ratio {res['time_ratio']:.3f}; converged A {res['this']['converged']}, "
           f"B {res['other']['converged']}; max |dx| {res['max_state_diff']} over "
           f"{res['converged_in_both']} lanes converged in both", flush=True)
-    if a.out is not None:
-        pathlib.Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
+    write_result(a.out, res, indent=1)
 
 
 if __name__ == "__main__":

@@ -22,11 +22,8 @@ Writes ``benchmarks/results/accuracy.json``.  Timings are on a shared machine: b
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import pathlib
-import platform
 import sys
 import time
 
@@ -53,6 +50,7 @@ from jaxgait.running.dynamics import (landing, stance_to_flight, stance_to_takeo
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import _baseline_scipy as base  # noqa: E402
+from _harness import parser, write_result  # noqa: E402
 
 #: the library's default stride options
 DEFAULT_OPTIONS = StrideOptions()
@@ -123,14 +121,12 @@ QUICK = {"rk4": (0.01,), "tsit5": (0.02,), "dopri5": (0.02,), "dopri8": (0.05,)}
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__, out="accuracy.json")
     ap.add_argument("--batch", type=int, default=500)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--use-compile-cache", action="store_true",
                     help="keep jaxgait's persistent XLA cache (compile times then mostly loads)")
     ap.add_argument("--quick", action="store_true", help="one step size per tableau, scan only")
-    ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results" /
-                                         "accuracy.json"))
     a = ap.parse_args()
     if a.use_compile_cache:
         jaxgait.enable_compile_cache()
@@ -226,15 +222,11 @@ def main() -> None:
         "error_note": "max over lanes where both strides completed (status OK or the flags "
                       "swing-clearance/negative-impulse); inf-norm of the next take-off state",
         "rows": rows,
-        "device": jax.devices()[0].device_kind, "platform": platform.platform(),
-        "cpu_count": os.cpu_count(), "jax": jax.__version__,
         "persistent_compile_cache": a.use_compile_cache,
         "timing_note": f"best of {a.repeat} runs on a shared machine (other jobs running)",
     }
-    out = pathlib.Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"\nwrote {out}")
+    print()
+    write_result(a.out, result)
 
 
 if __name__ == "__main__":

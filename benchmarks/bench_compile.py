@@ -19,15 +19,13 @@ ratios (fast / default) and the machine's load average beside each run.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
 import sys
 
 import numpy as np
-
-RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+from _harness import parser, write_result
 
 _WORKER = r"""
 import json, sys, time
@@ -74,9 +72,8 @@ def _run(setting):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = parser(__doc__, out="compile.json")
     ap.add_argument("--repeat", type=int, default=2, help="pairs of runs (default, fast)")
-    ap.add_argument("--out", default=os.path.join(RESULTS, "compile.json"))
     a = ap.parse_args()
     runs = []
     for i in range(a.repeat):
@@ -101,10 +98,7 @@ def main():
     res = {"runs": runs, "median": med,
            "ratio_fast_over_default": {k: med["fast"][k] / med["default"][k] for k in keys},
            "cycle_max_abs_difference": diff, "flag": "--xla_cpu_use_fusion_emitters=false"}
-    os.makedirs(os.path.dirname(a.out), exist_ok=True)
-    with open(a.out, "w") as fh:
-        json.dump(res, fh, indent=1)
-    print("wrote", a.out)
+    write_result(a.out, res, indent=1)
 
 
 if __name__ == "__main__":

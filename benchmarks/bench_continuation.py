@@ -9,16 +9,11 @@ Writes ``benchmarks/results/continuation.json``.
 """
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import pathlib
-import platform
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
+from _harness import parser, write_result
 
 import continuation as cont
 
@@ -35,12 +30,10 @@ def make_bratu(n: int):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__, out="continuation.json")
     ap.add_argument("--branches", type=int, default=100)
     ap.add_argument("--n", type=int, default=20)
     ap.add_argument("--steps", type=int, default=40)
-    default_out = pathlib.Path(__file__).parent / "results" / "continuation.json"
-    ap.add_argument("--out", default=str(default_out))
     a = ap.parse_args()
 
     f = make_bratu(a.n)
@@ -74,10 +67,6 @@ def main() -> None:
     points = int(sum(len(b) for b in batched))
     result = {
         "problem": f"Bratu N={a.n}, {a.branches} branches (q in [0, 1]), max_steps={a.steps}",
-        "device": jax.devices()[0].device_kind,
-        "platform": platform.platform(),
-        "cpu_count": os.cpu_count(),
-        "jax": jax.__version__,
         "points_total": points,
         "time_batch_s": t_batch,
         "time_serial_s": t_serial,
@@ -93,10 +82,7 @@ def main() -> None:
     print(f"{'trace, one at a time':<28}{t_serial:>10.3f}{points / t_serial:>12.0f}")
     print(f"speed-up {result['speedup']:.2f}x; max |batch - serial| = {max_diff:.2e}; "
           f"folds found {len(folds)}/{a.branches}")
-    out = pathlib.Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"wrote {out}")
+    write_result(a.out, result)
 
 
 if __name__ == "__main__":

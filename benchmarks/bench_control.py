@@ -19,14 +19,11 @@ Prints a table and writes ``benchmarks/results/control.json`` and figures
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import time
 
 import numpy as np
-
-RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+from _harness import RESULTS, parser, write_result
 
 
 def _z(z):
@@ -34,12 +31,11 @@ def _z(z):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = parser(__doc__, out="control.json")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--strides", type=int, default=20)
     ap.add_argument("--grid", type=int, default=48, help="basin grid G × G")
     ap.add_argument("--friction", action="store_true", help="also the μ = 0.6 model")
-    ap.add_argument("--out", default=os.path.join(RESULTS, "control.json"))
     a = ap.parse_args()
     import jaxgait
     from jaxgait import control as C, gait, status_word
@@ -214,10 +210,7 @@ def main():
 
     out["seconds"] = timings
     print("\ntimings [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as fh:
-        json.dump(out, fh, indent=2)
-    print(f"written {a.out}")
+    write_result(a.out, out)
 
 
 if __name__ == "__main__":

@@ -24,14 +24,11 @@ noisy).
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import time
 
 import numpy as np
-
-RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+from _harness import parser, write_result
 
 
 def _median_time(fn, repeat):
@@ -46,11 +43,10 @@ def _median_time(fn, repeat):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = parser(__doc__, out="gradient.json")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--order2", action="store_true",
                     help="also the gradient of max |z| (order-2 implicit derivatives)")
-    ap.add_argument("--out", default=os.path.join(RESULTS, "gradient.json"))
     args = ap.parse_args()
 
     import jax
@@ -146,7 +142,6 @@ def main():
         "fd_step": h.tolist(), "fd_statuses": [jaxgait.status_word(int(s)) for s in st],
         "max_rel_diff": float(np.max(err)),
         "load_average_before": list(load0), "load_average_after": list(os.getloadavg()),
-        "cpu_count": os.cpu_count(), "jax": jax.__version__,
     }
     if args.order2:
         grad_z = jax.jit(jax.grad(lambda th: cycle(th, 2).modes.max_magnitude))
@@ -168,10 +163,7 @@ def main():
                                    "compile_and_first_call_s": compile_s, "median_s": med,
                                    "over_stride_and_jacobian": med / unit}
     print(f"\nload average before {load0}, after {os.getloadavg()}")
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as fh:
-        json.dump(out, fh, indent=2)
-    print(f"wrote {args.out}")
+    write_result(args.out, out)
 
 
 if __name__ == "__main__":

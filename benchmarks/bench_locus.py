@@ -11,19 +11,15 @@ reported separately (first call) from the warm runs.  ``--quick`` uses 20 branch
 """
 from __future__ import annotations
 
-import argparse
-import json
-import os
 import time
 
 import numpy as np
+from _harness import parser, write_result
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = parser(__doc__, out="locus.json")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                                  "results", "locus.json"))
     a = ap.parse_args()
     import continuation
     from jaxgait.running import family_problem, find_cycle, trace_family
@@ -69,10 +65,7 @@ def main():
                      "one_at_a_time_s": t_single, "ratio": t_single / t_batch,
                      "max_abs_difference": diff},
            "note": "2-core CPU shared with other jobs; compile included only in first_call_s"}
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as fh:
-        json.dump(out, fh, indent=2)
-    print(f"wrote {a.out}")
+    write_result(a.out, out)
 
 
 if __name__ == "__main__":

@@ -38,13 +38,11 @@ shared 2-core machine: best of repeats.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
 import os
 import pathlib
-import platform
 import subprocess
 import sys
 import tempfile
@@ -75,6 +73,7 @@ sys.path.insert(0, str(HERE))
 import _baseline_scipy as base  # noqa: E402
 from _compare_worker import PREFIX as _WORKER_PREFIX  # noqa: E402
 from _compare_worker import random_bipeds  # noqa: E402
+from _harness import parser, write_result  # noqa: E402
 
 #: the library's default stride options
 DEFAULT_OPTIONS = StrideOptions()
@@ -454,18 +453,7 @@ def baseline(params, n_cycles, lib_sol, repeat):
 
 def _save(path, res):
     """Write (partial) results, so a long run that fails late keeps what it measured."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(res, indent=2, default=_json_default))
-
-
-def _json_default(o):
-    if isinstance(o, complex):
-        return [o.real, o.imag]
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return float(o)
+    write_result(path, res, quiet=True)
 
 
 def _fmt_rate(r):
@@ -473,7 +461,8 @@ def _fmt_rate(r):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__, out_help="default: results/running.json, with --quick "
+                                  "results/running_quick.json")
     ap.add_argument("--quick", action="store_true",
                     help="strides at batch 1 and 100 only, 16 cycles, one baseline cycle (< 2 min)")
     ap.add_argument("--repeat", type=int, default=3)
@@ -486,7 +475,6 @@ def main() -> None:
                     help="also time cycles with the RK stages unrolled (scan_stages=False)")
     ap.add_argument("--profile", action="store_true",
                     help="also profile one chunk of the vmapped while-loop Newton (solve_cycle)")
-    ap.add_argument("--out", default=None)
     ap.add_argument("--compare", metavar="PATH", default=None,
                     help="also time the same steady-cycle batch with the checkout at PATH "
                          "(e.g. a copy of the previous main), this checkout and that one each "
@@ -703,9 +691,7 @@ def main() -> None:
                                          "other": cmp["other"]["median_s"]})
     res["summary"] = summary
     res["wall_seconds"] = time.perf_counter() - t_start
-    res.update(device=jax.devices()[0].device_kind, platform=platform.platform(),
-               cpu_count=os.cpu_count(), jax=jax.__version__,
-               persistent_compile_cache=a.use_compile_cache,
+    res.update(persistent_compile_cache=a.use_compile_cache,
                timing_note=f"best of {a.repeat} (single run for the large cycle batch) on a "
                            "shared machine: other engineers' tests ran concurrently")
 

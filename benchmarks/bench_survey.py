@@ -18,14 +18,11 @@ Writes ``benchmarks/results/survey.json`` (``--out``) and the survey's npz + JSO
 """
 from __future__ import annotations
 
-import argparse
-import json
-import os
 import pathlib
-import platform
 import time
 
 import numpy as np
+from _harness import parser, write_result
 
 import jaxgait
 from jaxgait import control, gait, running, status_word
@@ -102,24 +99,18 @@ def run_placement(n_stones, spread, seed):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__, out="survey.json")
     ap.add_argument("--starts", type=int, default=400)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--stones", type=int, default=30)
     ap.add_argument("--spread", type=float, default=0.002)
-    ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results"
-                                         / "survey.json"))
     args = ap.parse_args(argv)
     jaxgait.enable_compile_cache()
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    result = {"machine": platform.platform(), "cpus": os.cpu_count(),
-              "jaxgait": jaxgait.__version__,
-              "survey": run_survey(args.starts, args.seed, out.parent),
+    result = {"survey": run_survey(args.starts, args.seed, out.parent),
               "placement": run_placement(args.stones, args.spread, args.seed)}
-    with open(out, "w") as fh:
-        json.dump(json.loads(json.dumps(result, default=float)), fh, indent=2)
-    print(f"wrote {out}")
+    write_result(out, result)
 
 
 if __name__ == "__main__":

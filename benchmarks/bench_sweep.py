@@ -33,7 +33,6 @@ the other studies in the file are kept).
 """
 from __future__ import annotations
 
-import argparse
 import collections
 import json
 import os
@@ -46,7 +45,8 @@ import numpy as np
 
 import jaxgait
 from jaxgait import running, status_word, sweep
-from jaxgait.sweep._run import CONVERGED
+from jaxgait.sweep import CONVERGED
+from _harness import parser, write_result
 
 
 def _summary(ds, seconds):
@@ -312,14 +312,16 @@ def study_restarts(a) -> dict:
     import jax
 
     from jaxgait.gait import find_cycle
-    from jaxgait.sweep import _run
+    # instrumentation: every warm-started pool the sweep's job solves, captured by wrapping the
+    # job's private pool call (no public hook exists; see tests/test_source_structure.py)
+    from jaxgait.sweep import _job
 
     model, params = running.running_model(), running.default_params()
     K, T = np.linspace(0.05, 0.5, a.n), np.linspace(0.3, 0.7, a.n)
     d = sweep.grid(K_hip=K, theta_ct=T)
     shape = d.shape
     calls = []
-    solve = _run._solve_queue
+    solve = _job._solve_queue
 
     def capture(model_, p, pv, guess, sguess, kw, partial, warm=None, info=None, **more):
         sol = solve(model_, p, pv, guess, sguess, kw, partial, warm, info, **more)
@@ -331,7 +333,7 @@ def study_restarts(a) -> dict:
                           "use": np.asarray(warm[2]), "restarted": info["restarted"],
                           "warm_end": info["warm_end"]})
         return sol
-    _run._solve_queue = capture
+    _job._solve_queue = capture
     out = {"grid": f"{a.n} x {a.n}", "load_average_1_5_15": {}}
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -427,7 +429,7 @@ def study_restarts(a) -> dict:
                   f"{r['restarts']['points']} ({r['restarts']['trials']} trials, "
                   f"{r['restarts']['retry_converged']} converged)", flush=True)
             print("   ", json.dumps(r["restarts"]), flush=True)
-    _run._solve_queue = solve
+    _job._solve_queue = solve
     out["load_average_1_5_15"]["end"] = os.getloadavg()
     return out
 
@@ -446,7 +448,7 @@ def stall_trace(n, seed, theta_ct=0.45):
     import jax.numpy as jnp
 
     from jaxgait.gait import NewtonOptions
-    from jaxgait.gait._newton import newton_init, newton_step
+    from jaxgait.gait import newton_init, newton_step
 
     kl, kh = _random_bipeds(n, seed)
     model = running.running_model()
@@ -722,7 +724,8 @@ STUDIES = {"grid": study_grid, "stall": study_stall, "chunks": study_chunks,
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__, out="sweep.json", out_help="default: results/sweep.json; each "
+                "study's results are added to the file's")
     ap.add_argument("--study", action="append", choices=tuple(STUDIES),
                     help="which studies (repeatable; default: grid)")
     ap.add_argument("--n", type=int, default=20, help="grid: points per axis (100: the atlas)")
@@ -746,8 +749,6 @@ def main() -> None:
     ap.add_argument("--devices", type=int, nargs="+", default=[1, 2, 4])
     ap.add_argument("--million", type=int, default=10**6)
     ap.add_argument("--million-chunk", type=int, default=20000)
-    ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results"
-                                         / "sweep.json"))
     a = ap.parse_args()
     jaxgait.enable_compile_cache()
     out = pathlib.Path(a.out)
@@ -755,14 +756,12 @@ def main() -> None:
     if "grid" in res and "studies" not in res:  # the file of the grid study alone
         res = {"studies": {"grid": res}}
     res.setdefault("studies", {})
-    res["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
-    res["jaxgait_version"] = jaxgait.__version__
+    for old in ("machine", "jaxgait_version", "meta"):  # (this run's: write_result's meta)
+        res.pop(old, None)
     for name in a.study or ["grid"]:
         key = f"{name}_{a.n}x{a.n}" if name in ("grid", "atlas", "restarts") else name
         res["studies"][key] = STUDIES[name](a)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(res, indent=2) + "\n")
-        print(f"wrote {out} ({key})")
+        write_result(out, res)
 
 
 if __name__ == "__main__":

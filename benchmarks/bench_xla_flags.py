@@ -16,15 +16,14 @@ Prints a table of medians and ratios to the first setting; writes JSON.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
 import sys
 
 import numpy as np
+from _harness import parser, write_result
 
-RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 BASE = "--xla_cpu_use_fusion_emitters=false"
 
 SETTINGS = {
@@ -90,10 +89,9 @@ def _run(name):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = parser(__doc__, out="xla_flags.json")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--only", nargs="*", default=None, help="settings to run (default: all)")
-    ap.add_argument("--out", default=os.path.join(RESULTS, "xla_flags.json"))
     a = ap.parse_args()
     names = a.only or list(SETTINGS)
     runs = []
@@ -127,10 +125,7 @@ def main():
     res = {"base_flags": BASE, "settings": SETTINGS, "runs": runs, "median": med,
            "ratio_to_first": {n: {k: med[n][k] / med[ref][k] for k in KEYS} for n in ok},
            "max_abs_difference_to_first": diff}
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as fh:
-        json.dump(res, fh, indent=1)
-    print("wrote", a.out)
+    write_result(a.out, res, indent=1)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ seconds overlap the levels'.  Prints the table and appends it to
 """
 from __future__ import annotations
 
-import argparse
 import collections
 import json
 import os
@@ -24,8 +23,12 @@ import numpy as np
 
 import jaxgait
 from jaxgait import running, status_word, sweep
+from _harness import parser, write_result
+
+# instrumentation: the profile times private pieces of the queue, the sweep's job and its
+# store by wrapping them (no public hooks exist; see tests/test_source_structure.py)
 from jaxgait.gait import _queue
-from jaxgait.sweep import _run, _store
+from jaxgait.sweep import _job, _store
 
 
 def ceiling(model, params, K, T, trials, points, lanes=64, n=2048, seed=0):
@@ -42,7 +45,7 @@ def ceiling(model, params, K, T, trials, points, lanes=64, n=2048, seed=0):
     import jax.numpy as jnp
 
     from jaxgait.gait import NewtonOptions
-    from jaxgait.gait._newton import newton_init, newton_step
+    from jaxgait.gait import newton_init, newton_step
 
     rng = np.random.default_rng(seed)
     kh, th = rng.choice(K, n), rng.choice(T, n)
@@ -83,7 +86,8 @@ def ceiling(model, params, K, T, trials, points, lanes=64, n=2048, seed=0):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__, out="atlas_profile.json", out_help="default: results/atlas_profile.json; "
+                "the profile is added to the file's under a key naming the options")
     ap.add_argument("n", type=int, nargs="?", default=100)
     ap.add_argument("--predictor", default="cubic", choices=("cubic", "linear"))
     ap.add_argument("--no-stop-hopeless", action="store_true")
@@ -91,8 +95,6 @@ def main():
                     help="stop_hopeless='propagate' instead of True")
     ap.add_argument("--no-ceiling", action="store_true",
                     help="skip the raw whole-trial kernel throughput")
-    ap.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results"
-                                         / "atlas_profile.json"))
     a = ap.parse_args()
     jaxgait.enable_compile_cache()
     secs, calls = collections.defaultdict(float), collections.Counter()
@@ -112,9 +114,9 @@ def main():
     wrap(_store, "write_chunk", "chunk writes (writer thread)")
     wrap(_store, "write_chunks", "chunk writes, several at once (writer thread)")
     wrap(_store, "read_points", "store reads (guesses)")
-    wrap(_run._Job, "_lookup", "guess lookups")
-    wrap(_run._Job, "_nearest", "nearest-point fallback")
-    wrap(_run, "_scalar_outputs", "scalar outputs")
+    wrap(_job._Job, "_lookup", "guess lookups")
+    wrap(_job._Job, "_nearest", "nearest-point fallback")
+    wrap(_job, "_scalar_outputs", "scalar outputs")
     wrap(_queue._Finisher, "run", "finishing (eigenvalues, outputs; calling thread)")
     compiles = []
     get = _queue.EXECUTABLES.get
@@ -130,7 +132,7 @@ def main():
         return r
     _queue.EXECUTABLES.get = counted
     levels = []
-    solve = _run._solve_queue
+    solve = _job._solve_queue
 
     def per_level(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None,
                   **more):
@@ -141,7 +143,7 @@ def main():
         levels.append({"points": len(guess), "seconds": round(dt, 2), "trials": int(it.sum()),
                        "trials_per_s": round(float(it.sum()) / dt, 1)})
         return sol
-    _run._solve_queue = per_level
+    _job._solve_queue = per_level
 
     model, params = running.running_model(), running.default_params()
     n = a.n
@@ -187,7 +189,8 @@ def main():
     key = f"{n}x{n}_{a.predictor}" + {True: "", False: "_no_stop_hopeless"}.get(
         opts["stop_hopeless"], f"_stop_hopeless_{opts['stop_hopeless']}")
     allres[key] = res
-    out.write_text(json.dumps(allres, indent=1) + "\n")
+    allres.pop("meta", None)  # (this run's: write_result's)
+    write_result(out, allres, indent=1)
 
 
 if __name__ == "__main__":

@@ -11,11 +11,9 @@ deterministic for a given JAX version; ``tests/running/test_program_size.py`` bo
 """
 from __future__ import annotations
 
-import argparse
 import ast
 import collections
 import functools
-import json
 import pathlib
 import re
 import sys
@@ -29,6 +27,7 @@ import jax.numpy as jnp  # noqa: E402
 
 import jaxgait  # noqa: E402,F401  (float64)
 from jaxgait.running import default_params, stride, stride_and_jacobian  # noqa: E402
+from _harness import parser, write_result  # noqa: E402
 
 X_CYCLE = [0.45, 2.63587, 1.64802, -1.21773, 0.89712]
 _OP = re.compile(r'^\s*(?:%[\w#:, %]+ = )?"?([a-z_]+\.[a-z_0-9.]+)"?[ (<{].*loc\((#loc\d+)\)\s*$')
@@ -107,11 +106,10 @@ def programs():
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__)
     ap.add_argument("--top", type=int, default=20, help="sources listed per program")
-    ap.add_argument("--out", default=None, help="JSON file (default: print only)")
     a = ap.parse_args()
-    res = {"jax": jax.__version__}
+    res = {}
     for name, (f, args) in programs().items():
         t0 = time.perf_counter()
         low = f.lower(*args)
@@ -121,8 +119,7 @@ def main() -> None:
         print(f"{name}: {total:,} StableHLO ops (trace + lower {dt:.1f} s)")
         for src, n in counts.most_common(a.top):
             print(f"  {n:7,d}  {100 * n / total:5.1f} %  {src}")
-    if a.out:
-        pathlib.Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
+    write_result(a.out, res, indent=1)
 
 
 if __name__ == "__main__":

@@ -14,8 +14,8 @@
 # %% [markdown]
 # # Design by gradient through the steady cycle
 #
-# The worked designs of `benchmarks/design_studies.py` (issue 14), plotted from their saved
-# results — this notebook computes nothing, it only loads `benchmarks/results/design_*`:
+# The worked designs of `studies/design_studies.py` (issue 14), plotted from their saved
+# results — this notebook computes nothing, it only loads `studies/results/design_*`:
 #
 # - `design_<study>.npz/.json`: the optimiser's history (`jaxgait.design.DesignResult`):
 #   objective, the true stability margin max |z| and the constraints per step for every start;
@@ -41,9 +41,9 @@ from jaxgait import design
 from jaxgait.plotting import plot_cycle, plot_root_locus
 from jaxgait.running import CycleTrajectory
 
-RESULTS = pathlib.Path("..") / "benchmarks" / "results"
+RESULTS = pathlib.Path("..") / "studies" / "results"
 if not RESULTS.exists():
-    RESULTS = pathlib.Path("benchmarks") / "results"
+    RESULTS = pathlib.Path("studies") / "results"
 STUDIES = ("stable-runner", "efficient-runner", "stable-walker", "toe-off-walker")
 MODES = {"stable-runner": ("speed", "swing", "totter", "slip"),
          "efficient-runner": ("speed", "swing", "totter", "slip"),
@@ -62,7 +62,7 @@ for name in STUDIES:
     if vpath.exists():
         with open(vpath) as fh:
             checks[name] = (json.load(fh), dict(np.load(RESULTS / f"design_{name}_verify.npz")))
-print("studies found:", list(studies) or "none (run benchmarks/design_studies.py)")
+print("studies found:", list(studies) or "none (run studies/design_studies.py)")
 print("verified:", list(checks))
 
 for name, res in studies.items():

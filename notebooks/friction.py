@@ -21,7 +21,7 @@
 # itself is a Coulomb cycle; the cycles at μ = 3 … 1000 show the distance to it.
 #
 # The family takes minutes to compile and trace on a 2-core CPU, so this notebook plots the one
-# stored by `python benchmarks/bench_friction_family.py` (which traces it with
+# stored by `python studies/friction_family.py` (which traces it with
 # `trace_family("mu", 0.25, 2.3, max_steps=80, ds=0.05)`, checks the located changes against
 # cot θ_CT and saves it with `GaitFamily.save`).  Set `RECOMPUTE = True` to run that study
 # again from here (minutes) before the stored results are loaded.
@@ -39,12 +39,12 @@ from jaxgait.gait import GaitFamily
 from jaxgait.plotting import plot_root_locus
 
 RECOMPUTE = False
-RESULTS = pathlib.Path("..") / "benchmarks" / "results"
+RESULTS = pathlib.Path("..") / "studies" / "results"
 if not RESULTS.exists():
-    RESULTS = pathlib.Path("benchmarks") / "results"
+    RESULTS = pathlib.Path("studies") / "results"
 
 if RECOMPUTE:  # the study's own script traces, checks and stores the family again
-    subprocess.run([sys.executable, str(RESULTS.parent / "bench_friction_family.py")])
+    subprocess.run([sys.executable, str(RESULTS.parent / "friction_family.py")])
 fam_mu = GaitFamily.load(str(RESULTS / "friction_family"))
 study = json.loads((RESULTS / "friction_family.json").read_text())
 high = study["high_mu"]

@@ -22,9 +22,9 @@
 # γ solved) to these numbers by Levenberg–Marquardt on the exact Jacobian through the cycle,
 # each residual in units of its printed precision (half a unit in the last digit).
 #
-# This notebook only **loads** what `benchmarks/identify_figure2.py` (the identification,
-# second-order, ~8 min to compile) and `benchmarks/identify_figure2_post.py` (re-solves, root
-# loci, the cycle) saved in `benchmarks/results/`; the only thing it compiles is the small
+# This notebook only **loads** what `studies/identify_figure2.py` (the identification,
+# second-order, ~8 min to compile) and `studies/identify_figure2_post.py` (re-solves, root
+# loci, the cycle) saved in `studies/results/`; the only thing it compiles is the small
 # eigen-analysis of a 5 × 5 matrix.
 
 # %%
@@ -39,9 +39,9 @@ jax.config.update("jax_enable_x64", True)
 from jaxgait import design, gait, running  # noqa: E402
 from jaxgait.plotting import plot_cycle, plot_root_locus  # noqa: E402
 
-RESULTS = pathlib.Path("..") / "benchmarks" / "results"
+RESULTS = pathlib.Path("..") / "studies" / "results"
 if not RESULTS.exists():
-    RESULTS = pathlib.Path("benchmarks") / "results"
+    RESULTS = pathlib.Path("studies") / "results"
 MODEL = running.running_model()
 STATES = ("θ_C", "θ_F", "Ω_C", "Ω_F", "l̇_C")
 EQ24 = np.array([[-1.36, 0.002, 0.01, 0.013, 0.59], [-1.26, 1.39, 0.52, 0.70, 0.91],
@@ -58,7 +58,7 @@ for name in ("table1", "figure2", "figure2_human", "figure2_no_6.0"):
         studies[name] = design.IdentificationResult.load(str(path))
 summary_path = RESULTS / "identify_figure2_summary.json"
 summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-print("studies found:", list(studies) or "none (run benchmarks/identify_figure2.py)")
+print("studies found:", list(studies) or "none (run studies/identify_figure2.py)")
 if "table1_cycle" in summary:
     c = summary["table1_cycle"]
     print(f"compiled evaluator: first call {c['compile_s']:.0f} s, then "
@@ -251,13 +251,13 @@ if post_path.exists():
             ax.set_title(f"candidate {k}: root locus in {pname}")
         plt.show()
 else:
-    print("no post-processing results (run benchmarks/identify_figure2_post.py)")
+    print("no post-processing results (run studies/identify_figure2_post.py)")
 
 # %% [markdown]
 # ## A round-number guess, checked by a second code path
 #
 # The identified biped is close to Table 1's legs (A = 0.030, I = 0.0201) with R = 0.1,
-# K_leg = 11, K_hip = 0.06, θ_CT = 0.6.  `benchmarks/identify_figure2_check.py` evaluates that
+# K_leg = 11, K_hip = 0.06, θ_CT = 0.6.  `studies/identify_figure2_check.py` evaluates that
 # design with first-order tools only (`gait.steady_cycle(order=1)` and a `jacfwd` of the
 # stride) and scores it against the same targets.
 

@@ -66,13 +66,60 @@ SHARED_INTERNALS = frozenset(
 MAX_LINES = 80
 
 # (path relative to the repository, qualified name) -> reason. Keep each reason to one line.
+_DRIVER = "long driver; issue 29 item 2 splits it into init/step/terminate objects"
+_CLI = "CLI subcommand; the registry rewrite of jaxgait/cli/ (issue 29 item 1) replaces it"
+_SCRIPT = "script driver: one study's sequence of measurements, printed and saved in order"
 LONG_FUNCTION_EXCEPTIONS = {
-    # Integrators' inner loops: one traced body, splitting it costs clarity and compile time.
-    # Long drivers that issue 29 item 2 will split into init/step/terminate objects.
-    ("jaxgait/gait/_queue.py", "solve_queue"): "work-queue driver; issue 29 item 2 splits it",
-    ("jaxgait/sweep/_run.py", "run_sweep"): "sweep orchestrator; issue 29 item 2 (plan/job/executors)",
-    ("jaxgait/design/_optimise.py", "optimise"): "multi-start driver; issue 29 item 2 shares it",
-    ("jaxgait/design/_identify.py", "identify"): "multi-start driver; issue 29 item 2 shares it",
+    # Integrators' and Newton's inner loops: one traced body each, whose pieces share many
+    # traced locals; splitting them costs clarity and compile time.
+    ("jaxgait/hybrid/_integrate.py", "integrate_phase"): "the hybrid integrator's traced loop",
+    ("jaxgait/running/_stride.py", "advance_stride"): "the runner's resumable stride loop",
+    ("continuation/_palc.py", "_correct_impl"): "the PALC corrector's traced Newton loop",
+    # Long drivers that issue 29 item 2 will split.
+    ("jaxgait/gait/_queue.py", "solve_queue"): _DRIVER + " (a pool and a warm-start policy)",
+    ("jaxgait/sweep/_run.py", "run_sweep"): _DRIVER + " (plan, job, executors)",
+    ("jaxgait/sweep/_run.py", "check_sweep"): "the checks of run_sweep; becomes plan_sweep",
+    ("jaxgait/design/_optimise.py", "optimise"): _DRIVER + " (one multi-start host driver)",
+    ("jaxgait/design/_identify.py", "identify"): _DRIVER + " (one multi-start host driver)",
+    ("continuation/_palc.py", "trace"): _DRIVER + " (ContinuationOptions)",
+    ("continuation/_batch.py", "trace_batch"): _DRIVER + " (on the work-queue pattern)",
+    ("jaxgait/gait/_api.py", "find_cycle"): "front door: checks, then one of the drivers",
+    # Other long front doors and drivers, not yet split.
+    ("jaxgait/gait/_survey.py", "survey"): "survey driver: starts, solves, clusters",
+    ("jaxgait/control/_lqr.py", "lqr"): "front door: checks, Riccati solve, result",
+    ("jaxgait/control/_placement.py", "stepping_stones"): "host loop over the stones",
+    ("jaxgait/design/_verify.py", "verify"): "verification driver: a sequence of checks",
+    ("jaxgait/sweep/_bifurcation.py", "bifurcation_curves"): "traces every curve of an atlas",
+    ("jaxgait/sweep/_plot.py", "plot_atlas"): "one figure, panel by panel",
+    ("jaxgait/sweep/_store.py", "open_sweep"): "reads, verifies and labels a store",
+    # The command line (being rewritten on another branch).
+    ("jaxgait/cli/__init__.py", "build_parser"): _CLI,
+    ("jaxgait/cli/_control.py", "run_basin"): _CLI,
+    ("jaxgait/cli/_locus.py", "_walking"): _CLI,
+    ("jaxgait/cli/_optimise.py", "check"): _CLI,
+    # Benchmark and study scripts.
+    ("benchmarks/bench_accuracy.py", "main"): _SCRIPT,
+    ("benchmarks/bench_control.py", "main"): _SCRIPT,
+    ("benchmarks/bench_gradient.py", "main"): _SCRIPT,
+    ("benchmarks/bench_running.py", "main"): _SCRIPT,
+    ("benchmarks/bench_running.py", "newton_profile"): _SCRIPT,
+    ("benchmarks/bench_sweep.py", "study_atlas"): _SCRIPT,
+    ("benchmarks/bench_sweep.py", "study_restarts"): _SCRIPT,
+    ("benchmarks/profile_atlas.py", "main"): _SCRIPT,
+    ("studies/compare_predictors.py", "main"): _SCRIPT,
+    ("studies/design_studies.py", "_verify_one"): _SCRIPT,
+    ("studies/design_studies.py", "main"): _SCRIPT,
+    ("studies/identify_figure2.py", "main"): _SCRIPT,
+}
+
+# (path, private module imported) -> reason: the only private imports a benchmark may make,
+# for instrumentation that wraps a private function to time or capture it (no public hook
+# exists).  Each must still be used; a new one is a decision, not an accident.
+INSTRUMENTATION_IMPORTS = {
+    ("benchmarks/profile_atlas.py", "jaxgait.gait._queue"): "times the queue's executables",
+    ("benchmarks/profile_atlas.py", "jaxgait.sweep._job"): "times the job's guesses and pools",
+    ("benchmarks/profile_atlas.py", "jaxgait.sweep._store"): "times the store's reads, writes",
+    ("benchmarks/bench_sweep.py", "jaxgait.sweep._job"): "captures the warm-started pools",
 }
 
 
@@ -188,14 +235,49 @@ def _violation(module, dotted):
     return f"private name of jaxgait.{first} imported outside its package"
 
 
+def _instrumentation(path, dotted):
+    return next((key for key in INSTRUMENTATION_IMPORTS
+                 if key[0] == path and (dotted + ".").startswith(key[1] + ".")), None)
+
+
 def test_no_private_import_of_another_package(source):
-    found = []
+    found, used = [], set()
     for module in sorted(source.trees):
+        path = source.relpath(module)
         for line, dotted, _, _ in source.imports(module):
             why = _violation(module, dotted)
-            if why:
-                found.append(f"{source.relpath(module)}:{line}: {dotted} ({why})")
+            if why and _instrumentation(path, dotted):
+                used.add(_instrumentation(path, dotted))
+            elif why:
+                found.append(f"{path}:{line}: {dotted} ({why})")
     assert not found, "private imports across packages:\n" + "\n".join(found)
+    stale = sorted(set(INSTRUMENTATION_IMPORTS) - used)
+    assert not stale, f"stale entries in INSTRUMENTATION_IMPORTS (remove them): {stale}"
+
+
+def test_the_private_import_rule_can_fail():
+    # The rule itself, on imports written the ways the source writes them.
+    assert _violation("jaxgait.control._placement", "jaxgait.running._model.RunningModel")
+    assert _violation("jaxgait.cli._sweep", "jaxgait._validate.writable_dir")
+    assert _violation("benchmarks.bench_sweep", "jaxgait.sweep._run.CONVERGED")
+    assert _violation("continuation._palc", "jaxgait.gait.find_cycle")
+    assert _violation("jaxgait.sweep._run", "jaxgait._nonexistent.name")
+    assert _violation("jaxgait.sweep._run", "jaxgait.gait._api._positive_int")
+    assert not _violation("jaxgait.sweep._run", "jaxgait.sweep._job._Job")
+    assert not _violation("jaxgait.sweep._run", "jaxgait._validate.positive_int")
+    assert not _violation("jaxgait.cli._sweep", "jaxgait.cli._common.UsageError")
+    assert not _violation("jaxgait.cli._sweep", "jaxgait.sweep.StartCode")
+
+
+def test_relative_imports_resolve_to_their_absolute_module(source):
+    # ``from ..gait._api import x`` inside jaxgait/sweep/_run.py is ``jaxgait.gait._api``.
+    node = ast.parse("from ..gait._api import x\nfrom . import _job\nfrom .. import gait").body
+    assert source.absolute("jaxgait.sweep._run", node[0]) == "jaxgait.gait._api"
+    assert source.absolute("jaxgait.sweep._run", node[1]) == "jaxgait.sweep"
+    assert source.absolute("jaxgait.sweep", node[2]) == "jaxgait"
+    # a package's re-export leads to the defining module
+    assert source.defining_module("jaxgait.gait", "find_cycle") == "jaxgait.gait._api"
+    assert source.defining_module("jaxgait.sweep", "_job") == "jaxgait.sweep._job"
 
 
 def test_shared_internals_list_is_current(source):

@@ -21,7 +21,8 @@ never as numbers), and running the same sweep again computes them again.
 ``run_sweep(..., workers=N)`` or ``scheduler="tcp://…"`` solves the chunks on Dask workers
 (:mod:`jaxgait.sweep._dask`).  How each point's solve started is its ``start`` code,
 :class:`StartCode` (words: :data:`START_NAMES`); :data:`CONVERGED` lists the statuses whose
-numbers are a converged cycle.
+numbers are a converged cycle; :func:`grid_levels`, :func:`cell_corners` and
+:func:`cell_stencil` are the multilevel order's geometry (for studies of its predictors).
 """
 from ._bifurcation import BifurcationCurve as BifurcationCurve
 from ._bifurcation import bifurcation_curves as bifurcation_curves
@@ -31,6 +32,9 @@ from ._define import latin_hypercube as latin_hypercube
 from ._define import random_sample as random_sample
 from ._plot import plot_atlas as plot_atlas
 from ._job import CONVERGED as CONVERGED
+from ._levels import cell_corners as cell_corners
+from ._levels import cell_stencil as cell_stencil
+from ._levels import grid_levels as grid_levels
 from ._run import run_sweep as run_sweep
 from ._store import START_NAMES as START_NAMES
 from ._store import DamagedStoreWarning as DamagedStoreWarning

@@ -53,6 +53,7 @@ from ._transfer import impulse_from_energy as impulse_from_energy
 from ._transfer import minimum_impulse_time as minimum_impulse_time
 from ._transfer import reaction_matrix as reaction_matrix
 from ._transfer import start_angles as start_angles
+from ._transfer import trailing_angle as trailing_angle
 from ._transfer import transfer_matrix as transfer_matrix
 from ._transfer import transfer_matrix_at as transfer_matrix_at
 from ._wheel import synthetic_wheel as synthetic_wheel

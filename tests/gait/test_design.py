@@ -154,8 +154,8 @@ def test_verify_reports_an_unstable_design_as_growing_and_a_false_claim_as_faile
 
 
 # ------------------------------------------------------- the runner: the neutral speed mode
-# A stable zero-slip runner of the stable-runner study (benchmarks/design_studies.py, start 2
-# of benchmarks/results/design_stable-runner.json, its final design; V = 2.011): a dissipative
+# A stable zero-slip runner of the stable-runner study (studies/design_studies.py, start 2
+# of studies/results/design_stable-runner.json, its final design; V = 2.011): a dissipative
 # cycle (w < 0, γ = 0.0031) whose speed eigenvalue, 1.00058, is not 1 and lies above every
 # counting mode (totter pair at |z| = 0.939, swing pair at 0.148).  The model labels it
 # neutral, so verify must measure the deviation without it: x_k − x* would show the speed

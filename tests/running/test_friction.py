@@ -290,4 +290,4 @@ def test_landing_against_a_jammed_slip_is_impulsive():
 
 # The continuation in μ across the slip-sequence changes (the change to 'F S' located at
 # μ = cot θ_CT) is a long study (~5 min of compilation and tracing on 2 cores):
-# benchmarks/bench_friction_family.py runs and checks it.
+# studies/friction_family.py runs and checks it.

@@ -9,7 +9,7 @@ Input: an atlas's ``.npz`` (``state (n, n, 6)``, ``gamma``, ``st``: statuses, fr
 and 3 where the point, its multilinear corners and its cubic stencil all converged, each
 predictor's guess error (max |Δstate|, |Δγ|) against the atlas's cycle, and the Newton
 trials of ``find_cycle`` (queue driver, 64 lanes) from each guess.  Writes
-``benchmarks/results/predictors.json``.
+``studies/results/predictors.json``.
 """
 from __future__ import annotations
 
@@ -26,8 +26,7 @@ import numpy as np
 import jaxgait
 from jaxgait import running
 from jaxgait.gait import find_cycle, steady_cycle
-from jaxgait.sweep import _levels
-from jaxgait.sweep._run import CONVERGED
+from jaxgait.sweep import CONVERGED, cell_corners, cell_stencil, grid_levels
 
 
 def main():
@@ -47,14 +46,14 @@ def main():
     X = f["state"].reshape(n * n, -1)
     G = f["gamma"].ravel()
     ok = np.isin(f["st"], CONVERGED)
-    lev, sp = _levels.grid_levels(shape, 8)
+    lev, sp = grid_levels(shape, 8)
     model, params = running.running_model(), running.default_params()
     rng = np.random.default_rng(a.seed)
     picks = {}
     for L in (2, 3):
         flat = np.flatnonzero((lev == L) & ok)
-        c1, w1 = _levels.cell_corners(shape, axes, flat, L, sp)
-        c3, w3 = _levels.cell_stencil(shape, axes, flat, L, sp)
+        c1, w1 = cell_corners(shape, axes, flat, L, sp)
+        c3, w3 = cell_stencil(shape, axes, flat, L, sp)
         good = np.all(ok[c1] | (w1 == 0), 1) & np.all(ok[c3] | (w3 == 0), 1)
         sel = rng.choice(np.flatnonzero(good), size=min(a.m, int(good.sum())), replace=False)
         picks[L] = (flat[sel], c1[sel], w1[sel], c3[sel], w3[sel])

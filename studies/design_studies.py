@@ -39,11 +39,11 @@ every trial of three lanes without the limit), while costing almost nothing: an 
 practical purpose.  The limit is imposed on impulse/0.01 so that its penalty weighs like the
 O(1) objective and speed target under one ρ.
 
-Usage: ``python benchmarks/design_studies.py <study> [--starts 8] [--near-default F]
+Usage: ``python studies/design_studies.py <study> [--starts 8] [--near-default F]
 [--box-starts N] [--steps 60] [--seed 0] [--lr 0.05] [--impulse-margin 1e-3]``.  Writes
-``benchmarks/results/design_<study>.npz`` / ``.json`` (the :class:`jaxgait.design.DesignResult`,
+``studies/results/design_<study>.npz`` / ``.json`` (the :class:`jaxgait.design.DesignResult`,
 readable with ``DesignResult.load``) and prints a table of the starts' final designs.
-``python benchmarks/design_studies.py verify <study>`` re-solves every final design from the
+``python studies/design_studies.py verify <study>`` re-solves every final design from the
 model's default guess (not warm; ``gait.find_cycle``), traces the analysed start's root locus
 in the pinned coordinate, records its cycle and a nonlinear simulation from a perturbed state:
 ``design_<study>_verify.json`` / ``.npz`` (what ``notebooks/design.ipynb`` plots).
@@ -63,8 +63,6 @@ import numpy as np
 import optax
 
 from jaxgait import design, gait, running, status_word, walking
-from jaxgait.walking._params import as_float_params
-from jaxgait.walking._transfer import trailing_angle
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 
@@ -163,12 +161,12 @@ class ToeOffWalker(walking.ExactWalker):
         return eqx.tree_at(lambda q: getattr(q.walker, name), params, value)
 
     def stride(self, x, params):
-        p = as_float_params(params.walker)
+        p = jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), params.walker)
         alpha, omega = x[0], x[1:]
         Gamma, G_a = walking.impulse_coupling(p, alpha, None, "stabilised")
         P = walking.impulse_from_energy(jnp.asarray(params.energy, float),
                                         jnp.asarray(params.epsilon, float),
-                                        trailing_angle(p, alpha), G_a, Gamma, omega)
+                                        walking.trailing_angle(p, alpha), G_a, Gamma, omega)
         out = walking.exact_step(params.walker, x, 0.0, impulse=P, options=self.options)
         return out.state, ToeOffStep(out.state, out.tau, out.x_minus, P, out.status), out.status
 
@@ -367,7 +365,7 @@ def main(argv=None) -> int:
                           guess=guess, solved_guess=solved_guess)
     wall = time.perf_counter() - t0
     res.meta["wall_s"] = wall
-    res.meta["command"] = " ".join(["python benchmarks/design_studies.py"] + list(
+    res.meta["command"] = " ".join(["python studies/design_studies.py"] + list(
         sys.argv[1:] if argv is None else argv))
     res.meta["impulse_margin"] = a.impulse_margin
     res.meta["lr"] = a.lr
@@ -426,7 +424,7 @@ def verify(argv) -> int:
                     "the best feasible one, else the one with the lowest final max|z|)")
     ap.add_argument("--history", nargs="*", default=None, metavar="PATH",
                     help="histories to verify (without .npz; default "
-                         "benchmarks/results/design_<study>); each writes PATH_verify.*")
+                         "studies/results/design_<study>); each writes PATH_verify.*")
     a = ap.parse_args(argv)
     for name in a.studies:
         for path in (a.history or [str(RESULTS / f"design_{name}")]):

@@ -4,8 +4,8 @@ cycle, no derivatives with respect to the design).  Default design: the "round n
 identification points to — Table 1's legs (r_gyr = 1/3, c = 0.7, m_T = 0.8, w = 0) with
 R = 0.1, K_leg = 11, K_hip = 0.06, θ_CT = 0.6.
 
-Usage: ``python benchmarks/identify_figure2_check.py [--R 0.1 --K_leg 11 …]``; writes
-``benchmarks/results/identify_figure2_check.json``.
+Usage: ``python studies/identify_figure2_check.py [--R 0.1 --K_leg 11 …]``; writes
+``studies/results/identify_figure2_check.json``.
 """
 from __future__ import annotations
 

@@ -15,9 +15,9 @@ crawling (≤ 20 points).  Above the range, the cycles at μ = 3, 10, 100, 1000 
 on 2 cores for this one family.  ``tests/running/test_friction.py`` checks the cycles at
 μ = 0.25 … 1000 themselves.)
 
-Usage: ``python benchmarks/bench_friction_family.py``; prints a table, writes
-``benchmarks/results/friction_family.json`` and the family (``GaitFamily.save``) to
-``benchmarks/results/friction_family/``, which the notebook loads; exits 1 if a check fails.
+Usage: ``python studies/friction_family.py``; prints a table, writes
+``studies/results/friction_family.json`` and the family (``GaitFamily.save``) to
+``studies/results/friction_family/``, which the notebook loads; exits 1 if a check fails.
 """
 from __future__ import annotations
 

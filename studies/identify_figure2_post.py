@@ -3,8 +3,8 @@ layer's batched driver (``running.find_cycle``, first order — an independent c
 its ∇S must equal the identification's), their root loci in θ_CT and K_leg (figures 5–6
 style), and the best candidate's cycle for a figure-2-style plot.
 
-Usage: ``python benchmarks/identify_figure2_post.py [--minima 3] [--points 9]``.  Reads
-``benchmarks/results/identify_figure2.npz``; writes ``identify_figure2_post.npz`` /
+Usage: ``python studies/identify_figure2_post.py [--minima 3] [--points 9]``.  Reads
+``studies/results/identify_figure2.npz``; writes ``identify_figure2_post.npz`` /
 ``.json`` (loci, trajectory) that ``notebooks/identify_figure2.py`` plots without compiling
 anything of the runner.
 """

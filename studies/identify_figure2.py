@@ -23,14 +23,14 @@ is compiled once, ~8 min on the 2-core machine, and serves both):
 The conservative design: R, r_gyr, c, w, K_leg, K_hip, m_T and θ_CT free; d_leg = d_hip = 0,
 T_T = l_θ = 0; γ solved.  Usage::
 
-    python benchmarks/identify_figure2.py [--starts 8] [--iterations 60] [--perturb 0.15]
+    python studies/identify_figure2.py [--starts 8] [--iterations 60] [--perturb 0.15]
         [--only table1|figure2] [--start-box physical|human|both] [--max-minutes 4]
 
 (the saved results: ``--starts 8 --iterations 60 --max-minutes 4 --start-box both``)
 
-Writes ``benchmarks/results/identify_<study>.npz`` / ``.json``
+Writes ``studies/results/identify_<study>.npz`` / ``.json``
 (:class:`jaxgait.design.IdentificationResult`, after every iteration) and
-``benchmarks/results/identify_figure2_summary.json`` (timings, minima, Table 2 comparison).
+``studies/results/identify_figure2_summary.json`` (timings, minima, Table 2 comparison).
 No persistent compilation cache: jax 0.10.2 has segfaulted reloading second-order
 executables from it (README, limitations).
 """
