@@ -70,6 +70,8 @@ READ_FORMATS = (1, 2)
 #: when the store's arrays hold at most this many bytes (uncompressed); above, only that
 #: every finished chunk's files and flags are present (``verify=True`` forces the check)
 VERIFY_BYTES = 1 << 30
+
+
 class StartCode(enum.IntEnum):
     """How a sweep point's Newton solve started: the values of a store's ``start`` array (the
     same integers as before this enumeration existed, so stored data is unchanged; the words
