@@ -24,6 +24,9 @@ ahead of the stance foot.  Two more guards report a fall (``|θ_C| > 1.2``).
 to Garcia et al. (1998): ``θ̈ = sin(θ − γ)``, ``φ̈ = θ̈ + θ̇² sin φ − cos(θ − γ) sin φ`` with
 ``θ = −θ_C`` and ``φ = θ_F − π − θ_C``; see :func:`simplest_walker_params`.  Leg-length change
 (``delta_l``) and the swaying torso are not modelled here.
+
+Its period-one cycles (:func:`~jaxgait.walking.exact_steady_cycle`, by the gait layer's Newton
+on the models of :mod:`._model`) are in :mod:`._exact_cycle`.
 """
 from __future__ import annotations
 
