@@ -13,7 +13,9 @@ Scope: the packages ``jaxgait/`` and ``continuation/`` and the scripts in ``benc
   count too.
 - ``jaxgait/cli/`` imports public names of the library only (not even ``jaxgait._x``; its own
   ``jaxgait.cli._x`` modules are allowed): it is a client of the library like any user.
-- ``benchmarks/`` and ``studies/`` import public names only.
+- ``benchmarks/`` and ``studies/`` import public names only, except the few instrumentation
+  imports of :data:`INSTRUMENTATION_IMPORTS` (profilers that wrap a private function to time
+  it), each listed with its reason and failing the test once unused.
 - ``continuation/`` imports nothing from ``jaxgait`` (it is model-agnostic).
 
 **Import circles.** The module graph has one node per module (a package is its ``__init__``) and
