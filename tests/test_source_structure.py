@@ -54,6 +54,7 @@ SHARED_INTERNALS = frozenset(
     {
         "_compile",  # compiler options and the persistent compilation cache
         "_config",  # float64 and environment configuration
+        "_exported",  # the store of lowered programs (jax.export) behind the compilation cache
         "_linalg",  # small dense linear algebra helpers
         "_plotting",  # matplotlib helpers behind jaxgait.plotting
         "_progress",  # progress bars of the long drivers
