@@ -21,6 +21,7 @@ from . import dynamics as dynamics
 from ._params import PARAM_NAMES as PARAM_NAMES
 from ._params import RunningParams as RunningParams
 from ._params import default_params as default_params
+from ._params import parameter_ranges as parameter_ranges
 from ._params import parameter_table as parameter_table
 from ._stability import MODE_NAMES as MODE_NAMES
 from ._stability import Modes as Modes

@@ -176,6 +176,12 @@ def default_params() -> RunningParams:
     return RunningParams.create()
 
 
+def parameter_ranges() -> dict[str, tuple[float, float, float, bool, bool, str]]:
+    """``{name: (default, lower, upper, lower inclusive, upper inclusive, meaning)}`` of every
+    field that :func:`validate` checks (the table behind :func:`parameter_table`)."""
+    return dict(_SPEC)
+
+
 def parameter_table() -> list[tuple[str, float, str, str]]:
     """``(name, default, allowed range, meaning)`` for documentation and the CLI."""
     rows = []

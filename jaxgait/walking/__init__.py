@@ -40,6 +40,10 @@ from ._linear import transition_matrix as transition_matrix
 from ._params import PARAMETER_NAMES as PARAMETER_NAMES
 from ._params import WalkerParams as WalkerParams
 from ._report import walking_cycle_report as walking_cycle_report
+from ._table import DEFAULT_ALPHA0 as DEFAULT_ALPHA0
+from ._table import PARAMETER_INFO as PARAMETER_INFO
+from ._table import PARAMETER_RANGES as PARAMETER_RANGES
+from ._table import parameter_table as parameter_table
 from ._report import walking_fixed_point_residual as walking_fixed_point_residual
 from ._report import walking_locus_problem as walking_locus_problem
 from ._report import walking_parameter_names as walking_parameter_names
