@@ -28,6 +28,15 @@ from ._status import all_statuses as all_statuses  # noqa: E402
 from ._status import status_message as status_message  # noqa: E402
 from ._status import status_word as status_word  # noqa: E402
 from ._status import status_words as status_words  # noqa: E402
+from ._status import codes_of_kind as codes_of_kind  # noqa: E402
+# the front doors' own checks, for callers that refuse bad input before any work (the CLI)
+from ._validate import cycle_inputs as cycle_inputs  # noqa: E402
+from ._validate import fits_in_memory as fits_in_memory  # noqa: E402
+from ._validate import model_params as model_params  # noqa: E402
+from ._validate import npz_json as npz_json  # noqa: E402
+from ._validate import writable_dir as writable_dir  # noqa: E402
+from ._validate import writable_files as writable_files  # noqa: E402
+from . import models as models  # noqa: E402
 from .running import RunningParams as RunningParams  # noqa: E402
 from .running import find_cycle as find_cycle  # noqa: E402
 from .running import stride as stride  # noqa: E402

@@ -118,9 +118,11 @@ def plot_root_locus(p, eigenvalues, labels, *, param_name="p", ax=None, mode_nam
 
 
 def plot_cycle_outputs(p, outputs: dict, *, param_name="p", fig=None):
-    """Companion plots: V, τ₀, τ_c, τ_b, γ (and impulse) against the parameter."""
+    """Companion plots: V, τ₀, τ_c, τ_b, γ (and impulse) against the parameter; for a model
+    with none of these, every entry of ``outputs``."""
     plt = _mpl()
     keys = [k for k in ("speed", "tau0", "tau_c", "tau_b", "gamma", "impulse") if k in outputs]
+    keys = keys or list(outputs)
     if fig is None:
         fig, axes = plt.subplots(len(keys), 1, figsize=(6, 1.6 * len(keys) + 0.6), sharex=True)
     else:
@@ -129,7 +131,7 @@ def plot_cycle_outputs(p, outputs: dict, *, param_name="p", fig=None):
              "impulse": "impulse"}
     for ax, k in zip(np.atleast_1d(axes), keys):
         ax.plot(p, outputs[k], "-", lw=1.2)
-        ax.set_ylabel(names[k])
+        ax.set_ylabel(names.get(k, k))
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel(param_name)
     fig.tight_layout()

@@ -1,27 +1,31 @@
-"""The ``jaxgait`` command line: a thin layer over the public API, for both bipeds.
+"""The ``jaxgait`` command line: a thin layer over the public API, for every registered model
+(:mod:`jaxgait.models`: the built-ins and those of installed packages' ``jaxgait.models``
+entry points).
 
-    jaxgait cycle [--model running|walking] [--set NAME=VALUE ...] [--theta-ct 0.45]
-                  [--exact] [--json] [--plot FILE]
-    jaxgait locus [--model running|walking] --param NAME --from A --to B [--set ...]
-                  [--theta-ct 0.45] [--steps N] [--out DIR] [--json]
-    jaxgait sweep [--model running|walking] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
+    jaxgait cycle [--model NAME] [--set NAME=VALUE ...] [--PINNED V]
+                  [--SWITCH] [--json] [--plot FILE]
+    jaxgait locus [--model NAME] --param NAME --from A --to B [--set ...]
+                  [--PINNED V] [--steps N] [--out DIR] [--json]
+    jaxgait sweep [--model NAME] (--grid NAME=LOW:HIGH:N ... | --lhs N | --random N
                   --range NAME=LOW:HIGH ...) [--set ...] --out STORE.zarr [--cold] [--json]
                   [--workers N | --scheduler ADDRESS] [--plot FILE]
     jaxgait sweep --verify STORE [--json]   (check a store: exit 0 intact, 1 damaged)
-    jaxgait survey [--model running|walking] [--starts 40] [--seed 0] [--range NAME=LOW:HIGH]
-                   [--set ...] [--theta-ct 0.45] [--out FILE] [--json]
-    jaxgait lqr [--model running|walking] [--set ...] [--controls l_theta,T_T] [--q W] [--r W]
+    jaxgait survey [--model NAME] [--starts 40] [--seed 0] [--range NAME=LOW:HIGH]
+                   [--set ...] [--PINNED V] [--out FILE] [--json]
+    jaxgait lqr [--model NAME] [--set ...] [--controls C1,C2] [--q W] [--r W]
                 [--matrices cycle|eq24] [--json]
-    jaxgait transient [--model ...] [--set ...] [--loop open|closed] [--mode totter|closed:I]
+    jaxgait transient [--model ...] [--set ...] [--loop open|closed] [--mode MODE|closed:I]
                 [--amplitude A] [--phase PHI] [--strides N] [--json] [--plot FILE]
-    jaxgait basin [--model ...] [--set ...] [--loop open|closed] [--mode totter] [--span A]
+    jaxgait basin [--model ...] [--set ...] [--loop open|closed] [--mode MODE] [--span A]
                 [--grid G] [--strides N] [--json] [--plot FILE]
-    jaxgait optimise [--model running|walking] [--spec FILE.toml|.json]
+    jaxgait optimise [--model NAME] [--spec FILE.toml|.json]
                 (--minimise Q | --maximise Q) --bound NAME=LOW:HIGH ... [--equal Q=V]
                 [--at-most Q=V] [--at-least Q=V] [--set ...] [--starts N] [--steps N]
                 [--seed S] [--out FILE] [--json]
     jaxgait --version
 
+--PINNED V: a model's pinned coordinate, where the model gives it its own option;
+--SWITCH: a model's own cycle switches (see each model's ``jaxgait cycle --model NAME --help``).
 Statuses are printed in words.  Exit codes: 0 a converged cycle (or family; for sweep: the
 store is complete, its failed points are data), 1 no cycle (the solve failed: the status,
 why, and what to try are printed), 2 a usage error (one line on
@@ -29,7 +33,7 @@ stderr: a bad option, an unknown ``--set`` name or a value outside its allowed r
 option that has no effect for the chosen model, an output path that cannot be written),
 130 interrupted (Ctrl-C, at any moment: what was computed is kept and one line says so), 143
 terminated (SIGTERM, as sent by kill, timeout and batch schedulers: handled as Ctrl-C).
-``jaxgait cycle --help`` (with ``--model walking`` for the walker) lists the parameters.
+``jaxgait cycle --model NAME --help`` lists a model's parameters.
 The command turns on JAX's persistent compilation cache (:func:`jaxgait.enable_compile_cache`;
 ``JAXGAIT_NO_COMPILE_CACHE=1`` disables it, ``JAXGAIT_COMPILE_CACHE=DIR`` moves it) and
 compiles with XLA's CPU fusion emitters off, faster (:func:`jaxgait.enable_fast_compile`;
@@ -51,48 +55,67 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _cycle_epilog(model: str) -> str:
-    from ._tables import format_table, params_for
+def _others(model: str) -> str:
+    from jaxgait.models import model_names
 
-    rows = params_for(model)
-    if model == "running":
-        head = ("parameters of the running biped (McGeer 1989; defaults: Table 1), "
-                "--set NAME=VALUE:")
-        tail = ("gamma is solved for by `cycle` (θ_CT is pinned); --theta-ct sets θ_CT in "
-                "(0, π/2), default 0.45.  The walker's parameters: "
-                "jaxgait cycle --model walking --help")
-    else:
-        head = "parameters of the walking biped (McGeer 1988), --set NAME=VALUE:"
-        tail = ("the slope gamma is solved for, given the step angle alpha0.  --exact needs "
-                "delta_l = 0.  The running biped's parameters: jaxgait cycle --help")
-    return f"{head}\n{format_table(rows)}\n\n{textwrap.fill(tail, 88)}"
+    others = [n for n in model_names() if n != model]
+    return (f"  Other models: {', '.join(others)} (jaxgait cycle --model NAME --help)."
+            if others else "")
+
+
+def _cycle_epilog(model: str) -> str:
+    from jaxgait.models import get_model
+
+    from ._common import format_table
+
+    spec = get_model(model)
+    head = spec.help.get("cycle_head", f"parameters of the {spec.title} ({spec.citation}), "
+                                       "--set NAME=VALUE:")
+    tail = spec.help.get("cycle", "") + _others(model)
+    return f"{head}\n{format_table(spec.parameters)}\n\n{textwrap.fill(tail.strip(), 88)}"
 
 
 def _locus_epilog(model: str) -> str:
-    if model == "running":
-        from jaxgait.running import CONTINUABLE
+    from jaxgait.models import get_model, locus_parameters
 
-        text = (f"--param (running): one of {', '.join(CONTINUABLE)}.  The family starts from "
-                "the cycle at --from (solved first) and writes branch.npz, family.npz, "
-                "family.json, root_locus.png and cycle_outputs.png into --out.  Parameter "
-                "ranges: jaxgait cycle --help")
-    else:
-        from jaxgait.walking import PARAMETER_NAMES
-
-        text = ("--param (walking): gamma (the slope; the family starts from the cycle at the "
-                "step angle alpha0, whose slope must lie in [--from, --to]) or one of "
-                f"{', '.join(PARAMETER_NAMES)}.  Writes branch.npz, root_locus.png and "
-                "cycle_outputs.png into --out.  Parameter ranges: jaxgait cycle --model "
-                "walking --help")
+    spec = get_model(model)
+    text = spec.help.get("locus", f"--param ({spec.name}): one of "
+                                  f"{', '.join(locus_parameters(spec))}.")
     return textwrap.fill(text, 88)
 
 
-def build_parser(model: str = "running") -> argparse.ArgumentParser:
-    """The argument parser; ``model`` chooses which parameter table ``--help`` shows."""
-    from jaxgait import __version__
+def model_option(ap, what: str = ""):
+    """``--model`` with the registered models as its choices."""
+    from jaxgait.models import DEFAULT_MODEL, model_names
 
+    ap.add_argument("--model", choices=model_names(), default=DEFAULT_MODEL,
+                    help=f"which model (default: {DEFAULT_MODEL}){what}")
+
+
+def _cycle_switches(ap):
+    """Every registered model's own ``cycle`` switches (e.g. a choice of equations)."""
+    from jaxgait.models import get_model, model_names
+
+    seen = set()
+    for name in model_names():
+        for flag, text in get_model(name).cycle_flags.items():
+            if flag not in seen:
+                seen.add(flag)
+                ap.add_argument(flag, action="store_true", help=f"{name}: {text}")
+
+
+def build_parser(model: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; ``model`` chooses which parameter table ``--help`` shows (default:
+    the registry's default model)."""
+    from jaxgait import __version__
+    from jaxgait.models import DEFAULT_MODEL
+
+    from ._common import add_pinned_options
+
+    model = model or DEFAULT_MODEL
     text = (__doc__.replace(":func:`jaxgait.enable_compile_cache`", "jaxgait.enable_compile_cache()")
             .replace(":func:`jaxgait.enable_fast_compile`", "jaxgait.enable_fast_compile()")
+            .replace(":mod:`jaxgait.models`", "jaxgait.models")
             .replace("``", ""))
     ap = _Parser(prog="jaxgait", description=text, allow_abbrev=False,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -101,25 +124,22 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
                             metavar="{cycle,locus,sweep,survey,lqr,transient,basin,optimise}",
                             parser_class=_Parser)
     fmt = argparse.RawDescriptionHelpFormatter
-    c = sub.add_parser("cycle", help="find the steady cycle of a biped and its stability",
-                       description="Find the steady cycle of a biped and its stability.",
+    c = sub.add_parser("cycle", help="find the steady cycle of a model and its stability",
+                       description="Find the steady cycle of a model and its stability.",
                        epilog=_cycle_epilog(model), formatter_class=fmt, allow_abbrev=False)
-    c.add_argument("--model", choices=("running", "walking"), default="running",
-                   help="which biped (default: running)")
+    model_option(c)
     c.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="change a parameter (repeatable), e.g. --set K_hip=0.3; see below")
-    c.add_argument("--theta-ct", type=float, default=None,
-                   help="running: take-off stance angle θ_CT (default 0.45)")
-    c.add_argument("--exact", action="store_true", help="walking: the exact nonlinear walker")
+    add_pinned_options(c)
+    _cycle_switches(c)
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.add_argument("--plot", metavar="FILE",
-                   help="running: draw the cycle (figure 2 style); the extension picks the "
+                   help="draw the cycle (models that draw one); the extension picks the "
                         "format (.png, .pdf, .svg, …)")
     lo = sub.add_parser("locus", help="trace a cycle family and its root locus in a parameter",
                         description="Trace a family of steady cycles and its root locus.",
                         epilog=_locus_epilog(model), formatter_class=fmt, allow_abbrev=False)
-    lo.add_argument("--model", choices=("running", "walking"), default="running",
-                    help="which biped (default: running)")
+    model_option(lo)
     lo.add_argument("--param", required=True, help="parameter to vary (e.g. K_hip, theta_ct)")
     lo.add_argument("--from", dest="p_from", type=float, required=True, metavar="A",
                     help="start value (the family starts from the cycle there)")
@@ -127,24 +147,22 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
                     help="end value")
     lo.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="change another parameter (repeatable)")
-    lo.add_argument("--theta-ct", type=float, default=None,
-                    help="running: take-off stance angle θ_CT (default 0.45)")
+    add_pinned_options(lo)
     lo.add_argument("--steps", type=int, default=200, help="maximum continuation steps")
     lo.add_argument("--out", default="locus_out",
                     help="output directory (created if missing; its parent must exist)")
     lo.add_argument("--json", action="store_true", help="print a JSON summary")
     sw = sub.add_parser("sweep", help="steady cycles over a grid or sample of parameters, "
                         "into a resumable zarr store",
-                        description="Solve the steady cycles of a biped over a grid, a Latin "
-                        "hypercube or a random sample of its parameters (and θ_CT or the "
-                        "walker's step angle alpha0) into a zarr store, chunk by chunk.  "
+                        description="Solve the steady cycles of a model over a grid, a Latin "
+                        "hypercube or a random sample of its parameters (and its pinned "
+                        "coordinate) into a zarr store, chunk by chunk.  "
                         "Interrupted (Ctrl-C, kill), the same command resumes where it "
                         "stopped, and computes again any chunk found damaged (every chunk "
                         "carries a checksum).  Read the store with "
                         "jaxgait.sweep.open_sweep(STORE) (an xarray Dataset); check it with "
                         "--verify STORE.", formatter_class=fmt, allow_abbrev=False)
-    sw.add_argument("--model", choices=("running", "walking"), default="running",
-                    help="which biped (default: running; walking: the exact walker)")
+    model_option(sw, "; its gait-layer model is swept")
     sw.add_argument("--grid", action="append", metavar="NAME=LOW:HIGH:N",
                     help="a grid axis (repeatable; or NAME=V1,V2,...); the first axis is the "
                          "one a warm-started grid steps along")
@@ -155,8 +173,7 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
     sw.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
     sw.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="change a parameter that is not swept (repeatable)")
-    sw.add_argument("--theta-ct", type=float, default=None,
-                    help="running: θ_CT where it is not swept (default 0.45)")
+    add_pinned_options(sw, " where it is not swept")
     sw.add_argument("--chunk-size", type=int, default=64,
                     help="points per chunk: one solve call, one unit of resumption")
     sw.add_argument("--cold", action="store_true",
@@ -199,27 +216,27 @@ def build_parser(model: str = "running") -> argparse.ArgumentParser:
 
 
 def _add_survey(sub, fmt):
-    sv = sub.add_parser("survey", help="random-start search for a biped's distinct cycles "
+    from ._common import add_pinned_options
+
+    sv = sub.add_parser("survey", help="random-start search for a model's distinct cycles "
                         "(McGeer 1989 Table 1)",
-                        description="Draw random initial guesses (Table 1's ranges for the "
-                        "running biped), run Newton from all of them, cluster the distinct "
+                        description="Draw random initial guesses (the model's own ranges: "
+                        "Table 1's for McGeer's runner), run Newton from all of them, cluster the distinct "
                         "cycles and print them as a table, one column per family (count, "
                         "state, γ, s, τ0, ω_sc τ0, gait, status in words: a pulling landing "
                         "impulse or failed swing clearance is reported).  The survey is saved "
                         "(npz + JSON) after every batch; the same command resumes it.",
                         formatter_class=fmt, allow_abbrev=False)
-    sv.add_argument("--model", choices=("running", "walking"), default="running",
-                    help="which biped (default: running; walking: the exact walker)")
+    model_option(sv, "; its gait-layer model is surveyed")
     sv.add_argument("--starts", type=int, default=40, help="random starts M (default 40, as "
                     "Table 1)")
     sv.add_argument("--seed", type=int, default=0, help="seed of the draw (default 0)")
     sv.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
                     help="range of a guessed unknown (a free state entry or gamma; "
-                         "repeatable); default: the model's (Table 1's for the runner)")
+                         "repeatable); default: the model's own")
     sv.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="change a parameter (repeatable)")
-    sv.add_argument("--theta-ct", type=float, default=None,
-                    help="running: take-off stance angle θ_CT, pinned (default 0.45)")
+    add_pinned_options(sv, ", pinned")
     sv.add_argument("--tol", type=float, default=1e-6,
                     help="clustering tolerance on max|Δ(state, γ)| (default 1e-6)")
     sv.add_argument("--batch", type=int, default=256,
@@ -232,14 +249,17 @@ def _add_survey(sub, fmt):
 
 
 def _model_in(argv) -> str:
-    """The ``--model`` on the command line (for ``--help``), default running."""
+    """The ``--model`` on the command line (for ``--help``), else the default model."""
+    from jaxgait.models import DEFAULT_MODEL, model_names
+
+    names = model_names()
     for i, a in enumerate(argv):
         if a == "--model" and i + 1 < len(argv):
-            return argv[i + 1] if argv[i + 1] in ("running", "walking") else "running"
+            return argv[i + 1] if argv[i + 1] in names else DEFAULT_MODEL
         if a.startswith("--model="):
             v = a.split("=", 1)[1]
-            return v if v in ("running", "walking") else "running"
-    return "running"
+            return v if v in names else DEFAULT_MODEL
+    return DEFAULT_MODEL
 
 
 def main(argv=None) -> int:

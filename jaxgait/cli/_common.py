@@ -9,73 +9,127 @@ import sys
 
 import numpy as np
 
-from jaxgait._validate import npz_json, writable_dir, writable_files
+from jaxgait import npz_json, writable_dir, writable_files
+from jaxgait.models import complex_pairs, failure_lines, get_model, model_names, stable_ranges
+
+__all__ = ["complex_pairs", "stable_ranges"]  # (re-exported: the reports' helpers)
 
 
 class UsageError(Exception):
     """A bad command line: printed as one line on stderr, exit code 2."""
 
 
-# ------------------------------------------------------------------ --set
-def parse_sets(items, model: str) -> dict[str, float]:
-    """``["K_hip=0.3", ...]`` -> ``{"K_hip": 0.3}``, each name known to ``model`` and each value
-    a number inside its allowed range (checked by the library's own parameter classes)."""
-    from ._tables import params_for
+# ------------------------------------------------------------------ models
+def one_line(e) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(e).split())
 
-    known = {p.name: p for p in params_for(model)}
+
+def spec_of(name: str):
+    """The registered model ``name`` (a usage error naming the registered ones otherwise)."""
+    try:
+        return get_model(name)
+    except ValueError as e:
+        raise UsageError(one_line(e)) from None
+
+
+def pinned_options() -> dict:
+    """``{option: spec}``: the options that set a model's pinned coordinate (e.g.
+    ``--theta-ct``), each of the model that declares it."""
+    out = {}
+    for name in model_names():
+        spec = get_model(name)
+        if spec.pinned_option is not None:
+            out.setdefault(spec.pinned_option, spec)
+    return out
+
+
+def option_dest(option: str) -> str:
+    """``"--theta-ct"`` → ``"theta_ct"`` (argparse's attribute)."""
+    return option.lstrip("-").replace("-", "_")
+
+
+def add_pinned_options(ap, what: str = "", exclude=()):
+    """Add every registered model's pinned-coordinate option to parser ``ap``."""
+    for option, spec in pinned_options().items():
+        if option in exclude:
+            continue
+        p = spec.pinned
+        ap.add_argument(option, type=float, default=None,
+                        help=f"{spec.name}: {p.meaning}{what} (default {p.default:g})")
+
+
+def pinned_given(args, spec):
+    """The value of ``spec``'s pinned option on the command line (``None``: not given, or
+    the model has none); a usage error for another model's pinned option."""
+    for option, owner in pinned_options().items():
+        value = getattr(args, option_dest(option), None)
+        if value is None or owner is spec:
+            continue
+        instead = (f"its {spec.pinned.name} is set by "
+                   + (f"{spec.pinned_option}" if spec.pinned_option else
+                      f"--set {spec.pinned.name}=...") if spec.pinned is not None
+                   else "it pins nothing")
+        raise UsageError(f"{option} sets the {owner.title}'s {owner.pinned.meaning}; the "
+                         f"{spec.title} has no such option ({instead})")
+    return getattr(args, option_dest(spec.pinned_option), None) if spec.pinned_option else None
+
+
+def check_pinned(spec, value, option: str | None = None):
+    """The pinned value (the default when ``value`` is ``None``), range-checked (a usage
+    error naming the option)."""
+    if spec.pinned is None:
+        return None
+    v = spec.pinned.default if value is None else value
+    if not spec.pinned.contains(v):
+        raise UsageError(f"{option or spec.pinned_option or spec.pinned.name} must lie in "
+                         f"{spec.pinned.allowed}, got {v:g}")
+    return float(v)
+
+
+# ------------------------------------------------------------------ --set
+def parse_sets(items, spec) -> dict[str, float]:
+    """``["K_hip=0.3", ...]`` -> ``{"K_hip": 0.3}``, each name a parameter of ``spec`` and each
+    value a number inside its allowed range (checked by the model's own classes)."""
+    known = {p.name: p for p in spec.parameters}
     out: dict[str, float] = {}
     for item in items or []:
         if "=" not in item:
             raise UsageError(f"--set expects NAME=VALUE, got {item!r}")
         name, raw = (s.strip() for s in item.split("=", 1))
-        if name == "gamma" and model == "walking":
-            raise UsageError("--set gamma has no effect on the walker: the slope is solved for, "
-                             "given the step angle alpha0 (--set alpha0=...); to prescribe the "
-                             "slope, trace `jaxgait locus --model walking --param gamma`")
+        if name == spec.solved and name not in known:
+            raise UsageError(f"--set {name} has no effect on the {spec.title}: {name} is "
+                             f"solved for, {spec.solved_note}")
         if name not in known:
-            raise UsageError(f"--set {name}: unknown {model} parameter; known: "
+            raise UsageError(f"--set {name}: unknown {spec.name} parameter; known: "
                              f"{', '.join(known)}")
         try:
             value = float(raw)
         except ValueError:
             raise UsageError(f"--set {name}={raw}: not a number; allowed {name} in "
                              f"{known[name].allowed}") from None
-        _check_value(model, name, value, raw, known[name].allowed)
+        try:
+            spec.check_value(name, value)
+        except ValueError as e:
+            raise UsageError(f"--set {name}={raw}: {one_line(e)}") from None
         out[name] = value
     return out
 
 
-def _check_value(model, name, value, raw, allowed):
+def check_params(spec, sets: dict, pinned=None):
+    """Build ``spec``'s model from ``sets`` (a usage error with the library's one-line
+    message); **returns** the :class:`jaxgait.models.Built`."""
     try:
-        check_params(model, {name: value})
-    except UsageError as e:
-        msg = str(e)
-        if "lie in" not in msg and "must be <" not in msg:
-            msg += f" (allowed {name} in {allowed})"
-        raise UsageError(f"--set {name}={raw}: {msg}") from None
-
-
-def check_params(model: str, sets: dict):
-    """Build the model's parameters from ``sets`` (raises :class:`UsageError` with the
-    library's one-line message); returns them (``RunningParams`` or ``(WalkerParams, α0)``)."""
-    try:
-        if model == "running":
-            from jaxgait.running import RunningParams
-
-            return RunningParams.create(**sets)
-        from jaxgait.walking import WalkerParams
-
-        from ._tables import WALKER_RANGES, range_string
-
-        fields = {k: v for k, v in sets.items() if k != "alpha0"}
-        alpha0 = sets.get("alpha0", 0.3)
-        lo, hi, _, _ = WALKER_RANGES["alpha0"]
-        if not (lo < alpha0 < hi):
-            raise ValueError(f"alpha0 must lie in {range_string(*WALKER_RANGES['alpha0'])}, "
-                             f"got {alpha0!r}")
-        return WalkerParams(**fields), alpha0
+        return spec.build(sets, pinned)
     except (ValueError, TypeError) as e:
-        raise UsageError(" ".join(str(e).split())) from None
+        raise UsageError(one_line(e)) from None
+
+
+def no_solved_set(spec, sets, command: str, instead: str = ""):
+    """Refuse ``--set`` of the solved parameter where the command solves for it."""
+    if spec.solved is not None and spec.solved in sets:
+        raise UsageError(f"--set {spec.solved} has no effect on `jaxgait {command}`: "
+                         f"{spec.solved} is solved for {spec.solved_note}{instead}")
 
 
 # ------------------------------------------------------------------ output paths
@@ -125,8 +179,7 @@ def check_out_files(path: str, option: str = "--out") -> str:
 
 
 def _usage(check, *args):
-    """``check(*args)`` (a :mod:`jaxgait._validate` check) with its refusal as a usage
-    error."""
+    """``check(*args)`` (one of jaxgait's path checks) with its refusal as a usage error."""
     try:
         return check(*args)
     except (TypeError, ValueError) as e:
@@ -137,10 +190,6 @@ def _usage(check, *args):
 def check_finite(option: str, value: float):
     if not math.isfinite(value):
         raise UsageError(f"{option} must be a finite number, got {value}")
-
-
-def complex_pairs(z):
-    return [[float(np.real(v)), float(np.imag(v))] for v in np.ravel(z)]
 
 
 def jsonable(obj):
@@ -155,42 +204,10 @@ def jsonable(obj):
     return obj
 
 
-def stable_ranges(p, deciding_abs):
-    """``[(p_a, p_b), ...]`` where ``deciding_abs`` (N,) (the largest |z| of the modes that
-    decide stability) is below 1: each interval with ``p_a ≤ p_b``, in increasing order
-    (whichever way the branch ran)."""
-    stable = np.asarray(deciding_abs) < 1.0
-    ranges, start = [], None
-    for i, s in enumerate(stable):
-        if s and start is None:
-            start = i
-        if (not s or i == len(stable) - 1) and start is not None:
-            end = i if s else i - 1
-            a, b = float(p[start]), float(p[end])
-            ranges.append((min(a, b), max(a, b)))
-            start = None
-    return sorted(ranges)
-
-
 # ------------------------------------------------------------------ failures
 def failure_text(code, hints: list[str], why: str | None = None) -> list[str]:
     """Lines saying what went wrong (the status in words), why, and what to try."""
-    from jaxgait import status_kind, status_message, status_word
-
-    word, message = status_word(code), status_message(code)
-    if why is None:
-        why = message.split(":", 1)[1].strip() if ":" in message else None
-    if status_kind(code) == "flag":
-        lines = [f"status: {word} — the solve converged, but the cycle is not physical"]
-    elif "cycle" in word:
-        lines = [f"status: {word}"]
-    else:
-        lines = [f"status: {word} — no steady cycle found"]
-    if why:
-        lines.append(f"why: {why}")
-    for i, h in enumerate(hints):
-        lines.append(("what to try: " if i == 0 else "         or: ") + h)
-    return lines
+    return failure_lines(code, hints, why)
 
 
 def print_lines(lines, file=None):
@@ -329,24 +346,13 @@ def parse_range(item):
     return name, (lo, hi)
 
 
-def model_and_params(args, sets, alpha0_hint="--set alpha0=..."):
-    """The gait model, its parameters and the pinned value from ``--model``, ``--set`` and
-    ``--theta-ct`` (running: θ_CT; walking: α0, from ``--set alpha0``)."""
-    if args.model == "running":
-        from jaxgait.running import running_model
-
-        params = check_params("running", sets)
-        theta = 0.45 if args.theta_ct is None else args.theta_ct
-        if not (0.0 < theta < math.pi / 2):
-            raise UsageError(f"--theta-ct must lie in (0, π/2), got {theta:g}")
-        return running_model(params), params, theta
-    if args.theta_ct is not None:
-        raise UsageError("--theta-ct is the running biped's take-off angle; the walker's step "
-                         f"angle is alpha0 ({alpha0_hint})")
-    from jaxgait.walking import ExactWalker, ExactWalkerParams
-
-    walker, alpha0 = check_params("walking", sets)
-    return ExactWalker(), ExactWalkerParams(walker=walker, gamma=0.0), alpha0
+def model_and_params(args, sets):
+    """``(model, params, pinned value)`` of ``args.model`` from ``--set`` values ``sets`` and
+    the model's pinned option."""
+    spec = spec_of(args.model)
+    pinned = check_pinned(spec, pinned_given(args, spec))
+    built = check_params(spec, sets, pinned)
+    return built.model, built.params, built.pinned
 
 
 def save_figure(fig, path, dpi=120):
@@ -361,3 +367,18 @@ def save_figure(fig, path, dpi=120):
             from None
     finally:
         plt.close(fig)
+
+
+# ------------------------------------------------------------------ help tables
+def format_table(rows) -> str:
+    """A model's parameters (:class:`jaxgait.models.Parameter` records) as a text table."""
+    w_name = max(len(r.name) for r in rows)
+    w_sym = max([len("symbol")] + [len(r.symbol) for r in rows])
+    w_rng = max(len(r.allowed) for r in rows)
+    lines = [f"  {'name':{w_name}s}  {'symbol':{w_sym}s}  {'default':>8s}  "
+             f"{'allowed':{w_rng}s}  meaning"]
+    for r in rows:
+        d = "—" if r.default is None else f"{r.default:g}"
+        lines.append(f"  {r.name:{w_name}s}  {r.symbol:{w_sym}s}  {d:>8s}  "
+                     f"{r.allowed:{w_rng}s}  {r.meaning}")
+    return "\n".join(lines)

@@ -1,4 +1,4 @@
-"""``jaxgait sweep``: a grid, Latin hypercube or random sample of either biped's steady cycles
+"""``jaxgait sweep``: a grid, Latin hypercube or random sample of a model's steady cycles
 into a resumable zarr store (:mod:`jaxgait.sweep`), and a summary of what it holds."""
 from __future__ import annotations
 
@@ -8,10 +8,11 @@ import warnings
 
 import numpy as np
 
-from jaxgait._validate import fits_in_memory, writable_dir
+from jaxgait import fits_in_memory, writable_dir
 
-from ._common import (UsageError, check_plot_path, jsonable, model_and_params, parse_range,
-                      parse_sets, save_figure, working)
+from ._common import (UsageError, check_plot_path, jsonable, model_and_params, option_dest,
+                      parse_range, parse_sets, pinned_given, pinned_options, save_figure,
+                      spec_of, working)
 
 
 def _parse_grid(item):
@@ -71,10 +72,6 @@ def _say_damage(repaired: list):
     warnings.showwarning = show
 
 
-def _model_and_params(args, sets):
-    return model_and_params(args, sets, "--set alpha0=... or --grid alpha0=...")
-
-
 _parse_range = parse_range
 
 
@@ -97,7 +94,8 @@ def check(args):
     if args.workers is not None and args.scheduler is not None:
         raise UsageError("give --workers N (an embedded cluster) or --scheduler ADDRESS (an "
                          "existing one), not both")
-    sets = parse_sets(args.set, args.model)
+    spec = spec_of(args.model)
+    sets = parse_sets(args.set, spec)
     try:
         if args.grid:
             if args.range:
@@ -122,23 +120,21 @@ def check(args):
             raise UsageError(f"--plot draws two swept parameters; this sweep varies "
                              f"{len(definition.names)} ({', '.join(definition.names)})")
         check_plot_path(args.plot)
-    model, params, pinned = _model_and_params(args, sets)
-    from jaxgait.sweep._run import _check_names, check_sweep
-    from jaxgait.sweep._store import check_path
-
+    model, params, pinned = model_and_params(args, sets)
     try:
-        _check_names(model, definition)
-        check_path(args.out)
+        sweep.check_names(model, definition)
+        sweep.check_store_path(args.out)
         writable_dir(args.out, "--out")
     except (TypeError, ValueError) as e:
         raise _in_cli_words(e) from None
     if model.pinned_name in definition.names:
-        if args.model == "running" and args.theta_ct is not None:
-            raise UsageError("--theta-ct has no effect: the sweep varies theta_ct")
+        if spec.pinned_option is not None and pinned_given(args, spec) is not None:
+            raise UsageError(f"{spec.pinned_option} has no effect: the sweep varies "
+                             f"{model.pinned_name}")
         pinned = None
     try:  # every refusal of run_sweep (the points' parameters, memory, a store of another
         # sweep at --out), before the "compiling …" line
-        check_sweep(model, params, definition, args.out, pinned_value=pinned,
+        sweep.check_sweep(model, params, definition, args.out, pinned_value=pinned,
                     chunk_size=args.chunk_size, warm_start=False if args.cold else None,
                     driver=args.driver, workers=args.workers, scheduler=args.scheduler,
                     overwrite=args.overwrite)
@@ -157,7 +153,8 @@ def verify(args) -> int:
         ("--range", args.range), ("--set", args.set), ("--out", args.out),
         ("--plot", args.plot), ("--overwrite", args.overwrite), ("--cold", args.cold),
         ("--workers", args.workers), ("--scheduler", args.scheduler),
-        ("--theta-ct", args.theta_ct)) if v not in (None, False, [])]
+        *((o, getattr(args, option_dest(o), None)) for o in pinned_options()))
+        if v not in (None, False, [])]
     if others:
         raise UsageError(f"--verify STORE checks a store and computes nothing: "
                          f"{', '.join(others)} cannot go with it")

@@ -41,3 +41,5 @@ from ._family import track_modes as track_modes
 from ._survey import Survey as Survey
 from ._survey import SurveyFamily as SurveyFamily
 from ._survey import survey as survey
+from ._survey import check_survey as check_survey
+from ._survey import _check_ranges as check_survey_ranges

@@ -163,6 +163,9 @@ def family_report(spec, request, fam, out, stopped, verdict) -> LocusReport:
     outputs = dict(fam.outputs)
     if spec.solved is not None:
         outputs[spec.solved] = fam.solved
+    if not outputs:  # a model without family outputs: its state along the family
+        names = spec.build({}).model.state_names
+        outputs = {n: np.asarray(fam.states)[:, j] for j, n in enumerate(names)}
     save_figures(out, fam.p, fam.eigenvalues, fam.labels, outputs, request.param,
                  mode_names=tuple(fam.mode_names))
     margin = np.where(np.asarray(fam.neutral), 0.0, np.abs(fam.eigenvalues)).max(axis=1)

@@ -134,12 +134,14 @@ def locus_hints(spec, values: dict, pinned: float | None) -> list:
 # ------------------------------------------------------------------ quantities
 def stride_output(name: str, description: str) -> Quantity:
     """A :class:`Quantity` read from the model's stride outputs: its
-    ``family_outputs(stride, params)`` entry ``name``, else the attribute ``name`` of the
-    stride outputs."""
+    ``family_outputs(stride, params)`` entry ``name``, else the entry or attribute ``name``
+    of the stride outputs."""
 
     def output(model, s, p):
         fam = model.family_outputs(s.stride, p)
-        return fam[name] if name in fam else getattr(s.stride, name)
+        if name in fam:
+            return fam[name]
+        return s.stride[name] if isinstance(s.stride, dict) else getattr(s.stride, name)
 
     return Quantity(name, description, output)
 

@@ -210,6 +210,29 @@ def locus(request: LocusRequest) -> LocusReport:
     return LocusReport(summary, rep.text, rep.code, rep.kept)
 
 
+def survey_words(f, s) -> str:
+    """A running survey's family in words (McGeer 1989 §8: half-scissor, long-jump running,
+    vertical bouncing)."""
+    o = f.outputs
+    what = f.gait_name
+    if "omega_sc_tau0_over_pi" in o and f.gait_name == "forward running":
+        k = o["omega_sc_tau0_over_pi"]
+        if 0.8 < k < 1.3:
+            what = "half-scissor running (ω_sc τ0 ≈ π, the normal running cycle)"
+        elif k > 1.3:
+            what = (f"long-jump running (ω_sc τ0 ≈ {round(k)}π: the legs go through "
+                    f"{(round(k) - 1) // 2} full scissor cycle(s) in flight)")
+    elif f.gait_name == "hopping in place" and s.solved_name == "gamma":
+        what = (f"vertical bouncing on a steep hill (γ = {f.solved:.4f}; hop heights "
+                f"l̇_C {f.state_min[4]:.3f} … {f.state_max[4]:.3f} among its starts)")
+    return what
+
+
+#: symbols of the state entries (take-off values, as Table 2) and the solved slope
+SYMBOLS = {"theta_c": "θ_C", "theta_f": "θ_F", "omega_c": "Ω_C", "omega_f": "Ω_F",
+           "ldot_c": "l̇_C", "v_foot": "v_foot", "gamma": "γ"}
+
+
 def _printed():
     from jaxgait.control import EQ24_GRADIENT, EQ24_STATE_NAMES, EQ25_CONTROL_GRADIENT
 
@@ -241,8 +264,9 @@ def _spec() -> ModelSpec:
                        "cycle_outputs.png into --out.  Parameter ranges: jaxgait cycle "
                        "--help",
               "survey": "running biped (McGeer 1989)"},
+        symbols=SYMBOLS,
         hooks={"check_cycle": check_cycle, "cycle": cycle, "cycle_figure": cycle_figure,
-               "locus": locus},
+               "locus": locus, "survey_words": survey_words},
         not_variables=NOT_VARIABLES)
 
 

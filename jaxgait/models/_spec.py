@@ -107,13 +107,15 @@ class ModelSpec:
     - ``locus_parameters``: the names ``locus --param`` takes (``None``: every parameter,
       the pinned coordinate and the solved parameter);
     - ``hints(values, pinned) -> [str]``: what to try after a failed solve (or ``None``);
+    - ``symbols``: ``{name: symbol}`` of state entries (and other names) for tables;
     - ``not_variables``: ``{name: why}`` of parameters that cannot be design variables;
     - ``help``: texts for the command line's help and reports (keys ``"cycle_head"``,
       ``"cycle"``, ``"locus"``, ``"survey"``; each optional);
     - ``cycle_flags``: ``{flag: help}`` of ``cycle``'s model-specific switches;
     - ``hooks``: optional replacements of the generic reports, keys ``"check_cycle"``,
-      ``"cycle"``, ``"cycle_figure"``, ``"check_locus"``, ``"locus"``
-      (see :mod:`jaxgait.models`).
+      ``"cycle"``, ``"cycle_figure"``, ``"check_locus"``, ``"locus"`` (see
+      :mod:`jaxgait.models`), ``"survey_words"`` (``(family, survey) -> str``: a survey's
+      family in words).
     """
 
     name: str
@@ -129,6 +131,7 @@ class ModelSpec:
     controls: Controls | None = None
     locus_parameters: tuple[str, ...] | None = None
     hints: Callable[[dict, float | None], list] | None = None
+    symbols: Mapping[str, str] = dataclasses.field(default_factory=dict)
     not_variables: Mapping[str, str] = dataclasses.field(default_factory=dict)
     help: Mapping[str, str] = dataclasses.field(default_factory=dict)
     cycle_flags: Mapping[str, str] = dataclasses.field(default_factory=dict)

@@ -358,6 +358,7 @@ def _spec() -> ModelSpec:
                        "jaxgait cycle --model walking --help",
               "survey": "exact walker (McGeer 1988)"},
         cycle_flags={"--exact": "the exact nonlinear walker"},
+        symbols={"alpha": "α", "omega_c": "Ω_C", "omega_f": "Ω_F", "gamma": "γ"},
         hooks={"check_cycle": check_cycle, "cycle": cycle, "check_locus": check_locus,
                "locus": locus})
 

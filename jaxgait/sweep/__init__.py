@@ -29,6 +29,9 @@ from ._define import latin_hypercube as latin_hypercube
 from ._define import random_sample as random_sample
 from ._plot import plot_atlas as plot_atlas
 from ._run import run_sweep as run_sweep
+from ._run import check_sweep as check_sweep
+from ._run import _check_names as check_names
+from ._store import check_path as check_store_path
 from ._store import START_NAMES as START_NAMES
 from ._store import DamagedStoreWarning as DamagedStoreWarning
 from ._store import StoreReport as StoreReport
