@@ -220,9 +220,9 @@ def _add_survey(sub, fmt):
 
     sv = sub.add_parser("survey", help="random-start search for a model's distinct cycles "
                         "(McGeer 1989 Table 1)",
-                        description="Draw random initial guesses (the model's own ranges: "
-                        "Table 1's for McGeer's runner), run Newton from all of them, cluster the distinct "
-                        "cycles and print them as a table, one column per family (count, "
+                        description="Draw random initial guesses (the model's own "
+                        "ranges: Table 1's for McGeer's runner), run Newton from all of them, "
+                        "cluster the distinct cycles and print them as a table, one column per family (count, "
                         "state, γ, s, τ0, ω_sc τ0, gait, status in words: a pulling landing "
                         "impulse or failed swing clearance is reported).  The survey is saved "
                         "(npz + JSON) after every batch; the same command resumes it.",

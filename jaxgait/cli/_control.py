@@ -18,11 +18,36 @@ import sys
 
 import numpy as np
 
-from ._common import (UsageError, check_finite, check_plot_path, complex_pairs, jsonable,
-                      parse_sets, print_lines, save_figure, stop_if_interrupted, working)
+from ._common import (UsageError, add_pinned_options, check_finite, check_plot_path,
+                      complex_pairs, jsonable, model_and_params, no_solved_set, one_line,
+                      parse_sets, pinned_given, print_lines, save_figure, spec_of,
+                      stop_if_interrupted, working)
 
-_SYMBOLS = {"theta_c": "θ_CT", "theta_f": "θ_FT", "omega_c": "Ω_CT", "omega_f": "Ω_FT",
-            "ldot_c": "l̇_CT", "v_foot": "v_foot", "alpha": "α", "omega_c_w": "Ω_C"}
+
+def _controlled(name: str):
+    """The registered model ``name``, which must declare controls (a usage error
+    otherwise)."""
+    spec = spec_of(name)
+    if spec.controls is None:
+        raise UsageError(f"--model {name}: the {spec.title} declares no controls (models "
+                         f"with controls: {', '.join(_with_controls())})")
+    return spec
+
+
+def _with_controls() -> tuple:
+    from jaxgait.models import get_model, model_names
+
+    return tuple(n for n in model_names() if get_model(n).controls is not None)
+
+
+def _default_modes() -> str:
+    from jaxgait.models import get_model
+
+    return ", ".join(f"{get_model(n).controls.mode} ({n})" for n in _with_controls())
+
+
+def _symbols(args) -> dict:
+    return dict(spec_of(args.model).controls.symbols)
 
 
 def add_parsers(sub, fmt):
@@ -53,9 +78,9 @@ def add_parsers(sub, fmt):
                     help="open: controls held at the cycle; closed (default): Δc = −K Δx")
     tr.add_argument("--mode", default=None,
                     help="the perturbation's direction: an open-loop mode name of the model "
-                         "(running: totter, swing, speed, slip; walking: swing, speed), or "
-                         "closed:I for closed-loop mode I (0 = largest |z|, as figure 16). "
-                         "Default: totter (running), swing (walking)")
+                         "(its mode_names), or closed:I for closed-loop mode I (0 = largest "
+                         "|z|, as figure 16).  Default: the model's own (" + _default_modes()
+                         + ")")
     tr.add_argument("--amplitude", type=float, default=0.02,
                     help="amplitude of the perturbation along the unit eigenvector (default "
                          "0.02)")
@@ -63,7 +88,7 @@ def add_parsers(sub, fmt):
                     help="phase φ of a complex mode: Δx0 = A·Re(e^{iφ} v) (default 0)")
     tr.add_argument("--strides", type=int, default=30, help="strides N (default 30)")
     tr.add_argument("--stop-on-flags", action="store_true",
-                    help="also end the transient on a flagged stride (running: swing foot "
+                    help="also end the transient on a flagged stride (e.g. a runner's swing foot "
                          "below the ground at take-off, negative landing impulse)")
     tr.add_argument("--q", type=float, default=1.0, help="LQR state weight (default 1)")
     tr.add_argument("--r", type=float, default=1.0, help="LQR control weight (default 1)")
@@ -85,7 +110,8 @@ def add_parsers(sub, fmt):
     bs.add_argument("--loop", choices=("open", "closed"), default="closed",
                     help="open, or closed (default: the LQR law of `jaxgait lqr`)")
     bs.add_argument("--mode", default=None,
-                    help="the mode whose plane is sliced (default: totter / swing)")
+                    help="the mode whose plane is sliced (default: the model's own: "
+                         + _default_modes() + ")")
     bs.add_argument("--span", type=float, default=0.5,
                     help="amplitudes from −SPAN to SPAN on both axes (default 0.5)")
     bs.add_argument("--grid", type=int, default=32, help="G points per axis (default 32)")
@@ -99,17 +125,21 @@ def add_parsers(sub, fmt):
 
 
 def _cycle_options(ap):
-    ap.add_argument("--model", choices=("running", "walking"), default="running",
-                    help="which biped (default: running; walking: the exact walker)")
+    from jaxgait.models import DEFAULT_MODEL, get_model
+
+    names = _with_controls()
+    ap.add_argument("--model", choices=names,
+                    default=DEFAULT_MODEL if DEFAULT_MODEL in names else names[0],
+                    help="which model (those that declare controls; default: "
+                         f"{DEFAULT_MODEL if DEFAULT_MODEL in names else names[0]}; its "
+                         "gait-layer model is controlled)")
     ap.add_argument("--set", action="append", metavar="NAME=VALUE",
-                    help="change a parameter (repeatable; see jaxgait cycle --help); "
-                         "running with --set mu=0.6: the finite-friction model")
-    ap.add_argument("--theta-ct", type=float, default=None,
-                    help="running: take-off stance angle θ_CT (default 0.45)")
+                    help="change a parameter (repeatable; see jaxgait cycle --model NAME "
+                         "--help)")
+    add_pinned_options(ap)
     ap.add_argument("--controls", default=None,
-                    help="comma-separated controls (running: l_theta, T_T; walking: T_C, "
-                         "T_H).  Default: l_theta (running, as McGeer's design), T_C,T_H "
-                         "(walking)")
+                    help="comma-separated controls (" + "; ".join(
+                        f"{n}: {get_model(n).controls.note}" for n in names) + ")")
 
 
 def _weights(args):
@@ -123,7 +153,8 @@ def _weights(args):
 
 def _controls(args, names):
     if args.controls is None:
-        return ("l_theta",) if args.model == "running" else tuple(names)
+        default = _controlled(args.model).controls.default
+        return tuple(names) if default is None else tuple(default)
     out = tuple(c.strip() for c in args.controls.split(",") if c.strip())
     bad = [c for c in out if c not in names]
     if bad or not out or len(set(out)) != len(out):
@@ -134,14 +165,15 @@ def _controls(args, names):
 
 def _model(args):
     """(model, params, pinned value) from --model/--set/--theta-ct (exit 2 on bad input)."""
-    from ._sweep import _model_and_params
-
-    sets = parse_sets(args.set, args.model)
-    if args.model == "running" and "gamma" in sets:
-        raise UsageError("--set gamma has no effect: the slope is solved for with θ_CT pinned")
-    if args.model == "walking" and float(sets.get("delta_l", 0.0)) != 0.0:
-        raise UsageError("the exact walker does not model delta_l; leave it at 0")
-    return (*_model_and_params(args, sets), sets)
+    spec = _controlled(args.model)
+    sets = parse_sets(args.set, spec)
+    no_solved_set(spec, sets, args.command)
+    if spec.controls.refuse is not None:
+        try:
+            spec.controls.refuse(sets)
+        except ValueError as e:
+            raise UsageError(one_line(e)) from None
+    return (*model_and_params(args, sets), sets)
 
 
 class _NoDesign(Exception):
@@ -186,7 +218,7 @@ def _no_such_mode(args, message) -> int:
 def _linearise(args):
     """Solve the cycle and linearise it; ``(lin, None)`` or ``(None, failure result)``."""
     from jaxgait import gait, status_message, status_word
-    from jaxgait._validate import cycle_inputs, model_params
+    from jaxgait import cycle_inputs, model_params
     from jaxgait.control import linearise
 
     model, params, pinned, sets = _model(args)
@@ -207,15 +239,14 @@ def _linearise(args):
     return linearise(model, sol, params), None, controls
 
 
-def _lqr_result(args, system, controls, state_names):
+def _lqr_result(args, system, controls, state_names, control_names=None):
     """The LQR design; a refusal of the printed matrices is a usage error (nothing computed
     yet), one at a computed cycle :class:`_NoDesign` (exit 1)."""
     from jaxgait.control import lqr
 
     try:
         return lqr(system, Q=args.q, R=args.r, controls=controls, state_names=state_names,
-                   control_names=None if not isinstance(system, tuple) else
-                   ("l_theta", "T_T"))
+                   control_names=None if not isinstance(system, tuple) else control_names)
     except ValueError as e:
         msg = " ".join(str(e).split())
         if isinstance(system, tuple):
@@ -239,20 +270,20 @@ def _eigen_rows(res):
     return rows
 
 
-def _lqr_text(r):
+def _lqr_text(r, symbols):
     lines = [r["title"]]
     lines.append(f"controls: {', '.join(r['controls'])};  weights Q = {r['q']:g}·I, "
                  f"R = {r['r']:g}·I")
     lines.append("gain (eq 26: Δc = −K Δx):")
     for name, row in r["gain"].items():
         lines.append(f"  Δ{name} = −[" + ", ".join(f"{v: .4f}" for v in row.values())
-                     + "] · Δ(" + ", ".join(_SYMBOLS.get(k, k) for k in row) + ")")
+                     + "] · Δ(" + ", ".join(symbols.get(k, k) for k in row) + ")")
     lines.append(f"Riccati residual: max|AᵀPA − P − AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q| = "
                  f"{r['riccati_residual']:.2e} (relative to max|P| {r['relative_residual']:.1e})")
     lines.append("open-loop eigenvalues |z|: " + ", ".join(
         f"{math.hypot(*z):.4f}" for z in r["open_eigenvalues"]))
     lines.append("closed-loop stride-to-stride modes (Table 4 style; eigenvectors of unit "
-                 f"norm, {_SYMBOLS.get(r['reference'], r['reference'])} real):")
+                 f"norm, {symbols.get(r['reference'], r['reference'])} real):")
     names = list(r["modes"][0]["vector"])
     head = "  mode      " + "".join(f"{'  '.join(map(str, m['modes'])):>16s}" for m in r["modes"])
     lines.append(head)
@@ -262,7 +293,7 @@ def _lqr_text(r):
     lines.append("  eigenvalue" + "".join(f"{m['magnitude']:>9.4f} {_ph(m):>6s}"
                                           for m in r["modes"]))
     for name in names:
-        lines.append(f"  {_SYMBOLS.get(name, name):10s}" + "".join(
+        lines.append(f"  {symbols.get(name, name):10s}" + "".join(
             f"{m['vector'][name]['magnitude']:>9.4f} {m['vector'][name]['phase']:>+6.2f}"
             for m in r["modes"]))
     lines.append("  (columns: magnitude, phase [rad]; a complex pair once, ± phase)")
@@ -290,16 +321,22 @@ def _lqr_dict(res, title, args):
 
 def run_lqr(args) -> int:
     _weights(args)
+    spec = _controlled(args.model)
     if args.matrices == "eq24":
-        from jaxgait.control import EQ24_GRADIENT, EQ24_STATE_NAMES, EQ25_CONTROL_GRADIENT
-
-        if args.model != "running" or args.set or args.theta_ct is not None:
-            raise UsageError("--matrices eq24 uses the printed eqs 24–25 of the running paper; "
-                             "--model walking, --set and --theta-ct do not apply")
-        controls = _controls(args, ("l_theta", "T_T"))
-        res = _lqr_result(args, (EQ24_GRADIENT, EQ25_CONTROL_GRADIENT), controls,
-                          EQ24_STATE_NAMES)
-        title = "LQR on the printed eqs 24–25 (McGeer 1989 §9: the cycle of figure 2)"
+        if spec.controls.printed is None:
+            raise UsageError(f"--matrices eq24 uses the printed eqs 24–25 (matrices printed in "
+                             f"a model's paper); the {spec.title} has none (models with them: "
+                             + ", ".join(
+                                 n for n in _with_controls()
+                                 if spec_of(n).controls.printed is not None) + ")")
+        if args.set or pinned_given(args, spec) is not None:
+            raise UsageError("--matrices eq24 uses the printed matrices as they are: --set and "
+                             f"{spec.pinned_option or 'the pinned option'} do not apply")
+        gradient, control_gradient, state_names, control_names, title = \
+            spec.controls.printed()
+        controls = _controls(args, control_names)
+        res = _lqr_result(args, (gradient, control_gradient), controls, state_names,
+                          control_names)
     else:
         lin, failure, controls = _linearise(args)
         if failure is not None:
@@ -311,14 +348,13 @@ def run_lqr(args) -> int:
                              f"why: {failure['message']}"])
             return 1
         res = _lqr_result(args, lin, controls, None)
-        biped = "running biped (McGeer 1989)" if args.model == "running" else \
-            "exact walker (McGeer 1988)"
+        biped = spec.controls.title or f"{spec.title} ({spec.citation})"
         title = f"LQR on the exact ∇S, ∇_c S of the {biped} cycle"
     r = _lqr_dict(res, title, args)
     if args.json:
         print(json.dumps(jsonable(r)))
     else:
-        print_lines(_lqr_text(r))
+        print_lines(_lqr_text(r, _symbols(args)))
     return 0
 
 
@@ -331,7 +367,7 @@ def _word(code) -> str:
 
 def run_transient(args) -> int:
     status_word = _word
-    from jaxgait._status import codes_of_kind
+    from jaxgait import codes_of_kind
     from jaxgait.control import mode_direction, transient
 
     _weights(args)
@@ -348,7 +384,7 @@ def run_transient(args) -> int:
                      f"why: {failure['message']}"])
         return 1
     if mode is None:
-        mode = "totter" if args.model == "running" else "swing"
+        mode = _controlled(args.model).controls.mode
     res = _lqr_result(args, lin, controls, None) if args.loop == "closed" else None
     try:
         if closed_mode is not None:
@@ -388,7 +424,7 @@ def run_transient(args) -> int:
     if args.json:
         print(json.dumps(jsonable(result)))
     else:
-        print_lines(_transient_text(result, tr))
+        print_lines(_transient_text(result, tr, _symbols(args)))
     if args.plot:
         from jaxgait.control import plot_transient
 
@@ -400,12 +436,12 @@ def run_transient(args) -> int:
     return 0
 
 
-def _transient_text(r, tr):
+def _transient_text(r, tr, symbols):
     z = complex(*r["eigenvalue"])
     lines = [f"Transient, {r['loop']} loop: {r['strides']} strides from a perturbation of "
              f"amplitude {r['amplitude']:g} along the {r['mode']} mode (z = {z.real:.4f}"
              f"{z.imag:+.4f}j, |z| = {abs(z):.4f}), phase {r['phase']:g}"]
-    lines.append("  Δx0 = (" + ", ".join(f"{_SYMBOLS.get(k, k)} {v:+.4g}"
+    lines.append("  Δx0 = (" + ", ".join(f"{symbols.get(k, k)} {v:+.4g}"
                                         for k, v in r["perturbation"].items()) + ")")
     head = "  stride  max|Δx| nonlinear   linear   status"
     if tr.closed_loop:
@@ -430,7 +466,7 @@ def _transient_text(r, tr):
 
 def run_basin(args) -> int:
     from jaxgait import Status
-    from jaxgait._status import codes_of_kind
+    from jaxgait import codes_of_kind
     from jaxgait.control import basin_slice, plot_basin
 
     _weights(args)
@@ -453,7 +489,7 @@ def run_basin(args) -> int:
                      f"why: {failure['message']}"])
         return 1
     model = lin.model
-    mode = args.mode or ("totter" if args.model == "running" else "swing")
+    mode = args.mode or _controlled(args.model).controls.mode
     labels = np.asarray(lin.modes.labels)
     z = np.asarray(lin.modes.eigenvalues)
     v = np.asarray(lin.modes.eigenvectors)

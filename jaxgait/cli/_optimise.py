@@ -1,4 +1,5 @@
-"""``jaxgait optimise``: gradient-based design through the steady cycle (either biped), on
+"""``jaxgait optimise``: gradient-based design through the steady cycle (any registered
+model: its quantities are its spec's, :func:`jaxgait.models.quantities`), on
 :func:`jaxgait.design.optimise`, with the best design verified independently
 (:func:`jaxgait.design.verify`: re-solved from the default guess, and a nonlinear simulation
 whose decay rate is compared with the predicted max |z|).
@@ -33,26 +34,27 @@ import sys
 
 import numpy as np
 
-from ._common import (UsageError, check_out_files, check_params, jsonable, print_lines,
-                      working)
+from ._common import (UsageError, add_pinned_options, check_out_files, jsonable, one_line,
+                      option_dest, pinned_options, print_lines, spec_of, working)
 
-#: top-level keys of a ``--spec`` file (tables: bounds, set, equal, at_most, at_least)
+#: top-level keys of a ``--spec`` file (tables: bounds, set, equal, at_most, at_least), and
+#: the registered models' pinned options (:func:`spec_keys`)
 SPEC_KEYS = ("model", "minimise", "maximise", "bounds", "set", "equal", "at_most", "at_least",
-             "theta_ct", "starts", "steps", "seed", "learning_rate", "rho", "multiplier_every",
-             "strides")
-_DEFAULTS = dict(model="running", starts=16, steps=100, seed=0, learning_rate=0.05, rho=10.0,
+             "starts", "steps", "seed", "learning_rate", "rho", "multiplier_every", "strides")
+_DEFAULTS = dict(starts=16, steps=100, seed=0, learning_rate=0.05, rho=10.0,
                  multiplier_every=10, strides=200)
 
-#: scalar cycle quantities by model (besides the solved parameter γ, max_abs_z, soft_radius
-#: and the model's parameters): the running biped's family outputs (McGeer 1989: speed V,
-#: periods, stride length, landing impulse, friction work) and the walker's step period
-_OUTPUTS = {"running": ("speed", "tau0", "tau_c", "tau_b", "s", "impulse", "friction_work"),
-            "walking": ("tau",)}
-#: running parameters that are not design variables (they choose the model's equations)
-_NOT_VARIABLES = {"mu": "mu chooses the contact model (infinite: zero slip; finite: the "
-                        "finite-friction model, --set mu=...): not a design variable",
-                  "m_f": "m_f belongs to the finite-friction model (--set mu=...): not a "
-                         "design variable"}
+
+def spec_keys() -> tuple:
+    """Every key a ``--spec`` file takes: :data:`SPEC_KEYS` and the pinned options' names."""
+    return SPEC_KEYS + tuple(option_dest(o) for o in pinned_options())
+
+
+def _model_quantities() -> str:
+    from jaxgait.models import get_model, model_names
+
+    return "; ".join(f"{n}: {', '.join(get_model(n).quantities)}" for n in model_names()
+                     if get_model(n).quantities)
 _SMOOTH_NOTE = ("soft_radius: the smooth upper bound ‖A^32‖_F^(1/32) of max |z| "
                 "(jaxgait.design.soft_spectral_radius), for losses; max_abs_z: the true one "
                 "(not smooth where the largest eigenvalue changes)")
@@ -64,29 +66,32 @@ def add_parser(sub, fmt):
         "optimise", help="gradient-based design through the steady cycle, with the best "
         "design verified independently",
         description="Minimise (or maximise) a cycle quantity over a box of design variables "
-        "(model parameters, θ_CT / alpha0) subject to equality and inequality constraints, "
+        "(model parameters, its pinned coordinate) subject to equality and inequality "
+        "constraints, "
         "by Adam steps on the augmented Lagrangian with exact implicit derivatives through "
         "the steady cycle (jaxgait.design.optimise), from many starts at once.  The best "
         "design is then verified: re-solved from the model's default guess, and a nonlinear "
         "simulation of --strides strides from perturbed take-off states whose decay (or "
-        "growth) rate is compared with the predicted max |z|.  Quantities: gamma (the slope: "
-        "the specific resistance of the passive runner), max_abs_z, soft_radius, any model "
-        "parameter, and running: " + ", ".join(_OUTPUTS["running"]) + "; walking: "
-        + ", ".join(_OUTPUTS["walking"]) + ".  " + _SMOOTH_NOTE + ".  Exit codes: 0 the best "
+        "growth) rate is compared with the predicted max |z|.  Quantities: the solved "
+        "parameter (gamma, the slope: the specific resistance of a passive biped), max_abs_z, "
+        "soft_radius, any model parameter, the pinned coordinate, and each model's own ("
+        + _model_quantities() + ").  " + _SMOOTH_NOTE + ".  Exit codes: 0 the best "
         "design is feasible and passed its verification, 1 no feasible design or a failed "
         "verification, 2 a usage error, 130 interrupted (the history written so far is "
         "kept).", formatter_class=fmt, allow_abbrev=False)
-    op.add_argument("--model", choices=("running", "walking"), default=None,
-                    help="which biped (default: running; walking: the exact walker)")
+    from jaxgait.models import DEFAULT_MODEL, model_names
+
+    op.add_argument("--model", choices=model_names(), default=None,
+                    help=f"which model (default: {DEFAULT_MODEL})")
     op.add_argument("--spec", metavar="FILE", default=None,
                     help="a TOML (.toml) or JSON (.json) file with the problem (keys: "
-                         + ", ".join(SPEC_KEYS) + "); flags override it")
+                         + ", ".join(spec_keys()) + "); flags override it")
     g = op.add_mutually_exclusive_group()
     g.add_argument("--minimise", metavar="Q", default=None, help="the quantity to minimise")
     g.add_argument("--maximise", metavar="Q", default=None, help="the quantity to maximise")
     op.add_argument("--bound", action="append", metavar="NAME=LOW:HIGH",
                     help="a design variable and its box (repeatable): a model parameter, or "
-                         "theta_ct (running) / alpha0 (walking)")
+                         "its pinned coordinate")
     op.add_argument("--equal", action="append", metavar="Q=VALUE",
                     help="an equality target, e.g. speed=2 (repeatable)")
     op.add_argument("--at-most", action="append", metavar="Q=VALUE",
@@ -94,10 +99,8 @@ def add_parser(sub, fmt):
     op.add_argument("--at-least", action="append", metavar="Q=VALUE",
                     help="a lower limit, e.g. impulse=0 (repeatable)")
     op.add_argument("--set", action="append", metavar="NAME=VALUE",
-                    help="a parameter that is not a design variable (repeatable); walking: "
-                         "--set alpha0=... when alpha0 is not one")
-    op.add_argument("--theta-ct", type=float, default=None,
-                    help="running: θ_CT when it is not a design variable (default 0.45)")
+                    help="a parameter that is not a design variable (repeatable)")
+    add_pinned_options(op, " when it is not a design variable")
     op.add_argument("--starts", type=int, default=None,
                     help="starts (Latin hypercube of the box; default 16)")
     op.add_argument("--steps", type=int, default=None, help="optimiser steps (default 100)")
@@ -138,11 +141,11 @@ def _read_spec(path):
         raise UsageError(f"--spec {path}: cannot read it ({' '.join(str(e).split())})") \
             from None
     if not isinstance(spec, dict):
-        raise UsageError(f"--spec {path}: expected a table of keys {', '.join(SPEC_KEYS)}")
-    bad = sorted(set(spec) - set(SPEC_KEYS))
+        raise UsageError(f"--spec {path}: expected a table of keys {', '.join(spec_keys())}")
+    bad = sorted(set(spec) - set(spec_keys()))
     if bad:
         raise UsageError(f"--spec {path}: unknown key(s) {', '.join(bad)}; known: "
-                         f"{', '.join(SPEC_KEYS)}")
+                         f"{', '.join(spec_keys())}")
     for key in ("bounds", "set", "equal", "at_most", "at_least"):
         if key in spec and not isinstance(spec[key], dict):
             raise UsageError(f"--spec {path}: {key} must be a table (NAME = ...)")
@@ -196,7 +199,7 @@ class Problem:
     equal: dict
     at_most: dict
     at_least: dict
-    theta_ct: float | None
+    pinned: dict  # {pinned option: value} as given (flags or --spec)
     starts: int
     steps: int
     seed: int
@@ -217,10 +220,11 @@ class Problem:
 
 def problem(args) -> Problem:
     """Merge ``--spec`` and the flags into a :class:`Problem` (usage errors: exit 2)."""
+    from jaxgait.models import DEFAULT_MODEL
+
     spec = _read_spec(args.spec) if args.spec else {}
-    model = args.model or spec.get("model", _DEFAULTS["model"])
-    if model not in ("running", "walking"):
-        raise UsageError(f"model must be running or walking, got {model!r}")
+    model = args.model or spec.get("model", DEFAULT_MODEL)
+    spec_of(str(model))  # a registered model
     if args.minimise or args.maximise:
         sense, objective = ("minimise", args.minimise) if args.minimise else \
             ("maximise", args.maximise)
@@ -245,9 +249,16 @@ def problem(args) -> Problem:
         cons[key] = c
     opts = {}
     for key in ("starts", "steps", "seed", "learning_rate", "rho", "multiplier_every",
-                "strides", "theta_ct"):
+                "strides"):
         v = getattr(args, key)
         opts[key] = v if v is not None else spec.get(key, _DEFAULTS.get(key))
+    pinned = {}
+    for option in pinned_options():
+        key = option_dest(option)
+        v = getattr(args, key, None)
+        v = v if v is not None else spec.get(key)
+        if v is not None:
+            pinned[option] = _number(option, key, v)
     for key in ("starts", "steps", "seed", "multiplier_every", "strides"):
         v = opts[key]
         if isinstance(v, bool) or not isinstance(v, int):
@@ -261,138 +272,113 @@ def problem(args) -> Problem:
         if not v > 0:
             raise UsageError(f"--{key.replace('_', '-')} must be > 0, got {v:g}")
         opts[key] = v
-    if opts["theta_ct"] is not None:
-        opts["theta_ct"] = _number("--theta-ct", "theta_ct", opts["theta_ct"])
     if not bounds:
         raise UsageError("give at least one design variable: --bound NAME=LOW:HIGH")
     return Problem(model=model, sense=sense, objective=objective, bounds=bounds, sets=sets,
-                   **cons, **opts)
+                   **cons, pinned=pinned, **opts)
 
 
-def _allowed(model: str) -> dict:
-    from ._tables import params_for
+def _pinned(pb, spec):
+    """The pinned option's value (``None``: not given); a usage error for another model's."""
+    value = None
+    for option, v in pb.pinned.items():
+        if option == spec.pinned_option:
+            value = v
+            continue
+        owner = pinned_options()[option]
+        instead = (f"its {spec.pinned.name} is set by --set {spec.pinned.name}=... or --bound "
+                   f"{spec.pinned.name}=LOW:HIGH" if spec.pinned is not None
+                   else "it pins nothing")
+        raise UsageError(f"{option} sets the {owner.title}'s {owner.pinned.meaning}; the "
+                         f"{spec.title} has no such option ({instead})")
+    return value
 
-    return {p.name: p.allowed for p in params_for(model)}
+
+def _variables(spec, model) -> list:
+    """The design variables: the parameters the model's pytree holds (but those that choose
+    its equations) and the pinned coordinate."""
+    pinned = spec.pinned.name if spec.pinned is not None else None
+    names = [p.name for p in spec.parameters
+             if (p.name in model.param_names and p.name not in spec.not_variables)
+             or p.name == pinned]
+    if pinned is not None and pinned not in names:
+        names.append(pinned)
+    return names
+
+
+def _check_box(spec, name, lo, hi):
+    """Every value strictly inside the box must be allowed (the optimiser's iterates are)."""
+    p = spec.parameter(name)
+    eps = 1e-9 * (hi - lo)
+    for v in (lo + eps, hi - eps):
+        try:
+            if spec.pinned is not None and name == spec.pinned.name:
+                spec.pinned.check(v)
+            else:
+                spec.check_value(name, v)
+        except ValueError:
+            raise UsageError(f"--bound {name}={lo:g}:{hi:g}: the box must lie inside "
+                             f"the allowed range of {name}, {p.allowed}") from None
 
 
 def check(args):
     """Every refusal that needs no computing (exit 2): **returns** ``(Problem, DesignSpace,
     objective fn, constraints)``."""
     from jaxgait import design
+    from jaxgait.models import quantities
 
     pb = problem(args)
+    spec = spec_of(pb.model)
     if args.out is not None:
         check_out_files(args.out)
-    allowed = _allowed(pb.model)
-    pinned_name = "theta_ct" if pb.model == "running" else "alpha0"
-    if pb.model == "running":
-        allowed["theta_ct"] = "(0, π/2)"
-        if "gamma" in pb.sets or "gamma" in pb.bounds:
-            raise UsageError("gamma is solved for by the cycle (the slope the design runs "
-                             "down): it cannot be set or bounded; use it as a quantity "
-                             "(--minimise gamma)")
-        if pb.theta_ct is not None and "theta_ct" in pb.bounds:
-            raise UsageError("--theta-ct fixes θ_CT, which --bound theta_ct makes a design "
-                             "variable: give one of them")
-    elif pb.theta_ct is not None:
-        raise UsageError("--theta-ct is the running biped's take-off angle; the walker's "
-                         "step angle is alpha0 (--set alpha0=... or --bound alpha0=LOW:HIGH)")
+    given = _pinned(pb, spec)
+    pinned_name = spec.pinned.name if spec.pinned is not None else None
+    if spec.solved is not None and (spec.solved in pb.sets or spec.solved in pb.bounds):
+        raise UsageError(f"{spec.solved} is solved for by the cycle: it cannot be set or "
+                         f"bounded; use it as a quantity (--minimise {spec.solved})")
+    if given is not None and pinned_name in pb.bounds:
+        raise UsageError(f"{spec.pinned_option} fixes {spec.pinned.symbol}, which --bound "
+                         f"{pinned_name} makes a design variable: give one of them")
     for name in pb.sets:
         if name in pb.bounds:
             raise UsageError(f"{name} is both set (--set) and a design variable (--bound)")
-    if pb.model == "running":
-        from jaxgait.running import running_model
-
-        variables = [n for n in running_model(check_params("running", {})).param_names
-                     if n not in _NOT_VARIABLES] + ["theta_ct"]
-    else:
-        from jaxgait.walking import ExactWalker
-
-        variables = ["alpha0", *ExactWalker.param_names]
+    model0 = spec.build({}).model
+    variables = _variables(spec, model0)
     for name, (lo, hi) in pb.bounds.items():
-        if name in _NOT_VARIABLES and pb.model == "running":
-            raise UsageError(f"--bound {name}: {_NOT_VARIABLES[name]}; design variables: "
+        if name in spec.not_variables:
+            raise UsageError(f"--bound {name}: {spec.not_variables[name]}; design variables: "
                              f"{', '.join(variables)}")
         if name not in variables:
             raise UsageError(f"--bound {name}: unknown {pb.model} design variable; known: "
                              f"{', '.join(variables)}")
-        # every value strictly inside the box must be allowed (the optimiser's iterates are)
-        eps = 1e-9 * (hi - lo)
-        for v in (lo + eps, hi - eps):
-            try:
-                if name == "theta_ct":
-                    if not (0.0 < v < math.pi / 2):
-                        raise UsageError("")
-                else:
-                    check_params(pb.model, {name: v})
-            except UsageError:
-                raise UsageError(f"--bound {name}={lo:g}:{hi:g}: the box must lie inside "
-                                 f"the allowed range of {name}, {allowed[name]}") from None
+        _check_box(spec, name, lo, hi)
     try:
-        base = check_params(pb.model, {k: v for k, v in pb.sets.items()})
-    except UsageError as e:
-        raise UsageError(f"--set: {e}") from None
-    if pb.model == "running":
-        from jaxgait.running import running_model
-
-        params, model = base, running_model(base)
-        theta = 0.45 if pb.theta_ct is None else pb.theta_ct
-        if not (0.0 < theta < math.pi / 2):
-            raise UsageError(f"--theta-ct must lie in (0, π/2), got {theta:g}")
-        pinned = None if "theta_ct" in pb.bounds else theta
-    else:
-        from jaxgait.walking import ExactWalker, ExactWalkerParams
-
-        walker, alpha0 = base
-        params, model = ExactWalkerParams(walker=walker, gamma=0.0), ExactWalker()
-        pinned = None if "alpha0" in pb.bounds else alpha0
+        built = spec.build(dict(pb.sets), None if spec.pinned_option is None else given)
+    except (TypeError, ValueError) as e:
+        raise UsageError(f"--set: {one_line(e)}") from None
+    model, params = built.model, built.params
+    pinned = None if pinned_name in pb.bounds else built.pinned
     bounds = {(model.pinned_name if k == pinned_name else k): v for k, v in pb.bounds.items()}
-    known = quantities(pb.model, model)
+    known = quantities(spec, model)
     for q in pb.quantities:
         if q not in known:
             raise UsageError(f"unknown quantity {q!r}; known ({pb.model}): {', '.join(known)}")
     try:
         space = design.DesignSpace(model, params, bounds, pinned_value=pinned)
     except ValueError as e:
-        raise UsageError(" ".join(str(e).split())) from None
+        raise UsageError(one_line(e)) from None
     sign = 1.0 if pb.sense == "minimise" else -1.0
-    f = quantity(model, pb.objective)
+
+    def fn(name):
+        q = known[name]
+        return lambda s, p: q.function(model, s, p)
+
+    f = fn(pb.objective)
     objective = (lambda s, p: f(s, p)) if sign > 0 else (lambda s, p: -f(s, p))
-    cons = ([design.equal(quantity(model, q), v, f"{q} = {v:g}") for q, v in pb.equal.items()]
-            + [design.at_most(quantity(model, q), v, f"{q} ≤ {v:g}")
-               for q, v in pb.at_most.items()]
-            + [design.at_least(quantity(model, q), v, f"{q} ≥ {v:g}")
-               for q, v in pb.at_least.items()])
+    cons = ([design.equal(fn(q), v, f"{q} = {v:g}") for q, v in pb.equal.items()]
+            + [design.at_most(fn(q), v, f"{q} ≤ {v:g}") for q, v in pb.at_most.items()]
+            + [design.at_least(fn(q), v, f"{q} ≥ {v:g}") for q, v in pb.at_least.items()])
     return pb, space, objective, cons
-
-
-def quantities(model_name: str, model) -> tuple:
-    """The quantity names ``jaxgait optimise`` knows for a model."""
-    return (("gamma", "max_abs_z", "soft_radius") + _OUTPUTS[model_name]
-            + tuple(model.param_names) + ((model.pinned_name,) if model.pinned is not None
-                                          else ()))
-
-
-def quantity(model, name):
-    """``fn(sol, params) -> scalar`` (traceable, differentiable through the cycle)."""
-    from jaxgait import design
-
-    if name == model.solved or name == "gamma":
-        return lambda s, p: s.solved
-    if name == "soft_radius":
-        return lambda s, p: design.soft_spectral_radius(s)
-    if name == "max_abs_z":
-        return lambda s, p: design.max_abs_z(s)
-    if model.pinned is not None and name == model.pinned_name:
-        return lambda s, p: s.state[model.pinned]
-    if name in model.param_names:
-        return lambda s, p: model.get_param(p, name)
-
-    def output(s, p):
-        fam = model.family_outputs(s.stride, p)
-        return fam[name] if name in fam else getattr(s.stride, name)
-
-    return output
 
 
 # ------------------------------------------------------------------ running it
@@ -432,12 +418,12 @@ def run(args) -> int:
                               multiplier_every=pb.multiplier_every, order=pb.order,
                               progress=(not args.json) and sys.stderr.isatty(), history=base)
     except ValueError as e:
-        msg = " ".join(str(e).split())
-        if "none of the" in msg or "non-finite gradient" in msg:
-            result = {"model": pb.model, "status": "no design", "message": msg}
-            print(json.dumps(result) if args.json else f"no design: {msg}")
-            return 1
-        raise UsageError(msg) from None
+        # every bad argument was refused by check(), before the work: what the optimiser
+        # refuses now is the outcome (no start with a cycle, a non-finite gradient)
+        msg = one_line(e)
+        result = {"model": pb.model, "status": "no design", "message": msg}
+        print(json.dumps(result) if args.json else f"no design: {msg}")
+        return 1
     if args.interrupts is not None and args.interrupts.requested:
         args.interrupts.acknowledge()
         done = res.meta.get("steps_done", 0)
@@ -488,13 +474,13 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(jsonable(result)))
         return code
-    print_lines(_text(result, res))
+    print_lines(_text(result, res, spec_of(pb.model).title))
     return code
 
 
-def _text(r, res):
+def _text(r, res, title):
     b = r["best"]
-    lines = [f"Design optimisation of the {r['model']} biped: {r['objective']['sense']} "
+    lines = [f"Design optimisation of the {title}: {r['objective']['sense']} "
              f"{r['objective']['name']} over " + ", ".join(
                  f"{k} ∈ [{lo:g}, {hi:g}]" for k, (lo, hi) in res.bounds.items()),
              f"{r['starts']} start(s) with a first cycle, {r['steps_done']} step(s); final "

@@ -233,11 +233,16 @@ SYMBOLS = {"theta_c": "θ_C", "theta_f": "θ_F", "omega_c": "Ω_C", "omega_f": "
            "ldot_c": "l̇_C", "v_foot": "v_foot", "gamma": "γ"}
 
 
+#: symbols of the take-off state in the control reports (McGeer 1989 Table 4)
+CONTROL_SYMBOLS = {"theta_c": "θ_CT", "theta_f": "θ_FT", "omega_c": "Ω_CT", "omega_f": "Ω_FT",
+                   "ldot_c": "l̇_CT", "v_foot": "v_foot"}
+
+
 def _printed():
     from jaxgait.control import EQ24_GRADIENT, EQ24_STATE_NAMES, EQ25_CONTROL_GRADIENT
 
-    return (EQ24_GRADIENT, EQ25_CONTROL_GRADIENT, EQ24_STATE_NAMES,
-            "McGeer 1989 eqs 24–25 (printed matrices)")
+    return (EQ24_GRADIENT, EQ25_CONTROL_GRADIENT, EQ24_STATE_NAMES, ("l_theta", "T_T"),
+            "LQR on the printed eqs 24–25 (McGeer 1989 §9: the cycle of figure 2)")
 
 
 def _spec() -> ModelSpec:
@@ -252,7 +257,8 @@ def _spec() -> ModelSpec:
         quantities={k: stride_output(k, v) for k, v in _OUTPUTS.items()},
         controls=Controls(default=("l_theta",), mode="totter",
                           note="l_theta, T_T; default l_theta (as McGeer's design)",
-                          printed=_printed),
+                          printed=_printed, symbols=CONTROL_SYMBOLS,
+                          title="running biped (McGeer 1989)"),
         locus_parameters=tuple(CONTINUABLE), hints=running_hints,
         help={"cycle_head": "parameters of the running biped (McGeer 1989; defaults: Table "
                             "1), --set NAME=VALUE:",

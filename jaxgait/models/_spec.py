@@ -66,15 +66,18 @@ class Controls:
     """A model's controls for ``lqr`` / ``transient`` / ``basin``: the ``default`` controls
     (``None``: all of the model's ``control_names``), the ``mode`` a perturbation follows by
     default, a ``note`` for help texts, ``refuse(values)`` (``ValueError`` for parameter
-    values the controlled model does not take; or ``None``) and ``printed`` (``None``, or a
-    zero-argument callable returning ``(gradient, control_gradient, state_names, title)``:
-    matrices printed in the model's paper, for ``lqr --matrices``)."""
+    values the controlled model does not take; or ``None``), ``printed`` (``None``, or a
+    zero-argument callable returning ``(gradient, control_gradient, state_names,
+    control_names, title)``: matrices printed in the model's paper, for ``lqr --matrices``),
+    ``title`` (the controlled model in words) and ``symbols`` (``{state name: symbol}``)."""
 
     default: tuple[str, ...] | None = None
     mode: str | None = None
     note: str = ""
     refuse: Callable[[dict], None] | None = None
     printed: Callable[[], tuple] | None = None
+    title: str = ""
+    symbols: Mapping[str, str] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -346,7 +346,8 @@ def _spec() -> ModelSpec:
                                     "walking --param gamma`",
         quantities={"tau": stride_output("tau", "step period τ")},
         controls=Controls(default=None, mode="swing", note="T_C, T_H; default both",
-                          refuse=_refuse_delta_l),
+                          refuse=_refuse_delta_l, title="exact walker (McGeer 1988)",
+                          symbols={"alpha": "α", "omega_c": "Ω_CT", "omega_f": "Ω_FT"}),
         locus_parameters=("gamma",) + tuple(PARAMETER_NAMES), hints=walking_hints,
         help={"cycle_head": "parameters of the walking biped (McGeer 1988), --set NAME=VALUE:",
               "cycle": "the slope gamma is solved for, given the step angle alpha0.  --exact "

@@ -142,10 +142,9 @@ def test_help_lists_parameters():
 
 
 def test_walker_ranges_match_walkerparams():
-    """The CLI's mirror of the walker's ranges (the library has no public table) agrees with
-    what ``WalkerParams`` accepts and refuses."""
-    from jaxgait.cli._tables import WALKER_RANGES
-    from jaxgait.walking import WalkerParams
+    """The walking package's public range table (what the registry's walking spec and the
+    CLI's --help show) agrees with what ``WalkerParams`` accepts and refuses."""
+    from jaxgait.walking import PARAMETER_RANGES, WalkerParams
 
     def ok(name, v):
         others = {"m_H": 0.0} if name == "m_T" else {}  # m_H + m_T < 1 (default m_H = 0.7)
@@ -155,7 +154,7 @@ def test_walker_ranges_match_walkerparams():
         except ValueError:
             return False
 
-    for name, (lo, hi, lo_inc, hi_inc) in WALKER_RANGES.items():
+    for name, (lo, hi, lo_inc, hi_inc) in PARAMETER_RANGES.items():
         if name == "alpha0":
             continue
         for bound, inc, step in ((lo, lo_inc, 1e-9), (hi, hi_inc, -1e-9)):

@@ -1,13 +1,14 @@
-"""The SLIP runner of the README — a user's model on the public gait API — against SciPy.
+"""The SLIP runner (:mod:`jaxgait.slip`, the third built-in model: a user's model on the
+public gait API) against SciPy.
 
-The test runs the python block of the README's SLIP section as a user would, and checks what it computes
-against an independent computation: SciPy ``solve_ivp`` (DOP853, ``rtol = atol = 1e-12``,
-terminal events) on the same equations in *Cartesian* coordinates — both flights integrated
-too, the foot a fixed point on the ground, the spring force ``k(1 − r)`` along the leg — with
-the fixed point of its apex map found by ``brentq``.  The block defines ``model``, ``p``,
-``cycle`` (queue driver, one set), ``batch`` (queue driver, the 4 sets ``sets``) and ``locus``
-(``trace_family`` in the touchdown angle); the tests read those and add one-by-one solves and
-the ``while`` driver (each executable compiled once).
+The tests solve what the README's SLIP example does — ``cycle`` (queue driver, one set),
+``batch`` (queue driver, the 4 sets ``sets``) and ``locus`` (``trace_family`` in the
+touchdown angle) — on the library's :class:`jaxgait.slip.SlipModel`, and check it against an
+independent computation: SciPy ``solve_ivp`` (DOP853, ``rtol = atol = 1e-12``, terminal
+events) on the same equations in *Cartesian* coordinates — both flights integrated too, the
+foot a fixed point on the ground, the spring force ``k(1 − r)`` along the leg — with the
+fixed point of its apex map found by ``brentq``; they add one-by-one solves and the
+``while`` driver (each executable compiled once).
 
 Tolerances (measured differences on this machine in brackets):
 
@@ -28,7 +29,8 @@ Tolerances (measured differences on this machine in brackets):
 """
 from __future__ import annotations
 
-import pathlib
+import ast
+import inspect
 import re
 
 import jax
@@ -39,56 +41,49 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import jaxgait
-from jaxgait.gait import find_cycle
-
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-
-
-# ----------------------------------------------------------------------------- the README block
-def slip_block(paths=(ROOT / "README.md",)):
-    """``(source, path)``: the first python block after a heading that names SLIP, from the
-    README."""
-    for path in paths:
-        if not path.exists():
-            continue
-        lines, fence, in_section, block = path.read_text().splitlines(), False, False, None
-        for line in lines:
-            if line.startswith("```"):
-                if in_section and not fence and line.strip() == "```python":
-                    block = []
-                elif block is not None and fence:
-                    return "\n".join(block) + "\n", path
-                fence = not fence
-                continue
-            if block is not None:
-                block.append(line)
-            elif not fence and line.startswith("#"):
-                in_section = "SLIP" in line
-    pytest.fail(f"no SLIP section with a python block in {[str(p) for p in paths]}")
-
+from jaxgait.gait import find_cycle, trace_family
 
 _NS = {}
 
 
 @pytest.fixture(scope="module")
 def slip():
-    """The namespace left by executing the README block (once per process: the block
-    registers status codes 100–103, which a second run would find taken)."""
+    """What the README's SLIP example computes, on the library's model (once per process)."""
     if not _NS:
-        src, path = slip_block()
-        ns = {"__name__": "slip_readme"}
-        exec(compile(src, str(path), "exec"), ns)  # noqa: S102 - the README's own code
-        _NS.update(ns)
+        from jaxgait import slip as lib
+
+        model, p = lib.SlipModel(), lib.SlipParams(k=20.0, alpha0=1.15, E=2.0)
+        sets = lib.SlipParams(k=np.linspace(18, 24, 4), alpha0=np.linspace(1.13, 1.19, 4),
+                              E=2.0)
+        _NS.update(model=model, p=p, sets=sets, SlipParams=lib.SlipParams,
+                   STANCE=lib.STANCE, OPTIONS=lib.OPTIONS,
+                   cycle=find_cycle(model, p), batch=find_cycle(model, sets),
+                   locus=trace_family(model, "alpha0", 1.15, 1.19, p))
     return _NS
 
 
-def test_block_is_a_small_user_model(slip):
-    src, _ = slip_block()
-    assert len(src.splitlines()) < 60
-    # public API only
-    for line in src.splitlines():
-        if line.startswith(("import ", "from ")) and "jaxgait" in line:
-            assert re.match(r"from jaxgait(\.gait|\.hybrid)? import [A-Za-z_, ]+$", line), line
+def test_module_is_a_small_user_model(slip):
+    """``jaxgait/slip/_model.py`` is the docs' example of a user's model: small (≈ 60 lines
+    of code besides its docstrings and comments) and on public jaxgait names only."""
+    from jaxgait.slip import _model
+
+    src = inspect.getsource(_model)
+    tree = ast.parse(src)
+    doc_lines = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef)) and node.body and \
+                isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value,
+                                                                   ast.Constant):
+            doc = node.body[0]
+            doc_lines.update(range(doc.lineno, doc.end_lineno + 1))
+    code = [line for i, line in enumerate(src.splitlines(), 1)
+            if i not in doc_lines and line.strip() and not line.strip().startswith("#")]
+    assert len(code) < 62, len(code)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and "jaxgait" in node.module:
+            assert re.fullmatch(r"jaxgait(\.gait|\.hybrid)?", node.module), node.module
+            assert all(not a.name.startswith("_") for a in node.names), node.module
+        assert not (isinstance(node, ast.ImportFrom) and node.level), "relative import"
     model = slip["model"]
     assert model.pinned is None and model.solved is None and model.state_size == 1
 
@@ -153,7 +148,7 @@ def scipy_cycle(k, alpha0, E, near, width=3e-3):
 
 @pytest.fixture(scope="module")
 def batch_sets(slip):
-    """The block's batch parameters ``sets`` and its sets one by one."""
+    """The example's batch parameters ``sets`` and its sets one by one."""
     sets, n = slip["sets"], slip["batch"].state.shape[0]
     return sets, [slip["SlipParams"](*(float(np.broadcast_to(np.asarray(a, float), (n,))[i])
                                       for a in sets)) for i in range(n)]
@@ -161,7 +156,7 @@ def batch_sets(slip):
 
 # ----------------------------------------------------------------------------------- the tests
 def test_cycle_matches_scipy(slip, batch_sets):
-    """(a) the steady cycle (apex height, take-off state, stance time) of the block's single
+    """(a) the steady cycle (apex height, take-off state, stance time) of the example's single
     set and its 4 batch sets against SciPy's fixed point; (b) the eigenvalue against a
     five-point central difference of SciPy's apex map."""
     cases = [(slip["p"], slip["cycle"])]
@@ -179,7 +174,7 @@ def test_cycle_matches_scipy(slip, batch_sets):
         assert lam.imag == 0 and abs(lam.real - lam_ref) < 1e-6, (q, lam, lam_ref)
         # ∇S of the layer is the map's derivative, not something else of size 1
         assert abs(float(sol.jacobian[0, 0]) - lam.real) < 1e-14
-    # the README's headline numbers
+    # the README's headline numbers (its short version of this model)
     assert abs(float(slip["cycle"].state[0]) - 0.935733) < 1e-6
     assert abs(float(slip["cycle"].modes.eigenvalues[0].real) - 0.3522) < 1e-4
 
@@ -208,7 +203,7 @@ def test_energy_is_conserved(slip):
 
 
 def test_batch_queue_equals_one_by_one_and_while(slip, batch_sets):
-    """(d) the block's 4-set batch through the work queue equals the 4 sets solved one by
+    """(d) the example's 4-set batch through the work queue equals the 4 sets solved one by
     one (queue, unbatched) and the batch through the ``while`` driver."""
     params, sets = batch_sets
     model, batch = slip["model"], slip["batch"]
@@ -226,7 +221,7 @@ def test_batch_queue_equals_one_by_one_and_while(slip, batch_sets):
 
 
 def test_root_locus_matches_scipy(slip):
-    """(e) the block's root locus in the touchdown angle (``trace_family``): cycles and
+    """(e) the example's root locus in the touchdown angle (``trace_family``): cycles and
     eigenvalues at points along it against SciPy, and its flip (λ = −1) against SciPy's."""
     p, locus = slip["p"], slip["locus"]
     a = np.asarray(locus.p)
@@ -254,7 +249,7 @@ def test_failures_carry_statuses(slip):
     solve with that stride's status): apex below the touchdown height; a stiff leg at a steep
     angle, slowly, bounces the runner back; a soft leg at a shallow angle lets the hip reach
     the ground; a very soft leg takes off moving down.  (One batch of 4: the executables of
-    the block's batch.)"""
+    the example's batch.)"""
     model, q = slip["model"], slip["SlipParams"]
     params = q(k=np.array([20.0, 30.0, 5.0, 2.0]), alpha0=np.array([1.15, 1.3, 0.6, 1.15]),
                E=np.array([2.0, 1.1, 3.0, 2.0]))

@@ -181,15 +181,18 @@ def test_ctrl_c_keeps_finished_chunks_and_resume_equals_uninterrupted(tmp_path):
 
 def test_cli_sigterm_keeps_finished_chunks_and_the_same_command_resumes(tmp_path, monkeypatch,
                                                                           capsys, sigterm_self):
-    """``jaxgait sweep`` (in-process, on this file's toy model: the command's choice of biped
-    monkeypatched) gets a SIGTERM after its first chunk: exit 143, one line saying what is
-    kept, the finished chunk in the store; the same command again finishes it, equal to an
-    uninterrupted sweep."""
-    from jaxgait.cli import _sweep as cli_sweep
+    """``jaxgait sweep`` (in-process, on this file's toy model, registered as a model of the
+    registry for the command line) gets a SIGTERM after its first chunk: exit 143, one line
+    saying what is kept, the finished chunk in the store; the same command again finishes it,
+    equal to an uninterrupted sweep."""
     from jaxgait.cli import main
+    from jaxgait.models import ModelSpec, Parameter, register_model
 
-    monkeypatch.setattr(cli_sweep, "_model_and_params",
-                        lambda args, sets: (Bent(), B(0.0, 1.0), None))
+    register_model(ModelSpec(
+        name="bent_toy", title="toy map", citation="tests/toy_models.py",
+        parameters=(Parameter("a", "a", 0.0, -0.4, 0.4, True, True, ""),
+                    Parameter("b", "b", 1.0, meaning="")),
+        make=lambda v: (Bent(), B(v.get("a", 0.0), v.get("b", 1.0)))), replace=True)
     run_sweep = sweep.run_sweep
 
     def interrupted(*a, **k):
@@ -200,8 +203,8 @@ def test_cli_sigterm_keeps_finished_chunks_and_the_same_command_resumes(tmp_path
 
     monkeypatch.setattr(sweep, "run_sweep", interrupted)
     path = str(tmp_path / "s.zarr")
-    argv = ["sweep", "--grid", "a=-0.4:0.4:7", "--grid", "b=0.5:2.0:6", "--chunk-size", "6",
-            "--cold", "--out", path]
+    argv = ["sweep", "--model", "bent_toy", "--grid", "a=-0.4:0.4:7", "--grid", "b=0.5:2.0:6",
+            "--chunk-size", "6", "--cold", "--out", path]
     assert main(argv) == 143
     lines = [ln for ln in capsys.readouterr().err.splitlines() if "interrupted" in ln]
     assert lines == [f"jaxgait sweep: interrupted (SIGTERM) — 6 of 42 points are in {path}; "

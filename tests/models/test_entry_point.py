@@ -1,0 +1,115 @@
+"""A user's model through a ``jaxgait.models`` entry point, on the command line with no change
+to ``jaxgait/cli/`` (issue 29): a throw-away installed package (a module and a
+``*.dist-info`` with ``entry_points.txt``) in ``tmp_path``, put on the ``PYTHONPATH`` of a
+``python -m jaxgait.cli`` subprocess, registers the SLIP runner (the library's
+:class:`jaxgait.slip.SlipModel`) under a name of its own, ``slip_ep``; ``cycle``, ``locus``
+and ``sweep`` then run on it and are checked against the gait layer called directly
+(:func:`jaxgait.gait.find_cycle`, :func:`jaxgait.gait.trace_family`): the same Newton
+iterations and continuation steps, so equal to 1e-10 (measured: 0, rounding)."""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+MODULE = '''
+"""A user's package registering the SLIP runner as ``slip_ep`` (an entry point)."""
+import math
+
+from jaxgait.models import ModelSpec, Parameter
+from jaxgait.slip import SlipModel, SlipParams
+
+DEFAULTS = {"k": 20.0, "alpha0": 1.15, "E": 2.0}
+
+
+def make(values):
+    model = SlipModel()
+    return model, model.validate(SlipParams(**{**DEFAULTS, **values}))
+
+
+def spec():
+    return ModelSpec(
+        name="slip_ep", title="entry-point SLIP runner", citation="Seyfarth et al. 2002",
+        parameters=(Parameter("k", "k", 20.0, 0.0, math.inf, False, False, "leg stiffness"),
+                    Parameter("alpha0", "α0", 1.15, 0.0, math.pi / 2, False, False,
+                              "touchdown angle"),
+                    Parameter("E", "E", 2.0, 0.0, math.inf, False, False, "energy")),
+        make=make)
+'''
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """A directory holding the package ``slip_ep_pkg`` and its distribution metadata."""
+    d = tmp_path_factory.mktemp("site")
+    (d / "slip_ep_pkg").mkdir()
+    (d / "slip_ep_pkg" / "__init__.py").write_text(textwrap.dedent(MODULE))
+    info = d / "slip_ep_pkg-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: slip-ep-pkg\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[jaxgait.models]\nslip_ep = slip_ep_pkg:spec\n")
+    return d
+
+
+def _cli(site, args, cwd):
+    path = os.pathsep.join([str(ROOT), str(site)] + [p for p in os.environ.get(
+        "PYTHONPATH", "").split(os.pathsep) if p])
+    env = dict(os.environ, PYTHONPATH=path, MPLBACKEND="Agg")
+    p = subprocess.run([sys.executable, "-m", "jaxgait.cli"] + args, capture_output=True,
+                       text=True, env=env, cwd=cwd, timeout=600)
+    assert p.returncode == 0, (args, p.stdout[-2000:], p.stderr[-2000:])
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def lib():
+    from jaxgait.slip import SlipModel, SlipParams
+
+    return SlipModel(), SlipParams
+
+
+def test_cycle_locus_sweep_of_an_entry_point_model(site, lib, tmp_path):
+    from jaxgait.gait import find_cycle, trace_family
+    from jaxgait.sweep import open_sweep
+
+    model, P = lib
+    # cycle
+    r = _cli(site, ["cycle", "--model", "slip_ep", "--set", "k=21", "--json"], tmp_path)
+    ref = find_cycle(model, P(21.0, 1.15, 2.0))
+    assert r["model"] == "slip_ep" and r["status"] == "converged"
+    assert abs(r["state"]["y_apex"] - float(ref.state[0])) < 1e-10
+    lam = complex(ref.modes.eigenvalues[0])
+    assert abs(complex(*r["eigenvalues"][0]) - lam) < 1e-10 and r["modes"] == ["height"]
+    assert r["stable"] == (abs(lam) < 1)
+    # locus: a few steps in the touchdown angle
+    out = tmp_path / "locus"
+    r = _cli(site, ["locus", "--model", "slip_ep", "--param", "alpha0", "--from", "1.15",
+                    "--to", "1.16", "--steps", "4", "--set", "k=21", "--out", str(out),
+                    "--json"], tmp_path)
+    fam = trace_family(model, "alpha0", 1.15, 1.16, P(21.0, 1.15, 2.0), max_steps=4)
+    saved = np.load(out / "family.npz")
+    assert r["points"] == len(fam.p) == len(saved["p"]) >= 3
+    np.testing.assert_allclose(saved["p"], fam.p, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(saved["states"], fam.states, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(saved["eigenvalues"], fam.eigenvalues, rtol=0, atol=1e-10)
+    assert {"root_locus.png", "cycle_outputs.png", "branch.npz"} <= set(r["files"])
+    # sweep: a 2 × 2 grid, every point from the default guess
+    store = tmp_path / "s.zarr"
+    r = _cli(site, ["sweep", "--model", "slip_ep", "--grid", "k=19:21:2", "--grid",
+                    "alpha0=1.14:1.15:2", "--cold", "--out", str(store), "--json"], tmp_path)
+    assert r["complete"] and r["points"] == 4
+    ds = open_sweep(str(store))
+    k, a = np.meshgrid(ds.k.values, ds.alpha0.values, indexing="ij")
+    ref = find_cycle(model, P(k.ravel(), a.ravel(), 2.0))
+    assert np.all(np.asarray(ref.status) == 0)
+    np.testing.assert_array_equal(ds.status.values.ravel(), np.asarray(ref.status))
+    np.testing.assert_allclose(ds.state.values.reshape(4, -1), np.asarray(ref.state), rtol=0,
+                               atol=1e-10)
