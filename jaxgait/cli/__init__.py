@@ -152,6 +152,20 @@ def build_parser(model: str | None = None) -> argparse.ArgumentParser:
     lo.add_argument("--out", default="locus_out",
                     help="output directory (created if missing; its parent must exist)")
     lo.add_argument("--json", action="store_true", help="print a JSON summary")
+    _add_sweep(sub, fmt)
+    from ._control import add_parsers as _add_control_parsers
+
+    _add_control_parsers(sub, fmt)
+    _add_survey(sub, fmt)
+    from ._optimise import add_parser as _add_optimise_parser
+
+    _add_optimise_parser(sub, fmt)
+    return ap
+
+
+def _add_sweep(sub, fmt):
+    from ._common import add_pinned_options
+
     sw = sub.add_parser("sweep", help="steady cycles over a grid or sample of parameters, "
                         "into a resumable zarr store",
                         description="Solve the steady cycles of a model over a grid, a Latin "
@@ -205,14 +219,6 @@ def build_parser(model: str | None = None) -> argparse.ArgumentParser:
     sw.add_argument("--no-bifurcations", action="store_true",
                     help="with --plot: skip tracing the flip and fold curves (their first "
                          "trace compiles second derivatives of the stride: minutes)")
-    from ._control import add_parsers as _add_control_parsers
-
-    _add_control_parsers(sub, fmt)
-    _add_survey(sub, fmt)
-    from ._optimise import add_parser as _add_optimise_parser
-
-    _add_optimise_parser(sub, fmt)
-    return ap
 
 
 def _add_survey(sub, fmt):

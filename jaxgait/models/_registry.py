@@ -3,6 +3,7 @@ installed packages through the ``jaxgait.models`` entry-point group (loaded lazi
 from __future__ import annotations
 
 import threading
+import warnings
 
 from ._spec import ModelSpec
 
@@ -61,10 +62,20 @@ def _load_entry_points():
     from importlib.metadata import entry_points
 
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        spec = _from_entry_point(ep)
+        # a broken or clashing third-party model is left out with a warning: the others
+        # (the built-ins first) stay usable
+        try:
+            spec = _from_entry_point(ep)
+        except Exception as e:  # noqa: BLE001 - any failure of a third party's import
+            warnings.warn(f"{ENTRY_POINT_GROUP} entry point {ep.name!r} ({ep.value}) could "
+                          f"not be loaded and is left out: {type(e).__name__}: {e}",
+                          RuntimeWarning, stacklevel=3)
+            continue
         if spec.name in _MODELS and _MODELS[spec.name] is not spec:
-            raise ValueError(f"entry point {ep.name!r} ({ep.value}) registers a model named "
-                             f"{spec.name!r}, which is registered already")
+            warnings.warn(f"{ENTRY_POINT_GROUP} entry point {ep.name!r} ({ep.value}) "
+                          f"registers a model named {spec.name!r}, which is registered "
+                          "already; it is left out", RuntimeWarning, stacklevel=3)
+            continue
         _MODELS[spec.name] = spec
 
 

@@ -168,17 +168,11 @@ def locus(request: LocusRequest) -> LocusReport:
     """The walker's family (linearised stance, eq 21) by :func:`continuation.trace` of
     :func:`jaxgait.walking.walking_locus_problem`, traced both ways from the cycle at the
     step angle α0 and joined into one branch from ``start`` to ``end``."""
-    import jax
-    import jax.numpy as jnp
+    from jaxgait.walking import WalkerParams, walking_cycle_report, walking_locus_problem
 
-    import continuation
-    from jaxgait.walking import (WalkerParams, steady_cycle, walking_cycle_report,
-                                 walking_locus_problem)
-
-    values = request.values
+    values, param = request.values, request.param
     walker = WalkerParams(**{k: v for k, v in values.items() if k != "alpha0"})
     alpha0 = values.get("alpha0", 0.3)
-    param, out = request.param, request.out
     base = dict(values)
     if param != "gamma":
         base[param] = request.start
@@ -199,9 +193,28 @@ def locus(request: LocusRequest) -> LocusReport:
             "range",
             "what to try: widen the range, or start at another step angle (--set alpha0=...)"],
             1)
+    halves = _trace_both_ways(request, F, u0, p0, lo, hi)
+    toward_to = 1 if request.end >= request.start else -1
+    # the half away from --to reversed, then the half toward it: --from → --to
+    br = join_branches(halves.get(-toward_to), halves.get(toward_to))
+    if request.interrupted():
+        # keep the branch traced so far; its eigenvalues and figures would need another
+        # compilation, so they are left out
+        os.makedirs(request.out, exist_ok=True)
+        path = os.path.join(request.out, "branch.npz")
+        br.save(path)
+        return LocusReport(None, [], 0, (len(br), float(np.min(br.p)), float(np.max(br.p)),
+                                         path, " (no figures: rerun to finish)"))
+    return _branch_report(request, walker, br, p0, lo, hi, halves)
+
+
+def _trace_both_ways(request, F, u0, p0, lo, hi) -> dict:
+    """``{+1: branch toward hi, -1: branch toward lo}``: the starting cycle (α0 fixed) can lie
+    anywhere in the range, so the family is traced both ways from it (toward ``end``
+    first; an end the start lies at is left out; a Ctrl-C stops after the half it came in)."""
+    import continuation
+
     span = hi - lo
-    # the starting cycle (α0 fixed) can lie anywhere in the range: trace both ways from it
-    # (toward --to first), then join the two halves into one branch running from --from to --to
     toward_to = 1 if request.end >= request.start else -1
     halves = {}
     for direction in (toward_to, -toward_to):
@@ -213,15 +226,18 @@ def locus(request: LocusRequest) -> LocusReport:
             p_max=hi, direction=direction, progress=True)
         if request.requested():
             break
-    br = join_branches(halves.get(-toward_to), halves.get(toward_to))
-    if request.interrupted():
-        # keep the branch traced so far; its eigenvalues and figures would need another
-        # compilation, so they are left out
-        os.makedirs(out, exist_ok=True)
-        path = os.path.join(out, "branch.npz")
-        br.save(path)
-        return LocusReport(None, [], 0, (len(br), float(np.min(br.p)), float(np.max(br.p)),
-                                         path, " (no figures: rerun to finish)"))
+    return halves
+
+
+def _branch_report(request, walker, br, p0, lo, hi, halves) -> LocusReport:
+    """The joined branch's eigenvalues (:func:`jaxgait.walking.steady_cycle` at each point),
+    saved with its figures, and its summary."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxgait.walking import steady_cycle
+
+    param, out = request.param, request.out
     alphas = np.asarray(br.u)[:, 0]
 
     def cycle_at(a, pv):
@@ -230,8 +246,7 @@ def locus(request: LocusRequest) -> LocusReport:
 
     cyc = jax.jit(jax.vmap(cycle_at))(jnp.asarray(alphas), jnp.asarray(br.p))
     z = np.asarray(cyc.eigenvalues)
-    order = np.argsort(-np.abs(z[0]))
-    z = z[:, order]
+    z = z[:, np.argsort(-np.abs(z[0]))]
     labels = np.tile(np.arange(z.shape[1]), (z.shape[0], 1))
     os.makedirs(out, exist_ok=True)
     br.save(os.path.join(out, "branch.npz"))

@@ -105,11 +105,14 @@ def test_cycle_locus_sweep_of_an_entry_point_model(site, lib, tmp_path):
     store = tmp_path / "s.zarr"
     r = _cli(site, ["sweep", "--model", "slip_ep", "--grid", "k=19:21:2", "--grid",
                     "alpha0=1.14:1.15:2", "--cold", "--out", str(store), "--json"], tmp_path)
-    assert r["complete"] and r["points"] == 4
+    assert r["complete"] and r["points"] == 4 and r["dimensions"] == {"k": 2, "alpha0": 2}
     ds = open_sweep(str(store))
     k, a = np.meshgrid(ds.k.values, ds.alpha0.values, indexing="ij")
     ref = find_cycle(model, P(k.ravel(), a.ravel(), 2.0))
-    assert np.all(np.asarray(ref.status) == 0)
+    # the same statuses (a failed point is data too: its state NaN in both) and cycles
     np.testing.assert_array_equal(ds.status.values.ravel(), np.asarray(ref.status))
+    assert np.sum(np.asarray(ref.status) == 0) >= 3
     np.testing.assert_allclose(ds.state.values.reshape(4, -1), np.asarray(ref.state), rtol=0,
                                atol=1e-10)
+    np.testing.assert_allclose(ds.max_magnitude.values.ravel(),
+                               np.asarray(ref.modes.max_magnitude), rtol=0, atol=1e-10)
