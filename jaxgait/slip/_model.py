@@ -17,6 +17,7 @@ This file uses only public jaxgait names: it is the example of writing one's own
 import enum
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -65,7 +66,9 @@ class SlipModel(GaitModel):
     def default_guess(self, p, pinned_value=None):  # just above touchdown: the stable branch
         return jnp.stack([jnp.sin(p.alpha0) + 0.02]), jnp.zeros(())
 
-    def validate(self, p):  # host side, at the front door
+    def validate(self, p):  # host side, at the front door (a no-op on traced values)
+        if any(isinstance(v, jax.core.Tracer) for v in p):
+            return p
         if not np.all((np.asarray(p.k) > 0) & (np.sin(p.alpha0) < np.asarray(p.E))
                       & (np.abs(np.asarray(p.alpha0) - np.pi / 4) < np.pi / 4)):
             raise ValueError(f"need k > 0, 0 < alpha0 < π/2 and E > sin(alpha0); got {p}")
