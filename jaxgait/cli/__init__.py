@@ -92,6 +92,13 @@ def model_option(ap, what: str = ""):
                     help=f"which model (default: {DEFAULT_MODEL}){what}")
 
 
+def _drawing() -> str:
+    """The models that draw their cycle (``--plot``)."""
+    from jaxgait.models import get_model, model_names
+
+    return ", ".join(n for n in model_names() if "cycle_figure" in get_model(n).hooks) or "none"
+
+
 def _cycle_switches(ap):
     """Every registered model's own ``cycle`` switches (e.g. a choice of equations)."""
     from jaxgait.models import get_model, model_names
@@ -134,8 +141,8 @@ def build_parser(model: str | None = None) -> argparse.ArgumentParser:
     _cycle_switches(c)
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.add_argument("--plot", metavar="FILE",
-                   help="draw the cycle (models that draw one); the extension picks the "
-                        "format (.png, .pdf, .svg, …)")
+                   help=f"{_drawing()}: draw the cycle; the extension picks the format "
+                        "(.png, .pdf, .svg, …)")
     lo = sub.add_parser("locus", help="trace a cycle family and its root locus in a parameter",
                         description="Trace a family of steady cycles and its root locus.",
                         epilog=_locus_epilog(model), formatter_class=fmt, allow_abbrev=False)

@@ -11,7 +11,7 @@ import os
 import numpy as np
 
 from ._report import (CycleReport, LocusReport, LocusRequest, complex_pairs, eigen_lines,
-                      failure_lines, locus_hints, quantities, stable_ranges, with_values)
+                      failure_lines, locus_hints, stable_ranges, with_values)
 
 
 def hints(spec, values, pinned) -> list:

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from jaxgait import models
-from jaxgait.models import ModelSpec, Parameter, get_model, model_names, register_model
+from jaxgait.models import Parameter, get_model, model_names, register_model
 
 
 def test_builtins_and_default():
