@@ -115,10 +115,13 @@ class ModelSpec:
     - ``help``: texts for the command line's help and reports (keys ``"cycle_head"``,
       ``"cycle"``, ``"locus"``, ``"survey"``; each optional);
     - ``cycle_flags``: ``{flag: help}`` of ``cycle``'s model-specific switches;
-    - ``hooks``: optional replacements of the generic reports, keys ``"check_cycle"``,
-      ``"cycle"``, ``"cycle_figure"``, ``"check_locus"``, ``"locus"`` (see
-      :mod:`jaxgait.models`), ``"survey_words"`` (``(family, survey) -> str``: a survey's
-      family in words).
+    - ``hooks``: optional replacements of the generic reports (each may be left out):
+      ``"check_cycle"(values, pinned, options, plot)`` (``ValueError`` for a request it
+      refuses), ``"cycle"(values, pinned, options) -> CycleReport``,
+      ``"cycle_figure"(report) -> matplotlib figure`` (without it the model draws no cycle),
+      ``"check_locus"(spec, request)``, ``"locus"(request) -> LocusReport``,
+      ``"survey_words"(family, survey) -> str`` (a survey's family in words); see
+      :func:`jaxgait.models.cycle_report` and :func:`jaxgait.models.locus_report`.
     """
 
     name: str
