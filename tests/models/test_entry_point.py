@@ -8,7 +8,7 @@ and ``sweep`` then run on it and are checked against the gait layer called direc
 (:func:`jaxgait.gait.find_cycle`, :func:`jaxgait.gait.trace_family` on
 :class:`~jaxgait.slip.SlipModel`, in the same process after the commands, so that one set of
 compilations serves): the same Newton iterations and continuation steps, so equal to 1e-10
-(measured: 0, rounding)."""
+(the same programs on the same inputs)."""
 from __future__ import annotations
 
 import json
