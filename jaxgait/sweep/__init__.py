@@ -36,6 +36,9 @@ from ._levels import cell_corners as cell_corners
 from ._levels import cell_stencil as cell_stencil
 from ._levels import grid_levels as grid_levels
 from ._run import run_sweep as run_sweep
+from ._run import check_sweep as check_sweep
+from ._run import _check_names as check_names
+from ._store import check_path as check_store_path
 from ._store import START_NAMES as START_NAMES
 from ._store import DamagedStoreWarning as DamagedStoreWarning
 from ._store import StoreReport as StoreReport
