@@ -95,11 +95,8 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("jaxgait/sweep/_bifurcation.py", "bifurcation_curves"): "traces every curve of an atlas",
     ("jaxgait/sweep/_plot.py", "plot_atlas"): "one figure, panel by panel",
     ("jaxgait/sweep/_store.py", "open_sweep"): "reads, verifies and labels a store",
-    # The command line (being rewritten on another branch).
-    ("jaxgait/cli/__init__.py", "build_parser"): _CLI,
+    # The command line.
     ("jaxgait/cli/_control.py", "run_basin"): _CLI,
-    ("jaxgait/cli/_locus.py", "_walking"): _CLI,
-    ("jaxgait/cli/_optimise.py", "check"): _CLI,
     # Benchmark and study scripts.
     ("benchmarks/bench_accuracy.py", "main"): _SCRIPT,
     ("benchmarks/bench_control.py", "main"): _SCRIPT,
