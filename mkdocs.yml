@@ -59,6 +59,8 @@ nav:
           - jaxgait.design: api/design.md
           - jaxgait.control: api/control.md
           - jaxgait.plotting: api/plotting.md
+          - jaxgait.models: api/models.md
+          - jaxgait.slip: api/slip.md
           - continuation: api/continuation.md
   - How it works: how-it-works.md
   - Performance: performance.md

@@ -32,7 +32,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # the packages with a page of their own in the API reference
 API_PACKAGES = ("jaxgait", "jaxgait.running", "jaxgait.walking", "jaxgait.gait",
                 "jaxgait.hybrid", "jaxgait.sweep", "jaxgait.design", "jaxgait.control",
-                "jaxgait.plotting", "continuation")
+                "jaxgait.plotting", "jaxgait.models", "jaxgait.slip", "continuation")
 
 
 def _source(package: str) -> pathlib.Path:
