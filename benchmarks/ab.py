@@ -9,7 +9,8 @@ checkout is faster) and writes them as JSON (``--out``).  The worktree is remove
 This is the guard for changes to ``hybrid/``, ``gait/``, ``running/`` and ``walking/``: run it
 against the previous main before such a change lands and quote the ratio.
 
-Usage: ``python benchmarks/ab.py [REV] [--cycles N] [--rounds R] [--seed S] [--out FILE]``.
+Usage: ``python benchmarks/ab.py [REV] [--cycles N] [--rounds R] [--seed S]
+[--use-compile-cache] [--out FILE]``.
 """
 from __future__ import annotations
 
@@ -32,6 +33,9 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3, help="timed calls per side")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0, help="NumPy seed of the random bipeds")
+    ap.add_argument("--use-compile-cache", action="store_true",
+                    help="both sides with jaxgait's persistent compilation cache on (and so "
+                    "the store of lowered programs, where a side has it)")
     a = ap.parse_args()
     for name in ("cycles", "rounds", "chunk_size"):
         if getattr(a, name) < 1:
@@ -56,7 +60,7 @@ def main() -> None:
         try:
             print(f"A: this checkout; B: {a.rev} ({sha[:10]}); {a.cycles} bipeds, seed "
                   f"{a.seed}, {a.rounds} rounds", flush=True)
-            res = compare_cycles(wt, a.cycles, a.chunk_size, a.rounds, False,
+            res = compare_cycles(wt, a.cycles, a.chunk_size, a.rounds, a.use_compile_cache,
                                  population=a.cycles, seed=a.seed)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(wt)],
