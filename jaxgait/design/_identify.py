@@ -54,6 +54,8 @@ from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, status_word
 from ..gait import CycleSolution, NewtonOptions, default_guesses, steady_cycle
+from ._multistart import (MultistartOptions, clone_dead_lanes, initial_designs, run,
+                          where_lanes)
 from ._space import DesignSpace
 
 
@@ -456,6 +458,165 @@ def _std_error(jr, dtheta_du):
     return np.where(touched, np.inf, np.sqrt(var))
 
 
+@dataclasses.dataclass
+class _LMLanes:
+    """The state of every lane between iterations (host arrays, leading axis the lanes): the
+    accepted designs ``u`` with their evaluation ``cur`` (whose ``state``/``solved`` are the
+    next trial's guesses), residuals ``r`` and their Jacobian ``jr``, ``cost``, the damping
+    ``lam`` and its growth factor ``nu``, the lanes still iterating (``active``) and why each
+    stopped; the cost and damping histories; ``alive`` the starts that had a first cycle;
+    ``started`` the ``time.perf_counter()`` of the first evaluation."""
+
+    u: np.ndarray
+    cur: dict
+    r: np.ndarray
+    jr: np.ndarray
+    cost: np.ndarray
+    lam: np.ndarray
+    nu: np.ndarray
+    active: np.ndarray
+    stop: list
+    hist_cost: list
+    hist_lam: list
+    alive: np.ndarray
+    theta0: np.ndarray
+    meta: dict
+    started: float
+
+
+class _LevenbergMarquardt:
+    """The solver of :func:`identify` (the :class:`~._multistart.MultistartSolver` protocol):
+    one batched evaluation of the quantities and their Jacobian per iteration, the d × d
+    linear algebra on the host (module docstring)."""
+
+    def __init__(self, problem, targets, *, gtol, xtol):
+        self.problem, self.space = problem, problem.space
+        self.y, self.sig, fitted = problem.target_vectors(targets)
+        self.w = np.where(fitted, 1.0 / np.where(fitted, self.sig, 1.0), 0.0)
+        self.gtol, self.xtol = gtol, xtol
+
+    def residuals(self, ev):
+        r = (ev["q"] - self.y[None]) * self.w[None]
+        jr = ev["dq_du"] * self.w[None, :, None]
+        return r, jr
+
+    def init(self, theta0, u, damping, meta) -> _LMLanes:
+        """The first evaluation of every start (from the model's default guesses), dead
+        lanes cloned; the wall time (``meta``'s ``first_evaluation_s``, ``wall_s``) counts
+        from here."""
+        started = time.perf_counter()
+        N = u.shape[0]
+        guess, sguess = self.problem.default_guesses(u)
+        ev = self.problem.evaluate(u, guess, sguess)
+        t_first = time.perf_counter() - started
+        alive = ev["status"] == Status.OK
+        clone = clone_dead_lanes(alive, ev["status"])
+        u = u[clone]
+        ev = {k: v[clone] for k, v in ev.items()}
+        r, jr = self.residuals(ev)
+        cost = 0.5 * np.sum(r**2, axis=1)
+        lam = np.full(N, float(damping))
+        meta = dict(meta, first_evaluation_s=t_first,
+                    dead_starts=[dict(zip(self.space.names, map(float, theta0[i])))
+                                 for i in np.flatnonzero(~alive)])
+        return _LMLanes(u=u, cur=dict(ev), r=r, jr=jr, cost=cost, lam=lam,
+                        nu=np.full(N, 2.0), active=alive.copy(),
+                        stop=["iterations used up" if ok else "no cycle at the start"
+                              for ok in alive],
+                        hist_cost=[cost.copy()], hist_lam=[lam.copy()], alive=alive,
+                        theta0=theta0, meta=meta, started=started)
+
+    def terminate(self, s: _LMLanes) -> bool:
+        return not s.active.any()
+
+    def _trial_steps(self, s: _LMLanes):
+        """The damped Gauss–Newton steps of the active lanes, the gradient and JᵀJ."""
+        g = np.einsum("nmd,nm->nd", s.jr, s.r)
+        A = np.einsum("nmd,nme->nde", s.jr, s.jr)
+        diag = np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-12 * np.maximum(
+            1.0, np.max(np.diagonal(A, axis1=1, axis2=2), axis=1, keepdims=True)))
+        delta = np.zeros_like(s.u)
+        for i in np.flatnonzero(s.active):
+            try:
+                delta[i] = -np.linalg.solve(A[i] + s.lam[i] * np.diag(diag[i]), g[i])
+            except np.linalg.LinAlgError:
+                delta[i] = 0.0
+        return delta, g, A
+
+    def step(self, s: _LMLanes, k: int):
+        active, lam, nu, u = s.active, s.lam, s.nu, s.u
+        delta, g, A = self._trial_steps(s)
+        pred = -(np.einsum("nd,nd->n", delta, g)
+                 + 0.5 * np.einsum("nd,nde,ne->n", delta, A, delta))
+        trial = np.where(active[:, None], u + delta, u)
+        t_ev = self.problem.evaluate(trial, s.cur["state"], s.cur["solved"])
+        t_r, t_jr = self.residuals(t_ev)
+        t_cost = 0.5 * np.sum(t_r**2, axis=1)
+        finite = (np.isfinite(t_cost) & np.all(np.isfinite(t_jr), axis=(1, 2)))
+        ok = active & (t_ev["status"] == Status.OK) & finite
+        rho = np.where(ok & (pred > 0), (s.cost - t_cost) / np.where(pred > 0, pred, 1.0),
+                       -1.0)
+        acc = ok & (rho > 0)
+        # Nielsen's update: shrink λ after a good step, grow it (doubling ν) after a bad one
+        lam = np.where(acc, lam * np.maximum(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3),
+                       np.where(active, lam * nu, lam))
+        nu = np.where(acc, 2.0, np.where(active, 2.0 * nu, nu))
+        small = np.linalg.norm(delta, axis=1) <= self.xtol * (np.linalg.norm(u, axis=1)
+                                                              + self.xtol)
+        s = dataclasses.replace(s, u=where_lanes(acc, trial, u), lam=lam, nu=nu,
+                                cur=where_lanes(acc, {q: t_ev[q] for q in s.cur}, s.cur),
+                                r=where_lanes(acc, t_r, s.r), jr=where_lanes(acc, t_jr, s.jr),
+                                cost=where_lanes(acc, t_cost, s.cost), stop=list(s.stop))
+        gnew = np.max(np.abs(np.einsum("nmd,nm->nd", s.jr, s.r)), axis=1)
+        for i in np.flatnonzero(active):
+            if gnew[i] <= self.gtol:
+                s.stop[i] = "gradient below gtol"
+            elif acc[i] and small[i]:
+                s.stop[i] = "step below xtol"
+            elif lam[i] >= 1e12:
+                s.stop[i] = "damping above 1e12 (no step lowers the cost with a clean cycle)"
+        s.active = active & ~(gnew <= self.gtol) & ~(acc & small) & (lam < 1e12)
+        s.hist_cost.append(s.cost.copy())
+        s.hist_lam.append(lam.copy())
+        return s, acc
+
+    def save_after(self, k: int) -> bool:
+        """After every iteration."""
+        return True
+
+    def postfix(self, s: _LMLanes, acc) -> dict:
+        return dict(best=f"{np.min(np.where(s.alive, s.cost, np.inf)):.4g}",
+                    accepted=f"{acc.sum()}/{(s.active | acc).sum()}")
+
+    def result(self, s: _LMLanes) -> IdentificationResult:
+        alive, cur, N = s.alive, s.cur, s.u.shape[0]
+        status = np.where(alive, cur["status"], -1).astype(np.int32)
+        theta = np.asarray(self.space.values(jnp.asarray(s.u)))
+        r_now, jr_now = self.residuals(cur)
+        se = np.stack([_std_error(jr_now[i], cur["dtheta_du"][i]) for i in range(N)])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            jt = jr_now / cur["dtheta_du"][:, None, :]
+
+        # only starts with a cycle carry results: a dead start's lane ran a copy of a live
+        # one, whose numbers are not its own (NaN; its start is in theta0)
+        def nan(a, axis=0):
+            a = np.array(a, dtype=np.float64)
+            np.moveaxis(a, axis, 0)[~alive] = np.nan
+            return a
+
+        return IdentificationResult(
+            names=self.space.names, bounds=self.space.bounds, labels=self.problem.labels,
+            target=self.y, tol=self.sig, theta0=s.theta0, theta=nan(theta), q=nan(cur["q"]),
+            residual=nan(r_now), cost=nan(0.5 * np.sum(r_now**2, axis=1)), std_error=nan(se),
+            residual_jacobian=nan(jt), status=status,
+            state=nan(cur["state"]), solved=nan(cur["solved"]), jacobian=nan(cur["jacobian"]),
+            dS_dsolved=nan(cur["dS_dsolved"]), cost_history=nan(s.hist_cost, 1),
+            damping_history=nan(s.hist_lam, 1),
+            meta=dict(s.meta, iterations_done=len(s.hist_cost) - 1,
+                      wall_s=time.perf_counter() - s.started,
+                      lanes_stopped=int((~s.active).sum()), stop_reason=list(s.stop)))
+
+
 def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: int = 0,
              iterations: int = 30, damping: float = 1e-3, gtol: float = 1e-8,
              xtol: float = 1e-10, progress: bool | None = None,
@@ -475,10 +636,11 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
     - ``gtol``: a lane stops when ``‖Jᵀr‖∞ ≤ gtol``; ``xtol``: or when its accepted step is
       below ``xtol (‖u‖ + xtol)``; or when λ exceeds 1e12.
     - ``history``: a path; the result is saved there after every iteration.
-    - ``max_seconds``: stop (and return what was computed) after this wall time.
+    - ``max_seconds``: stop (and return what was computed) after this wall time (≥ 0).
 
     **Returns** :class:`IdentificationResult`.  Ctrl-C stops after the current iteration and
-    returns what was computed.
+    returns what was computed.  The loop is :func:`jaxgait.design._multistart.run`'s (shared
+    with :func:`optimise`).
     """
     if not isinstance(problem, IdentificationProblem):
         raise ValueError(f"problem must be an IdentificationProblem, got "
@@ -489,138 +651,14 @@ def identify(problem: IdentificationProblem, targets: dict, *, starts=8, seed: i
         _validate.npz_json(history, "history")
     if not (damping > 0):
         raise ValueError(f"damping must be > 0, got {damping}")
-    y, sig, fitted = problem.target_vectors(targets)
-    space = problem.space
-    if isinstance(starts, (int, np.integer)):
-        theta0 = space.sample(int(starts), seed)
-    else:
-        theta0 = np.asarray(starts, np.float64)
-        if theta0.ndim != 2 or theta0.shape[1] != space.size:
-            raise ValueError(f"starts must be an int or an array (N, {space.size}) of "
-                             f"{space.names}, got shape {theta0.shape}")
-    u = space.unconstrained(theta0)
-    N, d = u.shape
-    w = np.where(fitted, 1.0 / np.where(fitted, sig, 1.0), 0.0)
-
-    def residuals(ev):
-        r = (ev["q"] - y[None]) * w[None]
-        jr = ev["dq_du"] * w[None, :, None]
-        return r, jr
-
-    t0 = time.perf_counter()
-    guess, sguess = problem.default_guesses(u)
-    ev = problem.evaluate(u, guess, sguess)
-    t_first = time.perf_counter() - t0
-    alive = ev["status"] == Status.OK
-    if not alive.any():
-        raise ValueError(f"none of the {N} starts has a cycle from the model's default guess "
-                         f"(first: {status_word(int(ev['status'][0]))}); narrow the bounds")
-    clone = np.where(alive, np.arange(N), np.flatnonzero(alive)[0])
-    u = u[clone]
-    ev = {k: v[clone] for k, v in ev.items()}
-    r, jr = residuals(ev)
-    cost = 0.5 * np.sum(r**2, axis=1)
-    lam = np.full(N, float(damping))
-    nu = np.full(N, 2.0)
-    active = alive.copy()
-    stop = ["iterations used up" if ok else "no cycle at the start" for ok in alive]
-    cur = dict(ev)
-    hist_cost, hist_lam = [cost.copy()], [lam.copy()]
+    options = MultistartOptions(steps=iterations, history=history,
+                                progress=True if progress is None else progress,
+                                desc="LM iterations", unit="it", max_seconds=max_seconds)
+    solver = _LevenbergMarquardt(problem, targets, gtol=gtol, xtol=xtol)
+    theta0, u = initial_designs(problem.space, starts, seed)
     meta = dict(algorithm="Levenberg-Marquardt (Marquardt scaling, Nielsen damping update), "
                           "exact forward-mode Jacobian through the cycle",
-                model=type(problem.model).__name__, seed=int(seed), starts=int(N),
-                iterations=int(iterations), first_evaluation_s=t_first,
-                dead_starts=[dict(zip(space.names, map(float, theta0[i])))
-                             for i in np.flatnonzero(~alive)])
-
-    def result():
-        status = np.where(alive, cur["status"], -1).astype(np.int32)
-        theta = np.asarray(space.values(jnp.asarray(u)))
-        r_now, jr_now = residuals(cur)
-        se = np.stack([_std_error(jr_now[i], cur["dtheta_du"][i]) for i in range(N)])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            jt = jr_now / cur["dtheta_du"][:, None, :]
-        # only starts with a cycle carry results: a dead start's lane ran a copy of a live
-        # one, whose numbers are not its own (NaN; its start is in theta0)
-        def nan(a, axis=0):
-            a = np.array(a, dtype=np.float64)
-            np.moveaxis(a, axis, 0)[~alive] = np.nan
-            return a
-
-        return IdentificationResult(
-            names=space.names, bounds=space.bounds, labels=problem.labels, target=y,
-            tol=sig, theta0=theta0, theta=nan(theta), q=nan(cur["q"]), residual=nan(r_now),
-            cost=nan(0.5 * np.sum(r_now**2, axis=1)), std_error=nan(se),
-            residual_jacobian=nan(jt), status=status,
-            state=nan(cur["state"]), solved=nan(cur["solved"]), jacobian=nan(cur["jacobian"]),
-            dS_dsolved=nan(cur["dS_dsolved"]), cost_history=nan(hist_cost, 1),
-            damping_history=nan(hist_lam, 1),
-            meta=dict(meta, iterations_done=len(hist_cost) - 1,
-                      wall_s=time.perf_counter() - t0,
-                      lanes_stopped=int((~active).sum()), stop_reason=list(stop)))
-
-    show = True if progress is None else progress
-    bar = progress_bar(range(iterations), desc="LM iterations", unit="it", disable=not show)
-    try:
-        for _ in bar:
-            if not active.any():
-                break
-            if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
-                break
-            g = np.einsum("nmd,nm->nd", jr, r)
-            A = np.einsum("nmd,nme->nde", jr, jr)
-            diag = np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-12 * np.maximum(
-                1.0, np.max(np.diagonal(A, axis1=1, axis2=2), axis=1, keepdims=True)))
-            delta = np.zeros_like(u)
-            for i in np.flatnonzero(active):
-                try:
-                    delta[i] = -np.linalg.solve(A[i] + lam[i] * np.diag(diag[i]), g[i])
-                except np.linalg.LinAlgError:
-                    delta[i] = 0.0
-            pred = -(np.einsum("nd,nd->n", delta, g)
-                     + 0.5 * np.einsum("nd,nde,ne->n", delta, A, delta))
-            trial = np.where(active[:, None], u + delta, u)
-            t_ev = problem.evaluate(trial, cur["state"], cur["solved"])
-            t_r, t_jr = residuals(t_ev)
-            t_cost = 0.5 * np.sum(t_r**2, axis=1)
-            finite = (np.isfinite(t_cost) & np.all(np.isfinite(t_jr), axis=(1, 2)))
-            ok = active & (t_ev["status"] == Status.OK) & finite
-            rho = np.where(ok & (pred > 0), (cost - t_cost) / np.where(pred > 0, pred, 1.0),
-                           -1.0)
-            acc = ok & (rho > 0)
-            # Nielsen's update: shrink λ after a good step, grow it (doubling ν) after a bad one
-            lam = np.where(acc, lam * np.maximum(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3),
-                           np.where(active, lam * nu, lam))
-            nu = np.where(acc, 2.0, np.where(active, 2.0 * nu, nu))
-            small = np.linalg.norm(delta, axis=1) <= xtol * (np.linalg.norm(u, axis=1) + xtol)
-            u = np.where(acc[:, None], trial, u)
-            for k in cur:
-                cur[k] = np.where(acc.reshape((-1,) + (1,) * (cur[k].ndim - 1)), t_ev[k],
-                                  cur[k])
-            r = np.where(acc[:, None], t_r, r)
-            jr = np.where(acc[:, None, None], t_jr, jr)
-            cost = np.where(acc, t_cost, cost)
-            gnew = np.max(np.abs(np.einsum("nmd,nm->nd", jr, r)), axis=1)
-            for i in np.flatnonzero(active):
-                if gnew[i] <= gtol:
-                    stop[i] = "gradient below gtol"
-                elif acc[i] and small[i]:
-                    stop[i] = "step below xtol"
-                elif lam[i] >= 1e12:
-                    stop[i] = "damping above 1e12 (no step lowers the cost with a clean cycle)"
-            active = active & ~(gnew <= gtol) & ~(acc & small) & (lam < 1e12)
-            hist_cost.append(cost.copy())
-            hist_lam.append(lam.copy())
-            if history:
-                result().save(history)
-            if show:
-                bar.set_postfix(best=f"{np.min(np.where(alive, cost, np.inf)):.4g}",
-                                accepted=f"{acc.sum()}/{(active | acc).sum()}")
-    except KeyboardInterrupt:
-        pass
-    finally:
-        bar.close()
-    res = result()
-    if history:
-        res.save(history)
-    return res
+                model=type(problem.model).__name__, seed=int(seed), starts=int(u.shape[0]),
+                iterations=int(iterations))
+    state = solver.init(theta0, u, damping, meta)
+    return run(solver, state, options, started=state.started, bar=progress_bar).result

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from typing import Callable
 
 import jax
@@ -35,6 +34,8 @@ from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, status_word
 from ..gait import NewtonOptions, default_guesses, steady_cycle
+from ._multistart import (MultistartOptions, clone_dead_lanes, initial_designs, run,
+                          where_lanes)
 from ._space import DesignSpace
 
 
@@ -197,6 +198,207 @@ def _lagrangian(f, cvals, kinds, lam, rho):
     return total
 
 
+def _check_request(space, constraints, steps, rho, multiplier_every, history, guess,
+                   solved_guess):
+    """The argument checks of :func:`optimise` (``ValueError`` naming the argument);
+    **returns** ``(constraints, guess, solved_guess)`` as tuples / float64 arrays."""
+    if not isinstance(space, DesignSpace):
+        raise ValueError(f"space must be a DesignSpace, got {type(space).__name__}")
+    if history is not None:  # written after the work: refused before it
+        _validate.npz_json(history, "history")
+    guess, solved_guess = (None if v is None else _validate.real(k, v)
+                           for k, v in (("guess", guess), ("solved_guess", solved_guess)))
+    constraints = tuple(constraints)
+    for c in constraints:
+        if not isinstance(c, Constraint):
+            raise ValueError(f"constraints must be Constraint terms (design.equal / at_most / "
+                             f"at_least), got {type(c).__name__}")
+    if not (isinstance(steps, int) and steps >= 0):
+        raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
+    if not (rho > 0):
+        raise ValueError(f"rho must be > 0, got {rho}")
+    if not (isinstance(multiplier_every, int) and multiplier_every >= 1):
+        raise ValueError(f"multiplier_every must be a positive integer, got {multiplier_every!r}")
+    return constraints, guess, solved_guess
+
+
+def _first_guesses(space, u, guess, solved_guess):
+    """The first cycles' guesses of every start: the model's default guesses, or ``guess``
+    (N, n) (its pinned coordinate set to each start's) and ``solved_guess`` (N,)."""
+    model = space.model
+    p_all, pin_all = jax.vmap(space.params)(jnp.asarray(u))
+    g_def, s_def = default_guesses(model, p_all, pin_all if model.pinned is not None else None)
+    if guess is None:
+        guess = np.asarray(g_def)
+    else:
+        guess = np.array(guess, np.float64)
+        if guess.shape != np.shape(g_def):
+            raise ValueError(f"guess must have shape {np.shape(g_def)} (starts, state), got "
+                             f"{guess.shape}")
+        if model.pinned is not None:
+            guess[:, model.pinned] = np.asarray(pin_all)
+    if solved_guess is None:
+        solved_guess = np.asarray(s_def, np.float64)
+    else:
+        solved_guess = np.broadcast_to(np.asarray(solved_guess, np.float64),
+                                       np.shape(s_def)).copy()
+    return guess, solved_guess
+
+
+@dataclasses.dataclass
+class _Lanes:
+    """The state of every lane between steps (host arrays, leading axis the lanes): the
+    accepted designs ``u`` with their loss, gradient and cycle outputs ``aux`` (whose
+    ``state``/``solved`` are the next trial's guesses), the proposed update ``delta``, the
+    optimiser state, the step scale, the multipliers ``lam``; ``rec`` the recorded history;
+    ``keep`` the starts that had a first cycle, ``meta`` the result's metadata."""
+
+    u: np.ndarray
+    loss: np.ndarray
+    grad: np.ndarray
+    aux: dict
+    delta: np.ndarray
+    opt_state: object
+    scale: np.ndarray
+    lam: np.ndarray
+    rec: dict
+    keep: np.ndarray
+    meta: dict
+
+
+_RECORDED = ("theta", "objective", "constraints", "max_abs_z", "loss", "accepted", "step_scale",
+             "trial_status")
+
+
+class _DesignSteps:
+    """The solver of :func:`optimise` (the :class:`~._multistart.MultistartSolver` protocol):
+    the compiled batched loss and gradient, the optimiser's update and the refused-step rule
+    (module docstring)."""
+
+    def __init__(self, space, objective, constraints, opt, *, rho, multiplier_every, order,
+                 newton, min_step_scale):
+        model = space.model
+        self.space, self.constraints, self.opt = space, constraints, opt
+        self.kinds = tuple(c.kind for c in constraints)
+        self.rho, self.multiplier_every = rho, multiplier_every
+        self.min_step_scale = min_step_scale
+        kinds = self.kinds
+
+        def loss_one(u1, x0, s0, lam):
+            prm, pin = space.params(u1)
+            sol = steady_cycle(model, prm, pin, guess=x0,
+                               solved_guess=None if model.solved is None else s0,
+                               newton=newton, order=order)
+            f = objective(sol, prm)
+            cv = jnp.stack([c.fn(sol, prm) - c.target for c in constraints]) if constraints \
+                else jnp.zeros(0)
+            total = _lagrangian(f, cv, kinds, lam, rho)
+            aux = dict(f=f, c=cv, status=sol.status, state=sol.state, solved=sol.solved,
+                       max_abs_z=sol.modes.max_magnitude)
+            return total, aux
+
+        self.value_grad = jit(jax.vmap(jax.value_and_grad(loss_one, has_aux=True)))
+        self.update = jit(jax.vmap(opt.update))
+
+    def _evaluate(self, u, aux, lam):
+        (loss, t_aux), grad = self.value_grad(jnp.asarray(u), aux["state"], aux["solved"], lam)
+        return np.asarray(loss), t_aux, np.asarray(grad)
+
+    def init(self, theta0, u, guess, solved_guess, meta) -> _Lanes:
+        """The first cycles of every start (by the same compiled loss and gradient as the
+        steps), dead lanes cloned, the first proposed update and the first record."""
+        n_starts = u.shape[0]
+        lam = np.zeros((n_starts, len(self.constraints)))
+        loss, aux, grad = self._evaluate(u, dict(state=guess, solved=solved_guess), lam)
+        st = np.asarray(aux["status"])
+        keep = st == Status.OK
+        dropped = [{"theta": dict(zip(self.space.names, map(float, theta0[i]))),
+                    "status": status_word(int(st[i]))} for i in np.flatnonzero(~keep)]
+        clone = clone_dead_lanes(keep, st)
+        u, loss, grad = u[clone], loss[clone], grad[clone]
+        aux = {k: np.asarray(v)[clone] for k, v in aux.items()}
+        if not np.all(np.isfinite(grad)):
+            raise ValueError("the loss has a non-finite gradient at a converged cycle; if it "
+                             "uses ∇S or eigenvalues, use order=2")
+        opt_state = jax.vmap(self.opt.init)(jnp.asarray(u))
+        delta, opt_state = self.update(jnp.asarray(grad), opt_state, jnp.asarray(u))
+        lanes = _Lanes(u=u, loss=loss, grad=grad, aux=aux, delta=np.asarray(delta),
+                       opt_state=opt_state, scale=np.ones(n_starts), lam=lam,
+                       rec={k: [] for k in _RECORDED}, keep=keep,
+                       meta=dict(meta, dropped_starts=dropped))
+        self._record(lanes, np.ones(n_starts, bool), aux["status"].astype(np.int32))
+        return lanes
+
+    def _record(self, s: _Lanes, acc, trial_status):
+        n = s.u.shape[0]
+        for k, v in zip(_RECORDED, (
+                np.asarray(self.space.values(jnp.asarray(s.u))), np.asarray(s.aux["f"]),
+                np.asarray(s.aux["c"]).reshape(n, len(self.constraints)),
+                np.asarray(s.aux["max_abs_z"]), s.loss, acc, s.scale.copy(), trial_status)):
+            s.rec[k].append(v)
+
+    def _propose(self, s: _Lanes, mask):
+        """New proposed updates (and optimiser states) of the lanes in ``mask``."""
+        d_new, s_new = self.update(jnp.asarray(s.grad), s.opt_state, jnp.asarray(s.u))
+        s.delta = where_lanes(mask, np.asarray(d_new), s.delta)
+        s.opt_state = where_lanes(mask, s_new, s.opt_state)
+
+    def terminate(self, s: _Lanes) -> bool:
+        return not (s.scale >= self.min_step_scale).any()
+
+    def step(self, s: _Lanes, k: int):
+        moving = s.scale >= self.min_step_scale
+        trial = s.u + (s.scale * moving)[:, None] * s.delta
+        t_loss, t_aux, t_grad = self._evaluate(trial, s.aux, s.lam)
+        t_st = np.asarray(t_aux["status"])
+        finite = np.isfinite(t_loss) & np.all(np.isfinite(t_grad), axis=1)
+        acc = moving & (t_st == Status.OK) & finite
+        # why a trial was refused: its cycle's status, or NONFINITE for a converged cycle
+        # whose loss or gradient is not finite (−1: the lane did not move)
+        why = np.where(moving, np.where((t_st == Status.OK) & ~finite, int(Status.NONFINITE),
+                                        t_st), -1).astype(np.int32)
+        s = dataclasses.replace(s, u=where_lanes(acc, trial, s.u),
+                                loss=where_lanes(acc, t_loss, s.loss),
+                                grad=where_lanes(acc, t_grad, s.grad),
+                                aux=where_lanes(acc, {q: np.asarray(t_aux[q]) for q in s.aux},
+                                                s.aux))
+        if acc.any():
+            self._propose(s, acc)
+        s.scale = np.where(acc, np.minimum(1.0, 2 * s.scale),
+                           np.where(moving, 0.5 * s.scale, s.scale))
+        if self.save_after(k):
+            c = s.aux["c"]
+            s.lam = np.where(np.array(self.kinds) == "eq", s.lam + self.rho * c,
+                             np.maximum(0.0, s.lam + self.rho * c))
+            # the loss and its gradient change with the multipliers: re-evaluate at the
+            # accepted designs (same cycles) and propose the next steps from there
+            s.loss, aux2, s.grad = self._evaluate(s.u, s.aux, s.lam)
+            self._propose(s, np.asarray(aux2["status"]) == Status.OK)
+        # recorded before a periodic save, so the saved history's last design is the one
+        # whose cycle is saved as ``state``/``solved``
+        self._record(s, acc, why)
+        return s, (acc, moving)
+
+    def save_after(self, k: int) -> bool:
+        """After every multiplier update (every ``multiplier_every`` steps, with constraints)."""
+        return bool(self.constraints) and (k + 1) % self.multiplier_every == 0
+
+    def postfix(self, s: _Lanes, info) -> dict:
+        acc, moving = info
+        return dict(best=f"{np.nanmin(s.aux['f']):.4g}", accepted=f"{acc.sum()}/{moving.sum()}")
+
+    def result(self, s: _Lanes) -> DesignResult:
+        keep = s.keep
+        return DesignResult(
+            names=self.space.names, bounds=self.space.bounds,
+            constraint_names=tuple(c.name for c in self.constraints),
+            constraint_kinds=self.kinds,
+            **{k: np.asarray(v)[:, keep] for k, v in s.rec.items()},
+            status=np.asarray(s.aux["status"])[keep].astype(np.int32),
+            state=s.aux["state"][keep], solved=s.aux["solved"][keep],
+            meta=dict(s.meta, steps_done=len(s.rec["loss"]) - 1), space=self.space)
+
+
 def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=16,
              seed: int = 0, steps: int = 100, optimizer=None, rho: float = 10.0,
              multiplier_every: int = 10, order: int = 2,
@@ -230,184 +432,24 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
       ``model.default_guess`` of each start.
 
     **Returns** :class:`DesignResult`.  Ctrl-C stops after the current step and returns what
-    was computed.
+    was computed.  The loop is :func:`jaxgait.design._multistart.run`'s (shared with
+    :func:`identify`).
     """
-    if not isinstance(space, DesignSpace):
-        raise ValueError(f"space must be a DesignSpace, got {type(space).__name__}")
-    if history is not None:  # written after the work: refused before it
-        _validate.npz_json(history, "history")
-    guess, solved_guess = (None if v is None else _validate.real(k, v)
-                           for k, v in (("guess", guess), ("solved_guess", solved_guess)))
-    constraints = tuple(constraints)
-    for c in constraints:
-        if not isinstance(c, Constraint):
-            raise ValueError(f"constraints must be Constraint terms (design.equal / at_most / "
-                             f"at_least), got {type(c).__name__}")
-    if not (isinstance(steps, int) and steps >= 0):
-        raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
-    if not (rho > 0):
-        raise ValueError(f"rho must be > 0, got {rho}")
-    if not (isinstance(multiplier_every, int) and multiplier_every >= 1):
-        raise ValueError(f"multiplier_every must be a positive integer, got {multiplier_every!r}")
-    model = space.model
-    if isinstance(starts, (int, np.integer)):
-        theta0 = space.sample(int(starts), seed)
-    else:
-        theta0 = np.asarray(starts, np.float64)
-        if theta0.ndim != 2 or theta0.shape[1] != space.size:
-            raise ValueError(f"starts must be an int or an array (N, {space.size}) of "
-                             f"{space.names}, got shape {theta0.shape}")
-    u = space.unconstrained(theta0)
-    n_starts = u.shape[0]
+    constraints, guess, solved_guess = _check_request(space, constraints, steps, rho,
+                                                      multiplier_every, history, guess,
+                                                      solved_guess)
+    theta0, u = initial_designs(space, starts, seed)
     opt = optax.adam(0.05) if optimizer is None else optimizer
-    kinds = tuple(c.kind for c in constraints)
-
-    def loss_one(u1, x0, s0, lam):
-        prm, pin = space.params(u1)
-        sol = steady_cycle(model, prm, pin, guess=x0,
-                           solved_guess=None if model.solved is None else s0,
-                           newton=newton, order=order)
-        f = objective(sol, prm)
-        cv = jnp.stack([c.fn(sol, prm) - c.target for c in constraints]) if constraints \
-            else jnp.zeros(0)
-        total = _lagrangian(f, cv, kinds, lam, rho)
-        aux = dict(f=f, c=cv, status=sol.status, state=sol.state, solved=sol.solved,
-                   max_abs_z=sol.modes.max_magnitude)
-        return total, aux
-
-    value_grad = jit(jax.vmap(jax.value_and_grad(loss_one, has_aux=True)))
-    update = jit(jax.vmap(opt.update))
-
-    # first cycles of every start, from the model's default guesses (or ``guess``), by the same compiled
-    # (vmapped) loss and gradient as the steps
-    p_all, pin_all = jax.vmap(space.params)(jnp.asarray(u))
-    g_def, s_def = default_guesses(model, p_all, pin_all if model.pinned is not None else None)
-    if guess is None:
-        guess = np.asarray(g_def)
-    else:
-        guess = np.array(guess, np.float64)
-        if guess.shape != np.shape(g_def):
-            raise ValueError(f"guess must have shape {np.shape(g_def)} (starts, state), got "
-                             f"{guess.shape}")
-        if model.pinned is not None:
-            guess[:, model.pinned] = np.asarray(pin_all)
-    if solved_guess is None:
-        solved_guess = np.asarray(s_def, np.float64)
-    else:
-        solved_guess = np.broadcast_to(np.asarray(solved_guess, np.float64),
-                                       np.shape(s_def)).copy()
-    lam = np.zeros((n_starts, len(constraints)))
-    (loss, aux), grad = value_grad(jnp.asarray(u), guess, solved_guess, lam)
-    loss, grad = np.asarray(loss), np.asarray(grad)
-    st = np.asarray(aux["status"])
-    keep = st == Status.OK
-    dropped = [{"theta": dict(zip(space.names, map(float, theta0[i]))),
-                "status": status_word(int(st[i]))} for i in np.flatnonzero(~keep)]
-    if not keep.any():
-        raise ValueError(f"none of the {n_starts} starts has a cycle from the model's default "
-                         f"guess (first: {dropped[0]['status']}); narrow the bounds")
-    # lanes without a cycle become copies of the first start that has one (same compiled
-    # batch shape, no Newton work wasted on them) and are left out of the result
-    clone = np.where(keep, np.arange(n_starts), np.flatnonzero(keep)[0])
-    u, loss, grad = u[clone], loss[clone], grad[clone]
-    guess, solved_guess = np.asarray(aux["state"])[clone], np.asarray(aux["solved"])[clone]
-    aux = {k: np.asarray(v)[clone] for k, v in aux.items()}
-    if not np.all(np.isfinite(grad)):
-        raise ValueError("the loss has a non-finite gradient at a converged cycle; if it "
-                         "uses ∇S or eigenvalues, use order=2")
-    opt_state = jax.vmap(opt.init)(jnp.asarray(u))
-    delta, opt_state = update(jnp.asarray(grad), opt_state, jnp.asarray(u))
-    delta = np.asarray(delta)
-    scale = np.ones(n_starts)
-    rec = {k: [] for k in ("theta", "objective", "constraints", "max_abs_z", "loss",
-                           "accepted", "step_scale", "trial_status")}
-
-    def record(acc, trial_status):
-        rec["theta"].append(np.asarray(space.values(jnp.asarray(u))))
-        rec["objective"].append(np.asarray(aux_u["f"]))
-        rec["constraints"].append(np.asarray(aux_u["c"]).reshape(n_starts, len(constraints)))
-        rec["max_abs_z"].append(np.asarray(aux_u["max_abs_z"]))
-        rec["loss"].append(loss)
-        rec["accepted"].append(acc)
-        rec["step_scale"].append(scale.copy())
-        rec["trial_status"].append(trial_status)
-
-    aux_u = {k: np.asarray(v) for k, v in aux.items()}
-    record(np.ones(n_starts, bool), np.asarray(aux_u["status"]).astype(np.int32))
-    meta = dict(seed=int(seed), steps=int(steps), starts=int(n_starts), rho=float(rho),
+    solver = _DesignSteps(space, objective, constraints, opt, rho=rho,
+                          multiplier_every=multiplier_every, order=order, newton=newton,
+                          min_step_scale=min_step_scale)
+    guess, solved_guess = _first_guesses(space, u, guess, solved_guess)
+    meta = dict(seed=int(seed), steps=int(steps), starts=int(u.shape[0]), rho=float(rho),
                 multiplier_every=int(multiplier_every), order=int(order),
                 optimizer=repr(opt) if optimizer is not None else "optax.adam(0.05)",
-                model=type(model).__name__, dropped_starts=dropped)
-
-    def result():
-        status = np.asarray(aux_u["status"])
-        return DesignResult(
-            names=space.names, bounds=space.bounds,
-            constraint_names=tuple(c.name for c in constraints), constraint_kinds=kinds,
-            **{k: np.asarray(v)[:, keep] for k, v in rec.items()},
-            status=status[keep].astype(np.int32), state=guess[keep],
-            solved=solved_guess[keep], meta=dict(meta, steps_done=len(rec["loss"]) - 1),
-            space=space)
-
-    show = progress if progress is not None else True
-    bar = progress_bar(range(steps), desc="design steps", unit="step", disable=not show)
-    try:
-        for k in bar:
-            moving = scale >= min_step_scale
-            if not moving.any():
-                break
-            trial = u + (scale * moving)[:, None] * delta
-            (t_loss, t_aux), t_grad = value_grad(jnp.asarray(trial), guess, solved_guess, lam)
-            t_loss, t_grad = np.asarray(t_loss), np.asarray(t_grad)
-            t_st = np.asarray(t_aux["status"])
-            finite = np.isfinite(t_loss) & np.all(np.isfinite(t_grad), axis=1)
-            acc = moving & (t_st == Status.OK) & finite
-            # why a trial was refused: its cycle's status, or NONFINITE for a converged cycle
-            # whose loss or gradient is not finite (−1: the lane did not move)
-            why = np.where(moving, np.where((t_st == Status.OK) & ~finite, int(Status.NONFINITE),
-                                            t_st), -1).astype(np.int32)
-            u = np.where(acc[:, None], trial, u)
-            loss = np.where(acc, t_loss, loss)
-            grad = np.where(acc[:, None], t_grad, grad)
-            for key in aux_u:
-                a = np.asarray(t_aux[key])
-                aux_u[key] = np.where(acc.reshape((-1,) + (1,) * (a.ndim - 1)), a, aux_u[key])
-            guess, solved_guess = aux_u["state"], aux_u["solved"]
-            if acc.any():
-                d_new, s_new = update(jnp.asarray(grad), opt_state, jnp.asarray(u))
-                delta = np.where(acc[:, None], np.asarray(d_new), delta)
-                opt_state = jax.tree.map(
-                    lambda a, b: jnp.where(acc.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
-                    s_new, opt_state)
-            scale = np.where(acc, np.minimum(1.0, 2 * scale), np.where(moving, 0.5 * scale,
-                                                                        scale))
-            if constraints and (k + 1) % multiplier_every == 0:
-                c = aux_u["c"]
-                lam = np.where(np.array(kinds) == "eq", lam + rho * c,
-                               np.maximum(0.0, lam + rho * c))
-                # the loss and its gradient change with the multipliers: re-evaluate at the
-                # accepted designs (same cycles) and propose the next steps from there
-                (loss, aux2), grad = value_grad(jnp.asarray(u), guess, solved_guess, lam)
-                loss, grad = np.asarray(loss), np.asarray(grad)
-                ok2 = np.asarray(aux2["status"]) == Status.OK
-                d_new, s_new = update(jnp.asarray(grad), opt_state, jnp.asarray(u))
-                delta = np.where(ok2[:, None], np.asarray(d_new), delta)
-                opt_state = jax.tree.map(
-                    lambda a, b: jnp.where(ok2.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
-                    s_new, opt_state)
-            # record the step before a periodic save, so the saved history's last design is
-            # the one whose cycle is saved as ``state``/``solved``
-            record(acc, why)
-            if constraints and (k + 1) % multiplier_every == 0 and history:
-                result().save(history)
-            if show:
-                bar.set_postfix(best=f"{np.nanmin(aux_u['f']):.4g}",
-                                accepted=f"{acc.sum()}/{moving.sum()}")
-    except KeyboardInterrupt:
-        pass
-    finally:
-        bar.close()
-    res = result()
-    if history:
-        res.save(history)
-    return res
+                model=type(space.model).__name__)
+    state = solver.init(theta0, u, guess, solved_guess, meta)
+    options = MultistartOptions(steps=steps, history=history,
+                                progress=True if progress is None else progress,
+                                desc="design steps", unit="step")
+    return run(solver, state, options, bar=progress_bar).result
