@@ -2,7 +2,9 @@
 
 Trace solution branches of ``F(u, p) = 0`` (:func:`trace`, :func:`trace_batch`), locate folds and
 map bifurcations (:func:`fixed_point_problem`), and continue them in a second parameter
-(:func:`trace_fold`, :func:`trace_flip`, :func:`trace_neimark_sacker`).  float64 throughout.
+(:func:`trace_fold`, :func:`trace_flip`, :func:`trace_neimark_sacker`).  The numerical options
+(step size, tolerances, step budget, progress) are one :class:`ContinuationOptions`.  float64
+throughout.
 """
 import jax as _jax
 
@@ -13,6 +15,7 @@ from ._branch import Branch as Branch  # noqa: E402
 from ._branch import SpecialPoint as SpecialPoint  # noqa: E402
 from ._branch import plot_branch as plot_branch  # noqa: E402
 from ._events import TestFunction as TestFunction  # noqa: E402
+from ._options import ContinuationOptions as ContinuationOptions  # noqa: E402
 from ._fixed_point import NS_MODULUS_TOL as NS_MODULUS_TOL  # noqa: E402
 from ._fixed_point import compound2 as compound2  # noqa: E402
 from ._fixed_point import fixed_point_problem as fixed_point_problem  # noqa: E402

@@ -9,6 +9,7 @@ import numpy as np
 from . import _checks
 from ._branch import Branch
 from ._events import as_test_functions
+from ._options import ContinuationOptions, resolve
 from ._palc import Problem, Tracer, corrector, index_out, start_inputs, to_host, validate
 
 
@@ -17,24 +18,18 @@ def trace_batch(
     u0s,
     p0s,
     *,
-    ds: float,
-    max_steps: int,
     p_min,
     p_max,
     direction=1,
-    ds_min: float | None = None,
-    ds_max: float | None = None,
-    newton_tol: float = 1e-10,
-    max_newton: int = 10,
+    options: ContinuationOptions | None = None,
     extras_fn: Callable | None = None,
     test_functions: dict | None = None,
     status_fn: Callable | None = None,
-    progress: bool = False,
     callback: Callable | None = None,
-    locate_tol: float = 1e-10,
     q=None,
     args: tuple = (),
     regime_fn: Callable | None = None,
+    **deprecated,
 ) -> list[Branch]:
     """Trace ``B`` branches together with the corrector ``vmap``-ped over branches.
 
@@ -51,6 +46,9 @@ def trace_batch(
       uses ``q_b``, which is also passed to `extras_fn` and the test functions after ``p``/
       ``extras``.
     - `p_min`, `p_max`, `direction`: scalars or shape ``(B,)``.
+    - `options`: a :class:`ContinuationOptions`, shared by every branch (its fields given as
+      keywords still work for one release, with a ``DeprecationWarning``, as in
+      :func:`trace`); ``options.progress`` counts the branches finished.
     - `callback`: ``callback(list_of_branches_so_far)`` after each sweep that accepted a step.
     - the other arguments are as in :func:`trace` (`status_fn` and `regime_fn` are called per
       branch).
@@ -58,6 +56,7 @@ def trace_batch(
     **Returns:** list of ``B`` :class:`Branch`.  A branch whose start cannot be corrected gets a
     single uncorrected point and ``stop_reason = "initial_correction_failed"`` (no exception).
     """
+    options = resolve(options, deprecated, "trace_batch")
     args = tuple(args)
     u0s = np.asarray(u0s, dtype=np.float64)
     if u0s.ndim != 2 or u0s.shape[0] < 1:
@@ -83,16 +82,14 @@ def trace_batch(
     settings, starts = [], []
     for i in range(nb):
         u0, p0, st, d = validate(
-            f, u0s[i], p0s[i], bargs_of(i) + args, ds=ds, max_steps=max_steps, p_min=p_mins[i],
+            f, u0s[i], p0s[i], bargs_of(i) + args, options=options, p_min=p_mins[i],
             p_max=p_maxs[i], direction=_checks.direction(dirs[i].item(), f"direction[{i}]"),
-            ds_min=ds_min, ds_max=ds_max, newton_tol=newton_tol, max_newton=max_newton,
-            locate_tol=locate_tol, status_fn=status_fn, callback=callback,
-            u0_name=f"u0s[{i}]", p0_name=f"p0s[{i}]",
+            status_fn=status_fn, callback=callback, u0_name=f"u0s[{i}]", p0_name=f"p0s[{i}]",
         )
         settings.append(st)
         starts.append(start_inputs(u0, p0, d))
 
-    problem = Problem(f, extras_fn, as_test_functions(test_functions), int(max_newton))
+    problem = Problem(f, extras_fn, as_test_functions(test_functions), int(options.max_newton))
     tol = np.float64(settings[0].newton_tol)
     start_b = corrector(problem, True, True)
     step_b = corrector(problem, False, True)
@@ -120,7 +117,7 @@ def trace_batch(
         tracers.append(tr)
 
     bar = None
-    if progress:
+    if options.progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=nb, desc="branches finished", unit="branch")

@@ -13,6 +13,7 @@ import numpy as np
 from . import _checks
 from ._branch import Branch
 from ._events import as_test_functions, find_special_points, locate, test_value
+from ._options import ContinuationOptions, resolve
 
 #: tangent rotation limit per step: steps with ``t_new . t_old`` below this are retried at ds / 2
 _COS_MIN = 0.8
@@ -169,21 +170,21 @@ class Settings:
     locate_tol: float
 
 
-def validate(f, u0, p0, args, *, ds, max_steps, p_min, p_max, direction, ds_min, ds_max,
-             newton_tol, max_newton, locate_tol, status_fn, callback, u0_name="u0", p0_name="p0"):
-    """Check the :func:`trace` inputs; **returns** ``(u0, p0, Settings, direction)``."""
+def validate(f, u0, p0, args, *, options: ContinuationOptions, p_min, p_max, direction,
+             status_fn, callback, u0_name="u0", p0_name="p0"):
+    """Check the :func:`trace` inputs (``options`` checked at its construction);
+    **returns** ``(u0, p0, Settings, direction)``."""
     if not callable(f):
         raise ValueError(f"f must be callable f(u, p) -> array of shape (n,), got {f!r}")
     u0 = _checks.vector(u0_name, u0)
     p0 = _checks.finite_float(p0_name, p0)
-    ds = _checks.positive_float("ds", ds)
-    max_steps = _checks.positive_int("max_steps", max_steps)
+    ds = _checks.positive_float("ds", options.ds)
+    max_steps = _checks.positive_int("max_steps", options.max_steps)
     lo, hi = _checks.bounds(p_min, p_max, p0, names=("p_min", "p_max", p0_name))
     direction = _checks.direction(direction)
-    ds_min, ds_max = _checks.step_limits(ds, ds_min, ds_max)
-    newton_tol = _checks.positive_float("newton_tol", newton_tol)
-    _checks.positive_int("max_newton", max_newton)
-    locate_tol = _checks.positive_float("locate_tol", locate_tol)
+    ds_min, ds_max = _checks.step_limits(ds, options.ds_min, options.ds_max)
+    newton_tol = _checks.positive_float("newton_tol", options.newton_tol)
+    locate_tol = _checks.positive_float("locate_tol", options.locate_tol)
     if status_fn is not None and not callable(status_fn):
         raise ValueError(
             f"status_fn must be callable status_fn(u, p, extras) -> bool, got {status_fn!r}"
@@ -496,23 +497,17 @@ def trace(
     u0,
     p0,
     *,
-    ds: float,
-    max_steps: int,
     p_min: float,
     p_max: float,
     direction: int = 1,
-    ds_min: float | None = None,
-    ds_max: float | None = None,
-    newton_tol: float = 1e-10,
-    max_newton: int = 10,
+    options: ContinuationOptions | None = None,
     extras_fn: Callable | None = None,
     test_functions: dict | None = None,
     status_fn: Callable | None = None,
-    progress: bool = False,
     callback: Callable | None = None,
-    locate_tol: float = 1e-10,
     args: tuple = (),
     regime_fn: Callable | None = None,
+    **deprecated,
 ) -> Branch:
     """Trace the solution branch of ``f(u, p) = 0`` by pseudo-arclength continuation.
 
@@ -530,24 +525,22 @@ def trace(
 
     - `f`: ``f(u, p, *args) -> (n,)`` JAX function, ``u`` of shape ``(n,)``, ``p`` a scalar.
     - `u0`, `p0`: start point; `u0` is first corrected by Newton at fixed ``p0``.
-    - `ds`: initial arclength step (> 0); `ds_min` (default ``1e-4 ds``), `ds_max`
-      (default ``10 ds``) bound the adaptive step.
-    - `max_steps`: maximum number of accepted steps (>= 1).
     - `p_min`, `p_max`: parameter window (``p_min < p_max``, ``inf`` allowed); on crossing one,
       the branch ends with a point exactly at the bound.
     - `direction`: ``+1``/``-1``, initial direction of ``p``.
-    - `newton_tol`: converged when ``max|residual| <= newton_tol``, or after an update with
-      ``max|dx| <= newton_tol (1 + max|x|)`` (the Jacobian, tangent and extras are always evaluated
-      at the returned point); `max_newton` Jacobian evaluations at most.
+    - `options`: a :class:`ContinuationOptions` — the initial step ``ds`` and its bounds
+      ``ds_min``/``ds_max``, ``max_steps``, the corrector's ``newton_tol`` and ``max_newton``
+      (the Jacobian, tangent and extras are always evaluated at the returned point),
+      ``locate_tol``, ``progress``.  Its fields given as keywords (``ds=0.1,
+      max_steps=50``, the signature before :class:`ContinuationOptions`) still work for one
+      release, with a ``DeprecationWarning``; a field given both ways is a ``ValueError``.
     - `extras_fn`: ``extras_fn(u, p, *args) -> pytree`` stored per point (e.g. multipliers).
     - `test_functions`: ``{name: fn(u, p, extras, *args) -> scalar}`` or
       :class:`TestFunction`; sign changes give special points of kind ``name``.  The fold test
       (``p``-component of the tangent, kind ``"fold"``) is always monitored.
     - `status_fn`: host-side ``status_fn(u, p, extras) -> bool``; ``False`` stops the branch
       with ``"left_domain"`` (the rejected point is not stored).
-    - `progress`: show a tqdm progress bar.
     - `callback`: ``callback(branch_so_far)`` after every accepted step (e.g. checkpointing).
-    - `locate_tol`: arclength tolerance of special-point location (> 0).
     - `args`: extra positional arguments passed to `f`, `extras_fn` and test functions.
     - `regime_fn`: for piecewise-smooth problems (e.g. a hybrid system whose sequence of
       phases changes along the branch): host-side ``regime_fn(u, p, extras) -> label`` (any
@@ -563,12 +556,13 @@ def trace(
     far).  Raises ``ValueError`` on bad input and :class:`ContinuationError` if `u0` cannot be
     corrected at `p0`.
     """
+    options = resolve(options, deprecated, "trace")
     args = tuple(args)
     u0, p0, settings, direction = validate(
-        f, u0, p0, args, ds=ds, max_steps=max_steps, p_min=p_min, p_max=p_max,
-        direction=direction, ds_min=ds_min, ds_max=ds_max, newton_tol=newton_tol,
-        max_newton=max_newton, locate_tol=locate_tol, status_fn=status_fn, callback=callback,
+        f, u0, p0, args, options=options, p_min=p_min, p_max=p_max, direction=direction,
+        status_fn=status_fn, callback=callback,
     )
+    max_newton = options.max_newton
     problem = Problem(f, extras_fn, as_test_functions(test_functions), int(max_newton))
     tol = np.float64(settings.newton_tol)
     start_fn = corrector(problem, True)
@@ -589,7 +583,7 @@ def trace(
     tracer = Tracer(first, settings, problem.tests, point_fn, status_fn, regime_fn)
     if not tracer._ok(first):
         raise ValueError("status_fn rejects the corrected start point (u0, p0)")
-    bar = _RangeBar(settings, float(first["x"][-1]), direction) if progress else None
+    bar = _RangeBar(settings, float(first["x"][-1]), direction) if options.progress else None
     try:
         while not tracer.done:
             accepted = tracer.consume(point_fn(*tracer.proposal()))

@@ -29,6 +29,7 @@ import numpy as np
 from . import _checks
 from ._branch import Branch, SpecialPoint
 from ._fixed_point import compound2
+from ._options import ContinuationOptions, pop_legacy, resolve
 from ._palc import trace
 
 _KINDS = ("fold", "flip", "neimark_sacker")
@@ -96,11 +97,12 @@ def trace_codim1(
     point,
     q0,
     *,
-    ds: float,
-    max_steps: int,
     q_min: float,
     q_max: float,
+    ds: float | None = None,
+    max_steps: int | None = None,
     direction: int = 1,
+    options: ContinuationOptions | None = None,
     extras_fn: Callable | None = None,
     args: tuple = (),
     **trace_kwargs,
@@ -115,17 +117,23 @@ def trace_codim1(
     - `point`: a :class:`SpecialPoint` (from a branch traced at ``q = q0``) or a tuple
       ``(u, p)`` close to the bifurcation; it is refined by Newton at ``q0``.
     - `q0`: the second parameter at `point`.
-    - `ds`, `max_steps`, `direction`: as in :func:`trace` (`direction` orients ``q``).
-    - `q_min`, `q_max`: window of ``q``.
+    - `q_min`, `q_max`: window of ``q``; `direction` orients ``q``.
+    - `options`: a :class:`ContinuationOptions` as in :func:`trace`; or its fields as keywords
+      (`ds`, `max_steps` and, among `trace_kwargs`, ``ds_min``, ``ds_max``, ``newton_tol``,
+      ``max_newton``, ``locate_tol``, ``progress``), merged into it (a field given both ways
+      is a ``ValueError``).
     - `extras_fn`: optional ``extras_fn(u, p, q, *args)`` stored per point.
-    - `trace_kwargs`: further :func:`trace` keywords (``ds_min``, ``ds_max``, ``newton_tol``,
-      ``max_newton``, ``status_fn``, ``progress``, ``callback``, ``test_functions``); functions
-      given there receive the augmented state ``U = (u, p)`` and ``q``.
+    - `trace_kwargs`: further :func:`trace` keywords (``status_fn``, ``callback``,
+      ``test_functions``); functions given there receive the augmented state ``U = (u, p)``
+      and ``q``.
 
     **Returns:** a :class:`Branch` of the augmented problem: ``branch.u[:, :-1]`` is ``u``,
     ``branch.u[:, -1]`` is ``p`` and ``branch.p`` is ``q``.  ``extras["psi"]`` is absent; the
     test function is the last residual component and is zero on the curve.
     """
+    legacy = dict({k: v for k, v in (("ds", ds), ("max_steps", max_steps)) if v is not None},
+                  **pop_legacy(trace_kwargs))
+    options = resolve(options, legacy, "trace_codim1", warn=False)
     if kind not in _KINDS:
         raise ValueError(f"kind must be one of {_KINDS}, got {kind!r}")
     if not callable(fn):
@@ -157,11 +165,10 @@ def trace_codim1(
         aug,
         big_u0,
         q0,
-        ds=ds,
-        max_steps=max_steps,
         p_min=q_min,
         p_max=q_max,
         direction=direction,
+        options=options,
         extras_fn=None if extras_fn is None else _SplitExtras(extras_fn),
         args=args,
         **trace_kwargs,

@@ -331,13 +331,15 @@ def trace_family(model: GaitModel, param: str, p_from: float, p_to: float, param
     span = abs(p_to - p_from)
     ds = span / 40 if ds is None else ds
     lo, hi = min(p_from, p_to), max(p_from, p_to)
+    options = continuation.ContinuationOptions(
+        ds=ds, max_steps=max_steps, ds_min=ds * 1e-4,
+        ds_max=max(span / 10, ds) if ds_max is None else ds_max, newton_tol=newton_tol,
+        max_newton=10, progress=bool(progress))
     br = continuation.trace(
-        problem, jnp.asarray(u0), float(p_from), ds=ds, max_steps=max_steps, p_min=lo,
-        p_max=hi, direction=1 if p_to > p_from else -1,
-        ds_max=max(span / 10, ds) if ds_max is None else ds_max, ds_min=ds * 1e-4,
-        newton_tol=newton_tol, max_newton=10, extras_fn=extras,
+        problem, jnp.asarray(u0), float(p_from), p_min=lo, p_max=hi,
+        direction=1 if p_to > p_from else -1, options=options, extras_fn=extras,
         test_functions=continuation.fixed_point_tests(stability_boundary=True),
-        status_fn=status_fn, progress=progress, callback=callback, regime_fn=regime_fn,
+        status_fn=status_fn, callback=callback, regime_fn=regime_fn,
         args=(params, jnp.asarray(0.0 if pv is None else pv, jnp.float64)))
     return family_from_branch(model, param, br, end_info["end"])
 

@@ -122,9 +122,10 @@ def _trace(kind, f, u, p, q, args, box, ds, max_steps):
         left, _, right_t = np.linalg.svd(jac + np.eye(jac.shape[0]))
         g = _FlipSystem(f, jnp.asarray(left[:, -1]), jnp.asarray(right_t[-1]))
     for direction in (1, -1):
-        kw = dict(ds=ds, max_steps=max_steps, direction=direction, status_fn=inside,
-                  args=args, ds_max=4 * ds)
-        try:
+        try:  # bad options (a ValueError) end the curve as a failed trace does
+            kw = dict(options=continuation.ContinuationOptions(ds=ds, max_steps=max_steps,
+                                                               ds_max=4 * ds),
+                      direction=direction, status_fn=inside, args=args)
             if kind == "fold":
                 br = continuation.trace_fold(f, (np.asarray(u), float(p)), float(q),
                                              q_min=y_lo, q_max=y_hi, **kw)
