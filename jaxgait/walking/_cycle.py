@@ -42,6 +42,7 @@ from jax.scipy.linalg import expm
 from .._status import Status
 from . import _linear, _transfer
 from ._params import WalkerParams, as_float_params
+from ._roots import bracketed_newton
 
 _PULSES = ("impulse", "energy")
 
@@ -126,17 +127,8 @@ def _find_heel_strike(p, A, x0, SE, tau_max, n, n_grid, newton_iterations=30):
     found = jnp.any(crossed)
     j = jnp.argmax(crossed)
     lo, hi = j * dt, (j + 1) * dt
-    def body(_, carry):
-        t, lo, hi = carry
-        val, dval, _ = _heel_strike_value(p, A, x0, SE, t, n)
-        neg = val < 0
-        lo = jnp.where(neg, t, lo)
-        hi = jnp.where(neg, hi, t)
-        t_new = t - val / jnp.where(dval != 0, dval, 1.0)
-        bad = (t_new <= lo) | (t_new >= hi) | ~jnp.isfinite(t_new)
-        return jnp.where(bad, 0.5 * (lo + hi), t_new), lo, hi
-
-    t, _, _ = lax.fori_loop(0, newton_iterations, body, (0.5 * (lo + hi), lo, hi))
+    t = bracketed_newton(lambda t: _heel_strike_value(p, A, x0, SE, t, n)[:2], lo, hi,
+                         newton_iterations)
     return t, found
 
 
@@ -290,18 +282,8 @@ def _tau_scan(res, A, n_grid_lo, n_grid_hi, n_scan, newton_iterations=40):
     j = (n_scan - 2) - jnp.argmax(change[::-1])  # the largest-τ sign change
     lo, hi = grid[j], grid[j + 1]
     s_lo = jnp.sign(vals[j])
-
-    def body(_, carry):
-        t, lo, hi = carry
-        val, dval = phi(t)
-        same = jnp.sign(val) == s_lo
-        lo = jnp.where(same, t, lo)
-        hi = jnp.where(same, hi, t)
-        t_new = t - val / jnp.where(dval != 0, dval, 1.0)
-        bad = (t_new <= lo) | (t_new >= hi) | ~jnp.isfinite(t_new)
-        return jnp.where(bad, 0.5 * (lo + hi), t_new), lo, hi
-
-    t, _, _ = lax.fori_loop(0, newton_iterations, body, (0.5 * (lo + hi), lo, hi))
+    t = bracketed_newton(phi, lo, hi, newton_iterations,
+                         on_lo_side=lambda val: jnp.sign(val) == s_lo)
     return t, found
 
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from jax import lax
+
+from ._roots import bracketed_newton
 
 
 def _wheel_equation(x):
@@ -31,18 +32,8 @@ def synthetic_wheel(iterations: int = 60):
     lo = jnp.asarray(jnp.pi + 1e-3)
     hi = jnp.asarray(1.5 * jnp.pi)
 
-    def body(_, carry):
-        x, lo, hi = carry
-        f, df = jax.jvp(_wheel_equation, (x,), (jnp.ones_like(x),))
-        neg = f < 0
-        lo = jnp.where(neg, x, lo)
-        hi = jnp.where(neg, hi, x)
-        x_new = x - f / df
-        bad = (x_new <= lo) | (x_new >= hi) | ~jnp.isfinite(x_new)
-        return jnp.where(bad, 0.5 * (lo + hi), x_new), lo, hi
-
-    x, _, _ = lax.fori_loop(0, iterations, body, (0.5 * (lo + hi), lo, hi))
-    return x
+    return bracketed_newton(lambda x: jax.jvp(_wheel_equation, (x,), (jnp.ones_like(x),)), lo,
+                            hi, iterations)
 
 
 def synthetic_wheel_period(omega_F):
