@@ -366,7 +366,7 @@ class _DesignSteps:
             self._propose(s, acc)
         s.scale = np.where(acc, np.minimum(1.0, 2 * s.scale),
                            np.where(moving, 0.5 * s.scale, s.scale))
-        if self.save_after(k):
+        if self._updates_multipliers(k):
             c = s.aux["c"]
             s.lam = np.where(np.array(self.kinds) == "eq", s.lam + self.rho * c,
                              np.maximum(0.0, s.lam + self.rho * c))
@@ -379,9 +379,14 @@ class _DesignSteps:
         self._record(s, acc, why)
         return s, (acc, moving)
 
-    def save_after(self, k: int) -> bool:
-        """After every multiplier update (every ``multiplier_every`` steps, with constraints)."""
+    def _updates_multipliers(self, k: int) -> bool:
+        """Step ``k`` ends with a multiplier update (every ``multiplier_every`` steps, with
+        constraints)."""
         return bool(self.constraints) and (k + 1) % self.multiplier_every == 0
+
+    def save_after(self, k: int) -> bool:
+        """After every multiplier update."""
+        return self._updates_multipliers(k)
 
     def postfix(self, s: _Lanes, info) -> dict:
         acc, moving = info
