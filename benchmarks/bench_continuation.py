@@ -40,7 +40,8 @@ def main() -> None:
     qs = np.linspace(0.0, 1.0, a.branches)
     u0s = np.zeros((a.branches, a.n))
     p0s = np.full(a.branches, 0.1)
-    kw = dict(ds=0.3, max_steps=a.steps, p_min=-1.0, p_max=5.0, ds_max=1.0)
+    kw = dict(p_min=-1.0, p_max=5.0,
+              options=cont.ContinuationOptions(ds=0.3, max_steps=a.steps, ds_max=1.0))
 
     t0 = time.perf_counter()
     cont.trace_batch(f, u0s[:2], p0s[:2], q=qs[:2], **kw)  # compile the batched corrector (B=2)

@@ -43,7 +43,8 @@ def main():
     thetas = thetas[ok]
     u0s = np.concatenate([np.asarray(cyc.state)[ok, 1:], np.asarray(cyc.gamma)[ok, None]], axis=1)
     F, args = family_problem("theta_ct")
-    kw = dict(ds=0.02, max_steps=5, p_min=0.3, p_max=0.7, args=args)
+    kw = dict(p_min=0.3, p_max=0.7, args=args,
+              options=continuation.ContinuationOptions(ds=0.02, max_steps=5))
     continuation.trace_batch(F, u0s[:2], thetas[:2], **kw)  # compile
     continuation.trace(F, u0s[0], thetas[0], **kw)  # compile
     t = time.perf_counter()

@@ -222,8 +222,9 @@ def _trace_both_ways(request, F, u0, p0, lo, hi) -> dict:
         if abs(end - p0) <= 1e-12 * max(1.0, span):
             continue  # the start is at this end already
         halves[direction] = continuation.trace(
-            F, u0, p0, ds=span / 40, ds_max=span / 10, max_steps=request.steps, p_min=lo,
-            p_max=hi, direction=direction, progress=True)
+            F, u0, p0, p_min=lo, p_max=hi, direction=direction,
+            options=continuation.ContinuationOptions(ds=span / 40, ds_max=span / 10,
+                                                     max_steps=request.steps, progress=True))
         if request.requested():
             break
     return halves
