@@ -161,18 +161,9 @@ def trace_codim1(
     left, _, right_t = np.linalg.svd(m)
     aug = _Augmented(kind, residual, jnp.asarray(left[:, -1]), jnp.asarray(right_t[-1]))
     big_u0 = np.concatenate([u_star, [p_star]])
-    return trace(
-        aug,
-        big_u0,
-        q0,
-        p_min=q_min,
-        p_max=q_max,
-        direction=direction,
-        options=options,
-        extras_fn=None if extras_fn is None else _SplitExtras(extras_fn),
-        args=args,
-        **trace_kwargs,
-    )
+    return trace(aug, big_u0, q0, p_min=q_min, p_max=q_max, direction=direction,
+                 options=options, extras_fn=None if extras_fn is None else _SplitExtras(extras_fn),
+                 args=args, **trace_kwargs)
 
 
 def trace_fold(f: Callable, point, q0, **kwargs) -> Branch:
