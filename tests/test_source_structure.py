@@ -82,8 +82,6 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("jaxgait/gait/_queue.py", "solve_queue"): _DRIVER + " (a pool and a warm-start policy)",
     ("jaxgait/sweep/_run.py", "run_sweep"): _DRIVER + " (plan, job, executors)",
     ("jaxgait/sweep/_run.py", "check_sweep"): "the checks of run_sweep; becomes plan_sweep",
-    ("jaxgait/design/_optimise.py", "optimise"): _DRIVER + " (one multi-start host driver)",
-    ("jaxgait/design/_identify.py", "identify"): _DRIVER + " (one multi-start host driver)",
     ("continuation/_palc.py", "trace"): _DRIVER + " (ContinuationOptions)",
     ("continuation/_batch.py", "trace_batch"): _DRIVER + " (on the work-queue pattern)",
     ("jaxgait/gait/_api.py", "find_cycle"): "front door: checks, then one of the drivers",
