@@ -62,7 +62,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxgait import design, gait, running, status_word, walking
+from jaxgait import design, enable_compile_cache, gait, running, status_word, walking
 from jaxgait.walking._params import as_float_params
 from jaxgait.walking._transfer import trailing_angle
 
@@ -318,8 +318,10 @@ def main(argv=None) -> int:
                          "within ±FRACTION of the box width around it (random designs in the "
                          "whole box mostly have no cycle from the default guess)")
     a = ap.parse_args(argv)
-    # no persistent compilation cache here: with jax 0.10.2 the second-order executables
-    # segfault when reloaded from it (stack overflow in libjax_common; README, limitations)
+    # the persistent compilation cache, as every other run (the order-2 executables reload
+    # correctly: benchmarks/upstream/jax-persistent-cache-order2.md,
+    # tests/compile/test_persistent_cache.py); before anything is compiled
+    enable_compile_cache()
     space, objective, constraints = study(a.study, a.impulse_margin)
     RESULTS.mkdir(exist_ok=True)
     path = str(RESULTS / f"design_{a.study}")

@@ -31,8 +31,9 @@ T_T = l_θ = 0; γ solved.  Usage::
 Writes ``benchmarks/results/identify_<study>.npz`` / ``.json``
 (:class:`jaxgait.design.IdentificationResult`, after every iteration) and
 ``benchmarks/results/identify_figure2_summary.json`` (timings, minima, Table 2 comparison).
-No persistent compilation cache: jax 0.10.2 has segfaulted reloading second-order
-executables from it (README, limitations).
+The persistent compilation cache is on (:func:`jaxgait.enable_compile_cache`, as for every
+other run; ``JAXGAIT_NO_COMPILE_CACHE=1`` measures a cold compile): the second-order evaluator
+reloads correctly (``benchmarks/upstream/jax-persistent-cache-order2.md``).
 """
 from __future__ import annotations
 
@@ -51,7 +52,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from jaxgait import design, gait, running, status_word  # noqa: E402
+from jaxgait import design, enable_compile_cache, gait, running, status_word  # noqa: E402
 
 RESULTS = pathlib.Path(__file__).parent / "results"
 
@@ -326,6 +327,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-minutes", type=float, default=40.0,
                     help="wall-time budget per study's iterations (compilation excluded)")
     a = ap.parse_args(argv)
+    enable_compile_cache()  # before anything is compiled
     RESULTS.mkdir(exist_ok=True)
     t_all = time.perf_counter()
     problem = build_problem()

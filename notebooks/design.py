@@ -40,6 +40,9 @@ import numpy as np
 from jaxgait import design
 from jaxgait.plotting import plot_cycle, plot_root_locus
 from jaxgait.running import CycleTrajectory
+import jaxgait
+
+jaxgait.enable_compile_cache()  # reuse compilations across processes
 
 RESULTS = pathlib.Path("..") / "benchmarks" / "results"
 if not RESULTS.exists():

@@ -38,6 +38,9 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 from jaxgait import design, gait, running  # noqa: E402
 from jaxgait.plotting import plot_cycle, plot_root_locus  # noqa: E402
+import jaxgait  # noqa: E402
+
+jaxgait.enable_compile_cache()  # reuse compilations across processes
 
 RESULTS = pathlib.Path("..") / "benchmarks" / "results"
 if not RESULTS.exists():
