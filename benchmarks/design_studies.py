@@ -319,7 +319,7 @@ def main(argv=None) -> int:
                          "whole box mostly have no cycle from the default guess)")
     a = ap.parse_args(argv)
     # the persistent compilation cache, as every other run (the order-2 executables reload
-    # correctly: benchmarks/upstream/jax-persistent-cache-order2.md,
+    # correctly: benchmarks/upstream/jax-persistent-cache-orc-recursion.md,
     # tests/compile/test_persistent_cache.py); before anything is compiled
     enable_compile_cache()
     space, objective, constraints = study(a.study, a.impulse_margin)

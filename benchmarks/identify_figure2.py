@@ -33,7 +33,7 @@ Writes ``benchmarks/results/identify_<study>.npz`` / ``.json``
 ``benchmarks/results/identify_figure2_summary.json`` (timings, minima, Table 2 comparison).
 The persistent compilation cache is on (:func:`jaxgait.enable_compile_cache`, as for every
 other run; ``JAXGAIT_NO_COMPILE_CACHE=1`` measures a cold compile): the second-order evaluator
-reloads correctly (``benchmarks/upstream/jax-persistent-cache-order2.md``).
+reloads correctly (``benchmarks/upstream/jax-persistent-cache-orc-recursion.md``).
 """
 from __future__ import annotations
 

@@ -39,9 +39,19 @@ def enable_compile_cache(path=None, min_compile_time_secs: float = 1.0) -> str |
 
     **Returns:** the absolute cache directory, or ``None`` when disabled.
 
-    Caveat (jax/jaxlib 0.10.2, CPU): executables built with unrolled RK stages
-    (``PhaseOptions(scan_stages=False)``) can crash the process when reloaded from the cache;
-    the library defaults do not use them (see :class:`jaxgait.hybrid.PhaseOptions`).
+    Caveat (jax/jaxlib 0.10.2, CPU): an executable compiled with XLA's CPU fusion emitters *on*
+    (XLA's default) that has many kernels calling the C math library (``sin``, ``cos``, …:
+    about a thousand or more, e.g. ``jax.jit(running.solve_cycle)`` with unrolled RK stages)
+    crashes the process (segfault, stack overflow) when *reloaded* from the cache: LLVM's JIT
+    links the kernels' object files recursively, one level per file, on a 2 MiB thread stack
+    (``benchmarks/upstream/jax-persistent-cache-orc-recursion.md``, with a jax-only
+    reproducer).  With the emitters off, the math calls sit in a few dozen object files
+    (XLA's parallel-codegen split), not one per kernel: the walker's and the runner's
+    second-order design losses (678 and 854 object files, 32 and 34 with math calls) reload
+    and run.  Every program the library compiles itself is compiled so (``jaxgait._compile``;
+    ``tests/compile/test_persistent_cache.py`` reloads an order-2 one), and
+    :func:`enable_fast_compile` does it for programs the caller composes: with the cache on,
+    call it too (as the command line does) and leave ``JAXGAIT_NO_FAST_COMPILE`` unset.
 
     Caveat (jax 0.10.2): the cache keys depend on the directory's *path* (JAX writes the path
     of its GPU autotuning cache, a subdirectory, into the compile options it hashes, on CPU

@@ -74,11 +74,14 @@ class PhaseOptions:
     with its σ-derivative) locate the event from the Hermite start;
     ``scan_stages`` runs the RK stages in a ``lax.scan`` (traced once: much less to compile,
     somewhat slower to run) instead of unrolling them.  Unrolled stages run a running-biped
-    stride + Jacobian ~1.5× faster for ~3× the compile time; but with jax/jaxlib 0.10.2 on
-    CPU, some executables built from them (``jit(solve_cycle)``: a Newton ``while_loop``
-    around the stride loops) crash the process (segfault) when *reloaded* from the
-    persistent compilation cache, so the library defaults keep the scan; use unrolled
-    stages with ``JAXGAIT_NO_COMPILE_CACHE=1`` (as ``benchmarks/bench_running.py`` does).
+    stride + Jacobian ~1.5× faster for ~3× the compile time, so the library defaults keep
+    the scan.  With jax/jaxlib 0.10.2 on CPU an unrolled ``jax.jit(solve_cycle)`` compiled
+    with XLA's fusion emitters on (XLA's default; ~2,000 kernels) crashes the process when
+    *reloaded* from the persistent compilation cache (see
+    :func:`jaxgait.enable_compile_cache`): time unrolled stages with
+    ``JAXGAIT_NO_COMPILE_CACHE=1`` (as ``benchmarks/bench_running.py`` does); with the
+    emitters off (:func:`jaxgait.enable_fast_compile`) they should not be affected (not
+    measured).
     """
 
     dt: float = 0.01

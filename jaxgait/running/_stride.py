@@ -83,7 +83,8 @@ class StrideOptions:
     cost per stride.  The stages run in a ``lax.scan`` (the :class:`PhaseOptions` default):
     unrolled stages (``scan_stages=False``) run a lone stride + Jacobian ~1.5× faster but
     not the cycle queue (both cores busy), for ~3× the compile time, and with jax 0.10.2
-    some unrolled executables crash when reloaded from the persistent compilation cache.
+    an unrolled executable compiled with XLA's CPU fusion emitters on crashes when reloaded
+    from the persistent compilation cache (:func:`jaxgait.enable_compile_cache`).
     """
 
     #: 3 event iterations from the hybrid layer's Hermite start: on 2,048 random trial

@@ -1,20 +1,25 @@
 """A second-order program reloaded from JAX's persistent compilation cache gives the result of
 the process that compiled it.
 
-The project kept the cache off for design runs and the identification evaluator because an
-``order=2`` executable once crashed when reloaded (jax/jaxlib 0.10.2, CPU); the crash does not
-reproduce (``benchmarks/upstream/jax-persistent-cache-order2.md``), and those runs now use the
-cache.  This test keeps that decision honest: two fresh processes share a cache in a temporary
-directory; the first compiles ``jax.value_and_grad`` of :func:`jaxgait.design.soft_spectral_radius`
-through :func:`jaxgait.gait.steady_cycle` ``(order=2)`` — the constructs of the design loss: the
-Newton ``while_loop`` under a ``custom_jvp``, an event-located integration, forward-over-forward
+Design runs and the identification evaluator used to keep the cache off because an ``order=2``
+executable once crashed when reloaded (jax/jaxlib 0.10.2, CPU).  The cause is XLA:CPU's
+loader: with XLA's fusion emitters on, every kernel is its own object file, and LLVM's JIT
+links those that call libm recursively on a 2 MiB thread stack, which ~1,000 of them overflow
+(``benchmarks/upstream/jax-persistent-cache-orc-recursion.md``, with a jax-only reproducer).
+The library compiles its programs with the emitters off (``jaxgait._compile``), which keeps
+the libm calls in a few dozen object files; those runs now use the cache.  This test keeps
+that honest: two fresh processes share a cache in a temporary directory; the first compiles
+``jax.value_and_grad`` of :func:`jaxgait.design.soft_spectral_radius` through
+:func:`jaxgait.gait.steady_cycle` ``(order=2)`` — the constructs of the design loss: the Newton
+``while_loop`` under a ``custom_jvp``, an event-located integration, forward-over-forward
 tangents of the stride — with the library's compiler options (``jaxgait._compile.jit``, and
 ``enable_fast_compile`` as the command line sets it) and writes it; the second must *load* it
 (a cache hit, counted by JAX's monitoring events) and return the same value and gradient bit
 for bit.  The model is McGeer's rimless wheel (``tests/rimless_wheel_example.py``, RK4 steps:
-the smallest order-2 program of the hybrid layer); its gradient is also checked against
+the smallest order-2 program of the hybrid layer); the gradient is also checked against
 central differences of the value, so a reloaded executable that ran but computed something
-else would fail too.
+else would fail too.  (The program is far too small to overflow the loader's stack itself:
+the reproducer's sizes cost minutes to compile.)
 """
 import json
 import os
