@@ -804,10 +804,8 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
             progress=False))
         # (and the command's early refusals, which would compare the runner's sweep with the
         # toy store and refuse it as another sweep, skipped: they are tested in test_refusals)
-        from jaxgait.sweep import _run
-
-        check = _run.check_sweep  # (the toy store's own run still checks everything)
-        monkeypatch.setattr(_run, "check_sweep", lambda model, *a, **k: (
+        check = sweep.check_sweep  # (the toy store's own run still checks everything)
+        monkeypatch.setattr(sweep, "check_sweep", lambda model, *a, **k: (
             check(model, *a, **k) if isinstance(model, Bent) else None))
         rc, out, err = _cli(["sweep", "--grid", "K_hip=0.1:0.3:2", "--out", path, "--json"],
                             capsys)
