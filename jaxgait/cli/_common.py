@@ -103,6 +103,8 @@ def parse_sets(items, spec) -> dict[str, float]:
         if name not in known:
             raise UsageError(f"--set {name}: unknown {spec.name} parameter; known: "
                              f"{', '.join(known)}")
+        if name in out:
+            raise UsageError(f"--set {name} given twice; give each parameter once")
         try:
             value = float(raw)
         except ValueError:

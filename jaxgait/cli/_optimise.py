@@ -158,6 +158,8 @@ def _pairs(items, option, sep):
         if "=" not in item:
             raise UsageError(f"{option} expects NAME={sep}, got {item!r}")
         name, raw = (s.strip() for s in item.split("=", 1))
+        if name in out:
+            raise UsageError(f"{option} {name} given twice; give each name once")
         out[name] = raw
     return out
 

@@ -44,7 +44,11 @@ def check(args):
     spec = spec_of(args.model)
     sets = parse_sets(args.set, spec)
     model, params, pinned = _model_and_params(args, spec, sets)
-    ranges = dict(_parse_range(r) for r in args.range or [])  # (the last of a name wins)
+    ranges = {}
+    for name, bounds in (_parse_range(r) for r in args.range or []):
+        if name in ranges:
+            raise UsageError(f"--range {name} given twice; give each name once")
+        ranges[name] = bounds
     try:
         gait.check_survey_ranges(model, ranges)
     except ValueError as e:

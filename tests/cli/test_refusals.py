@@ -122,6 +122,12 @@ CLI_CASES = [
                  ["--set gamma", "solved for", "alpha0"], None, id="walker-gamma"),
     pytest.param(["transient", "--mode", "foo", "--model", "walking"], ["--mode", "swing"],
                  None, id="walker-transient-mode"),
+    pytest.param(["cycle", "--set", "K_hip=0.3", "--set", "K_hip=0.4"],
+                 ["--set K_hip", "twice"], None, id="cycle-duplicate-set"),
+    pytest.param(WALKER + ["--bound", "alpha0=0.2:0.3"], ["--bound alpha0", "twice"], None,
+                 id="optimise-duplicate-bound"),
+    pytest.param(["survey", "--range", "theta_f=2:3", "--range", "theta_f=2.1:3"],
+                 ["--range theta_f", "twice"], None, id="survey-duplicate-range"),
 ]
 
 
