@@ -158,9 +158,7 @@ def _pairs(items, option, sep):
         if "=" not in item:
             raise UsageError(f"{option} expects NAME={sep}, got {item!r}")
         name, raw = (s.strip() for s in item.split("=", 1))
-        if name in out:
-            raise UsageError(f"{option} {name} given twice; give each name once")
-        out[name] = raw
+        out[name] = raw  # a later one overrides (a --spec file's, or the options before it)
     return out
 
 

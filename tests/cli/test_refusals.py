@@ -124,8 +124,6 @@ CLI_CASES = [
                  None, id="walker-transient-mode"),
     pytest.param(["cycle", "--set", "K_hip=0.3", "--set", "K_hip=0.4"],
                  ["--set K_hip", "twice"], None, id="cycle-duplicate-set"),
-    pytest.param(WALKER + ["--bound", "alpha0=0.2:0.3"], ["--bound alpha0", "twice"], None,
-                 id="optimise-duplicate-bound"),
     pytest.param(["survey", "--range", "theta_f=2:3", "--range", "theta_f=2.1:3"],
                  ["--range theta_f", "twice"], None, id="survey-duplicate-range"),
 ]
