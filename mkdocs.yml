@@ -18,6 +18,9 @@ validation:
 
 theme:
   name: material
+  # system fonts: the site loads nothing from outside itself (no Google Fonts), so it reads
+  # the same offline and the browser check (tests/test_browser.py) sees no failed request
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -41,6 +44,7 @@ nav:
       - Statuses: guide/statuses.md
       - The command line: guide/cli.md
   - Notebooks:
+      - Gallery (every figure of both papers): gallery.md
       - Root loci: notebooks/root_loci.ipynb
       - Walking: notebooks/walking.ipynb
       - Friction: notebooks/friction.ipynb

@@ -16,7 +16,8 @@ own lists):
 - the README stays short (≤ 200 lines), keeps the quick start's two commands, and names no
   machine path; neither does any page source.
 
-The build takes ~40 s on 2 cores (griffe reads the sources statically: nothing is compiled
+The build (the session fixture ``site``, shared with tests/test_browser.py and across the
+pytest-xdist workers) takes ~40 s on 2 cores (griffe reads the sources statically: nothing is compiled
 but the handful of eager operations that importing jaxgait runs for the CLI and status pages).
 """
 from __future__ import annotations
@@ -46,16 +47,35 @@ def _hooks():
     return module
 
 
-@pytest.fixture(scope="module")
-def site(tmp_path_factory):
-    out = tmp_path_factory.mktemp("site")
+def build_site(out: pathlib.Path) -> tuple[int, str]:
+    """``mkdocs build --strict -d out``: ``(return code, log)``."""
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1",
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
-    log = proc.stdout + proc.stderr
-    assert proc.returncode == 0, log
-    assert "WARNING" not in log, log
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory):
+    """The built site, once per test session: the pytest-xdist workers share one build (the
+    first to ask builds it under a file lock in the session's common temporary folder, the
+    others wait and reuse it), so tests/test_browser.py costs no second build."""
+    import fcntl
+    import json
+
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # pytest-N/, shared by the session's workers (popen-gwK/ each)
+    out, record = base / "docs-site", base / "docs-site.json"
+    with open(base / "docs-site.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not record.exists():
+            code, log = build_site(out)
+            record.write_text(json.dumps({"returncode": code, "log": log}))
+        result = json.loads(record.read_text())
+    assert result["returncode"] == 0, result["log"]
+    assert "WARNING" not in result["log"], result["log"]
     return out
 
 
