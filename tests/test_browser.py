@@ -146,12 +146,19 @@ def _load(page, url: str, report: PageReport) -> PageReport:
     return report
 
 
+@pytest.fixture(scope="module")
+def context(browser):
+    """One browser context (its cache shared by the pages: the theme's assets load once)."""
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900})
+    yield ctx
+    ctx.close()
+
+
 @pytest.fixture
-def page(browser):
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
+def page(context):
     tab = context.new_page()
     yield tab
-    context.close()
+    tab.close()
 
 
 @pytest.mark.parametrize("uri", list(PAGES))

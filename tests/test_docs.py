@@ -17,8 +17,10 @@ own lists):
   machine path; neither does any page source.
 
 The build (the session fixture ``site``, shared with tests/test_browser.py and across the
-pytest-xdist workers) takes ~40 s on 2 cores (griffe reads the sources statically: nothing is compiled
-but the handful of eager operations that importing jaxgait runs for the CLI and status pages).
+pytest-xdist workers) takes ~40 s on 2 cores (griffe reads the sources statically: nothing is
+compiled but the handful of eager operations that importing jaxgait runs for the CLI and status
+pages).  The gallery (docs/gallery.md) lists every figure of both papers, each with its notebook
+or what is missing, and links every notebook.
 """
 from __future__ import annotations
 
@@ -180,3 +182,44 @@ def test_no_machine_paths_in_readme_or_pages():
         text = path.read_text()
         for bad in ("/tmp/", "/work/", "/root/", "/home/"):
             assert bad not in text, f"{path.relative_to(ROOT)} names {bad}"
+
+
+GALLERY_FIGURES = {"running": 23, "walking": 22}  # the number of figures in each paper
+
+
+def test_gallery_lists_every_figure_of_both_papers(site):
+    """docs/gallery.md: one table per paper, each figure 1…N (sub-panels a, b, c allowed) with
+    a status; a figure a notebook makes links that notebook's page, one that none makes says
+    what is missing; every notebook in ``notebooks/`` is linked from the gallery."""
+    page = _page(site, "gallery")
+    page = page[page.index("<article"):page.index("</article>")]  # not the navigation's links
+    sections = re.split(r"<h2[^>]*>", page)[1:]
+    tables = {}
+    for section in sections:
+        title = _text(section[:section.index("</h2>")]).lower()
+        paper = next((p for p in GALLERY_FIGURES if p in title), None)
+        if paper:
+            tables[paper] = section
+    assert set(tables) == set(GALLERY_FIGURES), list(tables)
+    for paper, section in tables.items():
+        seen = set()
+        for row in re.findall(r"<tr>(.*?)</tr>", section, flags=re.S):
+            cells = re.findall(r"<td[^>]*>(.*?)</td>", row, flags=re.S)
+            if not cells:
+                continue
+            number, caption, status, notebook, missing = cells
+            figure = re.fullmatch(r"(\d+)([a-c]?)", _text(number))
+            assert figure, (paper, _text(number))
+            seen.add(int(figure.group(1)))
+            assert _text(caption), (paper, _text(number))
+            assert _text(status) in ("yes", "part", "no", "diagram"), (paper, _text(number))
+            links = re.findall(r'href="([^"]+)"', notebook)
+            if _text(status) in ("yes", "part"):
+                assert links and all(re.match(r"(\.\./)?notebooks/\w+/", h) for h in links), \
+                    (paper, _text(number), links)
+            if _text(status) == "no":
+                assert not links and _text(missing) not in ("", "—"), (paper, _text(number))
+        assert seen == set(range(1, GALLERY_FIGURES[paper] + 1)), (paper, sorted(seen))
+    linked = set(re.findall(r'href="(?:\.\./)?notebooks/(\w+)/', page))
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        assert nb.stem in linked, f"notebooks/{nb.name} is not linked from docs/gallery.md"
