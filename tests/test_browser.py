@@ -141,7 +141,9 @@ def _watch(page) -> PageReport:
 
 
 def _load(page, url: str, report: PageReport) -> PageReport:
-    page.goto(url, wait_until="networkidle", timeout=LOAD_TIMEOUT_MS)
+    # "load": the page, its styles, scripts and images; the search index that the theme's
+    # worker fetches afterwards is checked by test_search_finds_find_cycle
+    page.goto(url, wait_until="load", timeout=LOAD_TIMEOUT_MS)
     report.images = [tuple(i) for i in page.evaluate(_IMAGES_JS)]
     return report
 
