@@ -124,10 +124,29 @@ def _jitted_corrector(problem: Problem, batched: bool) -> Callable:
     impl = functools.partial(_correct_impl, problem)
     if batched:
         impl = jax.vmap(impl, in_axes=(0, 0, 0, 0, None, 0, None, None))
-    # a residual may say how its corrector is compiled: ``f.compiler_options(batched)`` → the
-    # ``compiler_options`` of ``jax.jit`` (or None); e.g. jaxgait's cheaper-to-compile options
+    return jit_program(problem, impl, "corrector", batched)
+
+
+def jit_program(problem: Problem, fn: Callable, name: str, batched: bool) -> Callable:
+    """``jax.jit(fn)`` for one of `problem`'s programs, compiled as its residual asks.
+
+    A residual may say how the programs around it are compiled (the continuation layer knows
+    nothing else of it):
+
+    - ``f.jit_program(fn, name, problem, batched)``: returns the callable to use instead of
+      ``jax.jit(fn)`` (same arguments, same results; e.g. jaxgait's, which keeps lowered
+      programs on disk so that a warm process skips tracing them);
+    - else ``f.compiler_options(batched)``: the ``compiler_options`` of ``jax.jit`` (or None;
+      e.g. jaxgait's cheaper-to-compile options).
+
+    ``name`` says which program (``"corrector"``): with ``problem`` and ``batched`` it
+    determines ``fn``.
+    """
+    hook = getattr(problem.f, "jit_program", None)
+    if callable(hook):
+        return hook(fn, name, problem, batched)
     options = getattr(problem.f, "compiler_options", None)
-    return jax.jit(impl, compiler_options=options(batched) if callable(options) else None)
+    return jax.jit(fn, compiler_options=options(batched) if callable(options) else None)
 
 
 def corrector(problem: Problem, use_svd: bool, batched: bool = False) -> Callable:

@@ -30,6 +30,7 @@ import importlib.metadata
 import os
 import pickle
 import tempfile
+import types
 import warnings
 
 import jax
@@ -58,23 +59,32 @@ def _library_digest() -> str:
             h.update(f"{dist}={importlib.metadata.version(dist)};".encode())
         except importlib.metadata.PackageNotFoundError:
             h.update(f"{dist}=?;".encode())
-    root = os.path.dirname(os.path.abspath(__file__))
-    for base, dirs, files in os.walk(root):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-        for name in sorted(files):
-            if name.endswith(".py"):
-                path = os.path.join(base, name)
-                h.update(os.path.relpath(path, root).encode())
-                with open(path, "rb") as f:
-                    h.update(hashlib.sha256(f.read()).digest())
+    import continuation  # the continuation layer's programs are stored too (its correctors)
+
+    for root in (os.path.dirname(os.path.abspath(__file__)),
+                 os.path.dirname(os.path.abspath(continuation.__file__))):
+        h.update(os.path.basename(root).encode())
+        for base, dirs, files in os.walk(root):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            for name in sorted(files):
+                if name.endswith(".py"):
+                    path = os.path.join(base, name)
+                    h.update(os.path.relpath(path, root).encode())
+                    with open(path, "rb") as f:
+                        h.update(hashlib.sha256(f.read()).digest())
     return h.hexdigest()
 
 
-#: modules whose classes may key a stored program: jaxgait's own, whose source the key's
-#: digest covers.  A model defined elsewhere (a user's file, a notebook cell) is traced in
+#: modules whose classes and functions may key a stored program: jaxgait's and the
+#: continuation layer's, whose sources the key's digest covers.  A model defined elsewhere (a user's file, a notebook cell) is traced in
 #: every process: its class could be edited under the same name, and the key would not see
 #: it.  (The tests add their toy models' module here, in the subprocess that checks the store.)
-STORABLE_MODULES = ["jaxgait"]
+STORABLE_MODULES = ["jaxgait", "continuation"]
+
+
+def _storable(module) -> bool:
+    return isinstance(module, str) and any(module == m or module.startswith(m + ".")
+                                           for m in STORABLE_MODULES)
 
 
 def model_part(model):
@@ -82,8 +92,7 @@ def model_part(model):
     structure (static fields included) and the bytes of its array fields — or ``None`` if its
     class is not defined in one of :data:`STORABLE_MODULES`."""
     cls = type(model)
-    if not any(cls.__module__ == m or cls.__module__.startswith(m + ".")
-               for m in STORABLE_MODULES):
+    if not _storable(cls.__module__):
         return None
     leaves, tdef = jax.tree.flatten(model)
     arrays = tuple((np.shape(a), str(np.result_type(a)),
@@ -99,6 +108,49 @@ def model_key(model):
     """``model_part(model)``, or a marker that keeps :func:`compile_program` from storing."""
     part = model_part(model)
     return _UNSTORABLE if part is None else part
+
+
+def callable_key(fn):
+    """What identifies a callable that a program traces, for a key: ``None`` for ``None``; a
+    module-level function of :data:`STORABLE_MODULES` by its module and qualified name; an
+    object of a class defined there by its :func:`model_part` (class, structure, array bytes);
+    anything else (a lambda, a closure, a user's function) a marker that keeps
+    :func:`compile_program` from storing — its code could change under the same name."""
+    if fn is None:
+        return None
+    if isinstance(fn, types.FunctionType):
+        if not _storable(fn.__module__) or "<" in fn.__qualname__:
+            return _UNSTORABLE
+        return f"{fn.__module__}.{fn.__qualname__}"
+    if not _storable(type(fn).__module__):
+        return _UNSTORABLE
+    try:
+        return model_part(fn)
+    except Exception:  # noqa: BLE001 - not a pytree of arrays: its repr, if it names no address
+        text = repr(fn)
+        return _UNSTORABLE if " at 0x" in text else (type(fn).__qualname__, text)
+
+
+class StoredJit:
+    """``jax.jit(fn, compiler_options=...)`` whose programs go through :func:`compile_program`:
+    one compiled program per argument structure and shapes, stored under ``key_parts`` (plus
+    the structure and shapes).  Python scalars among the arguments are passed as NumPy
+    scalars (float64, int64, bool), as ``jit`` passes them in float64 mode."""
+
+    def __init__(self, fn, compiler_options=None, key_parts=None):
+        self._fn, self._options, self._parts = fn, compiler_options, key_parts
+        self._programs = {}
+
+    def __call__(self, *args):
+        leaves, in_def = jax.tree.flatten(args)
+        leaves = [np.asarray(a) if isinstance(a, (bool, int, float)) else a for a in leaves]
+        args = jax.tree.unflatten(in_def, leaves)
+        sig = (in_def, _avals(leaves))
+        program = self._programs.get(sig)
+        if program is None:
+            program = self._programs[sig] = compile_program(self._fn, args, self._options,
+                                                            self._parts)
+        return program(*args)
 
 
 def program_key(*parts) -> str | None:

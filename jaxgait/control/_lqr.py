@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import equinox as eqx
 import numpy as np
-import scipy.linalg
 
 from ..gait import normalise_eigenvectors
 from ._derivatives import Linearisation
@@ -244,6 +243,8 @@ def lqr(system, *, Q=None, R=None, controls=None, reference: int | None = None,
                          f"with eigenvalue {zs} lie on or outside the unit circle and no "
                          "control reaches them, so no gain can make the closed loop stable "
                          "(add a control that acts on them)")
+    import scipy.linalg  # here: importing SciPy's linear algebra is ~0.5 s of every start
+
     try:
         P = scipy.linalg.solve_discrete_are(A, B, Qm, Rm)
     except (np.linalg.LinAlgError, ValueError) as e:

@@ -27,7 +27,6 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from .. import _validate
 from .._compile import jit
@@ -444,6 +443,8 @@ def optimise(space: DesignSpace, objective: Callable, *, constraints=(), starts=
                                                       multiplier_every, history, guess,
                                                       solved_guess)
     theta0, u = initial_designs(space, starts, seed)
+    import optax  # here: ~0.7 s of every process's start otherwise
+
     opt = optax.adam(0.05) if optimizer is None else optimizer
     solver = _DesignSteps(space, objective, constraints, opt, rho=rho,
                           multiplier_every=multiplier_every, order=order, newton=newton,

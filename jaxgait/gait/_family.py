@@ -35,6 +35,7 @@ import numpy as np
 import continuation
 
 from .._compile import compiler_options
+from .._exported import StoredJit, callable_key, model_key
 from .._status import Status, is_converged, status_word
 from ._model import GaitModel
 from ._problem import pack, unpack
@@ -56,6 +57,24 @@ class FamilyProblem:
         corrector is a small program (compile time is what it costs), a batch of branches a
         batch."""
         return compiler_options(None if batched else 1)
+
+    def jit_program(self, fn, name: str, problem, batched: bool):
+        """How the continuation layer compiles the programs around this residual (its
+        ``jit_program`` hook): with :func:`compiler_options`, through the store of lowered
+        programs (:mod:`jaxgait._exported`), so that a warm process does not trace a family's
+        corrector again.  The key names what the program traces: the continuation layer's
+        program (``name``, ``batched``, Newton's iteration limit), this problem (the model,
+        ``param``, ``adjust``), the extras and the test functions; one of them that cannot
+        be named (a lambda, a user's function) keeps the program from being stored."""
+        extras = problem.extras_fn
+        if isinstance(extras, FamilyExtras) and extras.problem is self:
+            extras_part = "FamilyExtras(self)"
+        else:
+            extras_part = callable_key(extras)
+        parts = ("continuation", name, bool(batched), int(problem.max_newton),
+                 model_key(self.model), self.param, callable_key(self.adjust), extras_part,
+                 tuple((test_name, callable_key(test.fn)) for test_name, test in problem.tests))
+        return StoredJit(fn, self.compiler_options(batched), parts)
 
     @property
     def kind(self) -> str:

@@ -5,9 +5,10 @@ than being retyped here; classical RK4 (four numbers) is written out.
 """
 from __future__ import annotations
 
+import collections.abc
 import dataclasses
+import functools
 
-import diffrax
 import numpy as np
 
 
@@ -48,11 +49,50 @@ RK4 = Tableau(
     b=(1 / 6, 1 / 3, 1 / 3, 1 / 6),
     c=(0.5, 0.5, 1.0),
 )
-TSIT5 = _from_diffrax("tsit5", diffrax.Tsit5, 5)
-DOPRI5 = _from_diffrax("dopri5", diffrax.Dopri5, 5)
-DOPRI8 = _from_diffrax("dopri8", diffrax.Dopri8, 8)
+#: the tableaus taken from diffrax: name → (diffrax solver class name, order)
+_FROM_DIFFRAX = {"tsit5": ("Tsit5", 5), "dopri5": ("Dopri5", 5), "dopri8": ("Dopri8", 8)}
 
-TABLEAUS = {t.name: t for t in (RK4, TSIT5, DOPRI5, DOPRI8)}
+
+@functools.cache
+def _diffrax_tableau(name: str) -> Tableau:
+    import diffrax  # imported when a tableau is first used: ~1 s that a warm process skips
+
+    solver, order = _FROM_DIFFRAX[name]
+    return _from_diffrax(name, getattr(diffrax, solver), order)
+
+
+class _Tableaus(collections.abc.Mapping):
+    """``{name: Tableau}``; diffrax's are read from diffrax on first use (importing diffrax
+    is ~1 s of a process's start, and a process whose programs come from the store of
+    lowered programs never builds a stride)."""
+
+    def __getitem__(self, name):
+        if name == RK4.name:
+            return RK4
+        if name in _FROM_DIFFRAX:
+            return _diffrax_tableau(name)
+        raise KeyError(name)
+
+    def __contains__(self, name):  # without building the tableau
+        return name == RK4.name or name in _FROM_DIFFRAX
+
+    def __iter__(self):
+        return iter((RK4.name, *_FROM_DIFFRAX))
+
+    def __len__(self):
+        return 1 + len(_FROM_DIFFRAX)
+
+    def __repr__(self):
+        return f"TABLEAUS({', '.join(self)})"
+
+
+TABLEAUS = _Tableaus()
+
+
+def __getattr__(name):  # TSIT5, DOPRI5, DOPRI8: module attributes, built on first access
+    if name.lower() in _FROM_DIFFRAX and name.isupper():
+        return _diffrax_tableau(name.lower())
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _dynamic(x, n_dynamic):

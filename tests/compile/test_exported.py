@@ -55,13 +55,13 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-def _run(cache, **env_extra):
+def _run(cache, _script=SCRIPT, **env_extra):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [TESTS] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
     env.pop("JAXGAIT_NO_EXPORT_CACHE", None)
     env.pop("JAXGAIT_NO_COMPILE_CACHE", None)
     env.update(env_extra)
-    r = subprocess.run([sys.executable, "-c", SCRIPT, str(cache)], env=env,
+    r = subprocess.run([sys.executable, "-c", _script, str(cache)], env=env,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -141,3 +141,50 @@ def test_only_models_of_the_library_key_a_stored_program():
     assert _exported.model_part(m) is not None
     assert _exported.model_part(m) == _exported.model_part(RunningModel())
     assert _exported.model_part(m) != _exported.model_part(m.for_iterations())
+
+
+FAMILY_SCRIPT = textwrap.dedent("""
+    import json, sys, warnings
+    import numpy as np
+    import jaxgait
+    jaxgait.enable_compile_cache(sys.argv[1], min_compile_time_secs=0)
+    import jaxgait._exported as E
+    E.STORABLE_MODULES.append("toy_models")
+    import continuation._palc as C
+    from jaxgait.gait import trace_family
+    from toy_models import Affine, P
+    calls = []
+    impl = C._correct_impl
+    def counted(*a, **k):
+        calls.append(1)
+        return impl(*a, **k)
+    C._correct_impl = counted
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        fam = trace_family(Affine(), "a", 0.0, -1.5, P(a=0.2, q=0.5, b0=1.0, b1=-2.0),
+                           ds=0.1, max_steps=40)
+    print(json.dumps({"traced": len(calls), "warnings": [str(x.message) for x in w],
+                      "p": fam.p.tolist(), "states": fam.states.tolist(),
+                      "eig": np.abs(fam.eigenvalues).tolist(),
+                      "special": [(s.kind, s.p) for s in fam.branch.special_points]}))
+""")
+
+
+def test_a_warm_process_does_not_trace_a_family_corrector_again(tmp_path):
+    """The continuation corrector of a family (``jit_program`` hook of the gait layer's
+    residual) goes through the store: a warm process traces it no more (its Python body,
+    ``continuation._palc._correct_impl``, counted) and the family — points, cycles,
+    multipliers, located special points — equals, bit for bit, a process's with the store off;
+    the flip is where the affine map's multiplier ``a`` is −1 (to the locator's 1e-9)."""
+    def run(cache, **env):
+        return _run(cache, _script=FAMILY_SCRIPT, **env)
+
+    off = run(tmp_path / "off", JAXGAIT_NO_EXPORT_CACHE="1")
+    cold = run(tmp_path / "on")
+    warm = run(tmp_path / "on")
+    assert off["traced"] >= 1 and cold["traced"] >= 1
+    assert warm["traced"] == 0 and warm["warnings"] == []
+    for key in ("p", "states", "eig", "special"):
+        assert warm[key] == off[key] == cold[key], key
+    flips = [p for kind, p in warm["special"] if kind == "flip"]
+    assert len(flips) == 1 and abs(flips[0] + 1.0) < 1e-9
