@@ -42,7 +42,7 @@ def batch(field, values, params=base):
     return b.replace(**{field: jnp.asarray(values, float)}) if field else b
 
 
-sweep = jax.jit(jax.vmap(lambda p, a: W.steady_cycle(p, a)))
+sweep = jax.jit(jax.vmap(lambda p, a: W.linear_steady_cycle(p, a)))
 
 
 def plot_sweep(ax_row, x, cycles, label, xlabel):
@@ -114,7 +114,7 @@ print("ε (rad) =", np.asarray(pulse.epsilon)[:3], "… independent of γ")
 # %%
 exact_step = jax.jit(lambda z, g: W.exact_step(base, z, g))
 for a0 in (0.05, 0.1, 0.2, 0.3):
-    lin = W.steady_cycle(base, a0, stability=False)
+    lin = W.linear_steady_cycle(base, a0, stability=False)
     z0 = jnp.concatenate([lin.alpha0[None], lin.omega])
     ex = exact_step(z0, lin.gamma)
     print(f"α0={a0:.2f}  τ lin {float(lin.tau0):.4f} exact {float(ex.tau):.4f}   "
@@ -130,7 +130,7 @@ p = W.WalkerParams(w=-0.01)
 T_C, tau0, _ = W.level_walking_torque(p, 0.25)
 p = p.replace(T_C=float(T_C))
 stones = W.random_stones(p, 0.25, num_steps=10, spread=0.03, seed=1)
-walk = W.stepping_stones(p, 0.25, stones, plant="linear")
+walk = W.stepping_stone_walk(p, 0.25, stones, plant="linear")
 fig, axes = plt.subplots(1, 2, figsize=(11, 3), constrained_layout=True)
 axes[0].plot(np.asarray(stones), np.zeros(len(stones)), "s", label="stones")
 axes[0].plot(np.asarray(walk.footfalls), np.zeros(len(stones)) + 0.01, "v", label="footfalls")

@@ -32,6 +32,7 @@ import pytest  # noqa: E402
 
 import jaxgait  # noqa: E402
 from jaxgait import running as R  # noqa: E402
+from jaxgait.gait import solve_cycle  # noqa: E402
 
 from running_helpers import BATCH, CONSERVATIVE_CASES, stack_params  # noqa: E402
 
@@ -114,9 +115,10 @@ def _strong(tree):
 
 @pytest.fixture(scope="session")
 def solve_fn():
-    """``jit(solve_cycle)`` for one parameter set (no vmap), arguments made strongly typed
-    (one compiled program for every caller)."""
-    f = jax.jit(R.solve_cycle)
+    """``jit(gait.solve_cycle)`` on the running model for one parameter set (no vmap),
+    arguments made strongly typed (one compiled program for every caller)."""
+    model = R.RunningModel()
+    f = jax.jit(lambda x, g, p: solve_cycle(model, x, g, p))
 
     def call(state0, gamma0, params):
         return f(*_strong((state0, gamma0, params)))

@@ -231,19 +231,19 @@ def _trace_both_ways(request, F, u0, p0, lo, hi) -> dict:
 
 
 def _branch_report(request, walker, br, p0, lo, hi, halves) -> LocusReport:
-    """The joined branch's eigenvalues (:func:`jaxgait.walking.steady_cycle` at each point),
+    """The joined branch's eigenvalues (:func:`jaxgait.walking.linear_steady_cycle` at each point),
     saved with its figures, and its summary."""
     import jax
     import jax.numpy as jnp
 
-    from jaxgait.walking import steady_cycle
+    from jaxgait.walking import linear_steady_cycle
 
     param, out = request.param, request.out
     alphas = np.asarray(br.u)[:, 0]
 
     def cycle_at(a, pv):
         prm = walker if param == "gamma" else walker.replace(**{param: pv})
-        return steady_cycle(prm, a)
+        return linear_steady_cycle(prm, a)
 
     cyc = jax.jit(jax.vmap(cycle_at))(jnp.asarray(alphas), jnp.asarray(br.p))
     z = np.asarray(cyc.eigenvalues)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from .. import _deprecate
 from ..gait import CycleSolution, NewtonOptions
 from ..gait import solve_cycle as _gait_solve_cycle
 from ..gait import stride_and_jacobian as _gait_stride_and_jacobian
@@ -40,7 +41,14 @@ def stride_and_jacobian(x, params: RunningParams, options: StrideOptions = DEFAU
 def solve_cycle(state0, gamma0, params: RunningParams, *,
                 stride_options: StrideOptions = DEFAULT_OPTIONS,
                 newton: NewtonOptions = NewtonOptions()) -> CycleSolution:
-    """Newton solve of eq 5 from one initial guess for one parameter set (jit/vmap-able):
-    :func:`jaxgait.gait.solve_cycle` on the running model.  ``state0[0]`` is θ_CT and stays
-    pinned.  See :func:`jaxgait.running.find_cycle` for the batched, validated entry point."""
+    """**Deprecated** (one release): use the gait layer's front door,
+    ``jaxgait.gait.solve_cycle(RunningModel(stride_options), state0, gamma0, params,
+    newton)``, which this calls (the same program, bit for bit).
+
+    Newton solve of eq 5 from one initial guess for one parameter set (jit/vmap-able; the
+    warning is emitted when called or traced).  ``state0[0]`` is θ_CT and stays pinned.  See
+    :func:`jaxgait.running.find_cycle` for the batched, validated entry point."""
+    _deprecate.warn("jaxgait.running.solve_cycle",
+                    "jaxgait.gait.solve_cycle(RunningModel(stride_options), state0, gamma0, "
+                    "params, newton)")
     return _gait_solve_cycle(RunningModel(stride_options), state0, gamma0, params, newton)

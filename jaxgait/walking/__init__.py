@@ -1,13 +1,14 @@
 """McGeer's walking biped (McGeer 1988, *Stability and control of two-dimensional biped
 walking*): the paper's linearised-stance analysis, energy input and control, torso models,
 stepping-stone control, the synthetic wheel, and an exact nonlinear walker."""
+from .._deprecate import module_getattr as _module_getattr
 from ._status import WalkingStatus as WalkingStatus
-from ._control import SteppingStones as SteppingStones
+from ._control import SteppingStoneWalk as SteppingStoneWalk
 from ._control import length_change_estimate as length_change_estimate
 from ._control import level_walking_torque as level_walking_torque
 from ._control import random_stones as random_stones
 from ._control import stepping_stone_torques as stepping_stone_torques
-from ._control import stepping_stones as stepping_stones
+from ._control import stepping_stone_walk as stepping_stone_walk
 from ._control import stone_gap as stone_gap
 from ._control import torque_sensitivity as torque_sensitivity
 from ._cycle import StepResult as StepResult
@@ -15,7 +16,7 @@ from ._cycle import WalkingCycle as WalkingCycle
 from ._cycle import cycle_residual as cycle_residual
 from ._cycle import implicit_stability_matrix as implicit_stability_matrix
 from ._cycle import slope_independent_impulse as slope_independent_impulse
-from ._cycle import steady_cycle as steady_cycle
+from ._cycle import linear_steady_cycle as linear_steady_cycle
 from ._cycle import step_function as step_function
 from ._cycle import step_to_step as step_to_step
 from ._exact_cycle import ExactCycle as ExactCycle
@@ -62,3 +63,14 @@ from ._transfer import transfer_matrix as transfer_matrix
 from ._transfer import transfer_matrix_at as transfer_matrix_at
 from ._wheel import synthetic_wheel as synthetic_wheel
 from ._wheel import synthetic_wheel_period as synthetic_wheel_period
+
+#: deprecated names (one release): the linearised walker's cycle and stepping-stone walk are
+#: not the gait layer's ``gait.steady_cycle`` / ``control.stepping_stones`` (see their
+#: docstrings), so they were renamed to say what they are
+_DEPRECATED = {
+    "steady_cycle": (linear_steady_cycle, "jaxgait.walking.linear_steady_cycle (the "
+                     "linearised walker; jaxgait.gait.steady_cycle is any GaitModel's)"),
+    "stepping_stones": (stepping_stone_walk, "jaxgait.walking.stepping_stone_walk"),
+    "SteppingStones": (SteppingStoneWalk, "jaxgait.walking.SteppingStoneWalk"),
+}
+__getattr__ = _module_getattr(__name__, _DEPRECATED)

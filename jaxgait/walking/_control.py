@@ -2,7 +2,8 @@
 
 - Constant stance torque ``T_C`` and hip torque ``T_H`` (eqs 27–28), the mass offset ``w`` and the
   leg-length change ``Δl`` (§12) are fields of :class:`WalkerParams` and enter
-  :func:`steady_cycle` through ``Δθ_SE`` (torques, ``w``) and through eqs 9 and 14 (``Δl``).
+  :func:`linear_steady_cycle` through ``Δθ_SE`` (torques, ``w``) and through eqs 9 and 14
+  (``Δl``).
   :func:`level_walking_torque` trims ``T_C`` for a chosen slope.
 - Stepping-stone control (§11, eqs 29–30): for a desired next step ``α_{k+1}`` at the fixed period
   ``τ0``, eq 15 is solved for the equilibrium ``Δθ_SEk`` that lands there,
@@ -10,7 +11,7 @@
       Δθ_SEk = [I − D_θθ]⁻¹ [F λ α_{k+1} − D_θθ λ α_k − D_θΩ Ω_k],                (29)
 
   and since ``Δθ_SE`` is linear in the torques, ``[ΔT_C, ΔT_H]`` follow from eq 30.
-  :func:`stepping_stones` walks across randomly spaced stones (figure 12), with either the
+  :func:`stepping_stone_walk` walks across randomly spaced stones (figure 12), with either the
   linearised walker (a perfect model: placement exact) or the exact walker as the plant (placement
   then limited by the linearisation's accuracy).
 """
@@ -31,7 +32,7 @@ def level_walking_torque(params: WalkerParams, alpha0, gamma=0.0, *, n_scan: int
     """The stance torque ``T_C`` giving a steady cycle with step ``α0`` on slope ``γ``.
 
     Eq 21 is affine in ``T_C`` as it is in ``γ`` (both enter only through ``Δθ_SE``), so the
-    same elimination as :func:`steady_cycle` applies with ``T_C`` as the unknown: the
+    same elimination as :func:`linear_steady_cycle` applies with ``T_C`` as the unknown: the
     synthetic-wheel-like root in ``τ0``.  This is the trim of figure 12 (``α0 = 0.25, γ = 0``).
     Returns ``(T_C, τ0, found)``.
     """
@@ -98,7 +99,7 @@ def _alpha_for_gap(params, alpha_k, gap, guess):
     return lax.fori_loop(0, 12, body, guess)
 
 
-class SteppingStones(eqx.Module):
+class SteppingStoneWalk(eqx.Module):
     """A walk across stepping stones (figure 12).
 
     ``stones``: positions of the stones (``stones[0] = 0`` is the first footfall);
@@ -129,9 +130,16 @@ def random_stones(params: WalkerParams, alpha0, num_steps: int, spread: float = 
     return jnp.asarray(np.concatenate([[0.0], np.cumsum(gaps)]))
 
 
-def stepping_stones(params: WalkerParams, alpha0, stones, *, plant: str = "linear",
-                    control: bool = True, options=_exact.DEFAULT_OPTIONS) -> SteppingStones:
+def stepping_stone_walk(params: WalkerParams, alpha0, stones, *, plant: str = "linear",
+                        control: bool = True, options=_exact.DEFAULT_OPTIONS) -> SteppingStoneWalk:
     """Walk across ``stones`` with eqs 29–30 choosing ``ΔT_C, ΔT_H`` each step (§11, figure 12).
+
+    Named ``stepping_stone_walk`` (``walking.stepping_stones`` until this release, kept one
+    release as a deprecated alias, as ``SteppingStones`` for :class:`SteppingStoneWalk`)
+    because it is not :func:`jaxgait.control.stepping_stones`: that one places the next foot
+    by Newton on a model's landing-to-landing map (the runner's, McGeer 1989 §9) on the host;
+    this is the walker's closed-form controller of 1988 eqs 29–30 on its linearised S-to-S
+    map, one ``lax.scan`` (jit/vmap-able), with the linear or exact walker as the plant.
 
     The nominal gait is the steady cycle at ``α0`` with ``params``, on the slope that cycle needs
     (trim ``T_C`` first, e.g. by :func:`level_walking_torque`, for level ground); the step period
@@ -140,7 +148,7 @@ def stepping_stones(params: WalkerParams, alpha0, stones, *, plant: str = "linea
 
     **Arguments:** ``plant``: ``"linear"`` (the S-to-S map of the controller's own model) or
     ``"exact"`` (the nonlinear walker); ``control`` scales the increments (``True``/1: eq 30; ``False``/0 holds
-    the nominal torques, for comparison; may be traced).  **Returns:** :class:`SteppingStones`.
+    the nominal torques, for comparison; may be traced).  **Returns:** :class:`SteppingStoneWalk`.
     """
     if plant not in ("linear", "exact"):
         raise ValueError(f"plant must be 'linear' or 'exact', got {plant!r}")
@@ -169,7 +177,7 @@ def stepping_stones(params: WalkerParams, alpha0, stones, *, plant: str = "linea
         return (z_new, x_new), (target, z_new[0], out.tau, dT, x_new, out.status)
 
     _, (target, alpha, tau, dT, feet, status) = lax.scan(body, (z0, stones[0]), stones[1:])
-    return SteppingStones(stones=stones, footfalls=jnp.concatenate([stones[:1], feet]),
+    return SteppingStoneWalk(stones=stones, footfalls=jnp.concatenate([stones[:1], feet]),
                           alpha_target=target, alpha=alpha, tau=tau, delta_T_C=dT[:, 0],
                           delta_T_H=dT[:, 1], placement_error=feet - stones[1:],
                           status=status)

@@ -402,11 +402,22 @@ def _linear_cycle_core(p, alpha0, P0, n_scan=48):
     return tau0, gamma, omega0, found, jnp.max(jnp.abs(r))
 
 
-def steady_cycle(params: WalkerParams, alpha0, *, impulse=None, torso: str = "stabilised",
-                 pulse: str = "impulse", n_scan: int = 48,
-                 stability: bool = True) -> WalkingCycle:
-    """Steady walking cycle for step angle ``α0`` (eqs 19–21; with a toe-off impulse 40–41;
-    swaying torso 66–67), and its linearised S-to-S stability (eqs 22–26, 43–44, 68).
+def linear_steady_cycle(params: WalkerParams, alpha0, *, impulse=None,
+                        torso: str = "stabilised", pulse: str = "impulse", n_scan: int = 48,
+                        stability: bool = True) -> WalkingCycle:
+    """Steady walking cycle of the **linearised** walker for step angle ``α0`` (eqs 19–21;
+    with a toe-off impulse 40–41; swaying torso 66–67), and its linearised S-to-S stability
+    (eqs 22–26, 43–44, 68).
+
+    Named ``linear_steady_cycle`` (``walking.steady_cycle`` until this release, kept one
+    release as a deprecated alias) because it is not the gait layer's concept
+    (:func:`jaxgait.gait.steady_cycle`, the differentiable cycle of any
+    :class:`~jaxgait.gait.GaitModel` by Newton on ``S(x; p) − x = 0``): it solves the
+    paper's linearised stance in closed form (eq 21 eliminated to a scalar root in ``τ0``,
+    scanned then bracketed), returns the walker's own :class:`WalkingCycle` (``τ0``, ``Ω0``,
+    the S-to-S matrices ``S``/``L`` or ``S_e``/``B``) and has options (``impulse``,
+    ``torso``, ``pulse``) no stride map carries.  The exact walker's cycle *is* the gait
+    layer's: ``gait.steady_cycle(ExactWalker(), …)`` (or :func:`exact_steady_cycle`).
 
     **Arguments:**
 
@@ -439,7 +450,8 @@ def steady_cycle(params: WalkerParams, alpha0, *, impulse=None, torso: str = "st
         return _finish(p, alpha0, tau0, gamma, omega0, theta_T0, P0, found, resid, torso, pulse,
                        stability=stability)
     # swaying torso: Newton on (τ0, γ, θ_T0) from the stabilised solution
-    guess = steady_cycle(params, alpha0, impulse=impulse, torso="stabilised", stability=False)
+    guess = linear_steady_cycle(params, alpha0, impulse=impulse, torso="stabilised",
+                                stability=False)
     x0 = jnp.stack([guess.tau0, guess.gamma, jnp.asarray(p.theta_T, float)])
 
     def fun(x, args):
@@ -477,7 +489,7 @@ def slope_independent_impulse(params: WalkerParams, alpha0, gamma, *,
     p = as_float_params(params)
     alpha0 = jnp.asarray(alpha0, float)
     gamma = jnp.asarray(gamma, float)
-    passive = steady_cycle(p, alpha0, torso=torso, pulse="impulse", stability=False)
+    passive = linear_steady_cycle(p, alpha0, torso=torso, pulse="impulse", stability=False)
     tau0, gamma_P = passive.tau0, passive.gamma
     n = 2
     Lam = _transfer.transfer_matrix_at(p, alpha0, None, torso)

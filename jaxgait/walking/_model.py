@@ -130,7 +130,7 @@ class ExactWalker(GaitModel):
         return out.state, out, out.status
 
     def default_guess(self, params, pinned_value=0.3):
-        """The linearised cycle (:func:`~jaxgait.walking.steady_cycle`'s solve) at ``α0``:
+        """The linearised cycle (:func:`~jaxgait.walking.linear_steady_cycle`'s solve) at ``α0``:
         ``(α0, Ω0)`` and its slope."""
         alpha0 = jnp.asarray(pinned_value, jnp.float64)
         gamma, omega = _linear_guess(as_float_params(params.walker), alpha0)

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._status import Status, status_word
-from ._cycle import cycle_residual, steady_cycle
+from ._cycle import cycle_residual, linear_steady_cycle
 from ._params import PARAMETER_NAMES, WalkerParams
 
 _EXTRA = ("alpha0",)
@@ -50,7 +50,7 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
-_jit = jax.jit(lambda p, a: steady_cycle(p, a))
+_jit = jax.jit(lambda p, a: linear_steady_cycle(p, a))
 
 
 def _jit_linear(p, alpha0):
@@ -130,7 +130,7 @@ def walking_fixed_point_residual(u, p, *, param: str = "gamma",
         branch = continuation.trace(F, u0, p0, ...)
 
     The branch carries ``α0`` and ``τ0`` along the slope; stability along it comes from
-    :func:`steady_cycle` at each ``α0`` (with that branch's parameters).
+    :func:`linear_steady_cycle` at each ``α0`` (with that branch's parameters).
     """
     u = jnp.asarray(u, float)
     if param == "gamma":
@@ -147,7 +147,8 @@ def walking_locus_problem(param: str = "gamma", overrides: dict | None = None):
     """``(F, u0, p0)`` for ``continuation.trace``: ``F(u, p)`` of
     :func:`walking_fixed_point_residual` with the other parameters from ``overrides`` (which may
     include ``alpha0``, the starting step angle, default 0.3), and a starting point on the
-    synthetic-wheel-like branch from :func:`steady_cycle`.  ``ValueError`` if that has no cycle.
+    synthetic-wheel-like branch from :func:`linear_steady_cycle`.  ``ValueError`` if that has no
+    cycle.
     """
     params, alpha0 = _params_from(dict(overrides or {}))
     if param != "gamma" and param not in PARAMETER_NAMES:

@@ -1,17 +1,18 @@
 """Torso: perfectly stabilised (§18, appendices B, D) and swaying under PD control (§19–24).
 
-Both models run through :func:`steady_cycle` / :func:`step_to_step` with ``torso="stabilised"``
-(the torso held at ``params.theta_T`` relative to the surface normal; inertia matrix eq 89,
-equilibrium eq 45 with ``a_T`` of eq 91, transfer eqs 102–103) or ``torso="swaying"`` (3×3
-stance equations 56–60 with the PD law 49, 5th-order S-to-S map 64–65, transfer eq 100,
-steady cycle 66–67 solved for ``(τ0, γ, θ_T0)``).  This module adds the torso-specific pieces.
+Both models run through :func:`linear_steady_cycle` / :func:`step_to_step` with
+``torso="stabilised"`` (the torso held at ``params.theta_T`` relative to the surface normal;
+inertia matrix eq 89, equilibrium eq 45 with ``a_T`` of eq 91, transfer eqs 102–103) or
+``torso="swaying"`` (3×3 stance equations 56–60 with the PD law 49, 5th-order S-to-S map 64–65,
+transfer eq 100, steady cycle 66–67 solved for ``(τ0, γ, θ_T0)``).  This module adds the
+torso-specific pieces.
 """
 from __future__ import annotations
 
 import jax.numpy as jnp
 
 from . import _linear
-from ._cycle import WalkingCycle, _blocks, _finish, _newton, cycle_residual, steady_cycle
+from ._cycle import WalkingCycle, _blocks, _finish, _newton, cycle_residual, linear_steady_cycle
 from ._params import WalkerParams, as_float_params
 from ._transfer import impulse_coupling, transfer_matrix_at
 
@@ -53,7 +54,7 @@ def vertical_torso_cycle(params: WalkerParams, alpha0, *, guess=None) -> Walking
     p = as_float_params(params)
     alpha0 = jnp.asarray(alpha0, float)
     if guess is None:
-        g = steady_cycle(p, alpha0, stability=False)
+        g = linear_steady_cycle(p, alpha0, stability=False)
         guess = jnp.stack([g.tau0, g.gamma])
 
     def fun(x, args):

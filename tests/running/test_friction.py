@@ -11,7 +11,8 @@ import pytest
 
 from jaxgait import Status
 from jaxgait.running import (FRICTION_OPTIONS, Coulomb, RunningParams, StrideOptions, ZeroSlip,
-                             find_cycle, slip_sequence_string, solve_cycle, stride)
+                             RunningModel, find_cycle, slip_sequence_string, stride)
+from jaxgait.gait import solve_cycle
 from jaxgait.running._contact import landing
 
 #: lanes 0–2: the original μ = 0.3, 0.6, ∞; lanes 3–: the range test (RANGE)
@@ -42,8 +43,8 @@ def friction_solve():
     d_hip[-1] = SWITCHING["d_hip"]
     params = RunningParams.create(mu=np.append(MUS, SWITCHING["mu"]), d_hip=d_hip)
     guess = np.array([0.45, 2.6359, 1.648, -1.2177, 0.8971, 0.0])
-    sol = jax.jit(jax.vmap(lambda p: solve_cycle(guess, 0.0, p,
-                                                 stride_options=FRICTION_OPTIONS)))(params)
+    model = RunningModel(FRICTION_OPTIONS)
+    sol = jax.jit(jax.vmap(lambda p: solve_cycle(model, guess, 0.0, p)))(params)
     return params, sol
 
 

@@ -63,7 +63,7 @@ def test_leg_length_change_powers_uphill_walking(linear_cycle):
 def test_torso_stiff_sway_approaches_stabilised(linear_cycle):
     p = W.WalkerParams(m_H=0.2, m_T=0.5, c_T=0.3, r_gyr_T=0.3, omega_T=30.0)
     fixed = linear_cycle(p, 0.3)
-    sway = jax.jit(lambda q: W.steady_cycle(q, 0.3, torso="swaying"))(p)
+    sway = jax.jit(lambda q: W.linear_steady_cycle(q, 0.3, torso="swaying"))(p)
     assert int(fixed.status) == Status.OK and int(sway.status) == Status.OK
     assert sway.S.shape == (6, 5)
     assert abs(float(sway.tau0 / fixed.tau0) - 1) < 5e-3
@@ -80,7 +80,7 @@ def test_torso_stiff_sway_approaches_stabilised(linear_cycle):
 @pytest.fixture(scope="module")
 def stones_runner():
     def run(p, stones, plant, gain):
-        return W.stepping_stones(p, 0.25, stones, plant=plant, control=gain)
+        return W.stepping_stone_walk(p, 0.25, stones, plant=plant, control=gain)
     lin = jax.jit(lambda p, s, g: run(p, s, "linear", g))
     ex = jax.jit(lambda p, s, g: run(p, s, "exact", g))
     return {"linear": lin, "exact": ex}

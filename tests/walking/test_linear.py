@@ -185,7 +185,7 @@ def test_cycle_derivatives_wrt_parameters_match_fd(linear_cycle):
     # implicit-function derivatives of (τ0, γ) with respect to a parameter (R) and α0, against
     # central differences of the full solve (step 1e-6, tolerance as for S)
     def tg(R, a):
-        c = W.steady_cycle(W.WalkerParams(R=R), a, stability=False)
+        c = W.linear_steady_cycle(W.WalkerParams(R=R), a, stability=False)
         return jnp.stack([c.tau0, c.gamma])
 
     jac = jax.jit(jax.jacfwd(tg, argnums=(0, 1)))(0.4, 0.3)
@@ -209,7 +209,7 @@ def test_no_cycle_status_and_batch(linear_cycle):
     # the same under vmap over a batch of parameter sets (one lane fails, the others do not)
     batch = jax.tree_util.tree_map(lambda v: jnp.full(3, v, float), W.WalkerParams())
     batch = eqx.tree_at(lambda b: b.T_C, batch, jnp.array([0.0, -0.01, 0.05]))
-    out = jax.jit(jax.vmap(lambda q: W.steady_cycle(q, 0.3, stability=False)))(batch)
+    out = jax.jit(jax.vmap(lambda q: W.linear_steady_cycle(q, 0.3, stability=False)))(batch)
     assert [int(s) for s in out.status] == [Status.OK, Status.OK, Status.NO_CYCLE]
     np.testing.assert_allclose(out.tau0[:2], [c.tau0 for c in cycles[:2]], rtol=1e-12)
 
@@ -223,8 +223,8 @@ def test_bad_parameters_raise(bad):
 
 def test_bad_options_raise():
     with pytest.raises(ValueError, match="torso"):
-        W.steady_cycle(P_DEFAULT, 0.3, torso="wobbly")
+        W.linear_steady_cycle(P_DEFAULT, 0.3, torso="wobbly")
     with pytest.raises(ValueError, match="pulse"):
-        W.steady_cycle(P_DEFAULT, 0.3, pulse="kick")
+        W.linear_steady_cycle(P_DEFAULT, 0.3, pulse="kick")
     with pytest.raises(ValueError, match="unknown"):
         P_DEFAULT.replace(foot=0.3)
