@@ -6,6 +6,13 @@ function with respect to the state and control variables, and solve for the cont
 to produce some desired perturbation from the steady stride length.  This estimate could be
 refined by Newton's method."
 
+Written on the gait layer: the map is the model's :meth:`~jaxgait.gait.GaitModel.landing_stride`
+(a model with a landing map; McGeer's runner, :class:`~jaxgait.running.RunningModel`, whose
+options are the stride's), given as ``model=`` or found from the params' type
+(:func:`jaxgait.gait.default_model`: a :class:`~jaxgait.running.RunningParams` means
+``RunningModel()``).  ``options=`` (the runner's :class:`~jaxgait.running.StrideOptions`)
+still works for one release, deprecated for ``model=RunningModel(options)``.
+
 - :func:`linearise_landing`: the landing-to-landing map ``y⁺, D = L(y; u)``
   (:func:`jaxgait.running.landing_stride`: stance → take-off → flight → landing impulse; the
   controls ``u`` act in the stance, the flight and the next landing keep the nominal values
@@ -47,17 +54,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _deprecate
 from .._progress import progress_bar
-from .._status import Status, is_fatal, status_word
-from ..running import (RunningModel, RunningParams, StrideOptions, find_cycle, landing_stride,
-                       takeoff_to_landing)
+from .._status import Status, check_throw, is_fatal, status_word
+from ..gait import GaitModel, default_model, find_cycle
 
 __all__ = ["LandingLinearisation", "Placement", "SteppingStones", "linearise_landing",
            "place_foot", "placement_feedback", "random_stones", "stepping_stones"]
-
-CONTROL_NAMES = RunningModel.control_names
-#: the running model's default stride options (equal to ``StrideOptions()``, as the stride's)
-DEFAULT_OPTIONS = StrideOptions()
 
 
 class LandingLinearisation(eqx.Module):
@@ -79,11 +82,34 @@ class LandingLinearisation(eqx.Module):
     controls: tuple = eqx.field(static=True)
 
 
-def _check_controls(controls):
+def _landing_model(model, params, options, where: str) -> GaitModel:
+    """The model whose landing map the placement uses: ``model``, else the default model of
+    ``params``' type (with ``options``, deprecated)."""
+    if model is not None:
+        if options is not None:
+            raise ValueError(f"{where}: give model= or options=, not both (options= is "
+                             "deprecated: model=RunningModel(options))")
+        if not isinstance(model, GaitModel):
+            raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
+    else:
+        if options is not None:
+            _deprecate.warn(f"jaxgait.control.{where}(options=...)",
+                            f"jaxgait.control.{where}(..., model=RunningModel(options))",
+                            stacklevel=4)
+        model = default_model(params, options)
+    if not model.has_landing_map:
+        raise ValueError(f"model must have a landing-to-landing map (landing_state_names); "
+                         f"{type(model).__name__} has none")
+    return model
+
+
+def _check_controls(model, controls):
+    names = model.control_names
+    controls = names if controls is None else controls
     controls = (controls,) if isinstance(controls, str) else tuple(controls)
-    bad = [c for c in controls if c not in CONTROL_NAMES]
+    bad = [c for c in controls if c not in names]
     if bad or not controls or len(set(controls)) != len(controls):
-        raise ValueError(f"controls must be distinct names among {CONTROL_NAMES} "
+        raise ValueError(f"controls must be distinct names among {names} "
                          f"(McGeer 1989 eq 22), got {controls!r}")
     return controls
 
@@ -93,55 +119,63 @@ def _with_controls(params, controls, u):
                        tuple(u[i] for i in range(len(controls))))
 
 
-@functools.partial(jax.jit, static_argnames=("options", "stance_only"))
-def _linearise_all(y, u, params, options, stance_only=True):
-    """The map and its Jacobian in ``y`` and in *every* control (one compilation per options,
+@functools.partial(jax.jit, static_argnames=("model", "stance_only"))
+def _linearise_all(model, y, u, params, stance_only=True):
+    """The map and its Jacobian in ``y`` and in *every* control (one compilation per model,
     whichever controls a caller varies: the others' columns are dropped by :func:`_linearise`)."""
     n = y.shape[0]
+    names = model.control_names
 
     def f(v):
-        r = landing_stride(v[:n], _with_controls(params, CONTROL_NAMES, v[n:]), options,
-                           flight_params=params if stance_only else None)
+        r = model.landing_stride(v[:n], _with_controls(params, names, v[n:]),
+                                 flight_params=params if stance_only else None)
         return jnp.concatenate([r.state, r.step[None]]), r
 
     jac, r = jax.jacfwd(f, has_aux=True)(jnp.concatenate([y, u]))
     return r, jac
 
 
-def _linearise(y, u, params, controls, options, stance_only=True):
+def _linearise(model, y, u, params, controls, stance_only=True):
     """:class:`LandingLinearisation` at ``y`` with the ``controls`` at ``u``."""
     # the controls at u in the stance; ``params`` (the nominal values) in the flight when
     # ``stance_only``
+    names = model.control_names
     u_all = _control_values(_with_controls(params, controls, jnp.asarray(u, jnp.float64)),
-                            CONTROL_NAMES)
+                            names)
     y = jnp.asarray(y, jnp.float64)
-    r, jac = _linearise_all(y, u_all, params, options, bool(stance_only))
+    r, jac = _linearise_all(model, y, u_all, params, bool(stance_only))
     n = y.shape[0]
-    cols = np.array([n + CONTROL_NAMES.index(c) for c in controls])
+    cols = np.array([n + names.index(c) for c in controls])
     return LandingLinearisation(state=r.state, step=r.step, status=r.status, A=jac[:n, :n],
                                 B=jac[:n, cols], C=jac[n, :n], E=jac[n, cols], stride=r,
                                 controls=tuple(controls))
 
 
-_takeoff_to_landing = jax.jit(takeoff_to_landing, static_argnums=(2,))
+@functools.partial(jax.jit, static_argnames=("model",))
+def _takeoff_to_landing(model, x, params):
+    return model.takeoff_to_landing(x, params)
 
 
 def _control_values(params, controls):
     return jnp.stack([jnp.asarray(getattr(params, c), jnp.float64) for c in controls])
 
 
-def linearise_landing(y, params: RunningParams, controls=CONTROL_NAMES, *,
-                      stance_only: bool = True,
-                      options: StrideOptions = DEFAULT_OPTIONS) -> LandingLinearisation:
+def linearise_landing(y, params, controls=None, *, stance_only: bool = True,
+                      model: GaitModel | None = None, options=None) -> LandingLinearisation:
     """The landing-to-landing stride from landing state ``y`` (after the impulse) with the
     parameters ``params`` (the controls at their values there) and its exact derivatives in
-    ``y`` and in ``controls`` (names among ``l_theta``, ``T_T``).  One parameter set.
+    ``y`` and in ``controls`` (names among the model's ``control_names``, default all: the
+    runner's ``l_theta``, ``T_T``).  One parameter set.
     ``stance_only``: the controls act in the stance (§9), the flight and the next landing
     keep ``params``' values (the derivatives then say what a change *in stance* does); off:
-    a change holds to the next touchdown (the landing leg's relaxed length included)."""
-    controls = _check_controls(controls)
+    a change holds to the next touchdown (the landing leg's relaxed length included).
+    ``model``: a :class:`~jaxgait.gait.GaitModel` with a landing map (default: that of
+    ``params``' type, :func:`jaxgait.gait.default_model`); ``options``: deprecated, as
+    ``model=RunningModel(options)``."""
+    model = _landing_model(model, params, options, "linearise_landing")
+    controls = _check_controls(model, controls)
     y = jnp.asarray(y, jnp.float64)
-    return _linearise(y, _control_values(params, controls), params, controls, options,
+    return _linearise(model, y, _control_values(params, controls), params, controls,
                       bool(stance_only))
 
 
@@ -186,10 +220,10 @@ def _check_target(target):
     return float(target)
 
 
-def place_foot(y, params: RunningParams, target, *, controls=("l_theta",), weights=None,
+def place_foot(y, params, target, *, controls=("l_theta",), weights=None,
                tol: float = 1e-10, max_iterations: int = 12, max_halvings: int = 6,
-               stance_only: bool = True,
-               options: StrideOptions = DEFAULT_OPTIONS) -> Placement:
+               stance_only: bool = True, model: GaitModel | None = None, options=None,
+               throw: bool = False) -> Placement:
     """Newton refinement of the controls so that the landing-to-landing stride from ``y``
     lands the next foot ``target`` ahead along the ground (module docstring).
 
@@ -197,10 +231,22 @@ def place_foot(y, params: RunningParams, target, *, controls=("l_theta",), weigh
     controls; ``target`` the distance D* (> 0); ``controls`` the names varied
     (default ``("l_theta",)``); ``weights`` their scales for the minimum-norm step (default
     1 each); ``tol`` on |D − D*|; ``max_iterations`` strides; ``max_halvings`` consecutive
-    step halvings; ``stance_only`` as :func:`linearise_landing`.  **Returns**
+    step halvings; ``stance_only``, ``model`` and ``options`` (deprecated) as
+    :func:`linearise_landing`; ``throw``: raise :class:`~jaxgait.SolveError` naming the
+    status if the placement did not succeed (``status`` not OK).  **Returns**
     :class:`Placement`.
     """
-    controls = _check_controls(controls)
+    model = _landing_model(model, params, options, "place_foot")
+    pl = _place_foot(model, y, params, target, controls=controls, weights=weights, tol=tol,
+                     max_iterations=max_iterations, max_halvings=max_halvings,
+                     stance_only=stance_only)
+    check_throw(pl.status, throw, "foot placement")
+    return pl
+
+
+def _place_foot(model, y, params, target, *, controls, weights, tol, max_iterations,
+                max_halvings, stance_only) -> Placement:
+    controls = _check_controls(model, controls)
     target = _check_target(target)
     w = np.ones(len(controls)) if weights is None else np.asarray(weights, np.float64)
     if w.shape != (len(controls),) or not np.all(np.isfinite(w) & (w > 0)):
@@ -211,7 +257,7 @@ def place_foot(y, params: RunningParams, target, *, controls=("l_theta",), weigh
     so = bool(stance_only)
     u0 = np.asarray(_control_values(params, controls))
     u, lam, halvings = u0.copy(), 1.0, 0
-    best = _linearise(y, jnp.asarray(u), params, controls, options, so)
+    best = _linearise(model, y, jnp.asarray(u), params, controls, so)
     best_r = float(best.step) - target
     k = 1
     first = None
@@ -223,7 +269,7 @@ def place_foot(y, params: RunningParams, target, *, controls=("l_theta",), weigh
     first = step.copy()
     while abs(best_r) > tol and k < max_iterations:
         trial_u = u + lam * step
-        trial = _linearise(y, jnp.asarray(trial_u), params, controls, options, so)
+        trial = _linearise(model, y, jnp.asarray(trial_u), params, controls, so)
         k += 1
         r = float(trial.step) - target
         if (not bool(is_fatal(trial.status))) and np.isfinite(r) and abs(r) < abs(best_r):
@@ -337,12 +383,12 @@ def placement_feedback(lin: LandingLinearisation, place: str, stabilise: str, *,
     return K, np.linalg.eigvals(Az - bz @ K[None]), np.linalg.eigvals(Az)
 
 
-def stepping_stones(params: RunningParams, stones, *, cycle=None, theta_ct: float = 0.45,
+def stepping_stones(params, stones, *, cycle=None, theta_ct: float = 0.45,
                     controls=("l_theta",), stabilise: str | None = "T_T",
                     method: str = "newton", weights=None, Q=None, R=1.0,
                     tol: float = 1e-10, max_iterations: int = 12, stance_only: bool = True,
-                    options: StrideOptions = DEFAULT_OPTIONS,
-                    progress: bool | None = None) -> SteppingStones:
+                    model: GaitModel | None = None, options=None,
+                    progress: bool | None = None, throw: bool = False) -> SteppingStones:
     """Run the biped across ``stones`` choosing its controls at each touchdown (module
     docstring; the running analogue of the walker's figure 12).
 
@@ -359,35 +405,39 @@ def stepping_stones(params: RunningParams, stones, *, cycle=None, theta_ct: floa
     stride by the LQR feedback of :func:`placement_feedback` (weights ``Q``, ``R``) before
     the placement is solved.  A stride that fails ends the
     run (its status says why; the strides after it are ``interrupted``).  Ctrl-C keeps the
-    strides run so far.  **Returns** :class:`SteppingStones`.
+    strides run so far.  ``model`` and ``options`` (deprecated) as :func:`linearise_landing`
+    (the default cycle is :func:`jaxgait.gait.find_cycle` on ``model``); ``throw``: raise
+    :class:`~jaxgait.SolveError` naming the statuses if any stride did not succeed (after
+    the run).  **Returns** :class:`SteppingStones`.
     """
+    model = _landing_model(model, params, options, "stepping_stones")
     if method not in _METHODS:
         raise ValueError(f"method must be one of {_METHODS}, got {method!r}")
-    controls = _check_controls(controls)
+    controls = _check_controls(model, controls)
     stones = np.asarray(stones, np.float64)
     if stones.ndim != 1 or stones.size < 2 or not np.all(np.isfinite(stones)) or \
             not np.all(np.diff(stones) > 0):
         raise ValueError("stones must be a 1-D array of at least 2 increasing positions")
     w = np.ones(len(controls)) if weights is None else np.asarray(weights, np.float64)
     if cycle is None:
-        cycle = find_cycle(params, theta_ct, stride_options=options, progress=False)
+        cycle = find_cycle(model, params, theta_ct, progress=False)
     if int(cycle.status) != Status.OK:
         raise ValueError("the nominal cycle did not converge cleanly "
                          f"({status_word(int(cycle.status))})")
     p = params.replace(gamma=float(cycle.gamma))
-    y_star, _, st0 = _takeoff_to_landing(jnp.asarray(cycle.state), p, options)
+    y_star, _, st0 = _takeoff_to_landing(model, jnp.asarray(cycle.state), p)
     if bool(is_fatal(st0)):
         raise ValueError(f"the cycle's flight failed ({status_word(int(st0))})")
     if stabilise is not None and (stabilise in controls or len(controls) != 1):
         raise ValueError("stabilise needs one placement control and must not be among them")
-    nom = linearise_landing(y_star, p, controls, stance_only=stance_only, options=options)
+    nom = linearise_landing(y_star, p, controls, stance_only=stance_only, model=model)
     y_star = np.asarray(y_star)
     d0 = float(nom.step)
     u0 = np.asarray(_control_values(p, controls))
     gain, s0 = None, None
     if stabilise is not None:
         both = linearise_landing(y_star, p, controls + (stabilise,), stance_only=stance_only,
-                                 options=options)
+                                 model=model)
         gain, _, _ = placement_feedback(both, controls[0], stabilise, Q=Q, R=R)
         s0 = float(getattr(p, stabilise))
     n = stones.size - 1
@@ -395,7 +445,8 @@ def stepping_stones(params: RunningParams, stones, *, cycle=None, theta_ct: floa
         stones=stones, footfalls=np.full(n + 1, np.nan), placement_error=np.full(n, np.nan),
         targets=np.full(n, np.nan), steps=np.full(n, np.nan), controls=controls,
         u=np.full((n, len(controls)), np.nan), iterations=np.zeros(n, np.int32),
-        status=np.full(n, int(Status.INTERRUPTED), np.int32), states=np.full((n + 1, 5), np.nan),
+        status=np.full(n, int(Status.INTERRUPTED), np.int32),
+        states=np.full((n + 1, y_star.shape[0]), np.nan),
         method=method, nominal_step=d0, nominal_u=u0, stabilise_name=stabilise,
         stabilise=np.full(n, np.nan), gain=gain)
     out.footfalls[0], out.states[0] = stones[0], y_star
@@ -412,9 +463,9 @@ def stepping_stones(params: RunningParams, stones, *, cycle=None, theta_ct: floa
                 pk = eqx.tree_at(lambda q: getattr(q, stabilise), p, jnp.asarray(us))
                 out.stabilise[k] = us
             if method == "newton":
-                pl = place_foot(y, pk, target, controls=controls, weights=w, tol=tol,
-                                max_iterations=max_iterations, stance_only=stance_only,
-                                options=options)
+                pl = _place_foot(model, y, pk, target, controls=controls, weights=w,
+                                 tol=tol, max_iterations=max_iterations, max_halvings=6,
+                                 stance_only=stance_only)
                 u, step, y_new, it, st = pl.u, pl.step, pl.state, pl.iterations, pl.status
             else:
                 if method == "linear":
@@ -424,7 +475,7 @@ def stepping_stones(params: RunningParams, stones, *, cycle=None, theta_ct: floa
                     u = u0 + _min_norm_step(np.asarray(nom.E), r, w)
                 else:
                     u = u0
-                lin = _linearise(jnp.asarray(y), jnp.asarray(u), pk, controls, options,
+                lin = _linearise(model, jnp.asarray(y), jnp.asarray(u), pk, controls,
                                  bool(stance_only))
                 step, y_new, it, st = float(lin.step), np.asarray(lin.state), 1, int(lin.status)
             out.u[k], out.iterations[k], out.status[k] = u, it, st
@@ -438,4 +489,5 @@ def stepping_stones(params: RunningParams, stones, *, cycle=None, theta_ct: floa
         warnings.warn("stepping stones interrupted: kept the strides run so far", stacklevel=2)
     finally:
         bar.close()
+    check_throw(out.status, throw, "stepping stones")
     return out

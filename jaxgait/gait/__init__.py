@@ -10,6 +10,8 @@ of branches, random-start surveys of the cycles (:func:`survey`, McGeer 1989 Tab
 """
 from ._model import GaitModel as GaitModel
 from ._model import WholeStride as WholeStride
+from ._model import default_model as default_model
+from ._model import register_default_model as register_default_model
 from ._newton import CycleSolution as CycleSolution
 from ._newton import NewtonOptions as NewtonOptions
 from ._newton import NewtonState as NewtonState

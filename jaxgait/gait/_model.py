@@ -20,6 +20,13 @@ pause and resume exactly lists its :attr:`GaitModel.phases` and implements
 :meth:`GaitModel.stride_start` / :meth:`GaitModel.advance`; one that supports a coarser map
 for the first Newton trials sets :attr:`GaitModel.coarse_dt_scale`; one whose iterates can
 skip work (an energy ledger) returns a lighter model from :meth:`GaitModel.for_iterations`.
+
+Optional, for foot placement (:mod:`jaxgait.control`): a model with a landing-to-landing map
+lists its :attr:`GaitModel.landing_state_names` and implements
+:meth:`GaitModel.landing_stride` and :meth:`GaitModel.takeoff_to_landing` (McGeer 1989, end
+of §9: the running biped).  A model module may declare itself the default model of its
+params type (:func:`register_default_model`), so that a driver given a params object alone
+finds it (:func:`default_model`) without importing the model's package.
 """
 from __future__ import annotations
 
@@ -74,6 +81,9 @@ class GaitModel(eqx.Module):
     phases: ClassVar[tuple] = ()
     #: RK steps × this give a coarser stride map for the first Newton trials (1: none)
     coarse_dt_scale: ClassVar[float] = 1.0
+    #: names of the landing state (just after a landing), ``()``: no landing-to-landing map
+    #: (:meth:`landing_stride`)
+    landing_state_names: ClassVar[tuple] = ()
 
     # ------------------------------------------------------------------ required
     @abc.abstractmethod
@@ -207,6 +217,27 @@ class GaitModel(eqx.Module):
         out = self.stride(x, params)
         return WholeStride(stage=jnp.asarray(1, jnp.int32)), out
 
+    # -------------------------------------------------------- landing map
+    @property
+    def has_landing_map(self) -> bool:
+        """Whether the model implements :meth:`landing_stride` / :meth:`takeoff_to_landing`."""
+        return bool(self.landing_state_names)
+
+    def landing_stride(self, y, params, *, flight_params=None):
+        """The landing-to-landing stride from landing state ``y`` (one parameter set; pure,
+        jittable, forward-mode differentiable in ``y`` and ``params``): an object with at
+        least ``state`` (the next landing state), ``step`` (the distance from this
+        touchdown's contact point to the next one's) and ``status``.  ``flight_params``:
+        other parameters from take-off to the next landing (default ``params``: controls
+        that act in the stance only).  Models without one raise ``NotImplementedError``."""
+        raise NotImplementedError(f"{type(self).__name__} has no landing-to-landing map")
+
+    def takeoff_to_landing(self, x, params):
+        """From the stride's state ``x`` (take-off) to the next landing: ``(y, distance,
+        status)``, ``y`` the landing state.  Models without a landing map raise
+        ``NotImplementedError``."""
+        raise NotImplementedError(f"{type(self).__name__} has no landing-to-landing map")
+
     def __check_init__(self):
         unknown = [n for n in self.control_names if n not in self.param_names]
         if unknown:
@@ -220,3 +251,28 @@ class GaitModel(eqx.Module):
                 f"{type(self).__name__}: {self.n_unknowns} unknowns (free state entries + "
                 f"solved parameter) for {self.state_size} cycle equations; pin a coordinate "
                 "or solve a parameter so that they match")
+
+
+#: params type -> the factory of its default model (:func:`register_default_model`)
+_DEFAULT_MODELS: dict = {}
+
+
+def register_default_model(params_type: type, factory) -> None:
+    """Declare ``factory`` (``factory()`` or ``factory(options)`` → a :class:`GaitModel`, e.g.
+    the model class itself) the default model of the params objects of ``params_type``, for
+    :func:`default_model`.  Called once by the module that defines the model."""
+    if not isinstance(params_type, type):
+        raise ValueError(f"params_type must be a class, got {params_type!r}")
+    _DEFAULT_MODELS[params_type] = factory
+
+
+def default_model(params, options=None) -> GaitModel:
+    """The default model of ``params`` (by its type, :func:`register_default_model`), built
+    with its default options or with ``options``.  ``ValueError`` if none is registered."""
+    for cls in type(params).__mro__:
+        if cls in _DEFAULT_MODELS:
+            f = _DEFAULT_MODELS[cls]
+            return f() if options is None else f(options)
+    known = ", ".join(sorted(c.__name__ for c in _DEFAULT_MODELS)) or "none"
+    raise ValueError(f"params of type {type(params).__name__} have no default model (types "
+                     f"with one: {known}); pass model=")

@@ -19,9 +19,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._status import Status
-from ..gait import GaitModel
+from ..gait import GaitModel, register_default_model
+from ._landing import landing_stride, takeoff_to_landing
 from ._params import PARAM_NAMES, RunningParams, validate
-from ._stride import (DEFAULT_OPTIONS, StrideOptions, advance_stride, stride,
+from ._stride import (DEFAULT_OPTIONS, STATE_NAMES, StrideOptions, advance_stride, stride,
                       stride_start)
 
 PI = jnp.pi
@@ -60,6 +61,8 @@ class RunningModel(GaitModel):
     neutral_modes: ClassVar[tuple] = (0,)
     phases: ClassVar[tuple] = ("flight", "stance")
     gait_names: ClassVar[tuple] = GAIT_NAMES
+    #: the landing-to-landing map's state (after the landing impulse, zero-slip; §9)
+    landing_state_names: ClassVar[tuple] = STATE_NAMES
 
     @property
     def state_names(self):
@@ -176,6 +179,15 @@ class RunningModel(GaitModel):
                            status)
         return x, g, status
 
+    def landing_stride(self, y, params, *, flight_params=None):
+        """:func:`jaxgait.running.landing_stride` with this model's options (zero-slip only):
+        a :class:`~jaxgait.running.LandingStride`."""
+        return landing_stride(y, params, self.options, flight_params=flight_params)
+
+    def takeoff_to_landing(self, x, params):
+        """:func:`jaxgait.running.takeoff_to_landing` with this model's options."""
+        return takeoff_to_landing(x, params, self.options)
+
     def label_modes(self, z, v, t):
         overlap = jnp.abs(jnp.conj(v).T @ t)
         speed = jnp.argmax(overlap)
@@ -192,6 +204,11 @@ class RunningModel(GaitModel):
         rank = jnp.zeros(n, dtype=jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
         return jnp.where(idx_n == speed, 0,
                          jnp.where(idx_n == slip, 3, jnp.where(rank < 2, 2, 1))).astype(jnp.int32)
+
+
+# a RunningParams alone (e.g. control.place_foot(y, params, target)) means this model, with the
+# default (zero-slip) options
+register_default_model(RunningParams, RunningModel)
 
 
 def running_model(params: RunningParams | None = None,

@@ -30,6 +30,9 @@ THETA_CT = 0.45
 #: cycle, γ = −θ_CT for the vertical hop).
 SURVEY_STARTS, SURVEY_SEED = 16, 5
 LANES = dict(chunk_size=2, workers=2)
+#: the runner with its default options: the placement's default model for a RunningParams (the
+#: same static argument, so the same compiled landing map, as the public calls without model=)
+RUNNER = R.RunningModel()
 
 
 def _batch(params, k):
@@ -138,8 +141,8 @@ def test_survey_families_verified(runner_survey):
     # landing-to-landing map, which passes through the cycle's take-off state
     for x, g in zip(reps, gam):
         pg = params.replace(gamma=float(g))
-        y, _, _ = _takeoff_to_landing(jnp.asarray(x), pg, R.StrideOptions())
-        r = _linearise(y, jnp.zeros(1), pg, ("l_theta",), R.StrideOptions(), True)
+        y, _, _ = _takeoff_to_landing(RUNNER, jnp.asarray(x), pg)
+        r = _linearise(RUNNER, y, jnp.zeros(1), pg, ("l_theta",), True)
         assert np.max(np.abs(np.asarray(r.state) - np.asarray(y))) < 1e-8
         assert np.max(np.abs(np.asarray(r.stride.takeoff_state) - x)) < 1e-8
     # re-solved from each family's state perturbed by 1e-4 (free entries; γ by 1e-5): Newton
@@ -195,7 +198,7 @@ def stable_cycle():
     pg = p.replace(gamma=float(cyc.solved))
     from jaxgait.control._placement import _takeoff_to_landing  # jitted (shared with the runs)
 
-    y0, d0, st = _takeoff_to_landing(cyc.state, pg, R.StrideOptions())
+    y0, d0, st = _takeoff_to_landing(RUNNER, cyc.state, pg)
     assert int(st) == Status.OK
     return p, pg, cyc, np.asarray(y0), float(d0)
 
@@ -226,8 +229,8 @@ def test_landing_map_fixed_point_and_linearisation(stable_cycle):
         out = []
         for sgn in (1, -1):
             v = np.concatenate([y0, np.asarray(u0)]) + sgn * e
-            r = _linearise(jnp.asarray(v[:5]), jnp.asarray(v[5:]), pg, ("l_theta", "T_T"),
-                           R.StrideOptions(), True)
+            r = _linearise(RUNNER, jnp.asarray(v[:5]), jnp.asarray(v[5:]), pg,
+                           ("l_theta", "T_T"), True)
             out.append(np.concatenate([np.asarray(r.state), [float(r.step)]]))
         num[:, j] = (out[0] - out[1]) / (2 * h)
     exact = np.block([[np.asarray(lin.A), np.asarray(lin.B)],
@@ -244,12 +247,49 @@ def test_place_foot_hits_target(stable_cycle):
         # the nominal parameters, as place_foot's default) lands on the target
         from jaxgait.control._placement import _linearise
 
-        r = _linearise(jnp.asarray(y0), pl.u, pg, ("l_theta",), R.StrideOptions(), True)
+        r = _linearise(RUNNER, jnp.asarray(y0), pl.u, pg, ("l_theta",), True)
         assert abs(float(r.step) - target) < 1e-9
         # the first Newton step is the linearised estimate: close to, not equal to, the answer
         assert abs(pl.linear_delta[0] - pl.delta[0]) < 0.2 * abs(pl.delta[0])
     with pytest.raises(ValueError, match="controls"):
         control.place_foot(y0, pg, d0, controls=("K_hip",))
+
+
+def test_placement_on_the_gait_layer(stable_cycle):
+    """The landing map is the model's (``RunningModel.landing_stride``): ``model=`` gives what
+    the params' default model gives, the deprecated ``options=`` warns (at the caller) and
+    gives the same bit for bit, both at once is refused, a model without a landing map too."""
+    import warnings
+
+    from jaxgait import SolveError
+
+    _, pg, _, y0, d0 = stable_cycle
+    ref = control.linearise_landing(y0, pg)
+    new = control.linearise_landing(y0, pg, model=R.RunningModel())
+    with pytest.warns(DeprecationWarning, match=r"model=RunningModel\(options\)") as rec:
+        old = control.linearise_landing(y0, pg, options=R.StrideOptions())
+    assert rec[0].filename == __file__
+    for a, b, c in zip(jax.tree.leaves(ref), jax.tree.leaves(new), jax.tree.leaves(old)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(c))
+    # the public method and the control layer's jitted call are one map (eager vs jitted:
+    # rounding)
+    direct = R.RunningModel().landing_stride(jnp.asarray(y0), pg)
+    np.testing.assert_allclose(np.asarray(direct.state), np.asarray(ref.state), atol=1e-12)
+    with pytest.raises(ValueError, match="not both"):
+        control.place_foot(y0, pg, d0, model=R.RunningModel(), options=R.StrideOptions())
+    with pytest.raises(ValueError, match="landing-to-landing map"):
+        control.place_foot(y0, pg, d0, model=Sine())
+    # throw=: a placement cut off after its first stride (MAX_ITERATIONS) raises, naming the
+    # status in words; the converged one does not
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ok = control.place_foot(y0, pg, 0.99 * d0, throw=True)
+    assert ok.status == Status.OK
+    cut = control.place_foot(y0, pg, 1.01 * d0, max_iterations=1)
+    assert cut.status == Status.MAX_ITERATIONS
+    with pytest.raises(SolveError, match="foot placement failed .*max iterations"):
+        control.place_foot(y0, pg, 1.01 * d0, max_iterations=1, throw=True)
 
 
 def test_stepping_stones_lands_on_every_stone(stable_cycle):
