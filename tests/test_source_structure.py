@@ -17,6 +17,10 @@ Scope: the packages ``jaxgait/`` and ``continuation/`` and the scripts in ``benc
   imports of :data:`INSTRUMENTATION_IMPORTS` (profilers that wrap a private function to time
   it), each listed with its reason and failing the test once unused.
 - ``continuation/`` imports nothing from ``jaxgait`` (it is model-agnostic).
+- The model-agnostic layers above the gait layer (:data:`ON_THE_GAIT_LAYER`: ``control``)
+  import no model package (:data:`MODEL_PACKAGES`: ``running``, ``walking``, ``slip``), public
+  names included: what they need of a model is a :class:`~jaxgait.gait.GaitModel` method (the
+  runner's landing map is ``RunningModel.landing_stride``).
 
 **Import circles.** The module graph has one node per module (a package is its ``__init__``) and
 an edge ``A -> B`` for every import statement in ``A`` (module level, function level or under
@@ -54,6 +58,7 @@ SHARED_INTERNALS = frozenset(
     {
         "_compile",  # compiler options and the persistent compilation cache
         "_config",  # float64 and environment configuration
+        "_deprecate",  # the deprecated aliases' warnings (one release)
         "_exported",  # the store of lowered programs (jax.export) behind the compilation cache
         "_linalg",  # small dense linear algebra helpers
         "_plotting",  # matplotlib helpers behind jaxgait.plotting
@@ -119,6 +124,11 @@ INSTRUMENTATION_IMPORTS = {
     ("benchmarks/profile_atlas.py", "jaxgait.sweep._store"): "times the store's reads, writes",
     ("benchmarks/bench_sweep.py", "jaxgait.sweep._job"): "captures the warm-started pools",
 }
+
+
+# subpackages written for any GaitModel, and the model packages they must not import
+ON_THE_GAIT_LAYER = ("control",)
+MODEL_PACKAGES = ("running", "walking", "slip")
 
 
 def _files(top):
@@ -265,6 +275,30 @@ def test_the_private_import_rule_can_fail():
     assert not _violation("jaxgait.sweep._run", "jaxgait._validate.positive_int")
     assert not _violation("jaxgait.cli._sweep", "jaxgait.cli._common.UsageError")
     assert not _violation("jaxgait.cli._sweep", "jaxgait.sweep.StartCode")
+
+
+def _model_import(module, dotted):
+    """Why ``module`` (of a layer on the gait layer) may not import ``dotted``, or None."""
+    importer, parts = module.split("."), dotted.split(".")
+    if importer[0] != "jaxgait" or len(importer) < 2 or importer[1] not in ON_THE_GAIT_LAYER:
+        return None
+    if parts[0] == "jaxgait" and len(parts) >= 2 and parts[1] in MODEL_PACKAGES:
+        return f"jaxgait.{importer[1]} sits on the gait layer: no import of jaxgait.{parts[1]}"
+    return None
+
+
+def test_control_imports_no_model_package(source):
+    found = [f"{source.relpath(m)}:{line}: {dotted} ({why})"
+             for m in sorted(source.trees) for line, dotted, _, _ in source.imports(m)
+             if (why := _model_import(m, dotted))]
+    assert not found, "model imports in the gait-layer packages:\n" + "\n".join(found)
+    # the rule itself can fail (relative, absolute, function-level imports alike)
+    node = ast.parse("from ..running import landing_stride").body[0]
+    dotted = f"{source.absolute('jaxgait.control._placement', node)}.landing_stride"
+    assert _model_import("jaxgait.control._placement", dotted)
+    assert _model_import("jaxgait.control", "jaxgait.walking._exact.exact_step")
+    assert not _model_import("jaxgait.control._placement", "jaxgait.gait.find_cycle")
+    assert not _model_import("jaxgait.models._running", "jaxgait.running.RunningModel")
 
 
 def test_relative_imports_resolve_to_their_absolute_module(source):
