@@ -51,7 +51,8 @@ def enable_compile_cache(path=None, min_compile_time_secs: float = 1.0) -> str |
 
     Caveat (jax/jaxlib 0.10.2, CPU): an executable compiled with XLA's CPU fusion emitters *on*
     (XLA's default) that has many kernels calling the C math library (``sin``, ``cos``, …:
-    about a thousand or more, e.g. ``jax.jit(gait.solve_cycle)`` of the runner with unrolled RK stages)
+    about a thousand or more, e.g. ``jax.jit(gait.solve_cycle)`` of the runner with unrolled RK
+    stages)
     crashes the process (segfault, stack overflow) when *reloaded* from the cache: LLVM's JIT
     links the kernels' object files recursively, one level per file, on a 2 MiB thread stack
     (``benchmarks/upstream/jax-persistent-cache-orc-recursion.md``, with a jax-only
