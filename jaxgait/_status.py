@@ -187,8 +187,14 @@ class SolveError(RuntimeError):
 
 
 def check_throw(codes, throw: bool, what: str = "solve"):
-    """Raise :class:`SolveError` if ``throw`` and any code is not ``OK`` (host side only)."""
+    """Raise :class:`SolveError` if ``throw`` and any code is not ``OK`` (host side only: with
+    traced codes, under ``jit``/``vmap``/``grad``, ``throw=True`` is a ``ValueError``)."""
     if throw:
+        import jax
+
+        if any(isinstance(c, jax.core.Tracer) for c in jax.tree.leaves(codes)):
+            raise ValueError(f"throw=True needs concrete results: call the {what} outside "
+                             "jit/vmap/grad (inside, read the result's status instead)")
         codes = np.asarray(codes)
         if np.any(codes != Status.OK):
             raise SolveError(codes, what)

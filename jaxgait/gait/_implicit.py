@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
-from .._status import Status, is_flag
+from .._status import Status, check_throw, is_flag
 from ._model import GaitModel
 from ._newton import CycleSolution, NewtonOptions, solve_cycle
 from ._problem import pack, unpack
@@ -148,7 +148,8 @@ def _cycle_jvp(model, newton, order, primals, tangents):
 
 
 def steady_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solved_guess=None,
-                 newton: NewtonOptions = NewtonOptions(), order: int = 2) -> CycleSolution:
+                 newton: NewtonOptions = NewtonOptions(), order: int = 2,
+                 throw: bool = False) -> CycleSolution:
     """The steady cycle of ``model`` for one parameter set, **differentiable** with respect to
     every float field of ``params`` and to ``pinned_value`` (see the module docstring).
 
@@ -164,6 +165,9 @@ def steady_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, sol
     leaves of ``stride`` (the model's outputs), and with ``order=2`` ``jacobian``,
     ``dS_dsolved`` and ``modes.eigenvalues``.  A cycle that did not converge has NaN
     values and derivatives (its last iterate in ``last_iterate``) and keeps its status.
+    ``throw``: raise :class:`~jaxgait.SolveError` naming the status in words if the cycle is
+    not clean (``status`` not OK); eager calls only (under ``jit``/``vmap``/``grad`` read
+    ``status``).
     """
     if not isinstance(model, GaitModel):
         raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
@@ -198,4 +202,6 @@ def steady_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, sol
     if solved_guess is not None:
         s0 = solved_guess
     s0 = jnp.asarray(0.0 if s0 is None else s0, jnp.float64)
-    return _cycle(model, newton, order, params, pinned, jnp.asarray(x0, jnp.float64), s0)
+    sol = _cycle(model, newton, order, params, pinned, jnp.asarray(x0, jnp.float64), s0)
+    check_throw(sol.status, throw, "steady cycle")
+    return sol

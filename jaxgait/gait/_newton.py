@@ -26,7 +26,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from .._linalg import solve_small
-from .._status import Status, is_converged, is_fatal, is_flag
+from .._status import Status, check_throw, is_converged, is_fatal, is_flag
 from .._status import nan_where as _nan_where
 from ._model import GaitModel
 from ._problem import full_jacobian, newton_matrix, pack, solved_value, unpack
@@ -371,10 +371,14 @@ def newton_finish(model: GaitModel, c: NewtonState, params) -> CycleSolution:
 
 
 def solve_cycle(model: GaitModel, x0, solved0, params,
-                newton: NewtonOptions = NewtonOptions()) -> CycleSolution:
+                newton: NewtonOptions = NewtonOptions(), *, throw: bool = False) -> CycleSolution:
     """Newton solve from one guess for one parameter set, as one ``lax.while_loop`` of
     :func:`newton_step` (jit/vmap-able; the ``"while"`` driver vmaps it).  Under ``vmap`` every
-    lane runs until the slowest has converged; the work-queue driver avoids that."""
+    lane runs until the slowest has converged; the work-queue driver avoids that.
+    ``throw``: raise :class:`~jaxgait.SolveError` naming the status in words if the solve did
+    not give a clean cycle (``status`` not OK; eager calls only, as ``find_cycle``'s)."""
     c0 = newton_init(model, x0, solved0, params)
     out = lax.while_loop(lambda c: ~c.done, lambda c: newton_step(model, c, params, newton), c0)
-    return newton_finish(model, out, params)
+    sol = newton_finish(model, out, params)
+    check_throw(sol.status, throw, "cycle solve")
+    return sol

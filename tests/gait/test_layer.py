@@ -74,6 +74,31 @@ def test_failures_carry_their_status_and_throw_raises():
         find_cycle(Affine(), bad, throw=True)
 
 
+@pytest.mark.parametrize("door", ["solve_cycle", "steady_cycle"])
+def test_throw_on_the_single_cycle_doors(door):
+    """``throw=`` on ``gait.solve_cycle`` and ``gait.steady_cycle`` (issue 29): a failed
+    cycle raises naming its status in words, a converged one does not; under ``jit`` the
+    status is traced, so ``throw=True`` is refused there (``throw=False`` compiles as
+    before)."""
+    import jax
+
+    from jaxgait.gait import solve_cycle, steady_cycle
+
+    def call(p, throw):
+        if door == "solve_cycle":
+            return solve_cycle(Affine(), jnp.zeros(2), 0.0, p, throw=throw)
+        return steady_cycle(Affine(), p, order=1, throw=throw)
+
+    ok = call(BASE, True)
+    assert int(ok.status) == Status.OK
+    np.testing.assert_allclose(np.asarray(ok.state), fixed_point(BASE), atol=1e-12)
+    with pytest.raises(jaxgait.SolveError, match=r"failed for 1 of 1 element\(s\) \(no event\)"):
+        call(BASE._replace(q=1.5), True)
+    assert int(call(BASE._replace(q=1.5), False).status) == Status.NO_EVENT
+    with pytest.raises(ValueError, match="throw=True needs concrete results"):
+        jax.jit(lambda q: call(BASE._replace(q=q), True))(0.5)
+
+
 class TwoGaits(Affine):
     """Affine, its cycles labelled by the sign of x1 (b1/(1 − q))."""
 
