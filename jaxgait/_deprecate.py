@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import warnings
 
-#: the start of every message (the test suite turns these warnings into errors: a caller in
+#: every message reads "jaxgait.<old> is deprecated and will be removed in the next release;
+#: use <new>" (pyproject's pytest filterwarnings turns exactly these into errors: a caller in
 #: the repository must use the front door)
-PREFIX = "jaxgait:"
+PHRASE = "is deprecated and will be removed in the next release"
 
 
 def message(old: str, new: str) -> str:
-    return (f"{PREFIX} {old} is deprecated and will be removed in the next release; "
-            f"use {new}")
+    return f"{old} {PHRASE}; use {new}"
 
 
 def warn(old: str, new: str, stacklevel: int = 3) -> None:
