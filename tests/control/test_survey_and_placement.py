@@ -280,6 +280,12 @@ def test_placement_on_the_gait_layer(stable_cycle):
         control.place_foot(y0, pg, d0, model=R.RunningModel(), options=R.StrideOptions())
     with pytest.raises(ValueError, match="landing-to-landing map"):
         control.place_foot(y0, pg, d0, model=Sine())
+    assert R.RunningModel().has_landing_map and not Sine().has_landing_map
+    with pytest.raises(NotImplementedError, match="Sine has no landing-to-landing map"):
+        Sine().landing_stride(jnp.zeros(1), SineP(a=0.5))
+    assert gait.default_model(pg) == R.RunningModel()
+    with pytest.raises(ValueError, match="SineP have no default model"):
+        gait.default_model(SineP(a=0.5))
     # throw=: a placement cut off after its first stride (MAX_ITERATIONS) raises, naming the
     # status in words; the converged one does not
     with warnings.catch_warnings():
