@@ -16,10 +16,16 @@ Written once on the gait layer, for any :class:`~jaxgait.gait.GaitModel` that de
   (2-D grids of perturbations);
 - plots: :func:`plot_transient` (figures 15–16 style), :func:`plot_basin`,
   :func:`plot_linear_error`;
-- foot placement (end of §9): the running biped's landing-to-landing stride linearised in the
-  state and the controls (:func:`linearise_landing`), the Newton refinement of the control
-  that lands the next foot at a target distance (:func:`place_foot`), stepping-stone runs
-  (:func:`stepping_stones` over :func:`random_stones`).
+- foot placement (end of §9): a model's landing-to-landing stride (the running biped's,
+  :meth:`~jaxgait.gait.GaitModel.landing_stride`, ``model=`` or the params' default model)
+  linearised in the state and the controls (:func:`linearise_landing`), the Newton
+  refinement of the control that lands the next foot at a target distance
+  (:func:`place_foot`), stepping-stone runs (:func:`stepping_stones` over
+  :func:`random_stones`).
+
+The package sits on the gait layer only: it imports no model package
+(``tests/test_source_structure.py``).  (The walker's closed-form stepping-stone controller of
+McGeer 1988 eqs 29–30 is :func:`jaxgait.walking.stepping_stone_walk`.)
 """
 from ._derivatives import Linearisation as Linearisation
 from ._derivatives import linearise as linearise
