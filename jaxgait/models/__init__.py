@@ -18,6 +18,10 @@ default, allowed range, meaning), the names it pins and solves, how to build the
 
   Entry points are loaded on the first :func:`get_model` / :func:`model_names`, once.
 
+Live exploration (a notebook's sliders): :class:`Explorer` re-solves a model's cycle warm
+as its parameters change, :class:`ExplorerView` draws it, :func:`explorer_widgets` wires
+ipywidgets sliders to it.
+
 Reports: :func:`cycle_report` and :func:`locus_report` (a spec's hooks ``"cycle"`` /
 ``"locus"`` where it has them, else the generic ones on :func:`jaxgait.gait.find_cycle` and
 :func:`jaxgait.gait.trace_family`), :func:`quantities`.
@@ -49,10 +53,19 @@ from ._api import cycle_report as cycle_report
 from ._api import locus_parameters as locus_parameters
 from ._api import locus_report as locus_report
 from ._slip import slip_spec as slip_spec
+from ._explore import Explorer as Explorer
+from ._explore import ExploreResult as ExploreResult
+from ._explore import ExplorerView as ExplorerView
+from ._explore import ExplorerWidgets as ExplorerWidgets
+from ._explore import explorer_widgets as explorer_widgets
+from ._explore import running_poses as running_poses
+from ._explore import slider_range as slider_range
 
 __all__ = ["DEFAULT_MODEL", "ENTRY_POINT_GROUP", "Built", "Controls", "CycleReport",
+           "ExploreResult", "Explorer", "ExplorerView", "ExplorerWidgets",
            "LocusReport", "LocusRequest", "ModelSpec", "Parameter", "Quantity",
            "check_cycle", "check_locus", "complex_pairs", "cycle_figure", "cycle_report",
            "eigen_lines", "failure_lines", "get_model", "locus_parameters", "locus_report",
            "model_names", "quantities", "range_string", "register_model", "slip_spec",
-           "stable_ranges", "stride_output"]
+           "stable_ranges", "stride_output", "explorer_widgets", "running_poses",
+           "slider_range"]
