@@ -46,6 +46,7 @@ nav:
       - Friction: notebooks/friction.ipynb
       - Design: notebooks/design.ipynb
       - Identifying figure 2: notebooks/identify_figure2.ipynb
+      - Live exploration: notebooks/explore.ipynb
   - Reference:
       - CLI reference: reference/cli.md
       - Status codes: reference/statuses.md

@@ -346,6 +346,17 @@ def running_poses(state, landing_state, s, tau_b):
     return (take, land, again), np.concatenate([flight, [h2]])
 
 
+def _figure(size):
+    """A figure on its own Agg canvas, outside pyplot (so that a notebook shows it only
+    where it is displayed, and closing it is the garbage collector's business)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 class ExplorerView:
     """A figure of what an :class:`Explorer` shows, moved on each :meth:`show`: the
     eigenvalues on the unit circle (left: the current point of the root locus coloured by
@@ -356,15 +367,13 @@ class ExplorerView:
     ``canvas.draw``.
 
     **Arguments:** ``explorer``; ``fig``: a matplotlib figure to draw in (default a new
-    one, 10 × 4.5 in); ``trail``: how many earlier updates the trail keeps.
+    one, 10 × 4.5 in, on an Agg canvas outside pyplot: display it with
+    ``IPython.display.display(view.figure)`` or save it); ``trail``: how many earlier updates the trail keeps.
     """
 
     def __init__(self, explorer: Explorer, fig=None, *, trail: int = 200):
-        from .._plotting import _mpl
-
-        plt = _mpl()
         self.explorer, self.trail = explorer, int(trail)
-        self.figure = fig if fig is not None else plt.figure(figsize=(10, 4.5))
+        self.figure = fig if fig is not None else _figure((10, 4.5))
         self.locus_ax = self.figure.add_subplot(1, 2, 1)
         self.cycle_ax = self.figure.add_subplot(1, 2, 2)
         self._trail_points = []
