@@ -21,8 +21,12 @@
 #   and the guess are arguments of that program, never static, so no slider move
 #   recompiles), and returns an `ExploreResult`: the cycle, the eigenvalues of ∇S (eq 6),
 #   the status in words;
-# - a failed solve reports its status and keeps the last good cycle as the next warm start
-#   (its eigenvalues are drawn hollow, never as this update's numbers);
+# - a warm solve that ends without a cycle, or on a flagged one (valid numbers of a cycle
+#   that is not physical: a large move can land the runner on a branch with a landing
+#   impulse whose swing foot is below the ground at take-off), is tried again from the
+#   model's default guess (`ExploreResult.start` says which start gave the cycle);
+# - a failed update reports its status in words and keeps the last good cycle as the next
+#   warm start (its eigenvalues are drawn hollow, never as this update's numbers);
 # - `ExplorerView` draws the eigenvalues on the unit circle (the point of a root locus, with
 #   the trail of the earlier updates) and the biped's stick figures at take-off, landing and
 #   the next take-off; `explorer_widgets` makes one slider per parameter, over a range taken

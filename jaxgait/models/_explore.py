@@ -53,10 +53,12 @@ class ExploreResult:
     - ``eigenvalues``: ∇S's eigenvalues of the cycle (McGeer 1989 eq 6; sorted by mode label,
       then phase), ``labels`` their mode names, ``max_magnitude`` the largest |z| of the modes
       that count (the speed mode of a conservative gait does not) — ``None`` after a failure;
-    - ``solved``: the solved parameter (e.g. γ), ``None`` after a failure or for a model that
-      solves none;
+    - ``solved``: the solved parameter's value, ``None`` after a failure or for a model that
+      solves none; ``solved_name`` its name (e.g. ``"gamma"``; ``None`` if none);
     - ``iterations``: Newton trials; ``residual``: max|S(x) − x| of the last iterate;
-      ``seconds``: wall time of the update (building the parameters, the solve, the copy to
+      ``start``: where the Newton iteration of the result started, ``"warm"`` (the last
+      converged cycle) or ``"default guess"`` (the model's, after a warm solve that failed
+      or was flagged; and for the first solve); ``seconds``: wall time of the update (building the parameters, the solve, the copy to
       the host).
     """
 
@@ -72,8 +74,10 @@ class ExploreResult:
     labels: tuple | None
     max_magnitude: float | None
     solved: float | None
+    solved_name: str | None
     iterations: int
     residual: float
+    start: str
     seconds: float
 
     def summary(self) -> str:
@@ -82,11 +86,12 @@ class ExploreResult:
             return f"{self.word} (no cycle; the last good cycle is kept)"
         parts = [self.word]
         if self.solved is not None:
-            parts.append(f"solved = {self.solved:.6g}")
+            parts.append(f"{self.solved_name} = {self.solved:.6g}")
         if self.max_magnitude is not None:
             stable = "stable" if self.max_magnitude < 1 else "unstable"
             parts.append(f"max |z| = {self.max_magnitude:.4f} ({stable})")
-        parts.append(f"{self.iterations} iterations, {1e3 * self.seconds:.0f} ms")
+        start = "the last cycle" if self.start == "warm" else f"the {self.start}"
+        parts.append(f"{self.iterations} iterations from {start}, {1e3 * self.seconds:.0f} ms")
         return ", ".join(parts)
 
 
@@ -155,6 +160,11 @@ class Explorer:
       ``pinned``: the pinned coordinate's value for a model whose spec sets it by an option
       (the running biped's θ_CT), default the spec's.
     - ``newton``: :class:`~jaxgait.gait.NewtonOptions` of every solve.
+    - ``fallback``: where a warm solve ends without a cycle, or on a flagged one (valid
+      numbers of a cycle that is not physical: the runner's swing foot below the ground at
+      take-off, the cycle with a landing impulse that a large move can jump to), solve again
+      from the model's default guess and take that cycle if it is unflagged (or if it is
+      flagged and the warm solve found none).  Costs a second solve on those updates only.
 
     The first cycle is solved cold, from the model's default guess (``ValueError`` if it does
     not converge: an explorer needs a cycle to start from).  The warm solve is compiled on
@@ -171,11 +181,12 @@ class Explorer:
     """
 
     def __init__(self, model: str | ModelSpec = DEFAULT_MODEL, values: dict | None = None,
-                 pinned: float | None = None, *, newton=None):
-        from jaxgait.gait import NewtonOptions, default_guesses
+                 pinned: float | None = None, *, newton=None, fallback: bool = True):
+        from jaxgait.gait import NewtonOptions
 
         self.spec = model if isinstance(model, ModelSpec) else get_model(model)
         self.newton = NewtonOptions() if newton is None else newton
+        self.fallback = bool(fallback)
         if not isinstance(self.newton, NewtonOptions):
             raise ValueError(f"newton must be a NewtonOptions, got {type(newton).__name__}")
         vals = {**self.spec.defaults(), **self._checked(dict(values or {}))}
@@ -183,10 +194,11 @@ class Explorer:
             self._check_pinned_option()
         pv = self.spec.pinned_value(vals, pinned)
         built = self.spec.build(vals, pv)
-        x0, s0 = default_guesses(built.model, built.params, built.pinned)
         self.history: list[ExploreResult] = []
         self.values, self.pinned = vals, pv
-        result = self._solve(vals, pv, built, x0[0], s0[0], time.perf_counter())
+        t0 = time.perf_counter()
+        result = self._keep(_result(built.model, vals, pv, self._cold(built), "default guess",
+                                    time.perf_counter() - t0))
         if not result.converged:
             raise ValueError(f"no {self.spec.title} cycle at these values from the default "
                              f"guess ({result.word}): {result.message}")
@@ -264,14 +276,32 @@ class Explorer:
             x0[built.model.pinned] = pv
         s0 = float(self.cycle.solved) if built.model.solved is not None else 0.0
         self.values, self.pinned = vals, pv
-        return self._solve(vals, pv, built, x0, s0, t0)
+        sol, start = self._run(built, x0, s0), "warm"
+        if status_kind(int(sol.status)) != "ok" and self.fallback:
+            # no cycle, or a flagged one (e.g. the runner's swing foot below the ground:
+            # another branch, reached by a large move): the model's default guess as well
+            cold = self._cold(built)
+            kinds = [status_kind(int(c.status)) for c in (sol, cold)]
+            if kinds[1] == "ok" or (kinds[1] == "flag" and kinds[0] != "flag"):
+                sol, start = cold, "default guess"
+        return self._keep(_result(built.model, vals, pv, sol, start, time.perf_counter() - t0))
 
-    def _solve(self, vals, pv, built, x0, s0, t0) -> ExploreResult:
+    def _run(self, built, x0, s0):
+        """The compiled solve from ``(x0, s0)`` (a host copy of its :class:`CycleSolution`)."""
         args = _strong((np.asarray(x0, np.float64), np.float64(s0), built.params))
-        sol = jax.device_get(_program(built.model, self.newton, args)(*args))
-        result = _result(built.model, vals, pv, sol, time.perf_counter() - t0)
+        return jax.device_get(_program(built.model, self.newton, args)(*args))
+
+    def _cold(self, built):
+        """The solve from the model's default guess (:func:`jaxgait.gait.default_guesses`)."""
+        from jaxgait.gait import default_guesses
+
+        x0, s0 = default_guesses(built.model, built.params, built.pinned)
+        return self._run(built, x0[0], s0[0])
+
+    def _keep(self, result: ExploreResult) -> ExploreResult:
         if result.converged:
-            self.cycle, self.good_values, self.good_pinned = sol, dict(vals), pv
+            self.cycle, self.good_values, self.good_pinned = (result.cycle, dict(result.values),
+                                                              result.pinned)
         self.history.append(result)
         return result
 
@@ -299,7 +329,7 @@ def _number(name, value, param):
         raise ValueError(f"{name} must be a number in {param.allowed}, got {value!r}") from None
 
 
-def _result(model, vals, pv, sol, seconds) -> ExploreResult:
+def _result(model, vals, pv, sol, start, seconds) -> ExploreResult:
     code = int(sol.status)
     kind = status_kind(code)
     converged = kind in ("ok", "flag") and bool(np.all(np.isfinite(sol.state)))
@@ -313,9 +343,10 @@ def _result(model, vals, pv, sol, seconds) -> ExploreResult:
         extras = (z, labels, float(np.max(mag)), solved)
     else:
         extras = (None, None, None, None)
+    extras += (model.solved,)
     return ExploreResult(dict(vals), pv, code, status_word(code), status_message(code), kind,
                          converged, sol if converged else None, *extras,
-                         int(sol.iterations), float(sol.residual), float(seconds))
+                         int(sol.iterations), float(sol.residual), start, float(seconds))
 
 
 # ---------------------------------------------------------------------- drawing
@@ -325,9 +356,10 @@ def running_poses(state, landing_state, s, tau_b):
     pairs of ``(2, 2)`` arrays of ``(y along the ground, x up)`` points — at take-off (the
     stance foot C at y = 0, leg length 1), just before landing (the new stance foot at the
     stride length ``s``; ``landing_state``'s angles) and at the next take-off (the first,
-    moved by ``s``) — and ``hip_path`` ``(k, 2)``: the flight's ballistic arc of the hip
-    (unit gravity, over the flight time ``tau_b``; the slope's tilt neglected) then the
-    stance straight to the next take-off.  Angles from the surface normal as McGeer 1989
+    moved by ``s``) — and ``hip_path`` ``(k, 2)``: in flight a parabola of unit gravity
+    through the take-off and landing hips over the flight time ``tau_b`` (the mass centre
+    flies ballistically; the hip, moved by the swinging legs, only nearly: a sketch between
+    exact ends; the slope's tilt neglected), then the stance straight to the next take-off.  Angles from the surface normal as McGeer 1989
     figure 1: the hip is at ``foot + (sin θ, cos θ)`` of the stance leg; the other leg points
     along ``(sin θ_F, cos θ_F)`` from the hip."""
     def pose(theta_c, theta_f, foot_y):

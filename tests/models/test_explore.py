@@ -24,30 +24,52 @@ def explorer():
     return Explorer()
 
 
-def _values(case):
-    defaults = get_model("running").defaults()
-    return {k: case[1].get(k, defaults[k]) for k in ("K_leg", "K_hip", "R", "m_T", "c")}
+#: from each of CONSERVATIVE_CASES to the next, one parameter per update (as a hand on the
+#: sliders moves them)
+PATH = [(1, [("theta_ct", 0.5), ("K_leg", 15.0), ("K_hip", 0.15)]),
+        (2, [("K_leg", 20.0), ("K_hip", 0.3), ("theta_ct", 0.55)]),
+        (3, [("theta_ct", 0.45), ("K_hip", 0.2), ("R", 0.1), ("m_T", 0.6), ("c", 0.5)]),
+        (0, [("R", 0.0), ("m_T", 0.8), ("c", 0.7)])]
 
 
-def test_warm_updates_equal_cold_solves(explorer, conservative_cycles):
-    # Each update starts from the previous case's cycle; the reference solved each case cold
-    # from the default guess (another driver, another program).  Both stop at
-    # max|S(x) − x| < 1e-10 (NewtonOptions.tol) after a quadratically convergent last step
-    # (residuals ~1e-14), and (∂(S − x)/∂z)⁻¹ is of order 10 at these cycles: the two
-    # solutions agree to ~1e-12; 1e-8 leaves room for conditioning without hiding a
-    # different cycle (neighbouring cases differ by 1e-2 and more).  The eigenvalues move by
-    # ‖∇S‖-conditioned amounts of the same order: 1e-7.
+def test_updates_equal_cold_solves(explorer, conservative_cycles):
+    # The reference solved each case cold from the default guess (the work-queue driver,
+    # other programs).  Both stop at max|S(x) − x| < 1e-10 (NewtonOptions.tol) after a
+    # quadratically convergent last step (residuals ~1e-14), and (∂(S − x)/∂z)⁻¹ is of
+    # order 10 at these cycles: the solutions agree to ~1e-12; 1e-8 leaves room for
+    # conditioning without hiding a different cycle (the cases differ by 1e-2 and more, the
+    # flagged branch a large move can reach has γ ≈ 4e-3).  The eigenvalues move by amounts
+    # of the same order: 1e-7.
     _, theta, sol = conservative_cycles
-    for i in (1, 2, 3, 0):
-        r = explorer.update(theta_ct=float(theta[i]), **_values(CONSERVATIVE_CASES[i]))
-        assert r.converged and r.word == "converged", r.message
+    starts = []
+    for i, moves in PATH:
+        for name, value in moves:
+            r = explorer.update(**{name: value})
+            assert r.converged and r.word == "converged", (name, value, r.message)
+            starts.append(r.start)
+        assert r.pinned == pytest.approx(float(theta[i]))
         np.testing.assert_allclose(r.cycle.state, np.asarray(sol.state[i]), atol=1e-8)
         np.testing.assert_allclose(r.solved, float(sol.solved[i]), atol=1e-8)
         np.testing.assert_allclose(r.eigenvalues, np.asarray(sol.modes.eigenvalues[i]),
                                    atol=1e-7)
         assert r.labels == tuple(("speed", "swing", "totter", "slip")[k]
                                  for k in np.asarray(sol.modes.labels[i]))
-        assert r.cycle is explorer.cycle and r.iterations < int(sol.iterations[i]) + 3
+        assert r.cycle is explorer.cycle
+    # moves this large (K_leg 20 → 15 in one, the second) land some warm solves on the
+    # flagged branch (a landing impulse paid by γ > 0), and the default guess finds the
+    # unflagged cycle (6 of these 14 moves); the others are solved warm
+    assert starts[0] == "warm" and starts[1] == "default guess"
+
+
+def test_a_small_move_is_solved_warm(explorer):
+    explorer.update(K_leg=20.0, K_hip=0.2, theta_ct=0.45)
+    r = explorer.update(K_leg=20.5)
+    assert r.start == "warm" and r.converged
+    cold = Explorer(values={"K_leg": 20.5})  # the same program, from the default guess
+    assert cold.history[-1].start == "default guess"
+    np.testing.assert_allclose(r.cycle.state, cold.cycle.state, atol=1e-10)
+    np.testing.assert_allclose(r.eigenvalues, cold.history[-1].eigenvalues, atol=1e-8)
+    assert r.iterations < cold.history[-1].iterations
 
 
 def test_no_retrace_per_update(explorer):
@@ -59,7 +81,9 @@ def test_no_retrace_per_update(explorer):
     assert (explorer.traces, len(_explore._PROGRAMS)) == (traces, programs)
 
 
-def test_failed_update_keeps_the_last_good_cycle(explorer):
+@pytest.mark.parametrize("fallback", [True, False])
+def test_failed_update_keeps_the_last_good_cycle(explorer, fallback):
+    explorer.fallback = fallback  # the default guess fails there too
     good = explorer.update(K_leg=20.0, K_hip=0.2, theta_ct=0.45)
     assert good.converged
     bad = explorer.update(K_leg=0.5)  # a leg this soft collapses: no running cycle
@@ -71,6 +95,19 @@ def test_failed_update_keeps_the_last_good_cycle(explorer):
     back = explorer.update(K_leg=20.0)  # warm from the kept cycle, not from NaN
     assert back.converged
     np.testing.assert_allclose(back.cycle.state, good.cycle.state, atol=1e-10)
+    explorer.fallback = True
+
+
+def test_without_fallback_a_large_move_stays_on_the_flagged_branch(explorer):
+    explorer.update(K_leg=20.0, K_hip=0.2, theta_ct=0.5)
+    explorer.fallback = False
+    try:
+        r = explorer.update(K_leg=15.0)
+    finally:
+        explorer.fallback = True
+    assert r.converged and r.kind == "flag" and r.start == "warm"
+    assert r.word == "swing foot touches down before lift-off" and r.solved > 1e-3
+    assert explorer.cycle is r.cycle  # valid numbers of a cycle: the next warm start
 
 
 def test_bad_input_is_refused_before_solving(explorer):
@@ -124,23 +161,45 @@ def test_widgets_call_the_update(explorer):
     assert explorer.history[-1].converged
 
 
+def _centre_of_mass(hip, theta_c, theta_f, omega_c, omega_f, hip_velocity, c, m_t):
+    """Position and velocity of the biped's mass centre (w = 0): the hip mass m_T, each leg's
+    (1 − m_T)/2 at 1 − c from the hip along the leg (rigidly: the leg mass is above its
+    spring), angles from the surface normal, coordinates (along the ground, up)."""
+    m_leg = (1 - m_t) / 2
+    u_c = np.array([math.sin(theta_c), math.cos(theta_c)])  # hip → foot C is −u_c
+    u_f = np.array([math.sin(theta_f), math.cos(theta_f)])  # hip → foot F is +u_f
+    d_c = np.array([math.cos(theta_c), -math.sin(theta_c)])
+    d_f = np.array([math.cos(theta_f), -math.sin(theta_f)])
+    pos = m_t * hip + m_leg * (2 * hip - (1 - c) * u_c + (1 - c) * u_f)
+    vel = m_t * hip_velocity + m_leg * (2 * hip_velocity - (1 - c) * omega_c * d_c
+                                        + (1 - c) * omega_f * d_f)
+    return pos, vel
+
+
 def test_stick_figures_follow_the_take_off_state(explorer):
-    # the flight's ballistic arc from the take-off hip, with the hip velocity of the
-    # take-off state (Ω_C, l̇_C), reaches the landing pose's hip, which is placed from the
-    # landing state and the stride length alone (γ ≈ 0 at this conservative cycle)
-    r = explorer.update(K_leg=20.0, K_hip=0.2, theta_ct=0.45)
+    # In flight only gravity acts (γ ≈ 0 here: along −up), so the mass centre flies a
+    # parabola: from the take-off pose and the take-off state's rates (Ω_C, Ω_F, l̇_C) to
+    # the landing pose, which running_poses places from the landing state's angles and the
+    # stride length alone.  Agreement to the stride's integration and event accuracy (1e-6)
+    # checks the poses' positions and angle conventions; the hip itself is not ballistic
+    # (the legs swing), so its drawn arc is checked only at its ends.
+    r = explorer.update(K_leg=20.0, K_hip=0.3, theta_ct=0.47)
     c, st = r.cycle, r.cycle.stride
-    assert abs(r.solved) < 1e-9
+    assert r.converged and abs(r.solved) < 1e-9
     poses, hip = running_poses(c.state, st.landing_state, float(st.s), float(st.tau_b))
-    th, om, ld = c.state[0], c.state[2], c.state[4]
-    v = om * np.array([math.cos(th), -math.sin(th)]) + ld * np.array([math.sin(th),
-                                                                      math.cos(th)])
+    th, th_f, om, om_f, ld = c.state[:5]
+    hip_v = om * np.array([math.cos(th), -math.sin(th)]) + ld * np.array([math.sin(th),
+                                                                          math.cos(th)])
+    cv, mt = r.values["c"], r.values["m_T"]
+    p0, v0 = _centre_of_mass(poses[0][0][0], th, th_f, om, om_f, hip_v, cv, mt)
+    land = st.landing_state
+    p1, _ = _centre_of_mass(poses[1][0][0], land[0], land[1], land[2], land[3], hip_v, cv, mt)
     t = float(st.tau_b)
-    h0 = poses[0][0][0]
-    landing_hip = h0 + v * t + np.array([0.0, -t ** 2 / 2])
-    np.testing.assert_allclose(landing_hip, poses[1][0][0], atol=1e-6)
+    np.testing.assert_allclose(p0 + v0 * t - np.array([0.0, t ** 2 / 2]), p1, atol=1e-6)
     for stance, other in poses:
         assert np.linalg.norm(stance[0] - stance[1]) == pytest.approx(1.0)
+        assert np.linalg.norm(other[0] - other[1]) == pytest.approx(1.0)
         assert stance[1][1] == 0.0
-    np.testing.assert_allclose(hip[0], h0)
+    np.testing.assert_allclose(poses[2][1], poses[0][1] + [float(st.s), 0.0])
+    np.testing.assert_allclose(hip[0], poses[0][0][0])
     np.testing.assert_allclose(hip[-1], poses[2][0][0])
