@@ -309,8 +309,10 @@ class Explorer:
                 step: float = 1e-3) -> np.ndarray:
         """Wall times (s) of ``updates`` warm updates, each moving parameter ``name``
         (default: the first slider parameter) by ``step`` × its slider range from the
-        current good values, back and forth; the explorer is left at the good values it
-        started from.  For the measurement the notebook states."""
+        current good value, back and forth (an even number of updates ends at that value).
+        For the measurement the notebook states; ``ValueError`` for fewer than one update."""
+        if int(updates) < 1:
+            raise ValueError(f"updates must be a positive integer, got {updates!r}")
         name = name or self.parameters[0].name
         lo, hi = self.slider_range(name)
         start = (self.good_pinned if name == getattr(self.spec.pinned, "name", None)
