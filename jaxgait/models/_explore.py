@@ -518,10 +518,21 @@ class ExplorerWidgets:
     output: object
     box: object
 
+    _busy: bool = dataclasses.field(default=False, init=False, repr=False)
+
     def on_change(self, name: str, value: float) -> ExploreResult:
         """What slider ``name`` calls when it moves to ``value``: :meth:`Explorer.update`,
-        then the status line and the figure.  **Returns** the :class:`ExploreResult`."""
+        then the status line and the figure; called from code, it also moves the slider to
+        ``value`` (clipped to the slider's range; no second update).  **Returns** the
+        :class:`ExploreResult`."""
         result = self.explorer.update(**{name: float(value)})
+        slider = self.sliders.get(name)
+        if slider is not None and slider.value != float(value):
+            self._busy = True
+            try:
+                slider.value = float(np.clip(value, slider.min, slider.max))
+            finally:
+                self._busy = False
         colour = "black" if result.converged else "crimson"
         self.status.value = f"<span style='color:{colour}'>{result.summary()}</span>"
         if self.view is not None:
@@ -557,5 +568,6 @@ def explorer_widgets(explorer: Explorer, view: ExplorerView | None = None, *,
     box = w.HBox([w.VBox(list(sliders.values()) + [status]), output])
     out = ExplorerWidgets(explorer, view, sliders, status, output, box)
     for name, s in sliders.items():
-        s.observe(lambda change, name=name: out.on_change(name, change["new"]), names="value")
+        s.observe(lambda change, name=name: None if out._busy else
+                  out.on_change(name, change["new"]), names="value")
     return out

@@ -157,6 +157,8 @@ def test_widgets_call_the_update(explorer):
     assert "crimson" in ui.status.value and bad.word in ui.status.value
     assert "no cycle" in view.locus_ax.get_title()
     assert not np.asarray(view._points.get_facecolor()).any()  # hollow: not this update's
+    assert ui.sliders["K_leg"].value == ui.sliders["K_leg"].min  # moved, clipped, no update
+    assert explorer.history[-1] is bad
     ui.sliders["K_leg"].value = 20.0
     assert explorer.history[-1].converged
 
