@@ -33,13 +33,18 @@
 #   from the model's spec (`ModelSpec.parameters`' allowed ranges; a window around the
 #   default where a range is unbounded), and θ_CT.
 #
-# **Update time.** After the first compile, a warm update (parameters built and checked, the
-# Newton solve — 4 stride evaluations for a small move — and the copy to the host) took a
-# median of **57–80 ms** over 20 updates on this project's 2-core CPU machine while other
-# jobs loaded it (load average ≈ 7); the solve itself is ~45 ms of it, the host's share ~9 ms.
-# Redrawing the figure (Agg, 100 dpi) costs another ~0.1–0.3 s, which the widget's slider
-# pays once per release (`continuous_update=False`).  The cell at the end measures both
-# again on the machine running the notebook.
+# **Update time.** After the first compile, a warm update for a small move (parameters
+# built and checked, the Newton solve — 4 stride evaluations and the finishing one — and the
+# copy to the host) costs **~70 ms of CPU time** on this project's 2-core CPU machine; its
+# wall time there was a median of **57–80 ms** over 20 updates while other jobs loaded the
+# machine to a load average of ≈ 7, and up to ~170 ms when this process got less than half
+# a core — the wall time is the CPU time on an idle core, stretched by the machine's load.
+# Of it the solve is ~45 ms, the host's share ~9 ms.  A larger move takes more Newton
+# trials (K_hip 0.2 → 0.3 at once: 7), and one that the warm solve fails (or ends on a
+# flagged branch) pays a second solve from the default guess.  Redrawing the figure (Agg,
+# 100 dpi) costs another ~0.3–0.6 s, which the slider pays once per release
+# (`continuous_update=False`).  The last cell measures all of it again where the notebook
+# runs.
 #
 # The first solve compiles the warm solve (tens of seconds; a few seconds in a later process,
 # from the lowered-program store of `jaxgait.enable_compile_cache`).  In a live session the
@@ -47,6 +52,7 @@
 # code and print them.
 
 # %%
+import os
 import time
 
 import numpy as np
@@ -112,10 +118,13 @@ display(view.figure)
 
 # %%
 traces = explorer.traces
+cpu0 = time.process_time()
 times = explorer.timings(20, name="K_leg")
+cpu = (time.process_time() - cpu0) / len(times)
 print(f"warm update: median {1e3 * np.median(times):.0f} ms, min {1e3 * times.min():.0f} ms, "
       f"max {1e3 * times.max():.0f} ms over {len(times)} updates "
-      f"({explorer.history[-1].iterations} Newton trials each)")
+      f"({explorer.history[-1].iterations} Newton trials each); CPU time {1e3 * cpu:.0f} ms "
+      f"per update; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 print(f"traces of the warm solve: {explorer.traces} (before the 20 updates: {traces})")
 t0 = time.perf_counter()
 for _ in range(3):
