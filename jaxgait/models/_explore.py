@@ -414,7 +414,7 @@ class ExplorerView:
         self._setup_locus()
         self._running = explorer.spec.name == "running"
         self._setup_cycle()
-        self.show(explorer.history[-1])
+        self.show(explorer.history[-1], draw=False)
 
     def _setup_locus(self):
         ax = self.locus_ax
