@@ -31,17 +31,18 @@ def friction_stride():
 
 
 #: an extra lane of the batched solve, used only for its Jacobian (see
-#: test_jacobian_matches_finite_differences_with_switching): μ = 0.3 with hip damping
-SWITCHING = dict(mu=0.3, d_hip=0.02)
+#: test_jacobian_matches_finite_differences_with_switching): μ = 0.3 with stance thrust
+#: l_θ = 0.02, a cycle (up a slope, γ ≈ −0.021) whose foot lands sliding forward clearly
+SWITCHING = dict(mu=0.3, l_theta=0.02)
 
 
 @pytest.fixture(scope="module")
 def friction_solve():
     """The batched solve: lanes 0 … len(MUS) − 1 the cycles tested here, the last lane the
     SWITCHING set (one compiled program serves the cycles and the Jacobian check)."""
-    d_hip = np.zeros(len(MUS) + 1)
-    d_hip[-1] = SWITCHING["d_hip"]
-    params = RunningParams.create(mu=np.append(MUS, SWITCHING["mu"]), d_hip=d_hip)
+    l_theta = np.zeros(len(MUS) + 1)
+    l_theta[-1] = SWITCHING["l_theta"]
+    params = RunningParams.create(mu=np.append(MUS, SWITCHING["mu"]), l_theta=l_theta)
     guess = np.array([0.45, 2.6359, 1.648, -1.2177, 0.8971, 0.0])
     model = RunningModel(FRICTION_OPTIONS)
     sol = jax.jit(jax.vmap(lambda p: solve_cycle(model, guess, 0.0, p)))(params)
@@ -106,22 +107,22 @@ def test_slip_mode_labelled(friction_cycles):
 def test_jacobian_matches_finite_differences_with_switching(friction_solve, friction_stride):
     """∇S (6×6) through stick/slip switches vs central differences, away from grazing.
 
-    The point is the last iterate of the SWITCHING lane of the batched solve (μ = 0.3,
-    d_hip = 0.02, which stops at the iteration limit — a take-off state near, not on, a
-    cycle; as a failed element its ``jacobian`` is NaN, so ∇S there is the forward-mode
-    Jacobian of the jitted friction stride).  There the foot lands sliding
-    forward clearly (v_foot ≈ 1.8) and the sequence F S F is unchanged under ±1e-4
-    perturbations of every take-off variable (checked below), so S is smooth there.  (At a
-    nearly conservative cycle the foot lands almost at rest — a grazing switch, where S has
-    a kink.)  Central differences of the separately jitted stride are the independent
-    estimate; h = 1e-6: truncation ~h² ≈ 1e-12, rounding ~1e-16/h ≈ 1e-10 × the stride's
-    amplification (measured |AD − FD| 1e-8).
+    The Jacobian is the solver's ∇S at the SWITCHING lane's cycle (μ = 0.3, stance thrust
+    l_θ = 0.02: forward-mode autodiff through the friction stride, event times and stick/slip
+    switches included, evaluated by the batched solve itself — no program of its own).  There
+    the foot lands sliding forward clearly (v_foot ≈ 0.22) and the sequence F S F is
+    unchanged under ±1e-4 perturbations of every take-off variable (checked below), so S is
+    smooth there.  (At a nearly conservative cycle the foot lands almost at rest — a grazing
+    switch, where S has a kink.)  Central differences of the separately jitted stride are
+    the independent estimate; h = 1e-6: truncation ~h² ≈ 1e-12, rounding ~1e-16/h ≈ 1e-10 ×
+    the stride's amplification (measured |AD − FD| ~1e-8), and the solver's Jacobian is at
+    its last iterate, within Newton's tolerance (1e-10) of the cycle.
     """
     params, sol = friction_solve
-    assert not np.isfinite(np.asarray(sol.jacobian[-1])).any()  # a failed element: NaN
-    p = jax.tree.map(lambda a: a[-1], params).replace(gamma=float(sol.last_solved[-1]))
-    x = sol.last_iterate[-1]
-    jac = jax.jit(jax.jacfwd(lambda x, p: stride(x, p, FRICTION_OPTIONS).state))(x, p)
+    assert int(sol.status[-1]) == Status.OK, int(sol.status[-1])
+    p = jax.tree.map(lambda a: a[-1], params).replace(gamma=float(sol.gamma[-1]))
+    x = sol.state[-1]
+    jac = np.asarray(sol.jacobian[-1])
     full = friction_stride
     r = full(x, p)
     seq = slip_sequence_string(r.slip_sequence)
@@ -132,7 +133,8 @@ def test_jacobian_matches_finite_differences_with_switching(friction_solve, fric
     h = 1e-6
     fd = np.stack([(np.asarray(full(x + h * e, p).state) - np.asarray(full(x - h * e, p).state))
                    / (2 * h) for e in np.eye(6)], axis=1)
-    np.testing.assert_allclose(np.asarray(jac), fd, atol=2e-6, rtol=1e-5)
+    assert jac.shape == (6, 6)
+    np.testing.assert_allclose(jac, fd, atol=2e-6, rtol=1e-5)
 
 
 def test_bad_friction_input():
