@@ -36,6 +36,10 @@ from ._report import failure_lines as failure_lines
 from ._report import quantities as quantities
 from ._report import stable_ranges as stable_ranges
 from ._report import stride_output as stride_output
+from ._drawing import Drawing as Drawing
+from ._drawing import StickFigure as StickFigure
+from ._drawing import running_stick_figure as running_stick_figure
+from ._drawing import walker_stick_figure as walker_stick_figure
 from ._spec import Built as Built
 from ._spec import Controls as Controls
 from ._spec import ModelSpec as ModelSpec
@@ -50,7 +54,8 @@ from ._api import locus_parameters as locus_parameters
 from ._api import locus_report as locus_report
 from ._slip import slip_spec as slip_spec
 
-__all__ = ["DEFAULT_MODEL", "ENTRY_POINT_GROUP", "Built", "Controls", "CycleReport",
+__all__ = ["DEFAULT_MODEL", "ENTRY_POINT_GROUP", "Built", "Controls", "CycleReport", "Drawing",
+           "StickFigure", "running_stick_figure", "walker_stick_figure",
            "LocusReport", "LocusRequest", "ModelSpec", "Parameter", "Quantity",
            "check_cycle", "check_locus", "complex_pairs", "cycle_figure", "cycle_report",
            "eigen_lines", "failure_lines", "get_model", "locus_parameters", "locus_report",

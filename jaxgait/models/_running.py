@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ._drawing import RUNNING_DRAWING
 from ._generic import family_report
 from ._report import (CycleReport, LocusReport, LocusRequest, complex_pairs, eigen_lines,
                       failure_lines, stride_output, with_values)
@@ -273,7 +274,7 @@ def _spec() -> ModelSpec:
         symbols=SYMBOLS,
         hooks={"check_cycle": check_cycle, "cycle": cycle, "cycle_figure": cycle_figure,
                "locus": locus, "survey_words": survey_words},
-        not_variables=NOT_VARIABLES)
+        not_variables=NOT_VARIABLES, drawing=RUNNING_DRAWING)
 
 
 SPEC = _spec()

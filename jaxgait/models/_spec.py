@@ -7,6 +7,8 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from ._drawing import Drawing
+
 
 def range_string(lower: float, upper: float, lower_inclusive: bool, upper_inclusive: bool) -> str:
     """``"[0, 1)"`` for ``(0, 1, True, False)``."""
@@ -121,7 +123,10 @@ class ModelSpec:
       ``"cycle_figure"(report) -> matplotlib figure`` (without it the model draws no cycle),
       ``"check_locus"(spec, request)``, ``"locus"(request) -> LocusReport``,
       ``"survey_words"(family, survey) -> str`` (a survey's family in words); see
-      :func:`jaxgait.models.cycle_report` and :func:`jaxgait.models.locus_report`.
+      :func:`jaxgait.models.cycle_report` and :func:`jaxgait.models.locus_report`;
+    - ``drawing``: a :class:`jaxgait.models.Drawing` (one stride from a start-of-stride state
+      as a :class:`jaxgait.models.StickFigure`), or ``None``: the model is not drawn
+      (:func:`jaxgait.plotting.animate` and ``jaxgait animate`` refuse it).
     """
 
     name: str
@@ -142,6 +147,7 @@ class ModelSpec:
     help: Mapping[str, str] = dataclasses.field(default_factory=dict)
     cycle_flags: Mapping[str, str] = dataclasses.field(default_factory=dict)
     hooks: Mapping[str, Callable] = dataclasses.field(default_factory=dict)
+    drawing: Drawing | None = None
 
     def __post_init__(self):
         if not self.name or not self.name.replace("_", "").replace("-", "").isalnum():
@@ -152,6 +158,9 @@ class ModelSpec:
             raise ValueError(f"ModelSpec {self.name}: parameter names repeat: {names}")
         if self.pinned_option is not None and self.pinned is None:
             raise ValueError(f"ModelSpec {self.name}: pinned_option needs a pinned Parameter")
+        if self.drawing is not None and not isinstance(self.drawing, Drawing):
+            raise ValueError(f"ModelSpec {self.name}: drawing must be a jaxgait.models.Drawing "
+                             f"or None, got {type(self.drawing).__name__}")
 
     # ------------------------------------------------------------------ parameters
     @property

@@ -10,6 +10,7 @@ import os
 
 import numpy as np
 
+from ._drawing import WALKER_DRAWING
 from ._generic import check_locus as _generic_check_locus
 from ._generic import save_figures, special_points, summary_text
 from ._report import (CycleReport, LocusReport, LocusRequest, eigen_lines, failure_lines,
@@ -377,7 +378,8 @@ def _spec() -> ModelSpec:
         cycle_flags={"--exact": "the exact nonlinear walker"},
         symbols={"alpha": "α", "omega_c": "Ω_C", "omega_f": "Ω_F", "gamma": "γ"},
         hooks={"check_cycle": check_cycle, "cycle": cycle, "check_locus": check_locus,
-               "locus": locus})
+               "locus": locus},
+        drawing=WALKER_DRAWING)
 
 
 SPEC = _spec()
