@@ -22,6 +22,9 @@ entry points).
                 (--minimise Q | --maximise Q) --bound NAME=LOW:HIGH ... [--equal Q=V]
                 [--at-most Q=V] [--at-least Q=V] [--set ...] [--starts N] [--steps N]
                 [--seed S] [--out FILE] [--json]
+    jaxgait animate [--model NAME] [--set ...] [--PINNED V] [--strides N]
+                [--perturb MODE:AMPLITUDE] --out FILE.gif|.mp4 [--fps F]
+                [--frames-per-stride K] [--dpi D] [--json]
     jaxgait --version
 
 --PINNED V: a model's pinned coordinate, where the model gives it its own option;
@@ -128,7 +131,8 @@ def build_parser(model: str | None = None) -> argparse.ArgumentParser:
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"jaxgait {__version__}")
     sub = ap.add_subparsers(dest="command", required=True,
-                            metavar="{cycle,locus,sweep,survey,lqr,transient,basin,optimise}",
+                            metavar="{cycle,locus,sweep,survey,lqr,transient,basin,optimise,"
+                                    "animate}",
                             parser_class=_Parser)
     fmt = argparse.RawDescriptionHelpFormatter
     c = sub.add_parser("cycle", help="find the steady cycle of a model and its stability",
@@ -167,6 +171,9 @@ def build_parser(model: str | None = None) -> argparse.ArgumentParser:
     from ._optimise import add_parser as _add_optimise_parser
 
     _add_optimise_parser(sub, fmt)
+    from ._animate import add_parser as _add_animate_parser
+
+    _add_animate_parser(sub, fmt)
     return ap
 
 
@@ -312,6 +319,8 @@ def main(argv=None) -> int:
                 from ._survey import run
             elif args.command == "optimise":
                 from ._optimise import run
+            elif args.command == "animate":
+                from ._animate import run
             else:
                 from ._locus import run
             return run(args)
