@@ -16,7 +16,9 @@ import shutil
 
 import numpy as np
 
-from .models._drawing import LEG_A, LEG_B, StickFigure
+from .models import StickFigure
+
+LEG_A, LEG_B = StickFigure.LEG_A, StickFigure.LEG_B
 
 #: the formats :func:`animate` writes, by suffix
 FORMATS = {".gif": "GIF (Pillow)", ".mp4": "MP4 (ffmpeg)"}

@@ -52,6 +52,7 @@ PACKAGES = ("jaxgait", "continuation")
 # (or made private to one subpackage), so that sharing it is a decision.
 SHARED_INTERNALS = frozenset(
     {
+        "_animate",  # matplotlib animations behind jaxgait.plotting.animate
         "_compile",  # compiler options and the persistent compilation cache
         "_config",  # float64 and environment configuration
         "_exported",  # the store of lowered programs (jax.export) behind the compilation cache

@@ -33,7 +33,7 @@ def _drawn() -> str:
 
 def add_parser(sub, fmt):
     """Register the ``animate`` subcommand on ``sub``."""
-    from . import model_option
+    from jaxgait.models import DEFAULT_MODEL, model_names
 
     an = sub.add_parser("animate", help="animate a model's stick figure over N strides of its "
                         "cycle or of a perturbed transient (GIF, or MP4 with ffmpeg)",
@@ -43,7 +43,8 @@ def add_parser(sub, fmt):
                         "the foot's contact point and the hip's path, frames uniform in the "
                         f"model's time.  Models with a drawing: {_drawn()}.",
                         formatter_class=fmt, allow_abbrev=False)
-    model_option(an, "; it must have a drawing")
+    an.add_argument("--model", choices=model_names(), default=DEFAULT_MODEL,
+                    help=f"which model (default: {DEFAULT_MODEL}; it must have a drawing)")
     an.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="change a parameter (repeatable; see jaxgait cycle --model NAME "
                          "--help)")

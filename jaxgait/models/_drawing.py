@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -48,6 +48,11 @@ class StickFigure:
     hip: np.ndarray
     contact: np.ndarray
     alternate: bool = True
+
+    #: the segment classes (``colours``' values)
+    LEG_A: ClassVar[int] = LEG_A
+    LEG_B: ClassVar[int] = LEG_B
+    BODY: ClassVar[int] = BODY
 
     def __post_init__(self):
         t = np.asarray(self.t, np.float64)
@@ -217,32 +222,17 @@ def walker_stick_figure(walker, t, x) -> StickFigure:
                        colours=colours, hip=hip, contact=contact)
 
 
-def _record_walker_stance(walker, state, gamma, options):
-    import jax.numpy as jnp
-
-    from jaxgait.hybrid import integrate_phase
-    from jaxgait.walking._exact import STANCE_PHASE
-    from jaxgait.walking._params import as_float_params
-
-    p = as_float_params(walker)
-    alpha, omega = float(state[0]), np.asarray(state[1:3], np.float64)
-    x0 = jnp.asarray(np.concatenate([[-alpha, math.pi + alpha], omega]))
-    return integrate_phase(STANCE_PHASE, x0, (p, jnp.asarray(float(gamma))), options,
-                           record=True)
-
-
 def _walker_stride(params, state) -> StickFigure:
-    from jaxgait.walking import ExactWalker
+    from jaxgait.walking import ExactWalker, exact_step_trajectory
 
-    params = ExactWalker().validate(params)
-    tr = _record_walker_stance(params.walker, np.asarray(state, np.float64), params.gamma,
-                               ExactWalker().options)
-    ts, xs = np.asarray(tr.ts), np.asarray(tr.xs)
-    keep = np.isfinite(ts) & np.all(np.isfinite(xs), axis=1)
-    if int(tr.solution.status) != 0 or int(tr.solution.event) != 0 or keep.sum() < 2:
+    model = ExactWalker()
+    params = model.validate(params)
+    t, x, status = exact_step_trajectory(params.walker, np.asarray(state, np.float64),
+                                         params.gamma, options=model.options)
+    if status != 0 or t.shape[0] < 2:
         raise ValueError("the walker's step from this state ends without heel strike (it "
                          "falls or runs out of time): nothing to draw")
-    return walker_stick_figure(params.walker, ts[keep], xs[keep])
+    return walker_stick_figure(params.walker, t, x)
 
 
 WALKER_DRAWING = Drawing(stride=_walker_stride)

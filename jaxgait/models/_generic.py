@@ -132,7 +132,7 @@ def save_figures(out, p, eigenvalues, labels, outputs, param, mode_names=None):
     """``root_locus.png`` and ``cycle_outputs.png`` of a family into directory ``out``."""
     import matplotlib.pyplot as plt
 
-    from jaxgait.plotting import plot_cycle_outputs, plot_root_locus
+    from jaxgait._plotting import plot_cycle_outputs, plot_root_locus
 
     f1 = plot_root_locus(p, eigenvalues, labels, param_name=param, mode_names=mode_names)
     f1.savefig(os.path.join(out, "root_locus.png"), dpi=120)

@@ -163,7 +163,7 @@ def _cycle_text(r):
 
 def cycle_figure(report: CycleReport):
     """Figure 2 of McGeer 1989: the cycle drawn (a matplotlib figure)."""
-    from jaxgait.plotting import plot_cycle
+    from jaxgait._plotting import plot_cycle
     from jaxgait.running import stride_trajectory
 
     params, result = report.figure_data, report.result

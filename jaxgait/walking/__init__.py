@@ -22,6 +22,7 @@ from ._exact_cycle import ExactCycle as ExactCycle
 from ._exact import ExactStep as ExactStep
 from ._exact import accelerations as exact_accelerations
 from ._exact import exact_step as exact_step
+from ._exact import exact_step_trajectory as exact_step_trajectory
 from ._exact_cycle import exact_steady_cycle as exact_steady_cycle
 from ._exact_cycle import exact_steady_cycle_at_slope as exact_steady_cycle_at_slope
 from ._exact import mechanical_energy as mechanical_energy

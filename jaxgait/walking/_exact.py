@@ -157,3 +157,29 @@ def exact_step(params: WalkerParams, state, gamma, *, impulse=None,
     status = jnp.where(sol.status != Status.OK, sol.status,
                        jnp.where(sol.event == 0, Status.OK, WalkingStatus.FELL))
     return ExactStep(state=new_state, tau=sol.t, x_minus=x, status=status.astype(jnp.int32))
+
+
+def exact_step_trajectory(params: WalkerParams, state, gamma, *,
+                          options: PhaseOptions = DEFAULT_OPTIONS):
+    """Record one exact step for plotting (one parameter set, on the host).
+
+    The stance of :func:`exact_step` from the start-of-step state ``(α, Ω_C, Ω_F)`` on slope
+    ``gamma``, sampled at every integration step, the heel-strike event state last.
+
+    **Returns** ``(t (T,), x (T, 4), status)``: times from 0, the stance states
+    ``(θ_C, θ_F, Ω_C, Ω_F)`` (before the support transfer) and the step's status as
+    :class:`ExactStep`'s (``OK``: heel strike; ``FELL``, ``NO_EVENT``, …).
+    """
+    import numpy as np
+
+    p = as_float_params(params)
+    state = jnp.asarray(state, float)
+    x0 = jnp.concatenate([jnp.stack([-state[0], jnp.pi + state[0]]), state[1:3]])
+    tr = integrate_phase(STANCE_PHASE, x0, (p, jnp.asarray(gamma, float)), options,
+                         record=True)
+    ts, xs = np.asarray(tr.ts), np.asarray(tr.xs)
+    keep = np.isfinite(ts) & np.all(np.isfinite(xs), axis=1)
+    sol = tr.solution
+    status = (int(sol.status) if int(sol.status) != int(Status.OK) else
+              int(Status.OK) if int(sol.event) == 0 else int(WalkingStatus.FELL))
+    return ts[keep], xs[keep], status
