@@ -94,6 +94,22 @@ def test_failed_solve_exit_1_no_eigenvalues(running):
     assert not {"eigenvalues", "modes", "stable"} & set(r) and _no_nan(r)
 
 
+def test_animate_writes_a_gif_of_the_cycle(running, tmp_path):
+    """``jaxgait animate`` at a tiny size: one image per frame, the stride period that of
+    ``jaxgait cycle``'s report (computed before, by the model's own report)."""
+    from PIL import Image
+
+    gif = tmp_path / "cycle.gif"
+    rc, out, err = _run(["animate", "--strides", "2", "--frames-per-stride", "4", "--dpi",
+                         "20", "--out", str(gif), "--json"])
+    assert rc == 0, err
+    r = json.loads(out)
+    assert r["strides"] == 2 and r["frames"] == 9 and r["perturbation"] is None
+    assert r["period"] == pytest.approx(running[1]["tau0"], rel=1e-8)
+    with Image.open(gif) as im:
+        assert im.n_frames == 9
+
+
 def test_walking_no_cycle_exit_1(walking):
     rc, out, _ = _run(["cycle", "--model", "walking", "--set", "T_C=0.5"])
     assert rc == 1 and "status: no cycle" in out and "eigenvalue" not in out
@@ -117,6 +133,14 @@ def test_walking_no_cycle_exit_1(walking):
     (["locus", "--param", "K_hip", "--from", "0.1", "--to", "-1"], ["K_hip", "[0, inf)"]),
     (["locus", "--param", "nope", "--from", "0", "--to", "1"], ["nope", "theta_ct"]),
     (["cycle", "--no-such-option"], ["--no-such-option"]),
+    (["animate", "--out", "a.png"], ["--out", ".gif", ".mp4"]),
+    (["animate", "--model", "slip", "--out", "a.gif"], ["slip", "no drawing"]),
+    (["animate", "--out", "no_such_dir/a.gif"], ["no_such_dir", "does not exist"]),
+    (["animate", "--out", "a.gif", "--perturb", "wobble:0.1"], ["--perturb", "totter"]),
+    (["animate", "--out", "a.gif", "--perturb", "totter"], ["MODE:AMPLITUDE"]),
+    (["animate", "--out", "a.gif", "--strides", "0"], ["--strides", "[1, 200]"]),
+    (["animate", "--out", "a.gif", "--set", "mu=0.6"], ["finite mu"]),
+    (["animate", "--out", "a.gif", "--set", "gamma=0.1"], ["gamma"]),
 ])
 def test_usage_errors_exit_2(argv, words, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
