@@ -257,6 +257,28 @@ else:
     print("no post-processing results (run studies/identify_figure2_post.py)")
 
 # %% [markdown]
+# ## The identified cycle, animated
+#
+# Three strides of the same stored cycle as a stick figure (`jaxgait.plotting.animate`, the
+# running biped's drawing `jaxgait.models.running_stick_figure`): legs coloured per physical
+# leg, the contact point ▼, the hip's path traced; frames uniform in the model's time.  Nothing
+# compiles: the strides are the stored trajectory, joined where the hips meet.
+# `studies/make_animations.py` writes it, and a figure-16 transient, to `docs/assets/`; the
+# command line does the same for any cycle: `jaxgait animate --strides 3 --out cycle.gif`.
+
+# %%
+from IPython.display import HTML, display  # noqa: E402
+
+from jaxgait.models import running_stick_figure  # noqa: E402
+from jaxgait.plotting import animate  # noqa: E402
+
+if post_path.exists() and "traj_t" in post:
+    anim = animate(figures=running_stick_figure(traj), strides=3, frames_per_stride=12,
+                   fps=12, dpi=60, title="McGeer 1989 fig. 2 biped (identified)")
+    print(f"{len(anim.frames_data)} frames, stride period {anim.frames_data.period:.4f}")
+    display(HTML(anim.to_jshtml()))
+
+# %% [markdown]
 # ## A round-number guess, checked by a second code path
 #
 # The identified biped is close to Table 1's legs (A = 0.030, I = 0.0201) with R = 0.1,
