@@ -253,7 +253,7 @@ def animation_frames(figures, *, strides: int | None = None,
 
 
 # ------------------------------------------------------------------ the animation
-def _figure(frames: AnimationFrames, title, figsize):
+def _figure(frames: AnimationFrames, title, figsize, dpi):
     from matplotlib.collections import LineCollection
 
     from ._plotting import _mpl
@@ -263,7 +263,7 @@ def _figure(frames: AnimationFrames, title, figsize):
     if figsize is None:
         width = min(12.0, max(4.0, 1.6 * (x1 - x0)))
         figsize = (width, max(1.6, width * (y1 - y0) / (x1 - x0)) + 0.9)
-    fig, ax = plt.subplots(figsize=figsize)
+    fig, ax = plt.subplots(figsize=figsize, dpi=dpi)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
@@ -322,7 +322,8 @@ def animate(model=None, params=None, states=None, *, figures=None, strides: int 
     - ``out``: a ``.gif`` (Pillow) or ``.mp4`` (ffmpeg, where ``shutil.which("ffmpeg")``
       finds it) file to write, checked before any work (:func:`check_output`); ``None``:
       nothing written;
-    - ``dpi``, ``figsize``, ``title``: of the figure (default size from the axis limits).
+    - ``dpi``, ``figsize``, ``title``: of the figure (default size from the axis limits;
+      ``dpi`` also sets the frames of ``anim.to_jshtml()``).
 
     **Returns** the ``matplotlib.animation.FuncAnimation`` (its figure closed, so that a
     notebook shows it once: ``IPython.display.HTML(anim.to_jshtml())``); its frames are
@@ -344,7 +345,7 @@ def animate(model=None, params=None, states=None, *, figures=None, strides: int 
     elif model is not None:
         _spec(model)
     frames = animation_frames(figures, strides=strides, frames_per_stride=frames_per_stride)
-    fig, draw = _figure(frames, title, figsize)
+    fig, draw = _figure(frames, title, figsize, dpi)
     anim = animation.FuncAnimation(fig, draw, frames=len(frames), interval=1000.0 / fps,
                                    blit=False, repeat=True)
     anim.frames_data = frames

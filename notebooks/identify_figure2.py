@@ -259,7 +259,7 @@ else:
 # %% [markdown]
 # ## The identified cycle, animated
 #
-# Three strides of the same stored cycle as a stick figure (`jaxgait.plotting.animate`, the
+# Two strides of the same stored cycle as a stick figure (`jaxgait.plotting.animate`, the
 # running biped's drawing `jaxgait.models.running_stick_figure`): legs coloured per physical
 # leg, the contact point ▼, the hip's path traced; frames uniform in the model's time.  Nothing
 # compiles: the strides are the stored trajectory, joined where the hips meet.
@@ -273,8 +273,8 @@ from jaxgait.models import running_stick_figure  # noqa: E402
 from jaxgait.plotting import animate  # noqa: E402
 
 if post_path.exists() and "traj_t" in post:
-    anim = animate(figures=running_stick_figure(traj), strides=3, frames_per_stride=12,
-                   fps=12, dpi=60, title="McGeer 1989 fig. 2 biped (identified)")
+    anim = animate(figures=running_stick_figure(traj), strides=2, frames_per_stride=10,
+                   fps=10, dpi=50, title="McGeer 1989 fig. 2 biped (identified)")
     print(f"{len(anim.frames_data)} frames, stride period {anim.frames_data.period:.4f}")
     display(HTML(anim.to_jshtml()))
 
