@@ -61,7 +61,7 @@ def figure2(traj):
     return _record("figure2_biped", anim, t0, source=f"studies/results/{POST}.npz")
 
 
-def figure16(params, theta_ct, strides=8, amplitude=0.3):
+def figure16(params, theta_ct, strides=8, amplitude=0.15):
     t0 = time.perf_counter()
     model = running.running_model(params)
     sol = running.find_cycle(params, theta_ct=theta_ct, progress=False)

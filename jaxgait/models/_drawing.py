@@ -102,7 +102,8 @@ class Drawing:
 def leg_segments(hip, direction, length, R, clear: bool = False):
     """A leg from ``hip`` (``(T, 2)``) along the unit ``direction`` (hip → foot, ``(T, 2)``) of
     axis length ``length`` ``(T,)`` with a round foot of radius ``R`` (its centre ``length − R``
-    from the hip, the sole a half circle about it): segments ``(T, 1 + k, 2, 2)`` (k =
+    from the hip, the sole an arc about it: a half circle, or ±max(0.5, 0.15/R) rad of a
+    large foot): segments ``(T, 1 + k, 2, 2)`` (k =
     :data:`FOOT_SEGMENTS` if R > 0, else 0).  ``clear``: shorten the leg where its foot
     would pass below the ground (a swing leg, which both papers let pass: the foot retracts
     or scuffs), so that its sole just touches it."""
@@ -119,7 +120,8 @@ def leg_segments(hip, direction, length, R, clear: bool = False):
     segs = [np.stack([hip, centre], axis=1)]
     if R > 0:
         n = np.stack([u[:, 1], -u[:, 0]], axis=1)  # u turned a quarter
-        psi = np.linspace(-math.pi / 2, math.pi / 2, FOOT_SEGMENTS + 1)
+        half = min(math.pi / 2, max(0.5, 0.15 / R))  # a large foot: only its sole's middle
+        psi = np.linspace(-half, half, FOOT_SEGMENTS + 1)
         pts = (centre[:, None, :] + R * (np.cos(psi)[None, :, None] * u[:, None, :]
                                          + np.sin(psi)[None, :, None] * n[:, None, :]))
         segs += [np.stack([pts[:, j], pts[:, j + 1]], axis=1) for j in range(FOOT_SEGMENTS)]

@@ -101,6 +101,15 @@ def _record(x, params, options):
     return fl, st
 
 
+@functools.partial(jax.jit, static_argnames=("phase", "phase_options"))
+def _substep(x, h, params, phase, phase_options):
+    """One RK step of ``phase`` (compiled once per phase and options, not per call: the
+    parameters are an argument)."""
+    from ..hybrid import rk_step
+
+    return rk_step(phase.vector_field, phase_options.rk, x, params, h, phase.dynamic_size)
+
+
 def stride_trajectory(state, params: RunningParams | None = None, *, samples_per_step: int = 4,
                       options: StrideOptions = DEFAULT_OPTIONS) -> CycleTrajectory:
     """Record one stride from take-off ``state`` for plotting (one parameter set).
@@ -117,15 +126,12 @@ def stride_trajectory(state, params: RunningParams | None = None, *, samples_per
         keep = np.isfinite(ts) & np.all(np.isfinite(xs), axis=1)
         ts, xs = ts[keep], xs[keep]
         out_t, out_x = [ts[0]], [xs[0]]
-        from ..hybrid import rk_step
-        step = jax.jit(lambda x, h: rk_step(phase.vector_field, options.flight.rk if phase is FLIGHT
-                                            else options.stance.rk, x, params, h,
-                                            phase.dynamic_size))
+        phase_options = options.flight if phase is FLIGHT else options.stance
         for k in range(len(ts) - 1):
             h = (ts[k + 1] - ts[k]) / samples_per_step
             x = xs[k]
             for j in range(1, samples_per_step + 1):
-                x = np.asarray(step(jnp.asarray(x), h))
+                x = np.asarray(_substep(jnp.asarray(x), h, params, phase, phase_options))
                 out_t.append(ts[k] + j * h)
                 out_x.append(x)
         return np.asarray(out_t), np.asarray(out_x)
