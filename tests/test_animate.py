@@ -170,3 +170,28 @@ def test_a_recorded_walker_step_ends_at_heel_strike():
     swing_centre = f.segments[-1, f.colours.index(StickFigure.LEG_B), 1]
     np.testing.assert_allclose(swing_centre[1], R, atol=1e-9)
     assert 1.0 < f.duration < 10.0
+
+
+def test_a_model_of_ones_own_with_a_drawing_is_animated():
+    """A spec with a :class:`~jaxgait.models.Drawing` (here a toy: the hip moves at unit speed
+    over a stride of unit period, one leg to a contact point at the stride's middle, no role
+    swap): strides joined where the hips meet, so the hip is at ``t`` and the contact at
+    ``floor(t) + 0.5`` along the ground."""
+    from jaxgait.models import Drawing, ModelSpec
+
+    def stride(params, state):
+        t = np.linspace(0.0, 1.0, 5)
+        hip = np.stack([t + 3.0, np.ones_like(t)], 1)  # its own frame: starts at 3
+        foot = np.stack([np.full_like(t, 3.5), np.zeros_like(t)], 1)
+        return StickFigure(t=t, segments=np.stack([hip, foot], 1)[:, None], colours=(0,),
+                           hip=hip, contact=foot, alternate=False)
+
+    spec = ModelSpec(name="toy_drawn", title="toy", citation="", parameters=(),
+                     make=lambda values: (None, None), drawing=Drawing(stride=stride))
+    fr = plotting.stride_figures(spec, None, np.zeros((3, 1)))
+    frames = plotting.animation_frames(fr, frames_per_stride=4)
+    assert len(frames) == 13 and frames.strides == 3
+    np.testing.assert_allclose(frames.hip[:, 0] - frames.hip[0, 0], frames.t, atol=1e-12)
+    expect = np.minimum(np.floor(frames.t + 1e-9), 2) + 0.5 + frames.hip[0, 0]
+    np.testing.assert_allclose(frames.contact[:, 0], expect, atol=1e-12)
+    assert np.all(frames.colours == 0)  # no role swap: one colour throughout
