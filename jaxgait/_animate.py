@@ -150,7 +150,8 @@ def stride_figures(model, params, states, *, strides: int | None = None) -> list
     if isinstance(states, Transient):
         starts, per_stride = _transient_inputs(spec, params, states)
         if strides is not None:
-            starts, per_stride = starts[:strides], per_stride[:strides]
+            n = _positive_int("strides", strides)
+            starts, per_stride = starts[:n], per_stride[:n]
         return [drawing.stride(p, x) for p, x in zip(per_stride, starts)]
     x = np.asarray(states, np.float64)
     if not np.all(np.isfinite(x)) or x.ndim not in (1, 2) or x.size == 0:
