@@ -85,9 +85,17 @@ def check_output(out) -> str:
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise ValueError(f"out {path!r}: the directory {folder!r} does not exist")
-    if not os.access(folder, os.W_OK) or (os.path.exists(path) and
-                                          not os.access(path, os.W_OK)):
-        raise ValueError(f"out {path!r}: cannot write there")
+    if os.path.exists(path):
+        if not os.access(path, os.W_OK):
+            raise ValueError(f"out {path!r}: the file exists and is not writable")
+        return suffix
+    try:  # create it (and remove it again): the only sure test of a location (os.access
+        # says yes to root on /proc)
+        with open(path, "xb"):
+            pass
+        os.remove(path)
+    except OSError as e:
+        raise ValueError(f"out {path!r}: cannot write there ({e.strerror})") from None
     return suffix
 
 
