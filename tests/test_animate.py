@@ -48,6 +48,13 @@ def _chart(traj, tq):
     return hip, contact, tq > traj.tau_b
 
 
+def _centre(axis, R):
+    """The foot centre of leg axes ``(…, 2, 2)`` (hip → the sole's middle): R back from the
+    end."""
+    u = axis[..., 1, :] - axis[..., 0, :]
+    return axis[..., 1, :] - R * u / np.linalg.norm(u, axis=-1, keepdims=True)
+
+
 def test_running_frames_follow_the_trajectory_and_the_stance_chart(fig2):
     fig = running_stick_figure(fig2)
     fr = plotting.animation_frames(fig, strides=2, frames_per_stride=10)
@@ -69,14 +76,16 @@ def test_running_frames_follow_the_trajectory_and_the_stance_chart(fig2):
         np.testing.assert_allclose(contact[stance, 0], y_c[stance] + k * stride_length,
                                    atol=1e-9)
         np.testing.assert_array_equal(contact[stance, 1], 0.0)
-        # the landed leg's axis ends at the foot centre, R above the contact point
+        # the landed leg's foot centre, R back from its axis' end, is R above the contact
         legs = fr.colours[sel]
         lands = StickFigure.LEG_B if k == 0 else StickFigure.LEG_A
         first = np.argmax(legs[0] == lands)
         assert np.all(legs[:, first] == lands)
-        centre = fr.segments[sel][stance, first, 1]
-        np.testing.assert_allclose(centre[:, 0], contact[stance, 0], atol=1e-9)
-        np.testing.assert_allclose(centre[:, 1], R, atol=1e-12)
+        # (frames interpolate the axis' end linearly between samples 0.0125 apart, the
+        # centre derived from it is second order: 1e-4 ≫ that error ≈ 6e-6, ≪ R ≈ 0.1)
+        centre = _centre(fr.segments[sel][stance, first], R)
+        np.testing.assert_allclose(centre[:, 0], contact[stance, 0], atol=1e-4)
+        np.testing.assert_allclose(centre[:, 1], R, atol=1e-4)
     # each physical leg keeps its colour: the roles swap from one stride to the next
     c0, c1 = fr.colours[fr.stride == 0][0], fr.colours[fr.stride == 1][0]
     np.testing.assert_array_equal(c0, 1 - c1)
@@ -140,9 +149,9 @@ def test_walker_drawing_is_the_bodies_geometry():
         fc, hip, swing = (np.asarray(a) for a in key_points(
             p, jnp.asarray([xk[0], xk[1], 0.1])))
         np.testing.assert_allclose(fig.hip[k], hip, atol=1e-14)
-        np.testing.assert_allclose(fig.segments[k, 0, 1], fc, atol=1e-14)
+        np.testing.assert_allclose(_centre(fig.segments[k, 0], 0.3), fc, atol=1e-14)
         np.testing.assert_allclose(fig.contact[k], [fc[0], 0.0], atol=1e-14)
-        swing_centre = fig.segments[k, fig.colours.index(StickFigure.LEG_B), 1]
+        swing_centre = _centre(fig.segments[k, fig.colours.index(StickFigure.LEG_B)], 0.3)
         if swing[1] >= 0.3:  # clear of the ground: drawn at full length
             np.testing.assert_allclose(swing_centre, swing, atol=1e-14)
         else:  # scuffing (mid-stance): shortened to touch the ground
@@ -167,7 +176,7 @@ def test_a_recorded_walker_step_ends_at_heel_strike():
     R = float(params.walker.R)
     alpha = float(x0[0])
     np.testing.assert_allclose(f.contact[0, 0], -R * alpha, atol=1e-14)
-    swing_centre = f.segments[-1, f.colours.index(StickFigure.LEG_B), 1]
+    swing_centre = _centre(f.segments[-1, f.colours.index(StickFigure.LEG_B)], R)
     np.testing.assert_allclose(swing_centre[1], R, atol=1e-9)
     assert 1.0 < f.duration < 10.0
 

@@ -101,9 +101,9 @@ class Drawing:
 # ------------------------------------------------------------------ geometry helpers
 def leg_segments(hip, direction, length, R, clear: bool = False):
     """A leg from ``hip`` (``(T, 2)``) along the unit ``direction`` (hip → foot, ``(T, 2)``) of
-    axis length ``length`` ``(T,)`` with a round foot of radius ``R`` (its centre ``length − R``
-    from the hip, the sole an arc about it: a half circle, or ±max(0.5, 0.15/R) rad of a
-    large foot): segments ``(T, 1 + k, 2, 2)`` (k =
+    axis length ``length`` ``(T,)`` with a round foot of radius ``R`` (the axis from the hip to
+    the sole's middle; the foot's centre ``length − R`` from the hip, the sole an arc about it:
+    a half circle, or ±max(0.5, 0.15/R) rad of a large foot): segments ``(T, 1 + k, 2, 2)`` (k =
     :data:`FOOT_SEGMENTS` if R > 0, else 0).  ``clear``: shorten the leg where its foot
     would pass below the ground (a swing leg, which both papers let pass: the foot retracts
     or scuffs), so that its sole just touches it."""
@@ -117,7 +117,7 @@ def leg_segments(hip, direction, length, R, clear: bool = False):
         reach = np.where(below, (hip[:, 1] - R) / np.where(below, -u[:, 1], 1.0), np.inf)
         length = np.where(below, np.minimum(length, R + np.maximum(reach, 0.0)), length)
     centre = hip + (length - R)[:, None] * u
-    segs = [np.stack([hip, centre], axis=1)]
+    segs = [np.stack([hip, centre + R * u], axis=1)]  # the axis, to the sole's middle
     if R > 0:
         n = np.stack([u[:, 1], -u[:, 0]], axis=1)  # u turned a quarter
         half = min(math.pi / 2, max(0.5, 0.15 / R))  # a large foot: only its sole's middle
