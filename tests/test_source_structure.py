@@ -56,6 +56,7 @@ PACKAGES = ("jaxgait", "continuation")
 # (or made private to one subpackage), so that sharing it is a decision.
 SHARED_INTERNALS = frozenset(
     {
+        "_animate",  # matplotlib animations behind jaxgait.plotting.animate
         "_compile",  # compiler options and the persistent compilation cache
         "_config",  # float64 and environment configuration
         "_deprecate",  # the deprecated aliases' warnings (one release)
