@@ -46,6 +46,8 @@ PAGES = {  # uri → a CSS selector that only the rendered page's content matche
     "notebooks/root_loci/": ".jp-Notebook, .jupyter-wrapper",
     "notebooks/walking/": ".jp-Notebook, .jupyter-wrapper",
 }
+#: pages whose content has images (the gallery's two animations), and how many at least
+PAGES_WITH_IMAGES = {"gallery/": 2}
 SCREENSHOT_PAGE = "notebooks/root_loci/"
 LOAD_TIMEOUT_MS = 30_000
 
@@ -169,6 +171,8 @@ def test_page_loads_cleanly(page, base_url, uri):
     assert not report.problems, f"/{uri}: " + "\n".join(report.problems)
     assert page.locator(PAGES[uri]).count() > 0, f"/{uri}: no {PAGES[uri]!r}: not rendered"
     assert page.title(), f"/{uri}: no title"
+    if uri in PAGES_WITH_IMAGES:  # the check of the images has something to check
+        assert len(report.images) >= PAGES_WITH_IMAGES[uri], (uri, report.images)
 
 
 def test_search_finds_find_cycle(page, base_url):
