@@ -1,6 +1,7 @@
-"""Many branches at once: one vmapped corrector call per sweep, each branch adapting on its own."""
+"""Many branches at once on a work pool of Newton iterations, each branch adapting on its own."""
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable
 
 import jax
@@ -10,7 +11,8 @@ from . import _checks
 from ._branch import Branch
 from ._events import as_test_functions
 from ._options import ContinuationOptions, resolve
-from ._palc import Problem, Tracer, corrector, index_out, start_inputs, to_host, validate
+from ._palc import Problem, Tracer, corrector, start_inputs, to_host, validate
+from ._pool import Pool
 
 
 def trace_batch(
@@ -31,12 +33,20 @@ def trace_batch(
     regime_fn: Callable | None = None,
     **deprecated,
 ) -> list[Branch]:
-    """Trace ``B`` branches together with the corrector ``vmap``-ped over branches.
+    """Trace ``B`` branches together on a work pool of Newton iterations.
 
-    Every branch keeps its own step length and stops on its own; finished branches are masked
-    (their last state is carried along and their outputs ignored).  Each branch takes exactly
-    the decisions :func:`trace` would take, so the results agree with one-at-a-time tracing to
-    rounding.  Special-point location and the final bound point use the unbatched corrector.
+    Each branch's current corrector problem (its start, then its next step) is a lane of a
+    pool; every round runs one bordered Newton iteration on all active lanes in one
+    ``vmap``-ped call (packed into a few lane counts, ``1, 8, 64, …`` capped at ``B``, so that
+    the compiled programs are few and a small remainder runs a small program).  A lane whose
+    Newton stops — by the one-branch corrector's rules: converged, not finite, or
+    ``max_newton`` iterations — is finished (tangent, extras, test values) and handed to its
+    branch, whose next proposal joins the pool at once; a finished branch leaves.  So no branch
+    waits for another's Newton count or length.  Every branch keeps its own step length and
+    stops on its own, taking exactly the decisions :func:`trace` would take, so the results
+    agree with one-at-a-time tracing to rounding (vmapped and unbatched linear algebra differ
+    in the last bits).  Special-point location and the final bound point use the unbatched
+    corrector.
 
     **Arguments:**
 
@@ -49,15 +59,45 @@ def trace_batch(
     - `options`: a :class:`ContinuationOptions`, shared by every branch (its fields given as
       keywords still work for one release, with a ``DeprecationWarning``, as in
       :func:`trace`); ``options.progress`` counts the branches finished.
-    - `callback`: ``callback(list_of_branches_so_far)`` after each sweep that accepted a step.
+    - `callback`: ``callback(list_of_branches_so_far)`` (all ``B``) after each round of the
+      pool in which a step was accepted, once every start has been corrected.
     - the other arguments are as in :func:`trace` (`status_fn` and `regime_fn` are called per
       branch).
 
     **Returns:** list of ``B`` :class:`Branch`.  A branch whose start cannot be corrected gets a
     single uncorrected point and ``stop_reason = "initial_correction_failed"`` (no exception).
+    Ctrl-C returns the branches so far, the unfinished ones with ``stop_reason =
+    "interrupted"`` (a start not yet corrected then keeps its single uncorrected point).
     """
     options = resolve(options, deprecated, "trace_batch")
     args = tuple(args)
+    settings, starts, bargs = _inputs(f, u0s, p0s, p_min, p_max, direction, q, args, options,
+                                      status_fn, callback)
+    if regime_fn is not None and not callable(regime_fn):
+        raise ValueError(f"regime_fn must be callable regime_fn(u, p, extras), got {regime_fn!r}")
+    problem = Problem(f, extras_fn, as_test_functions(test_functions), int(options.max_newton))
+    tol = np.float64(settings[0].newton_tol)
+    pool = Pool(problem, tol, bargs, args, len(starts))
+    run = _Run(pool, corrector(problem, False), tol, settings, starts, bargs, args, problem.tests,
+               status_fn, regime_fn, callback)
+    bar = None
+    if options.progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(starts), desc="branches finished", unit="branch")
+    try:
+        run.run(bar)
+    except KeyboardInterrupt:
+        run.interrupt()
+    finally:
+        if bar is not None:
+            bar.close()
+    return run.branches()
+
+
+def _inputs(f, u0s, p0s, p_min, p_max, direction, q, args, options, status_fn, callback):
+    """Checked inputs: **returns** ``(settings, starts, bargs)`` — per branch its
+    :class:`Settings` and start corrector inputs, and the batched arguments ``(q,)`` or ``()``."""
     u0s = np.asarray(u0s, dtype=np.float64)
     if u0s.ndim != 2 or u0s.shape[0] < 1:
         raise ValueError(f"u0s must have shape (B, n) with B >= 1, got {u0s.shape}")
@@ -75,80 +115,90 @@ def trace_batch(
         bargs = (jax.tree_util.tree_map(np.asarray, q),)
     else:
         bargs = ()
-
-    def bargs_of(i):
-        return tuple(jax.tree_util.tree_map(lambda a: a[i], bargs))
-
     settings, starts = [], []
     for i in range(nb):
         u0, p0, st, d = validate(
-            f, u0s[i], p0s[i], bargs_of(i) + args, options=options, p_min=p_mins[i],
+            f, u0s[i], p0s[i], _row(bargs, i) + args, options=options, p_min=p_mins[i],
             p_max=p_maxs[i], direction=_checks.direction(dirs[i].item(), f"direction[{i}]"),
             status_fn=status_fn, callback=callback, u0_name=f"u0s[{i}]", p0_name=f"p0s[{i}]",
         )
         settings.append(st)
         starts.append(start_inputs(u0, p0, d))
+    return settings, starts, bargs
 
-    problem = Problem(f, extras_fn, as_test_functions(test_functions), int(options.max_newton))
-    tol = np.float64(settings[0].newton_tol)
-    start_b = corrector(problem, True, True)
-    step_b = corrector(problem, False, True)
-    step_1 = corrector(problem, False)
 
-    def stack(rows):
-        return tuple(np.stack([np.asarray(r[k]) for r in rows]) for k in range(4))
+def _row(bargs: tuple, i: int) -> tuple:
+    return tuple(jax.tree_util.tree_map(lambda a: a[i], bargs))
 
-    first = to_host(start_b(*stack(starts), tol, bargs, args))
-    tracers: list[Tracer | None] = []
-    failed: dict[int, Branch] = {}
-    for i in range(nb):
-        out = index_out(first, i)
+
+class _Run:
+    """The branches of one ``trace_batch`` call around its :class:`Pool`: each branch's start
+    and then its steps join the pool; a finished corrector goes to the branch's
+    :class:`Tracer` (exactly :func:`trace`'s decisions), whose next proposal joins at once."""
+
+    def __init__(self, pool, step_1, tol, settings, starts, bargs, args, tests, status_fn,
+                 regime_fn, callback):
+        self.pool, self.step_1, self.tol = pool, step_1, tol
+        self.settings, self.starts, self.bargs, self.args = settings, starts, bargs, args
+        self.tests, self.status_fn, self.regime_fn = tests, status_fn, regime_fn
+        self.callback = callback
+        self.tracers: list[Tracer | None] = [None] * len(starts)
+        self.ended: dict[int, Branch] = {}  # branches with no tracer: failed or cut starts
+        self.report = False  # a step accepted since the last callback
+
+    def run(self, bar=None) -> None:
+        for i, (x0, c, b, t_ref) in enumerate(self.starts):
+            self.pool.add(i, x0, c, b, t_ref, use_svd=True)
+        while self.pool.lanes:
+            accepted = False
+            for i, out in self.pool.round():
+                if self.tracers[i] is None:
+                    self._start(i, out)
+                else:
+                    accepted |= self.tracers[i].consume(out)
+                tr = self.tracers[i]
+                if tr is not None and not tr.done:
+                    self.pool.add(i, *tr.proposal(), use_svd=False)
+                elif bar is not None:
+                    bar.update(1)
+            self.report |= accepted
+            if self.callback is not None and self.report and self._started():
+                self.report = False
+                self.callback(self.branches())
+
+    def _started(self) -> bool:
+        return all(tr is not None or i in self.ended for i, tr in enumerate(self.tracers))
+
+    def _start(self, i: int, out: dict) -> None:
         if not bool(out["converged"]):
-            failed[i] = _failed_branch(starts[i][0], float(out["residual"]))
-            tracers.append(None)
-            continue
+            self.ended[i] = _failed_branch(self.starts[i][0], float(out["residual"]))
+            return
 
         def point_fn(x0, c, b, t_ref, _i=i):
-            return to_host(step_1(x0, c, b, t_ref, tol, bargs_of(_i), args))
+            return to_host(self.step_1(x0, c, b, t_ref, self.tol, _row(self.bargs, _i),
+                                       self.args))
 
-        tr = Tracer(out, settings[i], problem.tests, point_fn, status_fn, regime_fn)
+        tr = Tracer(out, self.settings[i], self.tests, point_fn, self.status_fn, self.regime_fn)
         if not tr._ok(out):
             tr.stop("left_domain", "status_fn rejects the corrected start point")
-        tracers.append(tr)
+        self.tracers[i] = tr
 
-    bar = None
-    if options.progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=nb, desc="branches finished", unit="branch")
-    try:
-        proposals = [tr.proposal() if tr is not None else starts[i] for i, tr in enumerate(tracers)]
-        while any(tr is not None and not tr.done for tr in tracers):
-            out_b = to_host(step_b(*stack(proposals), tol, bargs, args))
-            any_accepted = False
-            for i, tr in enumerate(tracers):
-                if tr is None or tr.done:
-                    continue
-                any_accepted |= tr.consume(index_out(out_b, i))
-                if tr.done:
-                    if bar is not None:
-                        bar.update(1)
-                else:
-                    proposals[i] = tr.proposal()
-            if callback is not None and any_accepted:
-                callback(_collect(tracers, failed))
-    except KeyboardInterrupt:
-        for tr in tracers:
+    def interrupt(self) -> None:
+        """Ctrl-C: every unfinished branch stops with ``"interrupted"`` (its points so far; a
+        start not yet corrected keeps its uncorrected guess, as a failed start)."""
+        for i, tr in enumerate(self.tracers):
             if tr is not None and not tr.done:
                 tr.stop("interrupted", "interrupted by KeyboardInterrupt")
-    finally:
-        if bar is not None:
-            bar.close()
-    return _collect(tracers, failed)
+            elif tr is None and i not in self.ended:
+                br = _failed_branch(self.starts[i][0], float("nan"))
+                self.ended[i] = dataclasses.replace(
+                    br, stop_reason="interrupted",
+                    message="interrupted by KeyboardInterrupt before the start point was "
+                            "corrected; the point stored is the uncorrected guess")
 
-
-def _collect(tracers, failed) -> list[Branch]:
-    return [failed[i] if tr is None else tr.branch() for i, tr in enumerate(tracers)]
+    def branches(self) -> list[Branch]:
+        """The branches so far (every start corrected, failed or interrupted)."""
+        return [self.ended[i] if tr is None else tr.branch() for i, tr in enumerate(self.tracers)]
 
 
 def _failed_branch(x0: np.ndarray, residual: float) -> Branch:

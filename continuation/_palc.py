@@ -36,56 +36,51 @@ class Problem:
     max_newton: int
 
 
-def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, use_svd):
-    """Newton on ``[F(x) = 0; c . x = b]`` from ``x0``, then tangent, extras and test values.
+def newton_iteration(problem: Problem, x, c, b, prev_small, tol, args):
+    """One bordered Newton iteration on ``[F(x) = 0; c . x = b]`` at ``x``: the Jacobian by
+    ``jax.jacfwd`` (forward mode only), the solve and the convergence tests.
+
+    **Returns** ``(x_new, jac, converged, bad, residual, small)``: converged when the residual
+    at ``x`` is at most ``tol`` or the previous update was small (``prev_small``; then ``x_new
+    = x`` and this evaluation only supplies the Jacobian at the returned point); ``bad`` when
+    the residual, the Jacobian or ``x_new`` is not finite; ``small`` when ``max|dx| <= tol (1
+    + max|x|)``.  The body of :func:`_correct_impl`'s loop, and of ``trace_batch``'s pool (one
+    iteration per lane and round), so both compute the same iterates.
+    """
+    n1 = x.shape[0]
+
+    def bordered(x):
+        g = jnp.concatenate([problem.f(x[:-1], x[-1], *args),
+                             jnp.reshape(jnp.dot(c, x) - b, (1,))])
+        return g, g
+
+    jac, g = jax.jacfwd(bordered, has_aux=True)(x)
+    res = jnp.max(jnp.abs(g))
+    finite = jnp.all(jnp.isfinite(g)) & jnp.all(jnp.isfinite(jac))
+    # converged: the residual is small, or the previous update was small (then this
+    # evaluation only supplies the Jacobian at the returned point)
+    conv = finite & ((res <= tol) | prev_small)
+    safe_jac = jnp.where(finite, jac, jnp.eye(n1, dtype=x.dtype))
+    dx = jnp.linalg.solve(safe_jac, -jnp.where(finite, g, 0.0))
+    dx = jnp.where(conv, jnp.zeros_like(dx), dx)
+    x_new = x + dx
+    finite = finite & jnp.all(jnp.isfinite(x_new))
+    small = jnp.max(jnp.abs(dx)) <= tol * (1.0 + jnp.max(jnp.abs(x)))
+    return x_new, jac, conv & finite, jnp.logical_not(finite), res, small
+
+
+def finish_point(problem: Problem, x, jac, k, conv, res, t_ref, use_svd, args) -> dict:
+    """The corrector's output at its last iterate ``x`` (``jac``: the last Jacobian of
+    :func:`newton_iteration`, ``k`` iterations, ``conv``/``res`` its last tests): the tangent,
+    the extras and the test values.
 
     The tangent is the bordered solution of ``[F_x; t_ref^T] tau = e_last`` (so
     ``tau . t_ref > 0``) or, where ``use_svd`` (a traced bool), the SVD null vector of ``F_x``
     oriented by ``t_ref``.  Both are computed (an (n+1)-square solve and SVD: cheap next to
     the Jacobian) and one is selected, so that the start and the steps of a branch run *one*
-    compiled program — the Newton loop around ``F`` is compiled once per problem, not twice.
-    The Jacobian is from ``jax.jacfwd`` (forward mode only).
+    compiled program.
     """
-    args = tuple(bargs) + tuple(sargs)
-    n1 = x0.shape[0]
-
-    def residual(x):
-        return problem.f(x[:-1], x[-1], *args)
-
-    def bordered(x):
-        g = jnp.concatenate([residual(x), jnp.reshape(jnp.dot(c, x) - b, (1,))])
-        return g, g
-
-    def cond(carry):
-        _, _, k, conv, bad, _, _ = carry
-        return (k < problem.max_newton) & jnp.logical_not(conv) & jnp.logical_not(bad)
-
-    def body(carry):
-        x, _, k, _, _, _, prev_small = carry
-        jac, g = jax.jacfwd(bordered, has_aux=True)(x)
-        res = jnp.max(jnp.abs(g))
-        finite = jnp.all(jnp.isfinite(g)) & jnp.all(jnp.isfinite(jac))
-        # converged: the residual is small, or the previous update was small (then this
-        # evaluation only supplies the Jacobian at the returned point)
-        conv = finite & ((res <= tol) | prev_small)
-        safe_jac = jnp.where(finite, jac, jnp.eye(n1, dtype=x.dtype))
-        dx = jnp.linalg.solve(safe_jac, -jnp.where(finite, g, 0.0))
-        dx = jnp.where(conv, jnp.zeros_like(dx), dx)
-        x_new = x + dx
-        finite = finite & jnp.all(jnp.isfinite(x_new))
-        small = jnp.max(jnp.abs(dx)) <= tol * (1.0 + jnp.max(jnp.abs(x)))
-        return x_new, jac, k + 1, conv & finite, jnp.logical_not(finite), res, small
-
-    init = (
-        x0,
-        jnp.zeros((n1, n1), x0.dtype),
-        jnp.asarray(0, jnp.int32),
-        jnp.asarray(False),
-        jnp.asarray(False),
-        jnp.asarray(jnp.inf, x0.dtype),
-        jnp.asarray(False),
-    )
-    x, jac, k, conv, _, res, _ = jax.lax.while_loop(cond, body, init)
+    n1 = x.shape[0]
     jf = jac[:-1]
     ok_jf = jnp.all(jnp.isfinite(jf))
     _, _, vt = jnp.linalg.svd(jnp.where(ok_jf, jf, 0.0), full_matrices=True)
@@ -117,6 +112,36 @@ def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, use_svd)
         "extras": extras,
         "tests": tests,
     }
+
+
+def _correct_impl(problem: Problem, x0, c, b, t_ref, tol, bargs, sargs, use_svd):
+    """Newton on ``[F(x) = 0; c . x = b]`` from ``x0`` (:func:`newton_iteration` in a
+    ``lax.while_loop``: at most ``max_newton`` iterations, until converged or not finite),
+    then :func:`finish_point` (tangent, extras and test values)."""
+    args = tuple(bargs) + tuple(sargs)
+    n1 = x0.shape[0]
+
+    def cond(carry):
+        _, _, k, conv, bad, _, _ = carry
+        return (k < problem.max_newton) & jnp.logical_not(conv) & jnp.logical_not(bad)
+
+    def body(carry):
+        x, _, k, _, _, _, prev_small = carry
+        x_new, jac, conv, bad, res, small = newton_iteration(problem, x, c, b, prev_small,
+                                                             tol, args)
+        return x_new, jac, k + 1, conv, bad, res, small
+
+    init = (
+        x0,
+        jnp.zeros((n1, n1), x0.dtype),
+        jnp.asarray(0, jnp.int32),
+        jnp.asarray(False),
+        jnp.asarray(False),
+        jnp.asarray(jnp.inf, x0.dtype),
+        jnp.asarray(False),
+    )
+    x, jac, k, conv, _, res, _ = jax.lax.while_loop(cond, body, init)
+    return finish_point(problem, x, jac, k, conv, res, t_ref, use_svd, args)
 
 
 @functools.lru_cache(maxsize=128)

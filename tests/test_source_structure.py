@@ -77,13 +77,11 @@ LONG_FUNCTION_EXCEPTIONS = {
     # traced locals; splitting them costs clarity and compile time.
     ("jaxgait/hybrid/_integrate.py", "integrate_phase"): "the hybrid integrator's traced loop",
     ("jaxgait/running/_stride.py", "advance_stride"): "the runner's resumable stride loop",
-    ("continuation/_palc.py", "_correct_impl"): "the PALC corrector's traced Newton loop",
     # Long drivers that issue 29 item 2 will split.
     ("jaxgait/gait/_queue.py", "solve_queue"): _DRIVER + " (a pool and a warm-start policy)",
     ("jaxgait/sweep/_run.py", "run_sweep"): _DRIVER + " (plan, job, executors)",
     ("jaxgait/sweep/_run.py", "check_sweep"): "the checks of run_sweep; becomes plan_sweep",
     ("continuation/_palc.py", "trace"): _DRIVER + " (ContinuationOptions)",
-    ("continuation/_batch.py", "trace_batch"): _DRIVER + " (on the work-queue pattern)",
     ("jaxgait/gait/_api.py", "find_cycle"): "front door: checks, then one of the drivers",
     # Other long front doors and drivers, not yet split.
     ("jaxgait/gait/_survey.py", "survey"): "survey driver: starts, solves, clusters",
