@@ -7,7 +7,8 @@
    ``continuation.trace`` — same problem, same settings, results compared.
 
 Prints a table and writes ``benchmarks/results/locus.json`` (or ``--out``).  Compile time is
-reported separately (first call) from the warm runs.  ``--quick`` uses 20 branches and 50 points.
+reported separately (first calls: the whole batch once, one branch once) from the warm runs.
+``--quick`` uses 20 branches and 50 points.
 """
 from __future__ import annotations
 
@@ -45,8 +46,14 @@ def main():
     F, args = family_problem("theta_ct")
     kw = dict(p_min=0.3, p_max=0.7, args=args,
               options=continuation.ContinuationOptions(ds=0.02, max_steps=5))
-    continuation.trace_batch(F, u0s[:2], thetas[:2], **kw)  # compile
-    continuation.trace(F, u0s[0], thetas[0], **kw)  # compile
+    # first calls compile: the batch's programs for every lane count the timed run uses (the
+    # whole batch: a smaller one would leave some to compile inside the timed run), one branch's
+    t = time.perf_counter()
+    continuation.trace_batch(F, u0s, thetas, **kw)
+    t_batch_first = time.perf_counter() - t
+    t = time.perf_counter()
+    continuation.trace(F, u0s[0], thetas[0], **kw)
+    t_single_first = time.perf_counter() - t
     t = time.perf_counter()
     batch = continuation.trace_batch(F, u0s, thetas, **kw)
     t_batch = time.perf_counter() - t
@@ -59,11 +66,14 @@ def main():
     for name, n, t1, t2 in rows:
         print(f"{name:34s} {n:7d} {t1:13.1f} {t2:9.2f}")
     print(f"{len(thetas)} θ_CT branches × 5 steps: batched {t_batch:.2f} s, one at a time "
-          f"{t_single:.2f} s, ratio {t_single / t_batch:.1f}×, max |Δu| = {diff:.1e}")
+          f"{t_single:.2f} s, ratio {t_single / t_batch:.1f}×, max |Δu| = {diff:.1e} "
+          f"(first calls: batched {t_batch_first:.1f} s, one branch {t_single_first:.1f} s)")
     out = {"root_locus": {"points": int(len(fam.p)), "first_call_s": t_first, "warm_s": t_warm,
                           "ms_per_point_warm": 1e3 * t_warm / len(fam.p)},
            "batch": {"branches": int(len(thetas)), "steps": 5, "batched_s": t_batch,
                      "one_at_a_time_s": t_single, "ratio": t_single / t_batch,
+                     "batched_first_call_s": t_batch_first,
+                     "one_branch_first_call_s": t_single_first,
                      "max_abs_difference": diff},
            "note": "2-core CPU shared with other jobs; compile included only in first_call_s"}
     write_result(a.out, out)

@@ -119,3 +119,105 @@ def test_plot_branch(batch):
     assert len(ax.texts) == len(batch[0].special_points) >= 1
     ax2 = cont.plot_branch(batch[1], y=3)
     assert ax2.get_ylabel() == "u[3]"
+
+
+# --- the pool: branches of very different lengths and Newton counts --------------------------
+# p0 = 5 lies beyond the fold (lam ~ 3.5 at N = 8): no solution, the start fails; p0 = 0.5
+# reaches p_max = 0.7 within a few steps; p0 = 1.0 runs max_steps through the fold; p0 = 2.0
+# runs down to p_min.  Four branches, as the `batch` fixture: the same compiled programs.
+MIXED = dict(u0s=np.zeros((4, N)), p0s=np.array([5.0, 0.5, 1.0, 2.0]),
+             direction=np.array([1, 1, 1, -1]), p_max=np.array([6.0, 0.7, 4.0, 4.0]))
+MIXED_KW = dict(p_min=-1.0, extras_fn=bratu_extras,
+                options=cont.ContinuationOptions(ds=0.3, max_steps=25, ds_max=1.0))
+#: vmapped and unbatched linear algebra differ in the last bits; the branches agree to this
+ROUNDING = 1e-9
+
+
+@pytest.fixture(scope="module")
+def mixed_serial():
+    """The mixed branches traced one at a time (None: the start is not corrected)."""
+    out = []
+    for i in range(4):
+        try:
+            out.append(cont.trace(bratu, MIXED["u0s"][i], MIXED["p0s"][i],
+                                  direction=int(MIXED["direction"][i]),
+                                  p_max=MIXED["p_max"][i], **MIXED_KW))
+        except cont.ContinuationError:
+            out.append(None)
+    return out
+
+
+def _mixed_batch(callback=None):
+    return cont.trace_batch(bratu, MIXED["u0s"], MIXED["p0s"], direction=MIXED["direction"],
+                            p_max=MIXED["p_max"], callback=callback, **MIXED_KW)
+
+
+def _prefix_equal(a, ref, n):
+    """The first ``n`` points of branch `a` are those of `ref`, to rounding."""
+    for name in ("u", "p", "tangents"):
+        np.testing.assert_allclose(getattr(a, name)[:n], getattr(ref, name)[:n],
+                                   atol=ROUNDING, rtol=0, err_msg=name)
+    np.testing.assert_array_equal(a.ds[:n], ref.ds[:n])
+    np.testing.assert_array_equal(a.newton_iterations[:n], ref.newton_iterations[:n])
+
+
+def test_pool_branches_equal_one_at_a_time(mixed_serial, monkeypatch):
+    """Every batched branch equals its one-at-a-time trace: points, tangents, step lengths,
+    Newton counts, test values, special points, stop reasons; the failed start is a branch of
+    one uncorrected point.  And the pool re-packs: calls hold lanes at different Newton
+    iterations (a branch's next step joined while another's Newton went on), and fewer lanes
+    once the short branches have ended."""
+    from continuation import _pool
+
+    seen = []
+    original = _pool.Pool.round
+
+    def spy(self):
+        seen.append(sorted(ln.k for ln in self.lanes))
+        return original(self)
+
+    monkeypatch.setattr(_pool.Pool, "round", spy)
+    batch = _mixed_batch()
+    assert batch[0].stop_reason == "initial_correction_failed" and mixed_serial[0] is None
+    assert len(batch[0]) == 1 and np.all(batch[0].u == 0.0) and batch[0].p[0] == 5.0
+    reasons = [b.stop_reason for b in batch[1:]]
+    assert reasons == [r.stop_reason for r in mixed_serial[1:]] == ["p_max", "max_steps", "p_min"]
+    lengths = {len(b) for b in batch[1:]}
+    assert len(lengths) == 3 and min(lengths) <= 5 and max(lengths) == 26
+    for b, ref in zip(batch[1:], mixed_serial[1:]):
+        assert len(b) == len(ref)
+        _prefix_equal(b, ref, len(ref))
+        np.testing.assert_allclose(b.extras["max"], ref.extras["max"], atol=ROUNDING, rtol=0)
+        assert b.test_values.keys() == ref.test_values.keys()
+        for k in b.test_values:
+            np.testing.assert_allclose(b.test_values[k], ref.test_values[k], atol=ROUNDING,
+                                       rtol=0)
+        assert [(s.kind, s.index) for s in b.special_points] == \
+            [(s.kind, s.index) for s in ref.special_points]
+        for sa, sb in zip(b.special_points, ref.special_points):
+            assert abs(sa.p - sb.p) < ROUNDING
+    assert sum(len(b.special("fold")) for b in batch) == 1
+    assert any(len(set(ks)) > 1 for ks in seen)  # lanes at different iterations in one call
+    assert max(len(ks) for ks in seen) == 4 and min(len(ks) for ks in seen) == 1
+
+
+def test_pool_interrupt_keeps_the_accepted_points(mixed_serial):
+    """A callback raising KeyboardInterrupt at its 6th call: the unfinished branches stop with
+    "interrupted" and keep every point accepted (those the callback saw last), each a prefix of
+    its one-at-a-time trace; branches already ended keep their own stop reason."""
+    calls = []
+
+    def callback(branches):
+        assert len(branches) == 4
+        calls.append([len(b) for b in branches])
+        if len(calls) == 6:
+            raise KeyboardInterrupt
+
+    batch = _mixed_batch(callback)
+    assert len(calls) == 6
+    assert [len(b) for b in batch] == calls[-1]
+    assert batch[0].stop_reason == "initial_correction_failed"
+    assert batch[2].stop_reason == "interrupted" and 1 < len(batch[2]) < len(mixed_serial[2])
+    for b, ref in zip(batch[1:], mixed_serial[1:]):
+        assert b.stop_reason in ("interrupted", ref.stop_reason)
+        _prefix_equal(b, ref, len(b))
