@@ -274,8 +274,8 @@ class _Point:
 class Tracer:
     """Per-branch driver state: proposes corrector inputs and consumes corrector outputs.
 
-    Shared by :func:`trace` (one branch) and ``trace_batch`` (many branches, one vmapped
-    corrector call per sweep), so both take exactly the same decisions.
+    Shared by :func:`trace` (one branch) and ``trace_batch`` (many branches, their correctors
+    on a work pool of Newton iterations), so both take exactly the same decisions.
     """
 
     def __init__(self, first: dict, settings: Settings, tests: tuple, point_fn: Callable,
