@@ -235,8 +235,14 @@ def validate(f, u0, p0, args, *, options: ContinuationOptions, p_min, p_max, dir
         )
     if callback is not None and not callable(callback):
         raise ValueError(f"callback must be callable callback(branch), got {callback!r}")
+    # a residual may state the shape of its value (``f.output_shape(u, p, *args)``, e.g. one
+    # built by a library whose equations are square by construction): no trace of ``f`` for
+    # the check, which otherwise costs a warm process, whose programs are stored, a stride's
+    # tracing
+    shape_fn = getattr(f, "output_shape", None)
     try:
-        shape = jax.eval_shape(lambda u, p: f(u, p, *args), u0, jnp.asarray(p0))
+        shape = (shape_fn(u0, p0, *args) if callable(shape_fn) else
+                 jax.eval_shape(lambda u, p: f(u, p, *args), u0, jnp.asarray(p0)))
     except Exception as exc:  # noqa: BLE001 - report any tracing failure as bad input
         raise ValueError(f"f could not be evaluated at ({u0_name}, {p0_name}): {exc}") from exc
     if getattr(shape, "shape", None) != u0.shape:

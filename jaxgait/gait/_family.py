@@ -103,6 +103,11 @@ class FamilyProblem:
             return jnp.asarray(x, jnp.float64)
         return pack(m, x, solved)
 
+    def output_shape(self, u, p, params, pinned_value):
+        """The shape of ``F``'s value, ``(state_size,)``, without tracing the stride (the
+        continuation layer's ``output_shape`` hook: its check of ``F``'s shape)."""
+        return jax.ShapeDtypeStruct((self.model.state_size,), jnp.float64)
+
     def __call__(self, u, p, params, pinned_value):
         x, prm = self.unpack(u, p, params, pinned_value)
         xn, _, _ = self.model.stride(x, prm)

@@ -266,3 +266,24 @@ def test_max_magnitude_is_nan_where_an_eigenvalue_is_nan_in_a_large_batch():
     np.testing.assert_array_equal(got, np.abs(z)[:, 1:].max(axis=1))
     assert np.isnan(got[::3]).all() and np.isnan(got[1::3]).all()
     assert np.isfinite(got[2::3]).all()
+
+
+def test_family_residual_states_its_shape_as_tracing_finds_it():
+    """``FamilyProblem.output_shape`` (the continuation layer's shape check without a trace)
+    against ``jax.eval_shape`` of the residual itself, for a free, a pinned and the running
+    model's family (tracing only, nothing compiled)."""
+    import jax
+
+    from jaxgait.gait import family_problem
+    from jaxgait.running import RunningModel, default_params
+
+    cases = [(Affine(), "a", BASE, None),
+             (PinnedAffine(), "a", P(a=0.3, q=0.5, b0=0.0, b1=-2.0), 0.5),
+             (RunningModel(), "K_hip", default_params(), 0.45)]
+    for model, param, params, pinned in cases:
+        F, args = family_problem(model, param, params, pinned)
+        n = model.state_size if model.pinned is None else len(model.free) + 1
+        u, p = jnp.zeros(n), jnp.asarray(0.2)
+        traced = jax.eval_shape(lambda u, p: F(u, p, *args), u, p)
+        stated = F.output_shape(u, p, *args)
+        assert (stated.shape, stated.dtype) == (traced.shape, traced.dtype) == ((n,), jnp.float64)
