@@ -93,8 +93,13 @@ def _quantities(model, order, dyn_static, z, theta):
 
 @_cycle.defjvp
 def _cycle_jvp(model, newton, order, primals, tangents):
+    # A Python float given to ``jax.jvp``/``jax.grad`` reaches this rule as a Python float (the
+    # tracer's primal, and its tangent, are not converted): as arrays, so that the float filter
+    # below keeps every differentiated leaf (it dropped them, giving a silent zero derivative).
     params, pinned, x0, solved0 = primals
     dparams, dpinned, _, _ = tangents
+    params, dparams = _as_arrays(params), _as_arrays(dparams)
+    pinned, dpinned = jnp.asarray(pinned, jnp.float64), jnp.asarray(dpinned, jnp.float64)
     sol = _cycle(model, newton, order, params, pinned, x0, solved0)
     n = model.state_size
     nz = model.n_unknowns

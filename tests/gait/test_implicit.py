@@ -166,3 +166,28 @@ def test_soft_spectral_radius_bounds_and_tends_to_the_radius(default_cycle):
     assert all(s >= rho * (1 - 1e-12) for s in soft)
     assert soft == sorted(soft, reverse=True)
     assert soft[-1] < 1.01 * rho
+
+
+def test_python_float_inputs_are_differentiated_not_dropped():
+    """``jax.jvp``/``jax.grad`` given Python floats (not arrays) as primals and tangents: the
+    derivative must still be the implicit one, not a silent zero (the rule once filtered the
+    Python floats out).  Closed forms of the affine toy maps (``tests/toy_models.py``): the
+    cycle x0* = b0/(1 − a), so dx0*/da = b0/(1 − a)²; with x0 pinned and b0 solved,
+    b0* = (1 − a)·x0, so ∂b0*/∂x0 = 1 − a and ∂b0*/∂a = −x0.  Exact algebra: 1e-12."""
+    from toy_models import Affine, P, PinnedAffine
+
+    p = P(a=0.5, q=0.2, b0=1.0, b1=2.0)
+    x0 = lambda a: gait.steady_cycle(Affine(), p._replace(a=a), order=1).state[0]  # noqa: E731
+    ref = p.b0 / (1 - p.a) ** 2
+    np.testing.assert_allclose(float(jax.jvp(x0, (0.5,), (1.0,))[1]), ref, rtol=1e-12)
+    np.testing.assert_allclose(float(jax.grad(x0)(0.5)), ref, rtol=1e-12)
+    tree = lambda q: gait.steady_cycle(Affine(), q, order=1).state[0]  # noqa: E731
+    dp = P(a=1.0, q=0.0, b0=0.0, b1=0.0)
+    np.testing.assert_allclose(float(jax.jvp(tree, (p,), (dp,))[1]), ref, rtol=1e-12)
+
+    b0 = lambda a, x: gait.steady_cycle(PinnedAffine(), P(a, 0.2, 0.0, 2.0), x,  # noqa: E731
+                                        order=1).solved
+    d_a, d_x = jax.grad(b0, argnums=(0, 1))(0.5, 0.3)
+    np.testing.assert_allclose([float(d_a), float(d_x)], [-0.3, 0.5], rtol=1e-12)
+    np.testing.assert_allclose(float(jax.jvp(lambda x: b0(0.5, x), (0.3,), (1.0,))[1]), 0.5,
+                               rtol=1e-12)
