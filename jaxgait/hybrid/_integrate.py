@@ -163,8 +163,8 @@ def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1, u):
         der = ((6 * u2 - 6 * u) * (g0 - g1) + (3 * u2 - 4 * u + 1) * d0 + (3 * u2 - 2 * u) * d1)
         return val, der
 
-    lo, hi = jnp.zeros_like(u), jnp.ones_like(u)
-    for _ in range(_HERMITE_ITERATIONS):
+    def iteration(_, carry):
+        u, lo, hi = carry
         val, der = cubic(u)
         before = jnp.sign(val) == jnp.sign(g0)
         lo, hi = jnp.where(before, u, lo), jnp.where(before, hi, u)
@@ -173,6 +173,12 @@ def _hermite_root(phase, x_k, x_next, args, h, i, g0, g1, u):
         inside = (jnp.isfinite(u_new) & (u_new > lo - _ROUNDING) & (u_new < hi + _ROUNDING)
                   & (der != 0))
         u = jnp.where(val == 0, u, jnp.where(inside, jnp.clip(u_new, lo, hi), 0.5 * (lo + hi)))
+        return u, lo, hi
+
+    # a loop, not unrolled: the same arithmetic, traced once (the unrolled iterations were
+    # ~8 % of a stride program's operations)
+    u, _, _ = lax.fori_loop(0, _HERMITE_ITERATIONS, iteration,
+                            (u, jnp.zeros_like(u), jnp.ones_like(u)))
     return h * jnp.where(jnp.isfinite(u), u, 0.5)
 
 
@@ -243,14 +249,46 @@ def _event_state(phase, rk, x_k, args, s_bar, i):
     """Event time and state, ``(σ*, Φ_σ*(x_k, args))``, with exact forward-mode tangents of
     every order.
 
-    σ̄ is the root located on values (``stop_gradient``); σ* (:func:`_event_time`) equals it
-    in value and carries the implicit-function derivative ``dσ* = −(∂G/∂(x, args))·d(x,
-    args)/G_σ``; the event state is one RK step of length σ* from ``x_k``, so its tangent is
-    ``Φ_x dx + Φ_a da + Φ_σ dσ*``.  A plain stride costs one RK step here; a first-order
-    Jacobian adds the two partials of ``G``; higher orders follow by differentiating the rule.
+    σ̄ is the root located on values (``stop_gradient``); σ* equals it in value and carries the
+    implicit-function derivative ``dσ* = −(∂G/∂(x, args))·d(x, args)/G_σ``; the event state is
+    one RK step of length σ* from ``x_k``, so its tangent is ``Φ_x dx + Φ_a da + Φ_σ dσ*``
+    (:func:`_event_state_jvp`).  A plain stride costs one RK step here; a first-order Jacobian
+    adds two tangents of that step, ``Φ_σ`` (one direction) and ``Φ_x dx + Φ_a da`` (shared
+    by ``G``'s partial and the state's tangent); higher orders follow by differentiating the
+    rule.
     """
-    s = _event_time(phase, rk, lax.stop_gradient(s_bar), x_k, args, i)
-    return s, rk_step_scan(phase.vector_field, rk, x_k, args, s, phase.dynamic_size)
+    return _event_state_at(phase, rk, lax.stop_gradient(s_bar), x_k, args, i)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def _event_state_at(phase, rk, s_bar, x_k, args, i):
+    return s_bar, rk_step_scan(phase.vector_field, rk, x_k, args, s_bar, phase.dynamic_size)
+
+
+@_event_state_at.defjvp
+def _event_state_jvp(phase, rk, primals, tangents):
+    """The event's tangents from one RK step's two tangents at ``(σ*, x_k, args)``:
+    ``y_σ = Φ_σ`` and ``y_d = Φ_x dx + Φ_a da``; then ``G_σ = ∇g·y_σ``, ``G_d = ∇g·y_d +
+    g_a da``, ``dσ* = −G_d/G_σ`` and ``dy = y_d + y_σ dσ*``.  σ* inside the rule is
+    :func:`_event_time`, whose own rule is the implicit-function theorem, so differentiating
+    this rule again gives the exact root's derivatives of the next order (``G_σσ``, ``G_σx``
+    — what derivatives of ∇S, McGeer 1989 eq 6, need)."""
+    s_bar, x_k, args, i = primals
+    _, dx, dargs, _ = tangents
+    s = _event_time(phase, rk, s_bar, x_k, args, i)
+
+    def step(s, x, a):
+        return rk_step_scan(phase.vector_field, rk, x, a, s, phase.dynamic_size)
+
+    def guard(y, a):
+        return phase.guards(y, a)[i]
+
+    y, y_s = jax.jvp(lambda s: step(s, x_k, args), (s,), (jnp.ones_like(s),))
+    _, y_d = jax.jvp(lambda x, a: step(s, x, a), (x_k, args), (dx, dargs))
+    _, g_s = jax.jvp(lambda y: guard(y, args), (y,), (y_s,))
+    _, g_d = jax.jvp(guard, (y, args), (y_d, dargs))
+    ds = -g_d / jnp.where(g_s != 0, g_s, 1.0)
+    return (s, y), (ds, y_d + y_s * ds)
 
 
 # jitted so that its trace is made once per (phase, options, shapes) and reused: every program

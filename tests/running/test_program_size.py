@@ -2,9 +2,10 @@
 
 Operation counts are deterministic for a given JAX version (the project pins one minor
 series), and compile time grows with them, so a change that bloats the stride programs fails
-here instead of going unnoticed.  The bounds are the counts measured on 2026-12-24 (jax
+here instead of going unnoticed.  The bounds are the counts measured on 2026-12-25 (jax
 0.10.2; ``benchmarks/program_ops.py`` lists where the operations come from) plus 5 %: lower
-them when a program shrinks.  Lowering only, no XLA compile (a few seconds).
+them when a program shrinks (2026-12-24: 6,534 and 12,505; the Hermite iterations as a loop
+and the event state's one-rule tangents took them to 5,500 and 9,961).  Lowering only, no XLA compile (a few seconds).
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from jaxgait.running import default_params, stride, stride_and_jacobian
 
 X_CYCLE = jnp.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712])
 #: measured (jax 0.10.2; this file counts every stablehlo/chlo line, returns included)
-BOUNDS = {"stride": int(6_534 * 1.05), "stride_and_jacobian": int(12_505 * 1.05)}
+BOUNDS = {"stride": int(5_500 * 1.05), "stride_and_jacobian": int(9_961 * 1.05)}
 _OP = re.compile(r'^\s*(?:%[\w#:, %]+ = )?"?(?:stablehlo|chlo|mhlo)\.[a-z_0-9]+')
 
 
