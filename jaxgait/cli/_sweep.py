@@ -76,7 +76,8 @@ _parse_range = parse_range
 
 
 def check(args):
-    """Every refusal that needs no computing (exit 2); **returns** the sweep's arguments."""
+    """Every refusal that needs no computing (exit 2); **returns** the sweep's arguments and
+    its :class:`~jaxgait.sweep.SweepPlan` (what ``run_sweep`` will do)."""
     from jaxgait import sweep
 
     if args.out is None:
@@ -134,19 +135,26 @@ def check(args):
         pinned = None
     try:  # every refusal of run_sweep (the points' parameters, memory, a store of another
         # sweep at --out), before the "compiling …" line
-        sweep.check_sweep(model, params, definition, args.out, pinned_value=pinned,
-                    chunk_size=args.chunk_size, warm_start=False if args.cold else None,
-                    driver=args.driver, workers=args.workers, scheduler=args.scheduler,
-                    overwrite=args.overwrite)
+        plan = sweep.plan_sweep(model, params, definition, args.out, _options(args, pinned))
     except (TypeError, ValueError) as e:
         raise _in_cli_words(e) from None
-    return definition, model, params, pinned
+    return definition, model, params, pinned, plan
+
+
+def _options(args, pinned):
+    """The sweep's options (:class:`~jaxgait.sweep.SweepOptions`) from the command line."""
+    from jaxgait.sweep import SweepOptions
+
+    return SweepOptions(pinned_value=pinned, chunk_size=args.chunk_size,
+                        warm_start=False if args.cold else None, driver=args.driver,
+                        workers=args.workers, scheduler=args.scheduler,
+                        overwrite=args.overwrite)
 
 
 def verify(args) -> int:
     """``--verify STORE``: the store checked, nothing computed; **returns** 0 intact, 1
     damaged (or not verifiable: a store written before checksums)."""
-    from jaxgait.sweep import verify_sweep
+    from jaxgait.sweep import DamagedMetadataError, verify_sweep
 
     others = [flag for flag, v in (
         ("--grid", args.grid), ("--lhs", args.lhs), ("--random", args.random),
@@ -160,6 +168,13 @@ def verify(args) -> int:
                          f"{', '.join(others)} cannot go with it")
     try:
         report = verify_sweep(args.verify)
+    except DamagedMetadataError as e:  # damage, not a usage error: reported, exit 1
+        if args.json:
+            print(json.dumps({"store": args.verify, "intact": False,
+                              "damaged_metadata": e.problems}))
+        else:
+            print(f"sweep store {args.verify}: {e}")
+        return 1
     except ValueError as e:
         raise UsageError(f"--verify: {e}") from None
     if args.json:
@@ -174,18 +189,14 @@ def run(args) -> int:
 
     if args.verify is not None:
         return verify(args)
-    definition, model, params, pinned = check(args)
-    working(args, f"sweeping {definition.size} points into {args.out}")
+    definition, model, params, pinned, plan = check(args)
+    working(args, f"sweeping {plan.words()}")
     repaired = []
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="sweep interrupted")
             _say_damage(repaired)
-            ds = sweep.run_sweep(model, params, definition, args.out, pinned_value=pinned,
-                                 chunk_size=args.chunk_size, warm_start=False if args.cold
-                                 else None, driver=args.driver, overwrite=args.overwrite,
-                                 workers=args.workers, scheduler=args.scheduler,
-                                 progress=not args.json and sys.stderr.isatty())
+            ds = sweep.execute_sweep(plan, progress=not args.json and sys.stderr.isatty())
     except ValueError as e:
         raise _in_cli_words(e) from None
     st = ds.status.values.ravel()

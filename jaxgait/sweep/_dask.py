@@ -31,10 +31,12 @@ one process, and either can resume the other.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import logging
 
 from . import _store
+from ._job import _Interrupted
 
 #: per worker process: the job of the sweep being solved (key → job), so that its model
 #: object — and with it every jitted executable — is the same for all chunks
@@ -84,8 +86,6 @@ def run_chunks(job, done, finished, *, workers=None, scheduler=None) -> bool:
     False if interrupted (Ctrl-C or a worker's solve interrupted)."""
     from distributed import as_completed
 
-    from ._job import _Interrupted
-
     key = hashlib.sha1(f"{job.path}|{_store.reopen(job.path).attrs['identity']}"
                        .encode()).hexdigest()[:16]
     client, cluster = _client(workers, scheduler)
@@ -114,3 +114,24 @@ def run_chunks(job, done, finished, *, workers=None, scheduler=None) -> bool:
         if cluster is not None:
             cluster.close()
     return True
+
+
+@dataclasses.dataclass(frozen=True)
+class DaskExecutor:
+    """A :class:`~._executors.SweepExecutor` on Dask: ``workers`` processes of an embedded
+    :class:`~distributed.LocalCluster` (one thread each; closed at the end), or the running
+    cluster at ``scheduler`` (``"tcp://host:8786"``; the store's path must then be on a file
+    system every worker sees).  Each worker reopens the store at ``job.path`` and writes its
+    own chunks (:func:`run_chunks`)."""
+
+    workers: int | None = None
+    scheduler: str | None = None
+    name: str = dataclasses.field(default="dask", init=False)
+
+    def run(self, job, g, done, finished) -> bool:
+        return run_chunks(job, done, finished, workers=self.workers, scheduler=self.scheduler)
+
+    def describe(self) -> str:
+        if self.scheduler is not None:
+            return f"dask cluster at {self.scheduler}"
+        return f"dask LocalCluster of {self.workers} worker{'s' * (self.workers != 1)}"

@@ -35,8 +35,21 @@ flag and computes it again (it is simply not done).  The definition's arrays
 (``params/NAME``, ``grid_index``) are checked too; where damaged they are rebuilt from the
 definition (which determines them).  What cannot be told apart from an interrupted run: a
 ``done`` file deleted in a store not yet complete (the chunk is then not done, and
-recomputed; nothing wrong is read).  The group's and arrays' metadata (``zarr.json``: the
-attributes below) is not checksummed by zarr.
+recomputed; nothing wrong is read).
+
+**Metadata digests.**  zarr checksums no ``zarr.json`` (the group's attributes below, each
+array's shape, chunks, dtype, fill value and codecs), so the store records digests of its
+own: the root attribute ``metadata_digests`` maps each array's and sub-group's
+``zarr.json`` (its path in the store) to the SHA-256 of its decoded JSON (keys sorted), and
+``"zarr.json"`` to that of the root's attributes other than ``metadata_digests`` itself.
+An array's digest is taken as it is created (a stride output's by its first writer, under
+the lock); the root's again at each change of the attributes (:func:`_update_attrs`).
+:func:`verify_sweep`, :func:`open_sweep` and resuming check every recorded file first and
+refuse a store whose metadata changed, is missing or cannot be read
+(:class:`DamagedMetadataError`, a ``ValueError`` naming the files: the store's numbers
+cannot be trusted to decode; restore the file, or compute the sweep again with
+``overwrite``).  A store written before the digests (format 2 without the attribute) is
+read and resumed as before, its metadata unchecked.
 
 **Older stores.**  Format 1 (jaxgait before checksums: ``done`` bool, no ``crc32c``, chunks
 of fill values not written) is read, unverified, and says so (``attrs["verified"]``; a chunk
@@ -118,6 +131,15 @@ register_status(StoreStatus, {
     "missing or failing its checksum (run the same sweep again to compute it again)"})
 
 
+class DamagedMetadataError(ValueError):
+    """A sweep store's metadata (a ``zarr.json``) is missing, cannot be read or differs from
+    the digest recorded when it was written (``problems``: file → what is wrong)."""
+
+    def __init__(self, message, problems=None):
+        super().__init__(message)
+        self.problems = dict(problems or {})
+
+
 class DamagedStoreWarning(UserWarning):
     """A sweep store holds damaged chunks (``chunks``: their indices)."""
 
@@ -144,11 +166,130 @@ def check_path(path) -> str:
 def _is_sweep(path) -> bool:
     import zarr
 
+    root = os.path.join(path, "zarr.json")
+    if os.path.isfile(root):
+        try:
+            with open(root, "rb") as fh:
+                json.loads(fh.read())
+        except (OSError, ValueError) as e:  # a store whose root metadata is damaged
+            raise DamagedMetadataError(
+                f"the sweep store at {path!r} has damaged metadata: {root} cannot be read "
+                f"({type(e).__name__}); restore it, or compute the sweep again (overwrite)",
+                {root: "cannot be read"}) from None
     try:
         g = zarr.open_group(path, mode="r")
     except Exception:
         return False
     return "jaxgait_sweep" in g.attrs
+
+
+#: the root attribute holding the digests of the store's metadata (the module's docstring)
+DIGESTS = "metadata_digests"
+
+
+def _digest(doc) -> str:
+    """SHA-256 of a decoded JSON document, its keys sorted (whitespace does not count)."""
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _attrs_digest(attrs) -> str:
+    """The digest of the root's attributes other than :data:`DIGESTS`."""
+    return _digest({k: v for k, v in attrs.items() if k != DIGESTS})
+
+
+def _node_digest(path, rel) -> str:
+    """The digest of the ``zarr.json`` at ``rel`` in the store at ``path`` (``OSError``,
+    ``ValueError`` where it cannot be read)."""
+    with open(os.path.join(path, *rel.split("/")), "rb") as fh:
+        return _digest(json.loads(fh.read()))
+
+
+def _metadata_files(path) -> list:
+    """Every ``zarr.json`` below the root of the store at ``path``, as store paths."""
+    out = []
+    for r, _, files in os.walk(path):
+        if "zarr.json" in files and os.path.abspath(r) != os.path.abspath(path):
+            out.append(os.path.relpath(os.path.join(r, "zarr.json"), path).replace(os.sep, "/"))
+    return sorted(out)
+
+
+def _update_attrs(g, changes: dict, new_nodes=()):
+    """Change the root's attributes (one write of its ``zarr.json``); where the store records
+    metadata digests, add those of the just created ``new_nodes`` (store paths of
+    ``zarr.json`` files) and take the root's again."""
+    a = {**dict(g.attrs), **changes}
+    if DIGESTS in a:
+        root = os.fspath(g.store.root)
+        digests = dict(a[DIGESTS])
+        digests.update({rel: _node_digest(root, rel) for rel in new_nodes})
+        digests["zarr.json"] = _attrs_digest(a)
+        changes = {**changes, DIGESTS: digests}
+    g.attrs.update(changes)
+
+
+def metadata_problems(path, attrs) -> dict:
+    """``{file: problem}`` for the metadata of the store at ``path`` (``attrs``: its root's
+    attributes) against its recorded digests: ``"changed since written"``, ``"missing"``,
+    ``"cannot be read"``; empty where whole or where no digests are recorded."""
+    digests = attrs.get(DIGESTS)
+    if digests is None:
+        return {}
+    bad = {}
+    if not isinstance(digests, dict) or digests.get("zarr.json") != _attrs_digest(attrs):
+        bad[os.path.join(path, "zarr.json")] = "changed since written (its attributes)"
+        digests = digests if isinstance(digests, dict) else {}
+    for rel, want in sorted(digests.items()):
+        if rel == "zarr.json":
+            continue
+        f = os.path.join(path, *rel.split("/"))
+        try:
+            if _node_digest(path, rel) != want:
+                bad[f] = "changed since written"
+        except FileNotFoundError:
+            bad[f] = "missing"
+        except (OSError, ValueError) as e:
+            bad[f] = f"cannot be read ({type(e).__name__})"
+    return bad
+
+
+def check_metadata(g, path):
+    """Refuse (:class:`DamagedMetadataError`) the store ``g`` at ``path`` whose metadata is
+    damaged (:func:`metadata_problems`)."""
+    bad = metadata_problems(path, dict(g.attrs))
+    if bad:
+        k = len(bad)
+        raise DamagedMetadataError(
+            f"the sweep store at {path!r} has damaged metadata ({k} file{'s' * (k != 1)} "
+            "not as written: " + "; ".join(f"{f}: {why}" for f, why in bad.items())
+            + "); its numbers cannot be trusted to decode: restore the file, or compute the "
+            "sweep again (overwrite)", bad)
+
+
+def check_resumable(path, identity: dict):
+    """Refuse (``ValueError``) resuming the store at ``path`` (a non-empty directory) for the
+    sweep ``identity``: not a jaxgait sweep store, a store of format 1 (before checksums),
+    damaged metadata, or a store of another sweep.  **Returns** the group (``r+``)."""
+    import zarr
+
+    if not _is_sweep(path):
+        raise ValueError(f"path {path!r} exists and is not a jaxgait sweep store (use "
+                         "another path, or overwrite=True)")
+    g = zarr.open_group(path, mode="r+")
+    if _format(g, path) != FORMAT:
+        raise ValueError(f"the sweep store at {path!r} was written by an earlier jaxgait "
+                         f"(store format {g.attrs['jaxgait_sweep']}, without checksums): "
+                         "open_sweep reads it (unverified), but it is not resumed; use "
+                         "another path, or overwrite=True (computes it all again)")
+    check_metadata(g, path)
+    if g.attrs["identity"] != json.dumps(identity, sort_keys=True):
+        old = json.loads(g.attrs["identity"])
+        diff = sorted(k for k in set(old) | set(identity)
+                      if json.dumps(old.get(k), sort_keys=True)
+                      != json.dumps(identity.get(k), sort_keys=True))
+        raise ValueError(f"the store at {path!r} holds a different sweep (differs in "
+                         f"{', '.join(diff)}); use another path, or overwrite=True")
+    return g
 
 
 def _codecs(compress: bool):
@@ -202,23 +343,7 @@ def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names
 
     ident = json.dumps(identity, sort_keys=True)
     if os.path.isdir(path) and os.listdir(path) and not overwrite:
-        if not _is_sweep(path):
-            raise ValueError(f"path {path!r} exists and is not a jaxgait sweep store (use "
-                             "another path, or overwrite=True)")
-        g = zarr.open_group(path, mode="r+")
-        if _format(g, path) != FORMAT:
-            raise ValueError(f"the sweep store at {path!r} was written by an earlier jaxgait "
-                             f"(store format {g.attrs['jaxgait_sweep']}, without checksums): "
-                             "open_sweep reads it (unverified), but it is not resumed; use "
-                             "another path, or overwrite=True (computes it all again)")
-        old = json.loads(g.attrs["identity"])
-        if g.attrs["identity"] != ident:
-            diff = sorted(k for k in set(old) | set(identity)
-                          if json.dumps(old.get(k), sort_keys=True)
-                          != json.dumps(identity.get(k), sort_keys=True))
-            raise ValueError(f"the store at {path!r} holds a different sweep (differs in "
-                             f"{', '.join(diff)}); use another path, or overwrite=True")
-        return g
+        return check_resumable(path, identity)
     n = points.shape[0]
     n_chunks = -(-n // chunk)
     g = zarr.open_group(path, mode="w")
@@ -236,8 +361,10 @@ def open_for_writing(path, identity: dict, meta: dict, points: np.ndarray, names
     if grid_index is not None:
         _create(g, "grid_index", (n,), (chunk,), "int64")
         _w(g, "grid_index")[:] = grid_index
-    g.attrs.update({"jaxgait_sweep": FORMAT, "identity": ident, "chunk": chunk,
-                    "n_chunks": n_chunks, "outputs": [], "complete": False, **meta})
+    attrs = {"jaxgait_sweep": FORMAT, "identity": ident, "chunk": chunk,
+             "n_chunks": n_chunks, "outputs": [], "complete": False, **meta}
+    digests = {rel: _node_digest(path, rel) for rel in _metadata_files(path)}
+    g.attrs.update({**attrs, DIGESTS: {**digests, "zarr.json": _attrs_digest(attrs)}})
     return g
 
 
@@ -246,6 +373,19 @@ def reopen(path):
     import zarr
 
     return zarr.open_group(path, mode="r+")
+
+
+def _new_output_nodes(g, new) -> list:
+    """The ``zarr.json`` files that creating the stride outputs ``new`` writes: each array's,
+    and the ``outputs`` group's where it is not yet recorded."""
+    have = dict(g.attrs).get(DIGESTS, {})
+    return ([] if "outputs/zarr.json" in have else ["outputs/zarr.json"]) + [
+        f"outputs/{k}/zarr.json" for k in new]
+
+
+def mark_complete(path):
+    """The store at ``path`` marked ``complete`` (every chunk done)."""
+    _update_attrs(reopen(path), {"complete": True})
 
 
 def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict, lock=None):
@@ -266,11 +406,12 @@ def write_chunk(g, c: int, chunk: int, res: dict, outputs: dict, lock=None):
             names = list(g.attrs["outputs"])
             new = [k for k in outputs if k not in names]
             n = g["status"].shape[0]
+            nodes = _new_output_nodes(g, new)
             for k in new:
                 _create(g, f"outputs/{k}", (n,), (chunk,), "float64")
             if new:
                 names = names + new
-                g.attrs["outputs"] = names
+                _update_attrs(g, {"outputs": names}, nodes)
     for k in CORE:
         _w(g, k)[sl] = res[k]
     for k, v in outputs.items():
@@ -292,9 +433,10 @@ def write_chunks(g, cs, chunk: int, results, outputs):
     new = [k for k in dict.fromkeys(k for o in outputs for k in o) if k not in have]
     if new:  # a stride output not yet in the store: its array first (one process writes)
         n = g["status"].shape[0]
+        nodes = _new_output_nodes(g, new)
         for k in new:
             _create(g, f"outputs/{k}", (n,), (chunk,), "float64")
-        g.attrs["outputs"] = list(g.attrs["outputs"]) + new
+        _update_attrs(g, {"outputs": list(g.attrs["outputs"]) + new}, nodes)
     names = list(g.attrs["outputs"])
     runs, start = [], 0
     for i in range(1, len(cs) + 1):
@@ -569,7 +711,10 @@ def _scan(g, path, checksums: bool, keep: bool = False, m=None):
     (fill values where not done or damaged), and ``grid_index`` always."""
     a = dict(g.attrs)
     fmt = _format(g, path)
-    m = _members(g) if m is None else m
+    if m is None:  # (open_sweep checks before listing the arrays)
+        if fmt == FORMAT:
+            check_metadata(g, path)
+        m = _members(g)
     chunk, n = int(a["chunk"]), int(m["status"].shape[0])
     n_chunks = int(m["done"].shape[0])
     damaged: dict = {}
@@ -660,7 +805,7 @@ def reset_unfinished(g, path, report: StoreReport, points, names, grid_index=Non
     from ``points`` (store order; ``names``: the swept parameters) and ``grid_index``."""
     keep = report.done
     if not keep.all() and g.attrs.get("complete"):
-        g.attrs["complete"] = False
+        _update_attrs(g, {"complete": False})
     n_chunks = len(keep)
     m = _members(g)
     for name in ["done"] + chunk_arrays(g.attrs):
@@ -758,7 +903,8 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
         raise ValueError("verify=False goes with lazy=True (read eagerly, every finished chunk "
                          "is decoded, so its checksum checked, anyway)")
     g = zarr.open_group(path, mode="r")
-    _format(g, path)
+    if _format(g, path) == FORMAT:
+        check_metadata(g, path)
     a = dict(g.attrs)
     d = SweepDefinition.from_json(a["definition"])
     m = _members(g)

@@ -253,7 +253,7 @@ def test_a_batch_of_guesses_needs_a_batch_of_problems(tmp_path):
 
 def test_memory_estimate_and_messages(monkeypatch):
     from jaxgait import _validate
-    from jaxgait.sweep._run import setup_bytes
+    from jaxgait.sweep._plan import setup_bytes
 
     avail = _validate.available_memory()
     assert avail is None or avail > 0

@@ -193,15 +193,15 @@ def test_cli_sigterm_keeps_finished_chunks_and_the_same_command_resumes(tmp_path
         parameters=(Parameter("a", "a", 0.0, -0.4, 0.4, True, True, ""),
                     Parameter("b", "b", 1.0, meaning="")),
         make=lambda v: (Bent(), B(v.get("a", 0.0), v.get("b", 1.0)))), replace=True)
-    run_sweep = sweep.run_sweep
+    execute = sweep.execute_sweep  # (the command line plans, then executes its plan)
 
     def interrupted(*a, **k):
         def cb(info):
             if info["chunk"] == 0:
                 sigterm_self()
-        return run_sweep(*a, **dict(k, callback=cb))
+        return execute(*a, **dict(k, callback=cb))
 
-    monkeypatch.setattr(sweep, "run_sweep", interrupted)
+    monkeypatch.setattr(sweep, "execute_sweep", interrupted)
     path = str(tmp_path / "s.zarr")
     argv = ["sweep", "--model", "bent_toy", "--grid", "a=-0.4:0.4:7", "--grid", "b=0.5:2.0:6",
             "--chunk-size", "6", "--cold", "--out", path]
@@ -211,7 +211,7 @@ def test_cli_sigterm_keeps_finished_chunks_and_the_same_command_resumes(tmp_path
                      "run the same command again to resume"]
     part = sweep.open_sweep(path)
     assert part.attrs["points_done"] == 6 and not part.attrs["complete"]
-    monkeypatch.setattr(sweep, "run_sweep", run_sweep)
+    monkeypatch.setattr(sweep, "execute_sweep", execute)
     assert main(argv) == 0
     full = sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), tmp_path / "full.zarr",
                            chunk_size=6, warm_start=False)
@@ -797,16 +797,14 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
     assert f"good: {9 - len(expect)} of 9 chunks done" in out
     seen = []
     again = f"computing {len(expect)} chunks again"
-    if how == "truncate":  # the command line: its run_sweep call sent to the toy store's
-        real = sweep.run_sweep  # (the runner's would compile for minutes; the same warning)
-        monkeypatch.setattr(sweep, "run_sweep", lambda *a, **k: real(
-            Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5, callback=seen.append,
-            progress=False))
-        # (and the command's early refusals, which would compare the runner's sweep with the
-        # toy store and refuse it as another sweep, skipped: they are tested in test_refusals)
-        check = sweep.check_sweep  # (the toy store's own run still checks everything)
-        monkeypatch.setattr(sweep, "check_sweep", lambda model, *a, **k: (
-            check(model, *a, **k) if isinstance(model, Bent) else None))
+    if how == "truncate":  # the command line: its plan replaced by the toy store's (the
+        # runner's would compile for minutes; the same warning; the toy's plan is checked as
+        # any, the runner's refusals are tested in test_refusals), its execution watched
+        plan, execute = sweep.plan_sweep, sweep.execute_sweep
+        monkeypatch.setattr(sweep, "plan_sweep", lambda *a, **k: plan(
+            Bent(), B(0.0, 1.0), _bent_grid(), path, chunk_size=5))
+        monkeypatch.setattr(sweep, "execute_sweep", lambda p, **k: execute(
+            p, **dict(k, callback=seen.append, progress=False)))
         rc, out, err = _cli(["sweep", "--grid", "K_hip=0.1:0.3:2", "--out", path, "--json"],
                             capsys)
         assert rc == 0, err
