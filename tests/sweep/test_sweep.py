@@ -97,6 +97,79 @@ def test_grid_store_equals_direct_find_cycle(tmp_path):
     xr.testing.assert_identical(sweep.open_sweep(tmp_path / "s.zarr"), ds)
 
 
+def test_a_plan_says_what_run_sweep_does_and_any_executor_fills_the_same_store(tmp_path):
+    """``plan_sweep`` (the same grid as the test above) computes nothing and writes nothing;
+    its numbers are the definition's (points, chunks, the set-up bytes of the formula) and
+    its identity the one the store records; options as one ``SweepOptions`` or as keywords
+    give the same plan; the executor follows the order (Dask named, no cluster started).  An
+    executor of its own behind the ``SweepExecutor`` interface — the chunks in reverse order,
+    written by the store's protocol — fills the store of ``run_sweep`` bit for bit; planned
+    again, the store is resumed, and another sweep there is refused at planning.
+    ``check_sweep`` is the deprecated name of ``plan_sweep``."""
+    from jaxgait.sweep import _store
+
+    a, q = np.array([-0.5, 0.0, 0.3, 0.7]), np.array([0.2, 0.6, 1.5])
+    d, path = sweep.grid(a=a, q=q), tmp_path / "s.zarr"
+    plan = sweep.plan_sweep(Affine(), BASE, d, path, chunk_size=5, warm_start=False)
+    assert not path.exists()
+    assert (plan.n_points, plan.n_chunks, plan.chunk, plan.order, plan.store) == (
+        12, 3, 5, None, "new")
+    assert plan.setup_bytes == 8 * 12 * (3 * 2 + 4 + 2)  # 2 names, 4 parameter leaves
+    np.testing.assert_array_equal(plan.pts, d.points())
+    assert isinstance(plan.executor, sweep.SerialExecutor)
+    assert isinstance(plan.executor, sweep.SweepExecutor)
+    again = sweep.plan_sweep(Affine(), BASE, d, path,
+                             sweep.SweepOptions(chunk_size=5, warm_start=False))
+    assert again.identity == plan.identity and again.options == plan.options
+    assert "12 points in 3 chunks of 5 (cold)" in plan.words()
+    assert plan.summary()["executor"] == "serial"
+    assert isinstance(sweep.plan_sweep(Affine(), BASE, d, path).executor,
+                      sweep.LevelsExecutor)  # (a 2-D grid: multilevel by default)
+    dask = sweep.plan_sweep(Affine(), BASE, d, path, workers=2).executor
+    assert dask == sweep.DaskExecutor(workers=2) and "2 workers" in dask.describe()
+    with pytest.raises(TypeError):
+        sweep.plan_sweep(Affine(), BASE, d, path, chunksize=5)
+
+    class Reversed:
+        name = "reversed"
+
+        def describe(self):
+            return "this process, last chunk first"
+
+        def run(self, job, g, done, finished):
+            for c in reversed(range(len(done))):
+                if not done[c]:
+                    _store.write_chunk(g, c, job.chunk, *job.solve(g, c))
+                    finished(c)
+            return True
+
+    import dataclasses
+
+    seen = []
+    rev = sweep.execute_sweep(dataclasses.replace(plan, executor=Reversed()),
+                              callback=seen.append)
+    assert [s["chunk"] for s in seen] == [2, 1, 0] and rev.attrs["complete"]
+    assert json.loads(rev.attrs["identity"]) == json.loads(json.dumps(plan.identity))
+    one = sweep.run_sweep(Affine(), BASE, d, tmp_path / "one.zarr", chunk_size=5,
+                          warm_start=False)
+    xr.testing.assert_identical(rev, one)
+    for name in _store.CORE:  # the arrays on disk
+        np.testing.assert_array_equal(zarr.open_group(str(path), mode="r")[name][:],
+                                      zarr.open_group(str(tmp_path / "one.zarr"),
+                                                      mode="r")[name][:])
+    assert sweep.plan_sweep(Affine(), BASE, d, path, chunk_size=5,
+                            warm_start=False).store == "resume"
+    with pytest.raises(ValueError, match="holds a different sweep .*params"):
+        sweep.plan_sweep(Affine(), BASE._replace(b1=3.0), d, path, chunk_size=5,
+                         warm_start=False)
+    assert sweep.plan_sweep(Affine(), BASE._replace(b1=3.0), d, path, chunk_size=5,
+                            warm_start=False, overwrite=True).store == "overwrite"
+    with pytest.warns(DeprecationWarning, match="check_sweep is deprecated.*plan_sweep"):
+        assert sweep.check_sweep is sweep.plan_sweep
+    with pytest.raises(ValueError, match="plan must be a SweepPlan"):
+        sweep.execute_sweep({"path": str(path)})
+
+
 def test_pinned_coordinate_is_a_dimension_and_the_solved_parameter_a_variable(tmp_path):
     x0, a = np.array([0.2, 0.5, 0.8]), np.array([-0.5, 0.0, 0.5, 0.9])
     ds = sweep.run_sweep(PinnedAffine(), BASE, sweep.grid(x0=x0, a=a), tmp_path / "p.zarr",
@@ -823,6 +896,64 @@ def test_a_damaged_store_is_reported_by_chunk_and_repaired_by_running_again(
     assert sweep.verify_sweep(path).intact
     rc, out, _ = _cli(["sweep", "--verify", path], capsys)
     assert rc == 0 and "intact: 9 of 9 chunks done" in out, out
+
+
+def _edit_json(f, edit):
+    doc = json.loads(open(f).read())
+    edit(doc)
+    open(f, "w").write(json.dumps(doc, indent=2))
+
+
+#: ways of damaging a store's metadata: (the zarr.json, what is done to it)
+METADATA_DAMAGES = {
+    "root-attribute": ("zarr.json", lambda f: _edit_json(
+        f, lambda d: d["attributes"].update(gait_names=["hop"]))),
+    "dtype": ("state/zarr.json", lambda f: _edit_json(
+        f, lambda d: d.update(data_type="float32"))),
+    "shape": ("status/zarr.json", lambda f: _edit_json(f, lambda d: d.update(shape=[40]))),
+    "output-fill": ("outputs/x0/zarr.json", lambda f: _edit_json(
+        f, lambda d: d.update(fill_value=0.0))),
+    "deleted": ("params/a/zarr.json", os.remove),
+    "garbled": ("max_magnitude/zarr.json", lambda f: open(f, "w").write('{"shape": [4')),
+    "root-garbled": ("zarr.json", lambda f: open(f, "w").write("{")),
+}
+
+
+@pytest.mark.parametrize("how", list(METADATA_DAMAGES))
+def test_damaged_metadata_is_refused_naming_the_file(finished_store, tmp_path, capsys, how):
+    """A finished store's ``zarr.json`` (the root's attributes; an array's dtype, shape or
+    fill value; a file deleted or cut short) damaged: ``verify_sweep``, ``open_sweep``
+    (eager, lazy) and resuming refuse it with a ``DamagedMetadataError`` naming the file
+    (resuming: at planning, nothing computed); ``jaxgait sweep --verify`` names it, exit 1.  The
+    file restored, the store is intact and reads as before.  A store written before the
+    digests (the attribute removed) still opens."""
+    from jaxgait.sweep import DamagedMetadataError
+
+    finished, full = finished_store
+    path = str(tmp_path / "s.zarr")
+    shutil.copytree(finished, path)
+    rel, damage = METADATA_DAMAGES[how]
+    f = os.path.join(path, *rel.split("/"))
+    assert os.path.isfile(f), sorted(zarr.open_group(path).attrs["metadata_digests"])
+    kept = open(f, "rb").read()
+    damage(f)
+    for call in (lambda: sweep.verify_sweep(path), lambda: sweep.open_sweep(path),
+                 lambda: sweep.open_sweep(path, lazy=True),
+                 lambda: sweep.run_sweep(Bent(), B(0.0, 1.0), _bent_grid(), path,
+                                         chunk_size=5)):
+        with pytest.raises(DamagedMetadataError, match="damaged metadata") as e:
+            call()
+        assert f in str(e.value) and f in e.value.problems, e.value
+    assert isinstance(e.value, ValueError)
+    rc, out, err = _cli(["sweep", "--verify", path], capsys)
+    assert rc == 1 and f in out and "damaged metadata" in out, (out, err)
+    with open(f, "wb") as fh:
+        fh.write(kept)
+    assert sweep.verify_sweep(path).intact
+    xr.testing.assert_identical(sweep.open_sweep(path), full)
+    if how == "root-attribute":  # an older store (no digests): read, its metadata unchecked
+        del zarr.open_group(path, mode="r+").attrs["metadata_digests"]
+        assert sweep.verify_sweep(path).intact
 
 
 def _as_format_1(src, dst):
