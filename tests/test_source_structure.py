@@ -92,9 +92,6 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("jaxgait/control/_lqr.py", "lqr"): "front door: checks, Riccati solve, result",
     ("jaxgait/control/_placement.py", "stepping_stones"): "host loop over the stones",
     ("jaxgait/design/_verify.py", "verify"): "verification driver: a sequence of checks",
-    ("jaxgait/sweep/_bifurcation.py", "bifurcation_curves"): "traces every curve of an atlas",
-    ("jaxgait/sweep/_plot.py", "plot_atlas"): "one figure, panel by panel",
-    ("jaxgait/sweep/_store.py", "open_sweep"): "reads, verifies and labels a store",
     # The command line.
     ("jaxgait/cli/_control.py", "run_basin"): _CLI,
     # Benchmark and study scripts.

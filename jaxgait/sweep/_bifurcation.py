@@ -186,40 +186,8 @@ def bifurcation_curves(model: GaitModel, params, ds, x: str | None = None,
     step = 0.02 * max(box[1][1] - box[1][0], 1e-12)
     curves = []
     for i in np.unique(np.linspace(0, len(ys) - 1, rows).round().astype(int)):
-        ok = status[i] == int(Status.OK)
-        if not ok.any():
-            continue
-        # the longest run of converged points along the line
-        runs, start = [], None
-        for j, o in enumerate(np.append(ok, False)):
-            if o and start is None:
-                start = j
-            elif not o and start is not None:
-                runs.append((start, j - 1))
-                start = None
-        a, _ = max(runs, key=lambda r: r[1] - r[0])
-        prm, pv = _set(model, params, pinned, y, float(ys[i]))
-        prm, pv = _set(model, prm, pv, x, float(xs[a]))
-        st = find_cycle(model, prm, pv if model.pinned is not None else None,
-                        guess=state[i, a],
-                        solved_guess=solved[i, a] if model.solved else None, progress=False)
-        if int(st.status) != Status.OK:
-            continue
-        base, pv0 = _set(model, params, pinned, y, float(ys[i]))
-        special = []
-        # the family from the run's first point to both ends of the box (a fold bounds a
-        # run of converged points: the family turns back there)
-        for end in (xs[-1], xs[0]):
-            if end == xs[a]:
-                continue
-            try:
-                fam = trace_family(model, x, float(xs[a]), float(end), base,
-                                   pinned_value=pv0 if model.pinned is not None else None,
-                                   start=st, max_steps=4 * len(xs))
-            except (continuation.ContinuationError, ValueError):
-                continue
-            special += list(fam.branch.special_points)
-        for sp in special:
+        for sp in _seeds(model, params, pinned, x, y, xs, float(ys[i]), status[i], state[i],
+                         solved[i]):
             if sp.kind not in kinds:
                 continue
             if any(c.kind == sp.kind and _near(c, float(sp.p), float(ys[i]), box)
@@ -232,6 +200,48 @@ def bifurcation_curves(model: GaitModel, params, ds, x: str | None = None,
             big_u, q = got
             curves.append(BifurcationCurve(sp.kind, x, y, big_u[:, -1], q, big_u[:, :-1]))
     return curves
+
+
+def _longest_run(ok) -> int:
+    """The first index of the longest run of True in ``ok`` (one True at least)."""
+    runs, start = [], None
+    for j, o in enumerate(np.append(ok, False)):
+        if o and start is None:
+            start = j
+        elif not o and start is not None:
+            runs.append((start, j - 1))
+            start = None
+    return max(runs, key=lambda r: r[1] - r[0])[0]
+
+
+def _seeds(model, params, pinned, x, y, xs, yi, status, state, solved) -> list:
+    """The special points of the family in ``x`` along the atlas's line ``y = yi``
+    (``status``, ``state``, ``solved``: the line's), traced from the first point of its
+    longest converged run to both ends of the box (a fold bounds a run of converged points:
+    the family turns back there); empty where the line has no converged point."""
+    ok = status == int(Status.OK)
+    if not ok.any():
+        return []
+    a = _longest_run(ok)
+    prm, pv = _set(model, params, pinned, y, yi)
+    prm, pv = _set(model, prm, pv, x, float(xs[a]))
+    st = find_cycle(model, prm, pv if model.pinned is not None else None, guess=state[a],
+                    solved_guess=solved[a] if model.solved else None, progress=False)
+    if int(st.status) != Status.OK:
+        return []
+    base, pv0 = _set(model, params, pinned, y, yi)
+    special = []
+    for end in (xs[-1], xs[0]):
+        if end == xs[a]:
+            continue
+        try:
+            fam = trace_family(model, x, float(xs[a]), float(end), base,
+                               pinned_value=pv0 if model.pinned is not None else None,
+                               start=st, max_steps=4 * len(xs))
+        except (continuation.ContinuationError, ValueError):
+            continue
+        special += list(fam.branch.special_points)
+    return special
 
 
 def _near(c, px, py, box):

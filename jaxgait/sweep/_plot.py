@@ -72,7 +72,6 @@ def plot_atlas(ds, x: str | None = None, y: str | None = None, *, ax=None, curve
     points.  **Returns** the Matplotlib figure.
     """
     import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
     if not (vmax > 1.0):
@@ -90,35 +89,68 @@ def plot_atlas(ds, x: str | None = None, y: str | None = None, *, ax=None, curve
     ok = status == int(Status.OK)
     fails = [int(c) for c in np.unique(status[~ok])]
     handles = []
-    if sample:
-        xs, ys = np.asarray(ds[x].values), np.asarray(ds[y].values)
-        im = ax.scatter(xs[ok], ys[ok], c=np.clip(mag[ok], 0, vmax), cmap="viridis", vmin=0,
-                        vmax=vmax, s=14)
-        for i, c in enumerate(fails):
-            m = status == c
-            ax.scatter(xs[m], ys[m], color=_FAIL_COLOURS[i % len(_FAIL_COLOURS)], s=14,
-                       marker="s")
-    else:
-        xs, ys = np.asarray(ds[x].values), np.asarray(ds[y].values)
-        im = ax.pcolormesh(xs, ys, np.ma.masked_where(~ok, np.clip(mag, 0, vmax)),
-                           cmap="viridis", vmin=0, vmax=vmax, shading="nearest")
-        if fails:
-            code = np.full(status.shape, np.nan)
-            for i, c in enumerate(fails):
-                code[status == c] = i
-            cmap = ListedColormap([_FAIL_COLOURS[i % len(_FAIL_COLOURS)]
-                                   for i in range(len(fails))])
-            ax.pcolormesh(xs, ys, np.ma.masked_invalid(code), cmap=cmap, vmin=-0.5,
-                          vmax=len(fails) - 0.5, shading="nearest")
-        if ok.any() and np.nanmin(np.where(ok, mag, np.nan)) < 1.0 < np.nanmax(
-                np.where(ok, mag, np.nan)) and min(status.shape) >= 2:
-            ax.contour(xs, ys, np.ma.masked_where(~ok, mag), levels=[1.0], colors="k",
-                       linewidths=1.5)
-            handles.append(plt.Line2D([], [], color="k", lw=1.5, label="|z| = 1"))
+    xs, ys = np.asarray(ds[x].values), np.asarray(ds[y].values)
+    im = (_draw_sample if sample else _draw_grid)(ax, xs, ys, status, mag, fails, vmax,
+                                                  handles)
     for i, c in enumerate(fails):
         label = words.get(c, f"status {c}")
         handles.append(Patch(color=_FAIL_COLOURS[i % len(_FAIL_COLOURS)],
                              label=f"{label} ({int(np.sum(status == c))})"))
+    _draw_curves(ax, curves, x, y, handles)
+    fig.colorbar(im, ax=ax, label="max |z| (converged cycles)", extend="max")
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    if handles:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2,
+                  fontsize="small", frameon=False)
+    ax.set_title(title if title is not None else
+                 f"stability atlas: {int(ok.sum())} of {status.size} points converged, "
+                 f"{int(np.sum(ok & (mag < 1.0)))} stable", fontsize="medium")
+    return fig
+
+
+def _draw_sample(ax, xs, ys, status, mag, fails, vmax, handles):
+    """A sample's points as dots: the converged coloured by ``max |z|``, the others in the
+    flat colour of their status; **returns** the coloured artist."""
+    ok = status == int(Status.OK)
+    im = ax.scatter(xs[ok], ys[ok], c=np.clip(mag[ok], 0, vmax), cmap="viridis", vmin=0,
+                    vmax=vmax, s=14)
+    for i, c in enumerate(fails):
+        m = status == c
+        ax.scatter(xs[m], ys[m], color=_FAIL_COLOURS[i % len(_FAIL_COLOURS)], s=14,
+                   marker="s")
+    return im
+
+
+def _draw_grid(ax, xs, ys, status, mag, fails, vmax, handles):
+    """A grid's points as cells (the converged coloured by ``max |z|``, the others in the
+    flat colour of their status) and the |z| = 1 contour (its legend entry appended to
+    ``handles``); **returns** the coloured artist."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    ok = status == int(Status.OK)
+    im = ax.pcolormesh(xs, ys, np.ma.masked_where(~ok, np.clip(mag, 0, vmax)),
+                       cmap="viridis", vmin=0, vmax=vmax, shading="nearest")
+    if fails:
+        code = np.full(status.shape, np.nan)
+        for i, c in enumerate(fails):
+            code[status == c] = i
+        cmap = ListedColormap([_FAIL_COLOURS[i % len(_FAIL_COLOURS)]
+                               for i in range(len(fails))])
+        ax.pcolormesh(xs, ys, np.ma.masked_invalid(code), cmap=cmap, vmin=-0.5,
+                      vmax=len(fails) - 0.5, shading="nearest")
+    if ok.any() and np.nanmin(np.where(ok, mag, np.nan)) < 1.0 < np.nanmax(
+            np.where(ok, mag, np.nan)) and min(status.shape) >= 2:
+        ax.contour(xs, ys, np.ma.masked_where(~ok, mag), levels=[1.0], colors="k",
+                   linewidths=1.5)
+        handles.append(plt.Line2D([], [], color="k", lw=1.5, label="|z| = 1"))
+    return im
+
+
+def _draw_curves(ax, curves, x, y, handles):
+    """The overlays (``plot_atlas``'s ``curves``), one legend entry per label appended to
+    ``handles``."""
     if isinstance(curves, dict):
         curves = [(k, cx, cy) for k, (cx, cy) in curves.items()]
     else:  # BifurcationCurve's: one colour and one legend entry per kind
@@ -132,13 +164,3 @@ def plot_atlas(ds, x: str | None = None, y: str | None = None, *, ax=None, curve
         if k not in seen:
             seen[k] = line
             handles.append(line)
-    fig.colorbar(im, ax=ax, label="max |z| (converged cycles)", extend="max")
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
-    if handles:
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2,
-                  fontsize="small", frameon=False)
-    ax.set_title(title if title is not None else
-                 f"stability atlas: {int(ok.sum())} of {status.size} points converged, "
-                 f"{int(np.sum(ok & (mag < 1.0)))} stable", fontsize="medium")
-    return fig

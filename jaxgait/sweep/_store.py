@@ -894,8 +894,6 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
     import xarray as xr
     import zarr
 
-    from .._status import all_statuses, status_word
-
     path = _is_store(path)
     if verify not in (None, True, False):
         raise ValueError(f"verify must be True, False or None (the default), got {verify!r}")
@@ -910,65 +908,92 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
     m = _members(g)
     checksums = (not lazy) or (verify if verify is not None else _nbytes(g, m) <= VERIFY_BYTES)
     report, values = _scan(g, path, checksums, keep=not lazy, m=m)
-    chunk, n = report.chunk, d.size
-    state = np.where(report.done, 0, 1).astype(np.int8)  # per chunk: 0 data, 1 not done,
-    state[list(report.damaged)] = 2                       # 2 damaged
-    point_state = np.repeat(state, chunk)[:n]
     if report.damaged or report.arrays:
         what = (f"their {int(report.sizes[list(report.damaged)].sum())} points read as "
                 "'damaged'; run the same sweep again to compute them again"
                 if report.damaged else "rebuilt from the definition")
         warnings.warn(DamagedStoreWarning(f"{report.damage_words()}: {what}",
                                           sorted(report.damaged)), stacklevel=2)
-    position = None  # C-order grid index → stored position
-    if "grid_index" in m:
-        gi = values["grid_index"].astype(np.int64)
-        if "grid_index" in report.arrays:  # rebuilt from the definition, which fixes it
-            from ._levels import level_order
+    read = _Reader(path, m, report, values, _grid_position(m, values, report, d, a), lazy,
+                   d.size)
+    data, coords = _variables(d, a, m, report, values, read, lazy)
+    return xr.Dataset(data, coords=coords, attrs=_dataset_attrs(a, report, read, lazy))
 
-            gi = level_order(d.shape, json.loads(a["identity"])["coarse"])[0]
-        position = np.empty_like(gi)
-        position[gi] = np.arange(n)
-    if lazy:
-        import dask.array as da
 
-    def fills_of(name, dtype):
-        if np.dtype(dtype).kind in "fc":
-            return np.nan, np.nan
-        if name == "status":
-            return int(Status.INTERRUPTED), int(StoreStatus.DAMAGED)
-        fill = _INT_FILL.get(name, 0)
-        return fill, fill
+def _grid_position(m, values, report, d, a):
+    """A multilevel grid's stored position of each C-order grid index (None: the store
+    holds the points in the definition's order)."""
+    if "grid_index" not in m:
+        return None
+    gi = values["grid_index"].astype(np.int64)
+    if "grid_index" in report.arrays:  # rebuilt from the definition, which fixes it
+        from ._levels import level_order
 
-    def read(name):
-        arr = m[name]
-        fills = fills_of(name.split("/")[-1], arr.dtype)
-        if lazy:
-            token = hashlib.sha1(f"{os.path.abspath(path)}|{name}|".encode()
-                                 + state.tobytes()).hexdigest()[:16]
-            v = da.from_array(_Masked(arr, chunk, state, fills), chunks=arr.chunks,
+        gi = level_order(d.shape, json.loads(a["identity"])["coarse"])[0]
+    position = np.empty_like(gi)
+    position[gi] = np.arange(d.size)
+    return position
+
+
+def _fills(name, dtype):
+    """The values of a point not done and of a damaged one, in array ``name``."""
+    if np.dtype(dtype).kind in "fc":
+        return np.nan, np.nan
+    if name == "status":
+        return int(Status.INTERRUPTED), int(StoreStatus.DAMAGED)
+    fill = _INT_FILL.get(name, 0)
+    return fill, fill
+
+
+class _Reader:
+    """An array of the store as ``open_sweep`` gives it: the points not done and the damaged
+    ones as their fill values, lazily (a dask array over :class:`_Masked`) or from the
+    ``values`` read, in grid order (``position``)."""
+
+    def __init__(self, path, m, report, values, position, lazy, n):
+        self.path, self.m, self.values, self.position, self.lazy = (path, m, values, position,
+                                                                    lazy)
+        self.chunk = report.chunk
+        # per chunk: 0 data, 1 not done, 2 damaged
+        self.state = np.where(report.done, 0, 1).astype(np.int8)
+        self.state[list(report.damaged)] = 2
+        self.point_state = np.repeat(self.state, report.chunk)[:n]
+
+    def __call__(self, name):
+        arr = self.m[name]
+        fills = _fills(name.split("/")[-1], arr.dtype)
+        if self.lazy:
+            import dask.array as da
+
+            token = hashlib.sha1(f"{os.path.abspath(self.path)}|{name}|".encode()
+                                 + self.state.tobytes()).hexdigest()[:16]
+            v = da.from_array(_Masked(arr, self.chunk, self.state, fills), chunks=arr.chunks,
                               name=f"sweep-{name.replace('/', '-')}-{token}",
                               meta=np.empty((0,) * arr.ndim, arr.dtype))
         else:
-            v = values[name]
-            v[point_state == 1] = fills[0]
-            v[point_state == 2] = fills[1]
-        return v if position is None else v[position]
+            v = self.values[name]
+            v[self.point_state == 1] = fills[0]
+            v[self.point_state == 2] = fills[1]
+        return v if self.position is None else v[self.position]
 
+
+def _variables(d, a, m, report, values, read, lazy):
+    """``(data, coords)`` of the Dataset: a grid's variables over its swept parameters, a
+    sample's over ``point`` (its parameters as coordinates)."""
     if d.kind == "grid":
         dims = tuple(d.names)
         coords = {k: np.asarray(ax) for k, ax in zip(d.names, d.axes)}
         shape = d.shape
     else:
-        dims, shape = ("point",), (n,)
-        coords = {"point": np.arange(n)}
+        dims, shape = ("point",), (d.size,)
+        coords = {"point": np.arange(d.size)}
         pts = d.points() if report.arrays else None
         for j, k in enumerate(d.names):
             name = f"params/{k}"
             if name in report.arrays:  # rebuilt from the definition (store order = its order)
                 v = pts[:, j]
             else:
-                v = da.from_zarr(m[name]) if lazy else values[name]
+                v = _from_zarr(m[name]) if lazy else values[name]
             coords[k] = ("point", v)
     coords["state_name"] = list(a["state_names"])
     coords["mode"] = np.arange(len(a["state_names"]))
@@ -986,17 +1011,29 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
         put(k, read(k))
     for k in a["outputs"]:
         put(k if k not in data and k not in coords else f"output_{k}", read(f"outputs/{k}"))
+    return data, coords
+
+
+def _from_zarr(arr):
+    import dask.array as da
+
+    return da.from_zarr(arr)
+
+
+def _dataset_attrs(a, report, read, lazy) -> dict:
+    """The Dataset's attributes (the store's, and what reading it found)."""
+    from .._status import all_statuses, status_word
+
     if lazy:
         words = {int(i.member): status_word(int(i.member)) for i in all_statuses()}
     else:
         status = read("status")
         words = {int(c): status_word(int(c)) for c in np.unique(status)}
     done = report.done
-    attrs = {"definition": a["definition"], "jaxgait_version": a["jaxgait_version"],
-             "model": a["model"], "identity": a["identity"], "complete": bool(done.all()),
-             "points_done": int(report.sizes[done].sum()), "status_words": json.dumps(words),
-             "mode_names": json.dumps(a["mode_names"]), "gait_names": json.dumps(a["gait_names"]),
-             "start_names": json.dumps(list(START_NAMES)), "verified": report.verified_words(),
-             "damaged_chunks": json.dumps(report.summary()["damaged_chunks"]),
-             "damaged_arrays": json.dumps(report.summary()["damaged_arrays"])}
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    return {"definition": a["definition"], "jaxgait_version": a["jaxgait_version"],
+            "model": a["model"], "identity": a["identity"], "complete": bool(done.all()),
+            "points_done": int(report.sizes[done].sum()), "status_words": json.dumps(words),
+            "mode_names": json.dumps(a["mode_names"]), "gait_names": json.dumps(a["gait_names"]),
+            "start_names": json.dumps(list(START_NAMES)), "verified": report.verified_words(),
+            "damaged_chunks": json.dumps(report.summary()["damaged_chunks"]),
+            "damaged_arrays": json.dumps(report.summary()["damaged_arrays"])}
