@@ -786,6 +786,8 @@ def verify_sweep(path) -> StoreReport:
     **Returns** a :class:`StoreReport`: ``report.intact``, ``report.damaged`` (chunk index →
     problems), ``report.lines()`` in words, ``report.summary()`` as JSON.  A format-1 store
     (before checksums) is never ``intact``: only chunks that cannot be decoded are found.
+    A store whose metadata (a ``zarr.json``) is damaged raises :class:`DamagedMetadataError`
+    naming the files (its chunks cannot be trusted to decode, so they are not checked).
     """
     import zarr
 
@@ -874,7 +876,10 @@ def open_sweep(path, *, lazy: bool = False, verify: bool | None = None):
     missing"``…), ``attrs["damaged_arrays"]`` (the definition's arrays, rebuilt from the
     definition) and ``attrs["verified"]`` (what was checked, in words) say so.  Running the
     same sweep again computes the damaged chunks again.  A store of format 1 (before
-    checksums) is read unverified (``attrs["verified"]`` says so).
+    checksums) is read unverified (``attrs["verified"]`` says so).  A store whose metadata
+    (a ``zarr.json``: its attributes, an array's shape, dtype, codecs) differs from the
+    digests recorded when it was written is refused: :class:`DamagedMetadataError` (a
+    ``ValueError``) naming the files.
 
     **Arguments:**
 
