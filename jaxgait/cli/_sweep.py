@@ -173,7 +173,7 @@ def verify(args) -> int:
             print(json.dumps({"store": args.verify, "intact": False,
                               "damaged_metadata": e.problems}))
         else:
-            print(f"sweep store {args.verify}: {e}")
+            print(e)
         return 1
     except ValueError as e:
         raise UsageError(f"--verify: {e}") from None

@@ -24,7 +24,8 @@ anything is computed: a :class:`SweepPlan` — points, chunks, memory, store, ex
 options as one :class:`SweepOptions`) then :func:`execute_sweep` (the plan's
 :class:`SweepExecutor`: :class:`SerialExecutor`, :class:`LevelsExecutor` or
 :class:`DaskExecutor`).  A store's own metadata (its ``zarr.json`` files) carries digests
-too: damage there is a :class:`DamagedMetadataError` naming the file.  How each point's solve started is its ``start`` code,
+too: damage there is a :class:`DamagedMetadataError` naming the file.  How each point's
+solve started is its ``start`` code,
 :class:`StartCode` (words: :data:`START_NAMES`); :data:`CONVERGED` lists the statuses whose
 numbers are a converged cycle; :func:`grid_levels`, :func:`cell_corners` and
 :func:`cell_stencil` are the multilevel order's geometry (for studies of its predictors).

@@ -81,7 +81,8 @@ class SweepOptions:
       chunks holding its sources: in the multilevel order every chunk of the coarser levels
       (the chunks of a level run in parallel; each chunk is one ``find_cycle`` call, so give
       large chunks), in the row order its neighbours' rows (for parallel rows give
-      ``chunk_size`` at most the row length over the number of workers).  See :mod:`jaxgait.sweep._dask`.
+      ``chunk_size`` at most the row length over the number of workers).  The executor:
+      :class:`~jaxgait.sweep.DaskExecutor` (:mod:`jaxgait.sweep._dask`).
     - ``overwrite``: replace a store of another sweep at ``path``.
     """
 

@@ -174,7 +174,7 @@ def _is_sweep(path) -> bool:
         except (OSError, ValueError) as e:  # a store whose root metadata is damaged
             raise DamagedMetadataError(
                 f"the sweep store at {path!r} has damaged metadata: {root} cannot be read "
-                f"({type(e).__name__}); restore it, or compute the sweep again (overwrite)",
+                f"({type(e).__name__}); restore it, or compute the sweep again (overwrite=True)",
                 {root: "cannot be read"}) from None
     try:
         g = zarr.open_group(path, mode="r")
@@ -263,7 +263,7 @@ def check_metadata(g, path):
             f"the sweep store at {path!r} has damaged metadata ({k} file{'s' * (k != 1)} "
             "not as written: " + "; ".join(f"{f}: {why}" for f, why in bad.items())
             + "); its numbers cannot be trusted to decode: restore the file, or compute the "
-            "sweep again (overwrite)", bad)
+            "sweep again (overwrite=True)", bad)
 
 
 def check_resumable(path, identity: dict):
