@@ -85,8 +85,6 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("jaxgait/running/_stride.py", "advance_stride"): "the runner's resumable stride loop",
     # Long drivers that issue 29 item 2 will split.
     ("jaxgait/gait/_queue.py", "solve_queue"): _DRIVER + " (a pool and a warm-start policy)",
-    ("jaxgait/sweep/_run.py", "run_sweep"): _DRIVER + " (plan, job, executors)",
-    ("jaxgait/sweep/_run.py", "check_sweep"): "the checks of run_sweep; becomes plan_sweep",
     ("continuation/_palc.py", "trace"): _DRIVER + " (ContinuationOptions)",
     ("jaxgait/gait/_api.py", "find_cycle"): "front door: checks, then one of the drivers",
     # Other long front doors and drivers, not yet split.
@@ -94,9 +92,6 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("jaxgait/control/_lqr.py", "lqr"): "front door: checks, Riccati solve, result",
     ("jaxgait/control/_placement.py", "stepping_stones"): "host loop over the stones",
     ("jaxgait/design/_verify.py", "verify"): "verification driver: a sequence of checks",
-    ("jaxgait/sweep/_bifurcation.py", "bifurcation_curves"): "traces every curve of an atlas",
-    ("jaxgait/sweep/_plot.py", "plot_atlas"): "one figure, panel by panel",
-    ("jaxgait/sweep/_store.py", "open_sweep"): "reads, verifies and labels a store",
     # The command line.
     ("jaxgait/cli/_control.py", "run_basin"): _CLI,
     # Benchmark and study scripts.
