@@ -1,9 +1,10 @@
 """The job of a sweep: everything one process needs to solve a chunk of it (:class:`_Job`,
 pickled to Dask workers by :mod:`._dask`), and the chunk solves it runs.
 
-The orchestrator (:func:`~jaxgait.sweep.run_sweep`, :mod:`._run`) checks the arguments, opens
-the store and builds a job; the executors (this process: :mod:`._run`; Dask: :mod:`._dask`)
-both import the job from here, so neither imports the other."""
+The plan (:func:`~jaxgait.sweep.plan_sweep`, :mod:`._plan`) checks the arguments and names an
+executor; :func:`~jaxgait.sweep.execute_sweep` (:mod:`._run`) opens the store and builds a job;
+the executors (this process: :mod:`._executors`; Dask: :mod:`._dask`) import the job from here,
+so none imports another."""
 from __future__ import annotations
 
 import dataclasses
