@@ -17,7 +17,7 @@ Written once on the gait layer, for any :class:`~jaxgait.gait.GaitModel` that de
 - plots: :func:`plot_transient` (figures 15–16 style), :func:`plot_basin`,
   :func:`plot_linear_error`;
 - foot placement (end of §9): a model's landing-to-landing stride (the running biped's,
-  :meth:`~jaxgait.gait.GaitModel.landing_stride`, ``model=`` or the params' default model)
+  :meth:`~jaxgait.gait.LandingMap.landing_stride`, ``model=`` or the params' default model)
   linearised in the state and the controls (:func:`linearise_landing`), the Newton
   refinement of the control that lands the next foot at a target distance
   (:func:`place_foot`), stepping-stone runs (:func:`stepping_stones` over

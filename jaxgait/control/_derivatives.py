@@ -28,7 +28,7 @@ import numpy as np
 
 from .._compile import jit
 from .._status import Status, status_word
-from ..gait import GaitModel, Modes, modes as _modes
+from ..gait import GaitModel, Modes, hooks, modes as _modes
 
 
 def check_controls(model: GaitModel, controls) -> tuple:
@@ -154,7 +154,7 @@ def linearise(model: GaitModel, cycle, params, *, controls=None) -> Linearisatio
 
     **Returns:** :class:`Linearisation`.  ``A`` is recomputed with the controls' tangents in
     the same forward-mode pass as ``B`` (it equals ``cycle.jacobian`` to rounding).  The pass
-    runs ``model.for_iterations()`` (the same next state without work that does not feed back
+    runs ``hooks(model).for_iterations()`` (the same next state without work that does not feed back
     into the motion, e.g. the runner's energy ledger: a third cheaper to compile).
 
     Raises ``ValueError`` for a batched or unconverged cycle, or a model without controls.
@@ -172,7 +172,7 @@ def linearise(model: GaitModel, cycle, params, *, controls=None) -> Linearisatio
     params = model.validate(params)
     if model.solved is not None:
         params = model.set_param(params, model.solved, jnp.asarray(cycle.solved, jnp.float64))
-    xn, _, st, a, b = _jacobian_fn(model.for_iterations(), controls)(jnp.asarray(x), params)
+    xn, _, st, a, b = _jacobian_fn(hooks(model).for_iterations(), controls)(jnp.asarray(x), params)
     a = np.asarray(a)
     b = np.asarray(b)
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):

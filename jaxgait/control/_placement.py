@@ -6,7 +6,7 @@ function with respect to the state and control variables, and solve for the cont
 to produce some desired perturbation from the steady stride length.  This estimate could be
 refined by Newton's method."
 
-Written on the gait layer: the map is the model's :meth:`~jaxgait.gait.GaitModel.landing_stride`
+Written on the gait layer: the map is the model's :meth:`~jaxgait.gait.LandingMap.landing_stride`
 (a model with a landing map; McGeer's runner, :class:`~jaxgait.running.RunningModel`, whose
 options are the stride's), given as ``model=`` or found from the params' type
 (:func:`jaxgait.gait.default_model`: a :class:`~jaxgait.running.RunningParams` means
@@ -57,7 +57,7 @@ import numpy as np
 from .. import _deprecate
 from .._progress import progress_bar
 from .._status import Status, check_throw, is_fatal, status_word
-from ..gait import GaitModel, default_model, find_cycle
+from ..gait import GaitModel, LandingMap, default_model, find_cycle, hooks, supports
 
 __all__ = ["LandingLinearisation", "Placement", "SteppingStones", "linearise_landing",
            "place_foot", "placement_feedback", "random_stones", "stepping_stones"]
@@ -97,8 +97,8 @@ def _landing_model(model, params, options, where: str) -> GaitModel:
                             f"jaxgait.control.{where}(..., model=RunningModel(options))",
                             stacklevel=4)
         model = default_model(params, options)
-    if not model.has_landing_map:
-        raise ValueError(f"model must have a landing-to-landing map (landing_state_names); "
+    if not supports(model, LandingMap):
+        raise ValueError(f"model must have a landing-to-landing map (jaxgait.gait.LandingMap); "
                          f"{type(model).__name__} has none")
     return model
 
@@ -127,8 +127,8 @@ def _linearise_all(model, y, u, params, stance_only=True):
     names = model.control_names
 
     def f(v):
-        r = model.landing_stride(v[:n], _with_controls(params, names, v[n:]),
-                                 flight_params=params if stance_only else None)
+        r = hooks(model).landing_stride(v[:n], _with_controls(params, names, v[n:]),
+                                        flight_params=params if stance_only else None)
         return jnp.concatenate([r.state, r.step[None]]), r
 
     jac, r = jax.jacfwd(f, has_aux=True)(jnp.concatenate([y, u]))
@@ -153,7 +153,7 @@ def _linearise(model, y, u, params, controls, stance_only=True):
 
 @functools.partial(jax.jit, static_argnames=("model",))
 def _takeoff_to_landing(model, x, params):
-    return model.takeoff_to_landing(x, params)
+    return hooks(model).takeoff_to_landing(x, params)
 
 
 def _control_values(params, controls):

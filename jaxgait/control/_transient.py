@@ -20,7 +20,7 @@ clearance, a negative landing impulse) are recorded per stride and do not end a 
 unless listed in ``stop_on`` (figure 16a's transient has negative impulses: the zero-slip
 model goes on; the finite-friction model, figure 16b, has none).
 
-The strides run with ``model.for_iterations()`` (same next state, without work that does not
+The strides run with ``hooks(model).for_iterations()`` (same next state, without work that does not
 feed back into the motion, e.g. the runner's energy ledger).
 """
 from __future__ import annotations
@@ -36,6 +36,7 @@ from jax import lax
 from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, is_fatal
+from ..gait import hooks
 from ._derivatives import Linearisation, set_controls
 from ._lqr import LQRResult
 from ._status import ControlStatus
@@ -119,7 +120,7 @@ def _trajectory(model, strides, controls, stop_on, dx0, x_star, c_star, gain, pa
         x_next = jnp.where(alive_next, xn, nan)
         rec = jnp.where(alive, st, ControlStatus.NOT_RUN).astype(jnp.int32)
         outs = {k_: jnp.where(alive, jnp.asarray(v, jnp.float64), jnp.nan)
-                for k_, v in model.family_outputs(out, p).items()
+                for k_, v in hooks(model).family_outputs(out, p).items()
                 if jnp.ndim(v) == 0 and jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating)}
         dc = jnp.where(alive, c_in - c_star, jnp.nan)
         return (x_next, alive_next, status, failed_at), (x_next, dc, rec, outs)
@@ -142,7 +143,7 @@ def transient_function(model, strides: int, controls: tuple, stop_on: tuple = ()
     (a new batch size B retraces)."""
     key = (model, int(strides), tuple(controls), tuple(int(c) for c in stop_on))
     if key not in _FUNCTIONS:
-        it = model.for_iterations()
+        it = hooks(model).for_iterations()
         fn = lambda dx0, xs, cs, k, p: _trajectory(  # noqa: E731
             it, key[1], key[2], key[3], dx0, xs, cs, k, p)
         _FUNCTIONS[key] = jit(jax.vmap(fn, in_axes=(0, None, None, None, None)))

@@ -53,7 +53,7 @@ from .. import _validate
 from .._compile import jit
 from .._progress import progress_bar
 from .._status import Status, status_word
-from ..gait import CycleSolution, NewtonOptions, default_guesses, steady_cycle
+from ..gait import CycleSolution, NewtonOptions, default_guesses, hooks, steady_cycle
 from ._multistart import (MultistartOptions, clone_dead_lanes, initial_designs, run,
                           where_lanes)
 from ._space import DesignSpace
@@ -163,7 +163,7 @@ def _cycle_features(model, space: DesignSpace, newton, u, guess, solved_guess):
                        newton=newton, order=1)
     n = model.state_size
     controls = model.control_names
-    it = model.for_iterations()
+    it = hooks(model).for_iterations()
 
     def step(w):
         p = prm

@@ -7,8 +7,38 @@ stride map, default guess, mode labels); the layer gives it the cycle problem
 (:func:`find_cycle` with ``driver="queue"`` or ``"while"``), families and root loci through
 :mod:`continuation` (:func:`trace_family`), mode tracking along a branch and saving/loading
 of branches, random-start surveys of the cycles (:func:`survey`, McGeer 1989 Table 1).
+
+Beyond the core, a model opts into the capabilities it implements by subclassing them (each
+is a ``GaitModel``; a model without one gets the defaults named here):
+
+- :class:`ResumableStride` — strides that pause and resume phase by phase (the work queue
+  regroups lanes per phase; Newton caps trial times, coarse first trials); without: whole
+  strides, whole trials in the queue.
+- :class:`LighterIterations` — a lighter model for the Newton iterates (no energy ledger);
+  without: the model itself.
+- :class:`GaitKinds` — kinds of converged cycle (``gait_names``, ``classify``: ``find_cycle``'s
+  ``gaits=``, surveys, sweeps); without: one kind, ``"periodic gait"``.
+- :class:`FamilyOutputs` — scalars recorded along families and sweeps, a model's reasons to
+  end a family, piecewise-smooth regimes; without: none.
+- :class:`SurveyKeys` — a survey's start ranges and the key that tells cycles apart; without:
+  boxes around the default guess, the state and the solved parameter.
+- :class:`LandingMap` — a landing-to-landing map (foot placement, :mod:`jaxgait.control`);
+  without: foot placement refuses the model.
+
+Drivers read the optional members with :func:`hooks` (the model's own or the default) and
+test a capability with :func:`supports`.
 """
 from ._model import GaitModel as GaitModel
+from ._model import Hooks as Hooks
+from ._model import hooks as hooks
+from ._capabilities import CAPABILITIES as CAPABILITIES
+from ._capabilities import FamilyOutputs as FamilyOutputs
+from ._capabilities import GaitKinds as GaitKinds
+from ._capabilities import LandingMap as LandingMap
+from ._capabilities import LighterIterations as LighterIterations
+from ._capabilities import ResumableStride as ResumableStride
+from ._capabilities import SurveyKeys as SurveyKeys
+from ._capabilities import supports as supports
 from ._model import WholeStride as WholeStride
 from ._model import default_model as default_model
 from ._model import register_default_model as register_default_model

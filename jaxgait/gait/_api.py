@@ -17,7 +17,7 @@ from .._status import Status, check_throw
 from .._validate import batch_size
 from .._validate import broadcast_params as _broadcast_params
 from .._validate import positive_int as _positive_int
-from ._model import GaitModel
+from ._model import GaitModel, hooks
 from ._newton import CycleSolution, NewtonOptions, solve_cycle
 from ._queue import lane_bucket, solve_queue
 
@@ -93,9 +93,10 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
     - ``progress``: a progress bar (default: for more than one set).
     - ``throw``: raise :class:`~jaxgait.SolveError` with the status message if any element
       did not converge (as optimistix's ``throw=True``); off: read ``status`` per element.
-    - ``gaits``: names from ``model.gait_names`` to keep (e.g. ``("forward running",)``); a
-      converged cycle of another gait gets the flag ``Status.OTHER_GAIT`` (its numbers and
-      its ``gait`` label are kept).  Default: every gait.
+    - ``gaits``: names from the model's ``gait_names`` (:class:`GaitKinds`) to keep (e.g.
+      ``("forward running",)``); a converged cycle of another gait gets the flag
+      ``Status.OTHER_GAIT`` (its numbers and its ``gait`` label are kept).  Default: every
+      gait.
 
     **Returns:** :class:`CycleSolution`, with a leading batch axis if any input was batched
     (a batch of one is a batch).  Ctrl-C stops after the calls in progress and returns every
@@ -113,9 +114,10 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
     chunk_size = _positive_int("chunk_size", chunk_size)
     if gaits is not None:
         gaits = (gaits,) if isinstance(gaits, str) else tuple(gaits)
-        unknown = [g for g in gaits if g not in model.gait_names]
+        names = hooks(model).gait_names
+        unknown = [g for g in gaits if g not in names]
         if unknown or not gaits:
-            raise ValueError(f"gaits must name some of {model.gait_names}, got {gaits!r}")
+            raise ValueError(f"gaits must name some of {names}, got {gaits!r}")
     n_state = model.state_size
 
     sizes = {}
@@ -196,7 +198,7 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
         warnings.warn(f"interrupted: {int(done.sum())} of {n} cycles computed; the rest are "
                       "marked 'interrupted'", stacklevel=2)
     if gaits is not None:
-        keep = np.isin(np.asarray(out.gait), [model.gait_names.index(g) for g in gaits])
+        keep = np.isin(np.asarray(out.gait), [hooks(model).gait_names.index(g) for g in gaits])
         st = np.array(out.status)
         st[(st == Status.OK) & ~keep] = int(Status.OTHER_GAIT)
         out = eqx.tree_at(lambda c: c.status, out, st)

@@ -18,7 +18,7 @@ on the multipliers with the model's neutral modes set to 0.  Mode labels are ass
 first point and then *tracked* by eigenvector overlap (:func:`track_modes`), so each
 eigenvalue is a continuous curve.  A branch ends at the parameter bound, after ``max_steps``,
 or at the first point whose stride is not a clean cycle (its status in words), or where the
-model says so (:meth:`~jaxgait.gait.GaitModel.family_stop`).
+model says so (:meth:`~jaxgait.gait.FamilyOutputs.family_stop`).
 """
 from __future__ import annotations
 
@@ -37,7 +37,8 @@ import continuation
 from .._compile import compiler_options
 from .._exported import StoredJit, callable_key, model_key
 from .._status import Status, is_converged, status_word
-from ._model import GaitModel
+from ._capabilities import FamilyOutputs
+from ._model import GaitModel, defines, hooks
 from ._problem import pack, unpack
 from ._stability import modes
 
@@ -161,7 +162,7 @@ class FamilyExtras:
             "solved": m.get_param(prm, m.solved) if m.solved is not None else jnp.nan,
             "status": st,
         }
-        extras.update(m.family_outputs(out, prm))
+        extras.update(hooks(m).family_outputs(out, prm))
         return extras
 
 
@@ -170,7 +171,7 @@ class GaitFamily(eqx.Module):
 
     - ``param``: the parameter's name; ``p`` (N,) its values;
     - ``states`` (N, n) cycle states, ``solved`` (N,) the solved parameter (also ``gamma``),
-      ``outputs``: dict of (N,) arrays (the model's :meth:`~GaitModel.family_outputs`);
+      ``outputs``: dict of (N,) arrays (the model's :meth:`~FamilyOutputs.family_outputs`);
     - ``eigenvalues`` (N, n) complex, each column one continuous curve, ``labels`` (N, n)
       mode labels of each curve, ``neutral`` (N, n);
     - ``mode_names``: the model's label names; ``stop_reason`` (continuation's), ``end`` (why
@@ -341,14 +342,14 @@ def trace_family(model: GaitModel, param: str, p_from: float, p_to: float, param
         if code != Status.OK:
             end_info["end"] = f"{status_word(code)} at {param} = {float(p):.6g}"
             return False
-        why = model.family_stop({k: np.asarray(v) for k, v in ex.items()})
+        why = hooks(model).family_stop({k: np.asarray(v) for k, v in ex.items()})
         if why:
             end_info["end"] = f"{why} at {param} = {float(p):.6g}"
             return False
         return True
 
     regime_fn = None
-    if type(model).regime is not GaitModel.regime:
+    if defines(model, "regime") and type(model).regime is not FamilyOutputs.regime:
         def regime_fn(u, p, ex):
             return model.regime({k: np.asarray(v) for k, v in ex.items()})
 

@@ -15,16 +15,15 @@ It tells the layer
 The cycle equations are ``S(x; p) − x = 0`` over the *unknowns* ``z = (x[free], p_solved)``;
 a model is well posed for the layer when the number of unknowns equals the state size.
 
-Optional, for speed (the work-queue driver, :mod:`jaxgait.gait`): a model whose strides can
-pause and resume exactly lists its :attr:`GaitModel.phases` and implements
-:meth:`GaitModel.stride_start` / :meth:`GaitModel.advance`; one that supports a coarser map
-for the first Newton trials sets :attr:`GaitModel.coarse_dt_scale`; one whose iterates can
-skip work (an energy ledger) returns a lighter model from :meth:`GaitModel.for_iterations`.
-
-Optional, for foot placement (:mod:`jaxgait.control`): a model with a landing-to-landing map
-lists its :attr:`GaitModel.landing_state_names` and implements
-:meth:`GaitModel.landing_stride` and :meth:`GaitModel.takeoff_to_landing` (McGeer 1989, end
-of §9: the running biped).  A model module may declare itself the default model of its
+Everything else is optional and grouped in *capabilities* that a model opts into by
+subclassing them (:mod:`jaxgait.gait._capabilities`: :class:`~jaxgait.gait.ResumableStride`,
+:class:`~jaxgait.gait.LighterIterations`, :class:`~jaxgait.gait.GaitKinds`,
+:class:`~jaxgait.gait.FamilyOutputs`, :class:`~jaxgait.gait.SurveyKeys`,
+:class:`~jaxgait.gait.LandingMap`).  Drivers read the optional members through
+:func:`hooks` — the model's own, or what a model without the capability gets — and ask
+:func:`~jaxgait.gait.supports` where a capability changes what they do.  The optional members
+that :class:`GaitModel` itself had are kept one release as deprecated stand-ins.
+A model module may declare itself the default model of its
 params type (:func:`register_default_model`), so that a driver given a params object alone
 finds it (:func:`default_model`) without importing the model's package.
 """
@@ -39,6 +38,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _deprecate
+
 
 class WholeStride(eqx.Module):
     """Progress of a model without resumable phases: 0 not started, 1 finished."""
@@ -46,12 +47,150 @@ class WholeStride(eqx.Module):
     stage: jax.Array
 
 
+def defines(model, name: str) -> bool:
+    """Whether ``model``'s class (or a capability it declares) has its own ``name``, rather
+    than :class:`GaitModel`'s deprecated stand-in.  A model written before the capabilities
+    that defines a hook (``family_outputs``, ``classify`` …) without declaring its capability
+    has it honoured all the same (:func:`hooks`, :func:`~jaxgait.gait.supports`)."""
+    for cls in type(model).__mro__:
+        if name in cls.__dict__:
+            return cls is not GaitModel
+    return False
+
+
+class Hooks:
+    """A model's optional members as a driver reads them (:func:`hooks`): the model's own where
+    it has them, else what a model without the capability gets — the defaults below."""
+
+    __slots__ = ("_model",)
+
+    def __init__(self, model):
+        object.__setattr__(self, "_model", model)
+
+    def __getattribute__(self, name):
+        if name in HOOK_NAMES:
+            model = object.__getattribute__(self, "_model")
+            if defines(model, name):
+                return getattr(model, name)
+        return object.__getattribute__(self, name)
+
+    # ResumableStride: without it, strides run whole (the queue runs whole trials)
+    phases: tuple = ()
+    coarse_dt_scale: float = 1.0
+
+    def stride_start(self):
+        return WholeStride(stage=jnp.asarray(0, jnp.int32))
+
+    def stage(self, progress):
+        return progress.stage
+
+    def phase_time(self, progress):
+        return jnp.zeros(())
+
+    def advance(self, x, params, progress, *, max_steps=None, phases=None, dt_scale=None,
+                max_time=None):
+        out = self._model.stride(x, params)
+        return WholeStride(stage=jnp.asarray(1, jnp.int32)), out
+
+    def phase_durations(self, outputs):
+        return None
+
+    def phase_dt(self):
+        return ()
+
+    def max_time(self):
+        return ()
+
+    # LighterIterations: without it, Newton iterates with the model itself
+    def for_iterations(self):
+        return self._model
+
+    # GaitKinds: without it, every converged cycle is gait 0, "periodic gait"
+    gait_names: tuple = ("periodic gait",)
+
+    def classify(self, x, solved, outputs):
+        return jnp.asarray(0, jnp.int32)
+
+    # FamilyOutputs: without it, families record no outputs and end only on failures
+    def family_outputs(self, outputs, params):
+        return {}
+
+    def family_stop(self, extras):
+        return None
+
+    def regime(self, extras):
+        return None
+
+    # SurveyKeys: without it, boxes around the default guess, cycles told apart on the state
+    # and the solved parameter, the float family outputs reported
+    def survey_ranges(self):
+        return {}
+
+    def survey_key(self, x, solved, gait):
+        x = np.asarray(x, np.float64)
+        return x if self._model.solved is None else np.append(x, solved)
+
+    def survey_outputs(self, outputs, params):
+        return {k: v for k, v in self.family_outputs(outputs, params).items()
+                if jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating)}
+
+    # LandingMap: without it, none (foot placement refuses the model)
+    landing_state_names: tuple = ()
+
+    @property
+    def has_landing_map(self):
+        return bool(self.landing_state_names)
+
+    def landing_stride(self, y, params, *, flight_params=None):
+        raise NotImplementedError(f"{type(self._model).__name__} has no landing-to-landing map")
+
+    def takeoff_to_landing(self, x, params):
+        raise NotImplementedError(f"{type(self._model).__name__} has no landing-to-landing map")
+
+
+#: the optional members, by capability (:mod:`jaxgait.gait._capabilities`)
+HOOKS_BY_CAPABILITY = {
+    "ResumableStride": ("phases", "coarse_dt_scale", "stride_start", "stage", "phase_time",
+                        "advance", "phase_durations", "phase_dt", "max_time"),
+    "LighterIterations": ("for_iterations",),
+    "GaitKinds": ("gait_names", "classify"),
+    "FamilyOutputs": ("family_outputs", "family_stop", "regime"),
+    "SurveyKeys": ("survey_ranges", "survey_key", "survey_outputs"),
+    "LandingMap": ("landing_state_names", "landing_stride", "takeoff_to_landing",
+                   "has_landing_map"),
+}
+HOOK_NAMES = frozenset(n for names in HOOKS_BY_CAPABILITY.values() for n in names)
+
+
+def hooks(model) -> Hooks:
+    """``model``'s optional members (those of the capabilities, :mod:`jaxgait.gait`) as the
+    drivers read them: ``hooks(model).family_outputs(out, params)`` is the model's own where it
+    declares :class:`~jaxgait.gait.FamilyOutputs` (or defines the method), else the default
+    (``{}``).  The defaults are what a model gets without the capability."""
+    return Hooks(model)
+
+
+def _deprecated(name: str, capability: str, new: str | None = None):
+    """A stand-in on :class:`GaitModel` for an optional member that moved to ``capability``:
+    warns, then gives the default (the model's class does not define ``name``)."""
+
+    def get(self):
+        _deprecate.warn(f"jaxgait.gait.GaitModel.{name}",
+                        new or f"jaxgait.gait.hooks(model).{name}, or declare "
+                               f"jaxgait.gait.{capability}", stacklevel=3)
+        return getattr(Hooks(self), name)
+
+    return property(get, doc=f"Deprecated: see :class:`jaxgait.gait.{capability}`.")
+
+
 class GaitModel(eqx.Module):
     """Abstract periodic-gait model (see the module docstring).
 
     Subclasses define the class attributes ``state_names``, ``pinned``, ``solved``,
     ``pinned_name``, ``mode_names``, ``neutral_modes`` and ``param_names`` and the methods
-    :meth:`stride`, :meth:`default_guess`; the rest have defaults.
+    :meth:`stride`, :meth:`default_guess`; the rest have defaults.  The optional members of
+    the drivers (resumable strides, gait kinds, family and survey outputs, a landing map)
+    belong to the capabilities (:mod:`jaxgait.gait`), subclasses of this class.
     """
 
     #: names of the state entries (``x``), e.g. ``("theta_c", "theta_f", …)``
@@ -75,16 +214,6 @@ class GaitModel(eqx.Module):
     mode_names: ClassVar[tuple] = ()
     #: labels whose eigenvalue does not count for stability (the neutral speed mode)
     neutral_modes: ClassVar[tuple] = ()
-    #: names of the kinds of gait :meth:`classify` tells apart (e.g. forward / backward running)
-    gait_names: ClassVar[tuple] = ("periodic gait",)
-    #: names of the phases a stride can pause in (``()``: strides run whole)
-    phases: ClassVar[tuple] = ()
-    #: RK steps × this give a coarser stride map for the first Newton trials (1: none)
-    coarse_dt_scale: ClassVar[float] = 1.0
-    #: names of the landing state (just after a landing), ``()``: no landing-to-landing map
-    #: (:meth:`landing_stride`)
-    landing_state_names: ClassVar[tuple] = ()
-
     # ------------------------------------------------------------------ required
     @abc.abstractmethod
     def stride(self, x, params):
@@ -135,108 +264,33 @@ class GaitModel(eqx.Module):
         ``(x, solved, status)`` (e.g. wrap a slope to (−π, π], refuse |γ| ≥ π/2)."""
         return x, solved, status
 
-    def family_outputs(self, outputs, params) -> dict:
-        """Scalars recorded at every point of a family (traceable), e.g. the speed and the
-        period; default none."""
-        return {}
-
-    def family_stop(self, extras: dict) -> str | None:
-        """Host-side: a reason (words) to end a family at a point whose stride is otherwise
-        fine (``extras``: the point's recorded values, NumPy), or ``None``."""
-        return None
-
-    def classify(self, x, solved, outputs):
-        """Which of :attr:`gait_names` a converged cycle is (int32, traceable); default 0."""
-        return jnp.asarray(0, jnp.int32)
-
-    def regime(self, extras: dict):
-        """Host-side: a label of the point's piecewise-smooth regime (e.g. the sequence of
-        contact phases), or ``None`` for a smooth model.  Where it changes along a family the
-        branch may have a kink: continuation steps across and reports a ``"regime_change"``
-        special point (``continuation.trace``'s ``regime_fn``)."""
-        return None
-
-    def survey_ranges(self) -> dict:
-        """Default ranges ``{name: (low, high)}`` of the random initial guesses of a survey
-        (:func:`jaxgait.gait.survey`, McGeer 1989 Table 1's procedure), by state name or the
-        solved parameter's name; an unknown without one gets a box around the default guess.
-        Default: none."""
-        return {}
-
-    def survey_key(self, x, solved, gait):
-        """Host-side: the coordinates on which a survey tells cycles apart (NumPy, one cycle).
-        Default: the state and the solved parameter.  A model whose fixed points of one kind
-        form a continuum (not isolated: Newton lands on an arbitrary member) drops the
-        continuum's direction here, so that they count as one family."""
-        x = np.asarray(x, np.float64)
-        return x if self.solved is None else np.append(x, solved)
-
-    def survey_outputs(self, outputs, params) -> dict:
-        """Scalars reported per family by a survey (traceable or NumPy; a batch of outputs
-        gives arrays).  Default: the float scalars of :meth:`family_outputs`."""
-        return {k: v for k, v in self.family_outputs(outputs, params).items()
-                if jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating)}
-
-    def for_iterations(self) -> "GaitModel":
-        """The model Newton iterates with (e.g. without an energy ledger); its strides must
-        give the same next state.  :func:`newton_finish` re-evaluates with ``self``."""
-        return self
-
-    def phase_durations(self, outputs):
-        """Durations of the phases of a finished stride (one per :attr:`phases`), used to
-        cap and budget trial strides; ``None``: no caps."""
-        return None
-
-    def phase_dt(self) -> tuple:
-        """The RK step of each phase (for step budgets)."""
-        return ()
-
-    def max_time(self) -> tuple:
-        """The time limit of each phase."""
-        return ()
-
-    # -------------------------------------------------------- resumable strides
-    def stride_start(self):
-        """Progress of a stride not started (a pytree whose float leaves are differentiable
-        functions of the stride's inputs)."""
-        return WholeStride(stage=jnp.asarray(0, jnp.int32))
-
-    def stage(self, progress):
-        """0 not started, ``i`` in phase ``i − 1``, ``len(phases) + 1`` finished."""
-        return progress.stage
-
-    def phase_time(self, progress):
-        """Time spent so far in the current phase of a paused stride."""
-        return jnp.zeros(())
-
-    def advance(self, x, params, progress, *, max_steps=None, phases=None, dt_scale=None,
-                max_time=None):
-        """Advance a stride by at most ``max_steps`` RK steps per phase (``None``: to its
-        end) in the ``phases`` named: ``(progress, (x⁺, outputs, status))``.  The default runs
-        whole strides (models without :attr:`phases` ignore the budget)."""
-        out = self.stride(x, params)
-        return WholeStride(stage=jnp.asarray(1, jnp.int32)), out
-
-    # -------------------------------------------------------- landing map
-    @property
-    def has_landing_map(self) -> bool:
-        """Whether the model implements :meth:`landing_stride` / :meth:`takeoff_to_landing`."""
-        return bool(self.landing_state_names)
-
-    def landing_stride(self, y, params, *, flight_params=None):
-        """The landing-to-landing stride from landing state ``y`` (one parameter set; pure,
-        jittable, forward-mode differentiable in ``y`` and ``params``): an object with at
-        least ``state`` (the next landing state), ``step`` (the distance from this
-        touchdown's contact point to the next one's) and ``status``.  ``flight_params``:
-        other parameters from take-off to the next landing (default ``params``: controls
-        that act in the stance only).  Models without one raise ``NotImplementedError``."""
-        raise NotImplementedError(f"{type(self).__name__} has no landing-to-landing map")
-
-    def takeoff_to_landing(self, x, params):
-        """From the stride's state ``x`` (take-off) to the next landing: ``(y, distance,
-        status)``, ``y`` the landing state.  Models without a landing map raise
-        ``NotImplementedError``."""
-        raise NotImplementedError(f"{type(self).__name__} has no landing-to-landing map")
+    # ------------------------------------------------ deprecated (one release)
+    # The optional members of the old single class, kept one release: each warns and gives
+    # what a model without the capability gets (:class:`Hooks`).  Drivers read them through
+    # :func:`hooks`, which never reaches these.
+    phases = _deprecated("phases", "ResumableStride")
+    coarse_dt_scale = _deprecated("coarse_dt_scale", "ResumableStride")
+    stride_start = _deprecated("stride_start", "ResumableStride")
+    stage = _deprecated("stage", "ResumableStride")
+    phase_time = _deprecated("phase_time", "ResumableStride")
+    advance = _deprecated("advance", "ResumableStride")
+    phase_durations = _deprecated("phase_durations", "ResumableStride")
+    phase_dt = _deprecated("phase_dt", "ResumableStride")
+    max_time = _deprecated("max_time", "ResumableStride")
+    for_iterations = _deprecated("for_iterations", "LighterIterations")
+    gait_names = _deprecated("gait_names", "GaitKinds")
+    classify = _deprecated("classify", "GaitKinds")
+    family_outputs = _deprecated("family_outputs", "FamilyOutputs")
+    family_stop = _deprecated("family_stop", "FamilyOutputs")
+    regime = _deprecated("regime", "FamilyOutputs")
+    survey_ranges = _deprecated("survey_ranges", "SurveyKeys")
+    survey_key = _deprecated("survey_key", "SurveyKeys")
+    survey_outputs = _deprecated("survey_outputs", "SurveyKeys")
+    landing_state_names = _deprecated("landing_state_names", "LandingMap")
+    landing_stride = _deprecated("landing_stride", "LandingMap")
+    takeoff_to_landing = _deprecated("takeoff_to_landing", "LandingMap")
+    has_landing_map = _deprecated("has_landing_map", "LandingMap",
+                                  "jaxgait.gait.supports(model, LandingMap)")
 
     def __check_init__(self):
         unknown = [n for n in self.control_names if n not in self.param_names]

@@ -11,9 +11,9 @@ The iteration is written as ``init / step / finish`` (as optimistix's solvers ar
 drivers can run it as one vmapped ``lax.while_loop`` (:func:`jaxgait.gait.solve_cycle`) or
 step it from the host over a pool of problems (the work-queue driver).  A trial that makes the
 stride fail, or does not lower the residual, halves the step (up to ``max_halvings`` times in
-a row).  Models with resumable strides (:attr:`GaitModel.phases`) may be advanced a budget of
+a row).  Models with resumable strides (:class:`~jaxgait.gait.ResumableStride`) may be advanced a budget of
 RK steps at a time: the stride's progress is carried with its Jacobian and re-injected, so a
-paused trial resumes exactly.  Models with a coarse map (:attr:`GaitModel.coarse_dt_scale`)
+paused trial resumes exactly.  Models with a coarse map (``coarse_dt_scale``)
 bring a poor guess within ``coarse_tol`` on it first.
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ from jax import lax
 from .._linalg import solve_small
 from .._status import Status, check_throw, is_converged, is_fatal, is_flag
 from .._status import nan_where as _nan_where
-from ._model import GaitModel
+from ._model import GaitModel, hooks
 from ._problem import full_jacobian, newton_matrix, pack, solved_value, unpack
 from ._stability import Modes, modes
 
@@ -45,7 +45,7 @@ class NewtonOptions:
     #: best point so far + ``trial_time_margin`` is stopped there and counts as failed (its
     #: step is halved): wild trials would otherwise hold every lane of a batch to the
     #: phase's time limit.  The guess itself gets the full limit.  (Models that report
-    #: :meth:`GaitModel.phase_durations` only.)
+    #: :meth:`~jaxgait.gait.ResumableStride.phase_durations` only.)
     trial_time_factor: float = 2.0
     trial_time_margin: float = 0.5
     #: coarse stage for a poor guess (residual ≥ ``coarse_tol``) on models with a
@@ -183,7 +183,7 @@ def _with_floats(tree, values):
 
 def _fresh_progress(model: GaitModel, cols: int):
     """A stride not started, and zero Jacobians (``cols`` columns) of its float leaves."""
-    prog = model.stride_start()
+    prog = hooks(model).stride_start()
     return prog, tuple(jnp.zeros(jnp.shape(a) + (cols,)) for a in _floats(prog))
 
 
@@ -199,7 +199,7 @@ def evaluate(model: GaitModel, z, pinned_value, params, *, progress=None, progre
     """
     resume = progress is not None
     if not resume:
-        progress = model.stride_start()
+        progress = hooks(model).stride_start()
 
     def f(v):
         prog = progress
@@ -208,8 +208,9 @@ def evaluate(model: GaitModel, z, pinned_value, params, *, progress=None, progre
             prog = _with_floats(progress, [a + jnp.tensordot(j, dv, axes=1)
                                            for a, j in zip(_floats(progress), progress_jac)])
         x, prm = unpack(model, v, pinned_value, params)
-        prog, (xn, out, st) = model.advance(x, prm, prog, max_steps=max_steps, phases=phases,
-                                            dt_scale=dt_scale, max_time=max_time)
+        prog, (xn, out, st) = hooks(model).advance(x, prm, prog, max_steps=max_steps,
+                                                   phases=phases, dt_scale=dt_scale,
+                                                   max_time=max_time)
         return ((xn, _floats(prog)) if resume else xn), (prog, xn, out, st)
 
     jac, (prog, xn, out, st) = jax.jacfwd(f, has_aux=True)(z)
@@ -245,7 +246,7 @@ def newton_init(model: GaitModel, x0, solved0, params) -> NewtonState:
     if x0.shape != (n,):
         raise ValueError(f"the guess must have shape ({n},) for {type(model).__name__} "
                          f"(state {', '.join(model.state_names)}), got {x0.shape}")
-    it = model.for_iterations()
+    it = hooks(model).for_iterations()
     pinned = x0[model.pinned] if model.pinned is not None else jnp.zeros(())
     z0 = pack(model, x0, 0.0 if solved0 is None else solved0)
     shapes = jax.eval_shape(lambda: evaluate(it, z0, pinned, params))
@@ -275,7 +276,7 @@ def newton_step(model: GaitModel, c: NewtonState, params, newton: NewtonOptions 
     whose trial has not finished within the budget keeps it in ``progress`` for the next
     call.  ``phases`` (static) restricts the call to those phases of the trial strides.
     """
-    it = model.for_iterations()
+    it = hooks(model).for_iterations()
     z_try = c.z + c.lam * c.step
     x, _ = unpack(model, z_try, c.pinned, params)
     first = c.k == 0
@@ -284,15 +285,16 @@ def newton_step(model: GaitModel, c: NewtonState, params, newton: NewtonOptions 
         t = newton.trial_time_factor * tau + newton.trial_time_margin
         return jnp.where(c.done, 0.0, jnp.where(first | ~jnp.isfinite(t), jnp.inf, t))
 
-    durations = it.phase_durations(c.outputs)
+    h, h_it = hooks(model), hooks(it)
+    durations = h_it.phase_durations(c.outputs)
     max_time = None if durations is None else tuple(cap(d) for d in durations)
-    two_stage = model.coarse_dt_scale != 1.0
+    two_stage = h.coarse_dt_scale != 1.0
     coarse = c.coarse & two_stage
-    dt_scale = jnp.where(coarse, model.coarse_dt_scale, 1.0) if two_stage else None
+    dt_scale = jnp.where(coarse, h.coarse_dt_scale, 1.0) if two_stage else None
     prog, xn, out, st, jac, prog_jac = evaluate(
         it, z_try, c.pinned, params, progress=c.progress, progress_jac=c.progress_jac,
         max_steps=max_steps, phases=phases, dt_scale=dt_scale, max_time=max_time)
-    running = (it.stage(prog) != len(it.phases) + 1) & ~c.done
+    running = (h_it.stage(prog) != len(h_it.phases) + 1) & ~c.done
     score, r = _score(xn, st, x)
     step = solve_small(newton_matrix(model, jac), -r)
     accept = ((score < c.score) | first) & ~c.done
@@ -343,7 +345,7 @@ def newton_finish(model: GaitModel, c: NewtonState, params) -> CycleSolution:
         _, col, (out, st) = jax.jvp(f, (x[k],), (jnp.ones_like(x[k]),), has_aux=True)
     else:
         col = None
-        if model.for_iterations() == model:
+        if hooks(model).for_iterations() == model:
             out, st = c.outputs, c.stride_status
         else:
             _, out, st = model.stride(x, prm)
@@ -361,7 +363,7 @@ def newton_finish(model: GaitModel, c: NewtonState, params) -> CycleSolution:
     ok_jac = jnp.all(jnp.isfinite(jac)) & jnp.all(jnp.isfinite(dsds))
     m = modes(model, jnp.where(ok_jac, jac, jnp.eye(jac.shape[0])), jnp.where(ok_jac, dsds, 1.0))
     converged = is_converged(status)
-    gait = jnp.where(converged, model.classify(x, solved, out), -1).astype(jnp.int32)
+    gait = jnp.where(converged, hooks(model).classify(x, solved, out), -1).astype(jnp.int32)
     # only converged elements carry results: a failure's numbers are NaN, its last iterate
     # kept apart (on the finished cycle, outside the Newton loop)
     return mask_failed(CycleSolution(

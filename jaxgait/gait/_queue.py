@@ -7,7 +7,7 @@ finished ones leave the pool and new ones join it, so no lane idles while others
 vmapped ``while_loop`` runs every lane to the slowest one's iteration count).
 
 A ``vmap``ped integration runs until its longest lane ends, so for a model with resumable
-phases (:attr:`GaitModel.phases`) each call advances *one phase* of its lanes by a per-lane
+phases (:class:`ResumableStride`) each call advances *one phase* of its lanes by a per-lane
 step budget (the steps that phase took in the lane's best stride, + 1; doubled each time it
 runs out — the stride pauses and resumes exactly) and takes the lanes whose budgets make the
 most of the call's steps useful (:func:`_densest`).  Models without phases run whole trials.
@@ -32,6 +32,7 @@ from .._compile import jit as _jit
 from .._exported import compile_program, model_key
 from .._progress import progress_bar
 from .._status import Status, codes_of_kind
+from ._model import hooks
 from ._newton import newton_finish, newton_init, newton_step
 from ._problem import pack
 
@@ -196,10 +197,11 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     max iterations) — a caller's early stop of problems whose cold solve is hopeless.
     **Returns** ``(CycleSolution of numpy arrays, done)``; the unsolved elements are NaN with
     status ``INTERRUPTED``."""
-    it = model.for_iterations()
+    it = hooks(model).for_iterations()
+    h_it = hooks(it)
     n = x0.shape[0]
     lanes = lane_bucket(-(-n // workers), chunk_size) if lanes is None else int(lanes)
-    n_phases = len(it.phases)
+    n_phases = len(h_it.phases)
     # calls advance one phase of their lanes' trial strides by a step budget per lane, then
     # the lanes are regrouped; a single lane waits for nobody and runs whole trials
     split = lanes > 1 and n_phases > 1
@@ -219,12 +221,12 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     leaf = {name: _leaf_index(carry, lambda c, a=name: getattr(c, a))
             for name in ("done", "k", "z", "status", "coarse", "stride_status")}
     durations = []
-    if it.phase_durations(template.outputs) is not None:
+    if h_it.phase_durations(template.outputs) is not None:
         for i in range(n_phases):
-            durations.append(_leaf_index(carry, lambda c, i=i: it.phase_durations(c.outputs)[i]))
+            durations.append(_leaf_index(carry, lambda c, i=i: h_it.phase_durations(c.outputs)[i]))
     if split:
-        leaf["stage"] = _leaf_index(carry, lambda c: it.stage(c.progress))
-        leaf["t"] = _leaf_index(carry, lambda c: it.phase_time(c.progress))
+        leaf["stage"] = _leaf_index(carry, lambda c: h_it.stage(c.progress))
+        leaf["t"] = _leaf_index(carry, lambda c: h_it.phase_time(c.progress))
     carry = jax.tree.leaves(carry)
     cold = [a.copy() for a in carry]
     warm = np.zeros(n, bool)
@@ -245,8 +247,8 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
             warm[use] = True
     converged = np.zeros(n, bool)
     features = _features(p_leaves, pinned) if warm_start else None
-    dts = it.phase_dt()
-    scale_coarse = model.coarse_dt_scale
+    dts = h_it.phase_dt()
+    scale_coarse = hooks(model).coarse_dt_scale
 
     done = np.zeros(n, bool)
     taken = np.zeros(n, bool)
@@ -299,7 +301,7 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                 ph = np.maximum(carry[leaf["stage"]][free], 1) - 1
                 counts = np.bincount(ph, minlength=n_phases)
                 which = int(np.argmax(counts))
-                phases = (it.phases[which],)
+                phases = (h_it.phases[which],)
                 free = free[ph == which]
             size = lanes if len(free) > small else small
             # problems of similar cost travel together

@@ -8,7 +8,7 @@ steep hill, normal ("half-scissor", ω_sc τ0 ≈ π) running, and two long-jump
 ω_sc τ0 ≈ 3π and 5π.  :func:`survey` does that for any :class:`GaitModel`:
 
 1. ``M`` guesses ``(x, p_solved)`` drawn from ``numpy.random.default_rng(seed)`` uniformly in
-   ``ranges`` (the model's :meth:`~GaitModel.survey_ranges`, e.g. Table 1's for the runner;
+   ``ranges`` (the model's :meth:`~SurveyKeys.survey_ranges`, e.g. Table 1's for the runner;
    the pinned coordinate is held at ``pinned_value``).  The draw is one ``(M, d)`` array
    filled row by row, so start ``i`` is the same for every ``M > i``: a larger survey extends
    a smaller one.
@@ -18,15 +18,15 @@ steep hill, normal ("half-scissor", ω_sc τ0 ≈ π) running, and two long-jump
 3. Every converged cycle (status ok, or a model's flag: a cycle that is not physical, e.g.
    the runner's negative landing impulse or swing-foot clearance) is re-strided once with the
    model's own stride map, and counts only if ``max|S(x) − x| ≤ periodicity_tol``.
-4. Distinct solutions are clustered: the same gait (:meth:`~GaitModel.classify`) and
-   ``max|k_i − k_j| ≤ tol`` on the model's :meth:`~GaitModel.survey_key` (by default the
+4. Distinct solutions are clustered: the same gait (:meth:`~GaitKinds.classify`) and
+   ``max|k_i − k_j| ≤ tol`` on the model's :meth:`~SurveyKeys.survey_key` (by default the
    state and the solved parameter; the runner drops the hop height of hopping in place, a
    continuum of fixed points), each start joining the first family (in order of increasing
    residual) whose representative is within ``tol``.
 
 **Returns** :class:`Survey`: per start the guess, the Newton outcome, the periodicity check
 and the family; per family (:class:`SurveyFamily`) the count, the representative cycle, its
-gait and status in words, and the model's :meth:`~GaitModel.survey_outputs` (for the runner
+gait and status in words, and the model's :meth:`~SurveyKeys.survey_outputs` (for the runner
 s, τ0, ω_sc τ0/π, the landing impulse, SR).  ``save``/``load``: npz + JSON (as
 :class:`jaxgait.design.DesignResult`).
 """
@@ -49,7 +49,7 @@ from .._progress import progress_bar
 from .._status import Status, is_fatal, is_flag, status_word
 from .._validate import broadcast_params as _broadcast_params
 from ._api import find_cycle
-from ._model import GaitModel
+from ._model import GaitModel, hooks
 from ._newton import NewtonOptions
 
 #: default clustering tolerance on max|Δkey|: Newton stops at max|S(x) − x| < 1e-10, and the
@@ -204,7 +204,7 @@ class Survey:
     @classmethod
     def load(cls, path: str, model: GaitModel | None = None) -> "Survey":
         """Read a saved survey; the families are clustered again from the per-start arrays
-        (with ``model``'s :meth:`~GaitModel.survey_key`; without it, on state and solved
+        (with ``model``'s :meth:`~SurveyKeys.survey_key`; without it, on state and solved
         parameter)."""
         base = path[:-4] if path.endswith(".npz") else path
         with open(base + ".json") as fh:
@@ -236,10 +236,10 @@ def _jsonable(obj):
 
 
 def default_ranges(model: GaitModel, params, pinned_value=None) -> dict:
-    """The survey's ranges for ``model``: its :meth:`~GaitModel.survey_ranges`, and for each
+    """The survey's ranges for ``model``: its :meth:`~SurveyKeys.survey_ranges`, and for each
     unknown without one a box around the default guess, ``g ± max(|g|/2, 0.1)``."""
     names = unknown_names(model)
-    given = dict(model.survey_ranges())
+    given = dict(hooks(model).survey_ranges())
     missing = [n for n in names if n not in given]
     if missing:
         pv = model.default_pinned if pinned_value is None else pinned_value
@@ -314,7 +314,7 @@ _RESTRIDE = {}
 
 def _restride_fn(model):
     if model not in _RESTRIDE:
-        it = model.for_iterations()
+        it = hooks(model).for_iterations()
 
         def one(x, solved, params):
             if model.solved is not None:
@@ -332,7 +332,7 @@ def _restride_fn(model):
 def restride(model: GaitModel, states, solved, params):
     """``(max|S(x) − x| (K,), status (K,))`` for cycle states ``(K, n)`` with their solved
     parameter ``(K,)`` (e.g. γ) and the other parameters ``params`` (one set), by the model's
-    stride map (:meth:`~GaitModel.for_iterations`: the same next state),
+    stride map (:meth:`~LighterIterations.for_iterations`: the same next state),
     :data:`_RESTRIDE_LANES` at a time.  A fatal stride status gives NaN."""
     states = np.asarray(states, np.float64)
     solved = np.broadcast_to(np.asarray(solved, np.float64), states.shape[:1])
@@ -357,7 +357,7 @@ def cluster(s: Survey, model: GaitModel | None = None, tol: float | None = None)
     conv = s.converged
     keys = np.full((s.starts, s.state.shape[1] + (s.solved_name is not None)), np.nan)
     for i in np.where(conv)[0]:
-        keys[i] = (model.survey_key(s.state[i], s.solved[i], s.gait[i]) if model is not None
+        keys[i] = (hooks(model).survey_key(s.state[i], s.solved[i], s.gait[i]) if model is not None
                    else (np.append(s.state[i], s.solved[i]) if s.solved_name is not None
                          else s.state[i]))
     order = [i for i in np.argsort(s.residual, kind="stable") if conv[i]]
@@ -401,7 +401,7 @@ def _empty(model, params, pinned_value, seed, ranges, tol, periodicity_tol, newt
         pinned_value=None if pinned_value is None else float(pinned_value),
         params=_params_dict(model, params), seed=int(seed), ranges=dict(ranges), tol=tol,
         periodicity_tol=periodicity_tol, newton=_jsonable(dataclasses.asdict(newton)),
-        gait_names=tuple(model.gait_names), guesses=g, solved_guesses=sg,
+        gait_names=tuple(hooks(model).gait_names), guesses=g, solved_guesses=sg,
         state=np.full((m, n), np.nan), solved=np.full(m, np.nan),
         status=np.full(m, int(Status.INTERRUPTED), np.int32), gait=np.full(m, -1, np.int32),
         residual=np.full(m, np.nan), iterations=np.zeros(m, np.int32),
@@ -415,7 +415,7 @@ def _output_names(model, params):
         else model.default_guess(params)
     shape = jax.eval_shape(lambda x: model.stride(x, params)[1], jnp.asarray(x0, jnp.float64))
     zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shape)
-    return tuple(model.survey_outputs(zeros, params))
+    return tuple(hooks(model).survey_outputs(zeros, params))
 
 
 def check_survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40,
@@ -467,7 +467,7 @@ def _check_saved(model, params, pinned_value, starts, seed, ranges, tol, periodi
     an unknown whose range neither ``ranges`` nor the model gives (a box around the default
     guess, a computation) is compared as the saved one (``survey`` itself compares it)."""
     old = Survey.load(base)
-    given = {**model.survey_ranges(), **ranges}
+    given = {**hooks(model).survey_ranges(), **ranges}
     full = {n: given.get(n, old.ranges.get(n, (np.nan, np.nan))) for n in unknown_names(model)}
     n = model.state_size
     new = _empty(model, params, pinned_value, seed, full, float(tol), float(periodicity_tol),
@@ -548,7 +548,7 @@ def survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40, see
             s.gait[idx_got] = np.asarray(sol.gait)[got]
             s.residual[idx_got] = np.asarray(sol.residual)[got]
             s.iterations[idx_got] = np.asarray(sol.iterations)[got]
-            outs = model.survey_outputs(sol.stride, params)
+            outs = hooks(model).survey_outputs(sol.stride, params)
             for k, v in outs.items():
                 s.outputs[k][idx_got] = np.broadcast_to(np.asarray(v, np.float64),
                                                         st.shape)[got]

@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..gait import hooks
 from ._spec import Quantity
 
 
@@ -138,7 +139,7 @@ def stride_output(name: str, description: str) -> Quantity:
     of the stride outputs."""
 
     def output(model, s, p):
-        fam = model.family_outputs(s.stride, p)
+        fam = hooks(model).family_outputs(s.stride, p)
         if name in fam:
             return fam[name]
         return s.stride[name] if isinstance(s.stride, dict) else getattr(s.stride, name)

@@ -19,7 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._status import Status
-from ..gait import GaitModel, register_default_model
+from ..gait import (FamilyOutputs, GaitKinds, LandingMap, LighterIterations, ResumableStride,
+                    SurveyKeys, register_default_model)
 from ._landing import landing_stride, takeoff_to_landing
 from ._params import PARAM_NAMES, RunningParams, validate
 from ._stride import (DEFAULT_OPTIONS, STATE_NAMES, StrideOptions, advance_stride, stride,
@@ -43,7 +44,8 @@ HOP_SPEED_TOL = 1e-6
 MIN_FLIGHT_TIME = 1e-3
 
 
-class RunningModel(GaitModel):
+class RunningModel(ResumableStride, LighterIterations, GaitKinds, FamilyOutputs, SurveyKeys,
+                   LandingMap):
     """McGeer's running biped for the gait layer; ``options`` are its :class:`StrideOptions`
     (contact model, integrators, energy ledger)."""
 

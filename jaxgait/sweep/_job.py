@@ -15,7 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._status import Status, codes_of_kind
-from ..gait import WARM_TRIALS, GaitModel, default_guesses, find_cycle, lane_bucket, solve_queue
+from ..gait import (WARM_TRIALS, GaitModel, default_guesses, find_cycle, hooks, lane_bucket,
+                    solve_queue)
 from . import _levels, _store
 from ._define import SweepDefinition
 from ._sharded import device_lanes, solve_sharded
@@ -54,7 +55,7 @@ def _pinned_values(model, d, pts, pinned):
 def _scalar_outputs(model, stride, params) -> dict:
     """The model's family outputs (or every float scalar leaf of the stride outputs) that are
     one float per point."""
-    fo = jax.vmap(model.family_outputs)(stride, jax.tree.map(jnp.asarray, params))
+    fo = jax.vmap(hooks(model).family_outputs)(stride, jax.tree.map(jnp.asarray, params))
     if fo:
         items = list(fo.items())
     else:

@@ -14,7 +14,7 @@ import numpy as np
 from .. import _validate
 from .._validate import positive_int as _positive_int
 from .._version import __version__
-from ..gait import DRIVERS, GaitModel, NewtonOptions, batch_size
+from ..gait import DRIVERS, GaitModel, NewtonOptions, batch_size, hooks
 from . import _levels, _store
 from ._define import SweepDefinition
 from ._job import CONVERGED, GRID_WARM_TRIALS, _batch_params, _Interrupted, _Job, _pinned_values
@@ -143,7 +143,7 @@ def check_sweep(model: GaitModel, params, definition: SweepDefinition, path, *,
     meta = {"definition": definition.to_json(), "jaxgait_version": __version__,
             "model": identity["model"], "state_names": list(model.state_names),
             "solved_name": model.solved, "pinned_name": model.pinned_name,
-            "mode_names": list(model.mode_names), "gait_names": list(model.gait_names)}
+            "mode_names": list(model.mode_names), "gait_names": list(hooks(model).gait_names)}
     if not overwrite:
         _check_store(path, identity)
     return types.SimpleNamespace(

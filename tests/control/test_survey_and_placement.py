@@ -280,9 +280,13 @@ def test_placement_on_the_gait_layer(stable_cycle):
         control.place_foot(y0, pg, d0, model=R.RunningModel(), options=R.StrideOptions())
     with pytest.raises(ValueError, match="landing-to-landing map"):
         control.place_foot(y0, pg, d0, model=Sine())
-    assert R.RunningModel().has_landing_map and not Sine().has_landing_map
+    assert gait.supports(R.RunningModel(), gait.LandingMap)
+    assert not gait.supports(Sine(), gait.LandingMap)
     with pytest.raises(NotImplementedError, match="Sine has no landing-to-landing map"):
-        Sine().landing_stride(jnp.zeros(1), SineP(a=0.5))
+        gait.hooks(Sine()).landing_stride(jnp.zeros(1), SineP(a=0.5))
+    # the old members of GaitModel: deprecated one release, the same answers
+    with pytest.warns(DeprecationWarning, match="GaitModel.has_landing_map"):
+        assert not Sine().has_landing_map
     assert gait.default_model(pg) == R.RunningModel()
     with pytest.raises(ValueError, match="SineP have no default model"):
         gait.default_model(SineP(a=0.5))
