@@ -76,7 +76,6 @@ MAX_LINES = 80
 
 # (path relative to the repository, qualified name) -> reason. Keep each reason to one line.
 _DRIVER = "long driver; issue 29 item 2 splits it into init/step/terminate objects"
-_CLI = "CLI subcommand; the registry rewrite of jaxgait/cli/ (issue 29 item 1) replaces it"
 _SCRIPT = "script driver: one study's sequence of measurements, printed and saved in order"
 LONG_FUNCTION_EXCEPTIONS = {
     # Integrators' and Newton's inner loops: one traced body each, whose pieces share many
@@ -90,15 +89,9 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("continuation/_palc.py", "trace"): _DRIVER + " (ContinuationOptions)",
     ("jaxgait/gait/_api.py", "find_cycle"): "front door: checks, then one of the drivers",
     # Other long front doors and drivers, not yet split.
-    ("jaxgait/gait/_survey.py", "survey"): "survey driver: starts, solves, clusters",
-    ("jaxgait/control/_lqr.py", "lqr"): "front door: checks, Riccati solve, result",
-    ("jaxgait/control/_placement.py", "stepping_stones"): "host loop over the stones",
-    ("jaxgait/design/_verify.py", "verify"): "verification driver: a sequence of checks",
     ("jaxgait/sweep/_bifurcation.py", "bifurcation_curves"): "traces every curve of an atlas",
     ("jaxgait/sweep/_plot.py", "plot_atlas"): "one figure, panel by panel",
     ("jaxgait/sweep/_store.py", "open_sweep"): "reads, verifies and labels a store",
-    # The command line.
-    ("jaxgait/cli/_control.py", "run_basin"): _CLI,
     # Benchmark and study scripts.
     ("benchmarks/bench_accuracy.py", "main"): _SCRIPT,
     ("benchmarks/bench_control.py", "main"): _SCRIPT,

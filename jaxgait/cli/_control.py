@@ -464,11 +464,7 @@ def _transient_text(r, tr, symbols):
     return lines
 
 
-def run_basin(args) -> int:
-    from jaxgait import Status
-    from jaxgait import codes_of_kind
-    from jaxgait.control import basin_slice, plot_basin
-
+def _check_basin(args) -> None:
     _weights(args)
     check_finite("--span", args.span)
     if not args.span > 0:
@@ -483,19 +479,18 @@ def run_basin(args) -> int:
         raise UsageError(f"--mode {args.mode}: basin slices the plane of an open-loop mode; "
                          "give its name")
     _check_mode(args, _model(args)[0])
-    lin, failure, controls = _linearise(args)
-    if failure is not None:
-        print_lines([f"status: {failure['status']} — no steady cycle, no basin",
-                     f"why: {failure['message']}"])
-        return 1
-    model = lin.model
-    mode = args.mode or _controlled(args.model).controls.mode
+
+
+def _basin_plane(lin, mode):
+    """Unit vectors ``d`` (2, n) spanning the plane of ``mode``'s largest eigenvalue (its real
+    and imaginary parts, or it and another eigenvector) and the axes' names; ``None`` if the
+    cycle has no such mode."""
     labels = np.asarray(lin.modes.labels)
     z = np.asarray(lin.modes.eigenvalues)
     v = np.asarray(lin.modes.eigenvectors)
-    idx = np.flatnonzero(labels == model.mode_names.index(mode))
-    if idx.size == 0:  # known only now
-        return _no_such_mode(args, f"the cycle has no {mode} mode")
+    idx = np.flatnonzero(labels == lin.model.mode_names.index(mode))
+    if idx.size == 0:
+        return None
     i = int(idx[np.argmax(np.abs(z[idx]))])
     if abs(z[i].imag) > 1e-12:
         d1, d2 = np.real(v[:, i]), np.imag(v[:, i])
@@ -505,7 +500,50 @@ def run_basin(args) -> int:
         j = int(idx[idx != i][0]) if np.any(idx != i) else others[0]
         d1, d2 = np.real(v[:, i]), np.real(v[:, j])
         axes = (f"v_{mode} (z = {z[i].real:.3f})", f"v (z = {z[j].real:.3f})")
-    d = np.stack([d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)])
+    return np.stack([d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)]), axes
+
+
+def _basin_result(args, bs, mode, axes, grid) -> dict:
+    from jaxgait import Status
+
+    done = bs.status != Status.INTERRUPTED
+    counts = {("survived" if c == 0 else _word(c)): int(np.sum(bs.status == c))
+              for c in np.unique(bs.status)}
+    return {"loop": args.loop, "mode": mode, "axes": list(axes), "span": args.span,
+            "grid": args.grid, "strides": args.strides, "trajectories": int(bs.status.size),
+            "computed": int(done.sum()), "survival_fraction": bs.survival_fraction,
+            "statuses": counts, "amplitudes": grid.tolist(),
+            "status": [[_word(c) if c else "survived" for c in row] for row in bs.status],
+            "survived": bs.survived.tolist()}
+
+
+def _print_basin(args, bs, axes, grid, counts) -> None:
+    print(f"Basin slice, {args.loop} loop: {args.grid}×{args.grid} perturbations "
+          f"a₁·({axes[0]}) + a₂·({axes[1]}), unit vectors, |a| ≤ {args.span:g}, "
+          f"{args.strides} strides")
+    print(f"survived: {100 * bs.survival_fraction:.1f} %;  outcomes: "
+          + ", ".join(f"{k} {n}" for k, n in counts.items()))
+    mid = args.grid // 2
+    row = bs.survived[mid]
+    print(f"strides survived along a₁ at a₂ = {grid[mid]:+.3g}: "
+          + " ".join(str(int(k)) for k in row))
+
+
+def run_basin(args) -> int:
+    from jaxgait import codes_of_kind
+    from jaxgait.control import basin_slice, plot_basin
+
+    _check_basin(args)
+    lin, failure, controls = _linearise(args)
+    if failure is not None:
+        print_lines([f"status: {failure['status']} — no steady cycle, no basin",
+                     f"why: {failure['message']}"])
+        return 1
+    mode = args.mode or _controlled(args.model).controls.mode
+    plane = _basin_plane(lin, mode)
+    if plane is None:  # known only now
+        return _no_such_mode(args, f"the cycle has no {mode} mode")
+    d, axes = plane
     res = _lqr_result(args, lin, controls, None) if args.loop == "closed" else None
     grid = np.linspace(-args.span, args.span, args.grid)
     stop_on = codes_of_kind("flag") if args.stop_on_flags else ()
@@ -513,15 +551,7 @@ def run_basin(args) -> int:
     bs = basin_slice(lin, d, grid, grid, strides=args.strides, gain=res,
                      controls=None if res is not None else controls, stop_on=stop_on,
                      progress=not args.json and sys.stderr.isatty())
-    done = bs.status != Status.INTERRUPTED
-    counts = {("survived" if c == 0 else _word(c)): int(np.sum(bs.status == c))
-              for c in np.unique(bs.status)}
-    result = {"loop": args.loop, "mode": mode, "axes": list(axes), "span": args.span,
-              "grid": args.grid, "strides": args.strides, "trajectories": int(bs.status.size),
-              "computed": int(done.sum()), "survival_fraction": bs.survival_fraction,
-              "statuses": counts, "amplitudes": grid.tolist(),
-              "status": [[_word(c) if c else "survived" for c in row] for row in bs.status],
-              "survived": bs.survived.tolist()}
+    result = _basin_result(args, bs, mode, axes, grid)
     if args.interrupts is not None and args.interrupts.requested:
         args.interrupts.acknowledge()
         args.interrupts.kept = (f"{result['computed']} of {result['trajectories']} "
@@ -530,17 +560,8 @@ def run_basin(args) -> int:
     if args.json:
         print(json.dumps(jsonable(result)))
     else:
-        print(f"Basin slice, {args.loop} loop: {args.grid}×{args.grid} perturbations "
-              f"a₁·({axes[0]}) + a₂·({axes[1]}), unit vectors, |a| ≤ {args.span:g}, "
-              f"{args.strides} strides")
-        print(f"survived: {100 * bs.survival_fraction:.1f} %;  outcomes: "
-              + ", ".join(f"{k} {n}" for k, n in counts.items()))
-        mid = args.grid // 2
-        row = bs.survived[mid]
-        print(f"strides survived along a₁ at a₂ = {grid[mid]:+.3g}: "
-              + " ".join(str(int(k)) for k in row))
+        _print_basin(args, bs, axes, grid, result["statuses"])
     if args.plot:
-
         fig = plot_basin(bs, labels=(f"a₁ ({axes[0]})", f"a₂ ({axes[1]})"))
         save_figure(fig, args.plot, dpi=110)
         if not args.json:

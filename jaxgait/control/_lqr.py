@@ -152,6 +152,102 @@ def _unstabilisable_modes(A, B, tol=1e-9):
     return bad
 
 
+def _system(system, reference, state_names, control_names):
+    """``(A, B, control names, state names, reference)`` of a Linearisation or a pair of
+    matrices, checked (``ValueError``)."""
+    if isinstance(system, Linearisation):
+        A, B = np.asarray(system.A, np.float64), np.asarray(system.B, np.float64)
+        names = tuple(system.control_names)
+        snames = tuple(system.state_names)
+        ref = system.reference if reference is None else int(reference)
+    else:
+        try:
+            A, B = system
+        except (TypeError, ValueError):
+            raise ValueError("system must be a Linearisation or a pair (A, B) of matrices") \
+                from None
+        from .._validate import real
+
+        A, B = real("A", A, finite=False), real("B", B, finite=False)
+        if B.ndim == 1:
+            B = B[:, None]
+        n = A.shape[0] if A.ndim == 2 else 0
+        names = tuple(control_names) if control_names is not None else tuple(
+            f"c{i}" for i in range(B.shape[-1] if B.ndim == 2 else 0))
+        snames = tuple(state_names) if state_names is not None else tuple(
+            f"x{i}" for i in range(n))
+        ref = 0 if reference is None else int(reference)
+    _check_system(A, B, names, snames, ref)
+    return A, B, names, snames, ref
+
+
+def _check_system(A, B, names, snames, ref) -> None:
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise ValueError(f"A must be a square (n, n) matrix, got shape {A.shape}")
+    n = A.shape[0]
+    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
+        raise ValueError(f"B must have shape ({n}, m) with m ≥ 1 to match A ({n}, {n}), got "
+                         f"shape {B.shape}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("A and B must be finite")
+    if len(names) != B.shape[1]:
+        raise ValueError(f"control_names must name the {B.shape[1]} columns of B, got {names!r}")
+    if len(snames) != n:
+        raise ValueError(f"state_names must name the {n} states, got {snames!r}")
+    if not (0 <= ref < n):
+        raise ValueError(f"reference must index the state (0 ≤ reference < {n}), got {ref}")
+
+
+def _select_controls(B, names, controls):
+    """The columns of ``B`` and their names for ``controls`` (names or indices; ``None``:
+    all)."""
+    if controls is None:
+        return B, names
+    controls = (controls,) if isinstance(controls, (str, int)) else tuple(controls)
+    try:
+        idx = [c if isinstance(c, (int, np.integer)) else names.index(c) for c in controls]
+    except ValueError:
+        raise ValueError(f"controls must be among {names} (or column indices), got "
+                         f"{controls!r}") from None
+    if not idx or len(set(idx)) != len(idx) or any(not (0 <= i < B.shape[1]) for i in idx):
+        raise ValueError(f"controls must be distinct names among {names} or column "
+                         f"indices in [0, {B.shape[1]}), got {controls!r}")
+    return B[:, idx], tuple(names[i] for i in idx)
+
+
+def _weights(Q, R, n: int, m: int):
+    """The weight matrices ``(Q (n, n), R (m, m))``, checked semi-definite and definite."""
+    Qm = _weight("Q", Q, n)
+    Rm = _weight("R", R, m)
+    if np.min(np.linalg.eigvalsh(Qm)) < -1e-12 * max(1.0, np.max(np.abs(Qm))):
+        raise ValueError("Q must be positive semi-definite")
+    if np.min(np.linalg.eigvalsh(Rm)) <= 0.0:
+        raise ValueError("R must be positive definite")
+    return Qm, Rm
+
+
+def _riccati(A, B, Qm, Rm, names):
+    """The discrete Riccati solution ``P``; ``ValueError`` where (A, B) is not stabilisable
+    (naming the modes out of reach) or SciPy's solver fails."""
+    bad = _unstabilisable_modes(A, B)
+    if bad:
+        zs = ", ".join(f"{z.real:.4g}{z.imag:+.4g}j (|z| = {abs(z):.4g})" for z in bad)
+        raise ValueError(f"(A, B) is not stabilisable with controls {names}: the mode(s) "
+                         f"with eigenvalue {zs} lie on or outside the unit circle and no "
+                         "control reaches them, so no gain can make the closed loop stable "
+                         "(add a control that acts on them)")
+    import scipy.linalg  # here: importing SciPy's linear algebra is ~0.5 s of every start
+
+    try:
+        return scipy.linalg.solve_discrete_are(A, B, Qm, Rm)
+    except (np.linalg.LinAlgError, ValueError) as e:
+        raise ValueError(
+            f"no stabilising solution of the discrete Riccati equation with controls {names} "
+            f"(SciPy: {e}): either (A, B) is not stabilisable — a mode with |z| ≥ 1 is "
+            "(nearly) out of the controls' reach — or a mode on the unit circle is not "
+            "weighted by Q; try other controls or a positive-definite Q") from None
+
+
 def lqr(system, *, Q=None, R=None, controls=None, reference: int | None = None,
         state_names=None, control_names=None) -> LQRResult:
     """The discrete LQR gain for the stride-to-stride equations (eq 23), and the closed-loop
@@ -181,78 +277,10 @@ def lqr(system, *, Q=None, R=None, controls=None, reference: int | None = None,
     pair is not stabilisable; the message names it), or SciPy's solver failing (which then
     means the same, or a mode on the unit circle that ``Q`` does not see).
     """
-    if isinstance(system, Linearisation):
-        A, B = np.asarray(system.A, np.float64), np.asarray(system.B, np.float64)
-        names = tuple(system.control_names)
-        snames = tuple(system.state_names)
-        ref = system.reference if reference is None else int(reference)
-    else:
-        try:
-            A, B = system
-        except (TypeError, ValueError):
-            raise ValueError("system must be a Linearisation or a pair (A, B) of matrices") \
-                from None
-        from .._validate import real
-
-        A, B = real("A", A, finite=False), real("B", B, finite=False)
-        if B.ndim == 1:
-            B = B[:, None]
-        n = A.shape[0] if A.ndim == 2 else 0
-        names = tuple(control_names) if control_names is not None else tuple(
-            f"c{i}" for i in range(B.shape[-1] if B.ndim == 2 else 0))
-        snames = tuple(state_names) if state_names is not None else tuple(
-            f"x{i}" for i in range(n))
-        ref = 0 if reference is None else int(reference)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
-        raise ValueError(f"A must be a square (n, n) matrix, got shape {A.shape}")
-    n = A.shape[0]
-    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
-        raise ValueError(f"B must have shape ({n}, m) with m ≥ 1 to match A ({n}, {n}), got "
-                         f"shape {B.shape}")
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-        raise ValueError("A and B must be finite")
-    if len(names) != B.shape[1]:
-        raise ValueError(f"control_names must name the {B.shape[1]} columns of B, got {names!r}")
-    if len(snames) != n:
-        raise ValueError(f"state_names must name the {n} states, got {snames!r}")
-    if not (0 <= ref < n):
-        raise ValueError(f"reference must index the state (0 ≤ reference < {n}), got {ref}")
-    if controls is not None:
-        controls = (controls,) if isinstance(controls, (str, int)) else tuple(controls)
-        try:
-            idx = [c if isinstance(c, (int, np.integer)) else names.index(c) for c in controls]
-        except ValueError:
-            raise ValueError(f"controls must be among {names} (or column indices), got "
-                             f"{controls!r}") from None
-        if not idx or len(set(idx)) != len(idx) or any(not (0 <= i < B.shape[1]) for i in idx):
-            raise ValueError(f"controls must be distinct names among {names} or column "
-                             f"indices in [0, {B.shape[1]}), got {controls!r}")
-        B = B[:, idx]
-        names = tuple(names[i] for i in idx)
-    m = B.shape[1]
-    Qm = _weight("Q", Q, n)
-    Rm = _weight("R", R, m)
-    if np.min(np.linalg.eigvalsh(Qm)) < -1e-12 * max(1.0, np.max(np.abs(Qm))):
-        raise ValueError("Q must be positive semi-definite")
-    if np.min(np.linalg.eigvalsh(Rm)) <= 0.0:
-        raise ValueError("R must be positive definite")
-    bad = _unstabilisable_modes(A, B)
-    if bad:
-        zs = ", ".join(f"{z.real:.4g}{z.imag:+.4g}j (|z| = {abs(z):.4g})" for z in bad)
-        raise ValueError(f"(A, B) is not stabilisable with controls {names}: the mode(s) "
-                         f"with eigenvalue {zs} lie on or outside the unit circle and no "
-                         "control reaches them, so no gain can make the closed loop stable "
-                         "(add a control that acts on them)")
-    import scipy.linalg  # here: importing SciPy's linear algebra is ~0.5 s of every start
-
-    try:
-        P = scipy.linalg.solve_discrete_are(A, B, Qm, Rm)
-    except (np.linalg.LinAlgError, ValueError) as e:
-        raise ValueError(
-            f"no stabilising solution of the discrete Riccati equation with controls {names} "
-            f"(SciPy: {e}): either (A, B) is not stabilisable — a mode with |z| ≥ 1 is "
-            "(nearly) out of the controls' reach — or a mode on the unit circle is not "
-            "weighted by Q; try other controls or a positive-definite Q") from None
+    A, B, names, snames, ref = _system(system, reference, state_names, control_names)
+    B, names = _select_controls(B, names, controls)
+    Qm, Rm = _weights(Q, R, A.shape[0], B.shape[1])
+    P = _riccati(A, B, Qm, Rm, names)
     P = 0.5 * (P + P.T)
     K = np.linalg.solve(Rm + B.T @ P @ B, B.T @ P @ A)
     res = riccati_residual(A, B, Qm, Rm, P)

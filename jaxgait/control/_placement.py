@@ -383,6 +383,89 @@ def placement_feedback(lin: LandingLinearisation, place: str, stabilise: str, *,
     return K, np.linalg.eigvals(Az - bz @ K[None]), np.linalg.eigvals(Az)
 
 
+def _check_stones(stones) -> np.ndarray:
+    stones = np.asarray(stones, np.float64)
+    if stones.ndim != 1 or stones.size < 2 or not np.all(np.isfinite(stones)) or \
+            not np.all(np.diff(stones) > 0):
+        raise ValueError("stones must be a 1-D array of at least 2 increasing positions")
+    return stones
+
+
+@dataclasses.dataclass(frozen=True)
+class _Nominal:
+    """A stepping-stones run's nominal stride: the cycle's params ``p`` (on its slope), landing
+    state ``y_star``, linearisations (``nom`` in the placement controls, ``both`` with the
+    stabilising one), step ``d0``, controls ``u0``, and the stabilising gain and value ``s0``."""
+
+    p: object
+    y_star: np.ndarray
+    nom: LandingLinearisation
+    both: LandingLinearisation | None
+    d0: float
+    u0: np.ndarray
+    gain: np.ndarray | None
+    s0: float | None
+
+
+def _nominal(model, params, cycle, theta_ct, controls, stabilise, stance_only, Q, R) -> _Nominal:
+    """The nominal stride of :func:`stepping_stones` (the cycle solved if not given)."""
+    if cycle is None:
+        cycle = find_cycle(model, params, theta_ct, progress=False)
+    if int(cycle.status) != Status.OK:
+        raise ValueError("the nominal cycle did not converge cleanly "
+                         f"({status_word(int(cycle.status))})")
+    p = params.replace(gamma=float(cycle.gamma))
+    y_star, _, st0 = _takeoff_to_landing(model, jnp.asarray(cycle.state), p)
+    if bool(is_fatal(st0)):
+        raise ValueError(f"the cycle's flight failed ({status_word(int(st0))})")
+    if stabilise is not None and (stabilise in controls or len(controls) != 1):
+        raise ValueError("stabilise needs one placement control and must not be among them")
+    nom = linearise_landing(y_star, p, controls, stance_only=stance_only, model=model)
+    y_star = np.asarray(y_star)
+    gain, s0, both = None, None, None
+    if stabilise is not None:
+        both = linearise_landing(y_star, p, controls + (stabilise,), stance_only=stance_only,
+                                 model=model)
+        gain, _, _ = placement_feedback(both, controls[0], stabilise, Q=Q, R=R)
+        s0 = float(getattr(p, stabilise))
+    return _Nominal(p=p, y_star=y_star, nom=nom, both=both, d0=float(nom.step),
+                    u0=np.asarray(_control_values(p, controls)), gain=gain, s0=s0)
+
+
+def _empty_run(stones, controls, method, stabilise, nominal: _Nominal) -> SteppingStones:
+    """A :class:`SteppingStones` of ``stones`` with no stride run yet (at the first stone)."""
+    n = stones.size - 1
+    out = SteppingStones(
+        stones=stones, footfalls=np.full(n + 1, np.nan), placement_error=np.full(n, np.nan),
+        targets=np.full(n, np.nan), steps=np.full(n, np.nan), controls=controls,
+        u=np.full((n, len(controls)), np.nan), iterations=np.zeros(n, np.int32),
+        status=np.full(n, int(Status.INTERRUPTED), np.int32),
+        states=np.full((n + 1, nominal.y_star.shape[0]), np.nan),
+        method=method, nominal_step=nominal.d0, nominal_u=nominal.u0,
+        stabilise_name=stabilise, stabilise=np.full(n, np.nan), gain=nominal.gain)
+    out.footfalls[0], out.states[0] = stones[0], nominal.y_star
+    return out
+
+
+def _stone_stride(model, nominal: _Nominal, method, y, pk, target, stabilise_value, *,
+                  controls, weights, tol, max_iterations, stance_only):
+    """One stride of :func:`stepping_stones` from landing state ``y`` with params ``pk``
+    towards ``target``: ``(u, step, next landing state, iterations, status)``."""
+    if method == "newton":
+        pl = _place_foot(model, y, pk, target, controls=controls, weights=weights, tol=tol,
+                         max_iterations=max_iterations, max_halvings=6,
+                         stance_only=stance_only)
+        return pl.u, pl.step, pl.state, pl.iterations, pl.status
+    u = nominal.u0
+    if method == "linear":
+        r = nominal.d0 + float(np.asarray(nominal.nom.C) @ (y - nominal.y_star)) - target
+        if nominal.gain is not None:
+            r += float(np.asarray(nominal.both.E)[1]) * (stabilise_value - nominal.s0)
+        u = nominal.u0 + _min_norm_step(np.asarray(nominal.nom.E), r, weights)
+    lin = _linearise(model, jnp.asarray(y), jnp.asarray(u), pk, controls, bool(stance_only))
+    return u, float(lin.step), np.asarray(lin.state), 1, int(lin.status)
+
+
 def stepping_stones(params, stones, *, cycle=None, theta_ct: float = 0.45,
                     controls=("l_theta",), stabilise: str | None = "T_T",
                     method: str = "newton", weights=None, Q=None, R=1.0,
@@ -414,70 +497,26 @@ def stepping_stones(params, stones, *, cycle=None, theta_ct: float = 0.45,
     if method not in _METHODS:
         raise ValueError(f"method must be one of {_METHODS}, got {method!r}")
     controls = _check_controls(model, controls)
-    stones = np.asarray(stones, np.float64)
-    if stones.ndim != 1 or stones.size < 2 or not np.all(np.isfinite(stones)) or \
-            not np.all(np.diff(stones) > 0):
-        raise ValueError("stones must be a 1-D array of at least 2 increasing positions")
+    stones = _check_stones(stones)
     w = np.ones(len(controls)) if weights is None else np.asarray(weights, np.float64)
-    if cycle is None:
-        cycle = find_cycle(model, params, theta_ct, progress=False)
-    if int(cycle.status) != Status.OK:
-        raise ValueError("the nominal cycle did not converge cleanly "
-                         f"({status_word(int(cycle.status))})")
-    p = params.replace(gamma=float(cycle.gamma))
-    y_star, _, st0 = _takeoff_to_landing(model, jnp.asarray(cycle.state), p)
-    if bool(is_fatal(st0)):
-        raise ValueError(f"the cycle's flight failed ({status_word(int(st0))})")
-    if stabilise is not None and (stabilise in controls or len(controls) != 1):
-        raise ValueError("stabilise needs one placement control and must not be among them")
-    nom = linearise_landing(y_star, p, controls, stance_only=stance_only, model=model)
-    y_star = np.asarray(y_star)
-    d0 = float(nom.step)
-    u0 = np.asarray(_control_values(p, controls))
-    gain, s0 = None, None
-    if stabilise is not None:
-        both = linearise_landing(y_star, p, controls + (stabilise,), stance_only=stance_only,
-                                 model=model)
-        gain, _, _ = placement_feedback(both, controls[0], stabilise, Q=Q, R=R)
-        s0 = float(getattr(p, stabilise))
+    nominal = _nominal(model, params, cycle, theta_ct, controls, stabilise, stance_only, Q, R)
+    out = _empty_run(stones, controls, method, stabilise, nominal)
+    y, foot = nominal.y_star, stones[0]
     n = stones.size - 1
-    out = SteppingStones(
-        stones=stones, footfalls=np.full(n + 1, np.nan), placement_error=np.full(n, np.nan),
-        targets=np.full(n, np.nan), steps=np.full(n, np.nan), controls=controls,
-        u=np.full((n, len(controls)), np.nan), iterations=np.zeros(n, np.int32),
-        status=np.full(n, int(Status.INTERRUPTED), np.int32),
-        states=np.full((n + 1, y_star.shape[0]), np.nan),
-        method=method, nominal_step=d0, nominal_u=u0, stabilise_name=stabilise,
-        stabilise=np.full(n, np.nan), gain=gain)
-    out.footfalls[0], out.states[0] = stones[0], y_star
-    y, foot = y_star, stones[0]
     show = n > 20 if progress is None else bool(progress)
     bar = progress_bar(range(n), desc="stepping stones", unit="stride", disable=not show)
     try:
         for k in bar:
             target = stones[k + 1] - foot
             out.targets[k] = target
-            pk = p
-            if gain is not None:
-                us = s0 - float(gain @ (y - y_star))
-                pk = eqx.tree_at(lambda q: getattr(q, stabilise), p, jnp.asarray(us))
+            pk = nominal.p
+            if nominal.gain is not None:
+                us = nominal.s0 - float(nominal.gain @ (y - nominal.y_star))
+                pk = eqx.tree_at(lambda q: getattr(q, stabilise), nominal.p, jnp.asarray(us))
                 out.stabilise[k] = us
-            if method == "newton":
-                pl = _place_foot(model, y, pk, target, controls=controls, weights=w,
-                                 tol=tol, max_iterations=max_iterations, max_halvings=6,
-                                 stance_only=stance_only)
-                u, step, y_new, it, st = pl.u, pl.step, pl.state, pl.iterations, pl.status
-            else:
-                if method == "linear":
-                    r = d0 + float(np.asarray(nom.C) @ (y - y_star)) - target
-                    if gain is not None:
-                        r += float(np.asarray(both.E)[1]) * (out.stabilise[k] - s0)
-                    u = u0 + _min_norm_step(np.asarray(nom.E), r, w)
-                else:
-                    u = u0
-                lin = _linearise(model, jnp.asarray(y), jnp.asarray(u), pk, controls,
-                                 bool(stance_only))
-                step, y_new, it, st = float(lin.step), np.asarray(lin.state), 1, int(lin.status)
+            u, step, y_new, it, st = _stone_stride(
+                model, nominal, method, y, pk, target, out.stabilise[k], controls=controls,
+                weights=w, tol=tol, max_iterations=max_iterations, stance_only=stance_only)
             out.u[k], out.iterations[k], out.status[k] = u, it, st
             if bool(is_fatal(st)):
                 break

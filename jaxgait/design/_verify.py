@@ -234,6 +234,115 @@ def _perturbations(eigenvalues, eigenvectors, neutral, amplitude):
     return dx, pred, [[int(k) for k in counting]] + members
 
 
+def _check_arguments(model, strides, amplitude, floor, ceiling, rate_tol, cycle_tol) -> None:
+    from ..gait import GaitModel
+
+    if not isinstance(model, GaitModel):
+        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
+    if isinstance(strides, bool) or not isinstance(strides, (int, np.integer)) or strides < 4:
+        raise ValueError(f"strides must be an integer ≥ 4, got {strides!r}")
+    for name, v in (("amplitude", amplitude), ("floor", floor), ("ceiling", ceiling),
+                    ("rate_tol", rate_tol), ("cycle_tol", cycle_tol)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    if not floor < ceiling:
+        raise ValueError(f"floor must be < ceiling, got {floor!r} ≥ {ceiling!r}")
+
+
+def _resolve(model, params, pinned_value, claimed_state, claimed_solved, newton):
+    """The cycle re-solved from the default guess and (if given, checked) from the claimed
+    state, one problem per guess: ``(CycleSolution, the claimed state or None)``."""
+    import jax.numpy as jnp
+
+    from .._validate import broadcast_params
+    from ..gait import find_cycle
+
+    n = model.state_size
+    g0, s0 = model.default_guess(params, None if model.pinned is None
+                                 else jnp.asarray(pinned_value, jnp.float64))
+    guesses = [np.asarray(g0, np.float64)]
+    solved_guesses = [float(np.asarray(s0))]
+    cs = None
+    if claimed_state is not None:
+        cs = np.asarray(claimed_state, np.float64)
+        if cs.shape != (n,) or not np.all(np.isfinite(cs)):
+            raise ValueError(f"claimed_state must be a finite ({n},) state "
+                             f"({', '.join(model.state_names)}), got {cs.shape}")
+        guesses.append(cs)
+        solved_guesses.append(0.0 if claimed_solved is None else float(claimed_solved))
+    # one or two guesses: the 2-lane bucket's compiled step, as every single cycle solves
+    n_guess = len(guesses)  # one problem per guess: the design as a batch of them
+    sol = find_cycle(model, broadcast_params(params, n_guess), pinned_value,
+                     guess=np.stack(guesses),
+                     solved_guess=(np.asarray(solved_guesses) if model.solved is not None
+                                   else None),
+                     driver="queue", workers=1, newton=newton, progress=False)
+    return sol, cs
+
+
+def _which_cycle(model, status, states, solved, cs, claimed_solved, cycle_tol):
+    """``(max|Δ| of the re-solved cycle from the claimed one (NaN: none), the lane simulated,
+    which cycle that is in words)``; ``ValueError`` if neither converged."""
+    if cs is not None and status[0] == Status.OK:
+        diff = np.max(np.abs(states[0] - cs))
+        if model.solved is not None and claimed_solved is not None:
+            diff = max(diff, abs(solved[0] - float(claimed_solved)))
+        diff = float(diff)
+    else:
+        diff = float("nan")
+    if status[0] == Status.OK and (cs is None or diff <= cycle_tol):
+        return diff, 0, "re-solved from the default guess"
+    if cs is not None and status[1] == Status.OK:
+        return diff, 1, "the claimed cycle, re-solved from itself"
+    if status[0] == Status.OK:
+        return diff, 0, "re-solved from the default guess (the claimed state is not a cycle)"
+    raise ValueError(f"no cycle to simulate: from the default guess "
+                     f"{status_word(int(status[0]))}"
+                     + (f", from the claimed state {status_word(int(status[1]))}"
+                        if cs is not None else ""))
+
+
+def _simulate(model, p_star, x_star, A, md, sol, j, dx, strides, progress):
+    """The nonlinear transients from ``x* + dx`` (one lane each) and of the unperturbed cycle
+    (lane 0)."""
+    from ..control import Linearisation, transient
+
+    n = model.state_size
+    # lane 0: the unperturbed cycle (its residual, ~1e-12, grows at an unstable cycle's rate:
+    # subtracted); one batch size per model (n + 2 lanes, padded): one compiled scan for all
+    rows = dx.shape[0]
+    lanes = np.vstack([np.zeros((1, n)), dx, np.repeat(dx[-1:], n + 1 - rows, axis=0)])
+    lin = Linearisation(model=model, params=p_star, state=x_star, controls=np.zeros(0),
+                        control_names=(), A=A, B=np.zeros((n, 0)), modes=md,
+                        residual=float(np.asarray(sol.residual)[j]),
+                        status=int(np.asarray(sol.status)[j]))
+    return transient(lin, lanes, strides=int(strides), chunk_size=n + 2, progress=progress)
+
+
+def _observed_rates(tr, rows, v, members, x_star, floor, ceiling):
+    """``(deviations (rows, N), failed_at, observed rates, fit windows)`` of the transients."""
+    states_k = np.asarray(tr.states)  # (lanes, N+1, n)
+    resid = np.diff(states_k, axis=1)  # r_k = x_{k+1} − x_k, (lanes, N, n)
+    resid = resid[1:rows + 1] - resid[:1]
+    failed_at = np.asarray(tr.failed_at)[1:rows + 1]
+    ref_fail = int(np.asarray(tr.failed_at)[0])
+    if ref_fail >= 0:
+        failed_at = np.where(failed_at < 0, ref_fail, np.minimum(failed_at, ref_fail))
+    # modal coordinates w_iᴴ r_k (rows of V⁻¹: left eigenvectors); row 0 measures every
+    # counting mode, each later row its own mode only (so that quadratic coupling into a
+    # faster-growing mode does not hide a fast-decaying one)
+    modal = np.einsum("in,bkn->bki", np.linalg.inv(v), resid.astype(complex))
+    e = np.stack([np.linalg.norm(modal[b][:, members[b]], axis=-1) for b in range(rows)])
+    scale = max(1.0, float(np.max(np.abs(x_star))))
+    obs, win = [], []
+    for b in range(rows):
+        stop = None if failed_at[b] < 0 else int(failed_at[b])
+        r, ab = fit_rate(e[b], floor=floor * scale, ceiling=ceiling, stop=stop)
+        obs.append(r)
+        win.append(ab)
+    return e, failed_at, obs, win
+
+
 def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solved=None,
            claimed_rate=None, design=None, strides: int = 200, amplitude: float = 1e-6,
            floor: float = 1e-11, ceiling: float = 1e-3, rate_tol: float = 0.01,
@@ -260,66 +369,20 @@ def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solv
     **Returns** :class:`Verification`.  ``ValueError`` for bad arguments, or when no cycle
     can be simulated (neither the default guess nor the claimed state converges).
     """
-    from ..control import Linearisation, transient
-    from ..gait import GaitModel, NewtonOptions, find_cycle, modes
-    from .._validate import broadcast_params
-
-    if not isinstance(model, GaitModel):
-        raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
-    if isinstance(strides, bool) or not isinstance(strides, (int, np.integer)) or strides < 4:
-        raise ValueError(f"strides must be an integer ≥ 4, got {strides!r}")
-    for name, v in (("amplitude", amplitude), ("floor", floor), ("ceiling", ceiling),
-                    ("rate_tol", rate_tol), ("cycle_tol", cycle_tol)):
-        if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    if not floor < ceiling:
-        raise ValueError(f"floor must be < ceiling, got {floor!r} ≥ {ceiling!r}")
-    newton = NewtonOptions() if newton is None else newton
-    params = model.validate(params)
-    n = model.state_size
-    if model.pinned is not None:
-        pinned_value = float(model.default_pinned if pinned_value is None else pinned_value)
     import jax.numpy as jnp
 
-    g0, s0 = model.default_guess(params, None if model.pinned is None
-                                 else jnp.asarray(pinned_value, jnp.float64))
-    guesses = [np.asarray(g0, np.float64)]
-    solved_guesses = [float(np.asarray(s0))]
-    if claimed_state is not None:
-        cs = np.asarray(claimed_state, np.float64)
-        if cs.shape != (n,) or not np.all(np.isfinite(cs)):
-            raise ValueError(f"claimed_state must be a finite ({n},) state "
-                             f"({', '.join(model.state_names)}), got {cs.shape}")
-        guesses.append(cs)
-        solved_guesses.append(0.0 if claimed_solved is None else float(claimed_solved))
-    # one or two guesses: the 2-lane bucket's compiled step, as every single cycle solves
-    n_guess = len(guesses)  # one problem per guess: the design as a batch of them
-    sol = find_cycle(model, broadcast_params(params, n_guess), pinned_value,
-                     guess=np.stack(guesses),
-                     solved_guess=(np.asarray(solved_guesses) if model.solved is not None
-                                   else None),
-                     driver="queue", workers=1, newton=newton, progress=False)
+    from ..gait import NewtonOptions, modes
+
+    _check_arguments(model, strides, amplitude, floor, ceiling, rate_tol, cycle_tol)
+    newton = NewtonOptions() if newton is None else newton
+    params = model.validate(params)
+    if model.pinned is not None:
+        pinned_value = float(model.default_pinned if pinned_value is None else pinned_value)
+    sol, cs = _resolve(model, params, pinned_value, claimed_state, claimed_solved, newton)
     status = np.asarray(sol.status)
     states = np.asarray(sol.state)
     solved = np.asarray(sol.solved, np.float64)
-    if claimed_state is not None and status[0] == Status.OK:
-        diff = np.max(np.abs(states[0] - cs))
-        if model.solved is not None and claimed_solved is not None:
-            diff = max(diff, abs(solved[0] - float(claimed_solved)))
-        diff = float(diff)
-    else:
-        diff = float("nan")
-    if status[0] == Status.OK and (claimed_state is None or diff <= cycle_tol):
-        j, which = 0, "re-solved from the default guess"
-    elif claimed_state is not None and status[1] == Status.OK:
-        j, which = 1, "the claimed cycle, re-solved from itself"
-    elif status[0] == Status.OK:
-        j, which = 0, "re-solved from the default guess (the claimed state is not a cycle)"
-    else:
-        raise ValueError(f"no cycle to simulate: from the default guess "
-                         f"{status_word(int(status[0]))}"
-                         + (f", from the claimed state {status_word(int(status[1]))}"
-                            if claimed_state is not None else ""))
+    diff, j, which = _which_cycle(model, status, states, solved, cs, claimed_solved, cycle_tol)
     x_star = states[j]
     p_star = params if model.solved is None else model.set_param(
         params, model.solved, jnp.asarray(solved[j], jnp.float64))
@@ -329,38 +392,14 @@ def verify(model, params, pinned_value=None, *, claimed_state=None, claimed_solv
     v = np.asarray(md.eigenvectors)
     neutral = np.asarray(md.neutral)
     dx, pred, members = _perturbations(z, v, neutral, amplitude)
-    # lane 0: the unperturbed cycle (its residual, ~1e-12, grows at an unstable cycle's rate:
-    # subtracted); one batch size per model (n + 2 lanes, padded): one compiled scan for all
     rows = dx.shape[0]
-    lanes = np.vstack([np.zeros((1, n)), dx, np.repeat(dx[-1:], n + 1 - rows, axis=0)])
-    lin = Linearisation(model=model, params=p_star, state=x_star, controls=np.zeros(0),
-                        control_names=(), A=A, B=np.zeros((n, 0)), modes=md,
-                        residual=float(np.asarray(sol.residual)[j]), status=int(status[j]))
-    tr = transient(lin, lanes, strides=int(strides), chunk_size=n + 2, progress=progress)
-    states_k = np.asarray(tr.states)  # (lanes, N+1, n)
-    resid = np.diff(states_k, axis=1)  # r_k = x_{k+1} − x_k, (lanes, N, n)
-    resid = resid[1:rows + 1] - resid[:1]
-    failed_at = np.asarray(tr.failed_at)[1:rows + 1]
-    ref_fail = int(np.asarray(tr.failed_at)[0])
-    if ref_fail >= 0:
-        failed_at = np.where(failed_at < 0, ref_fail, np.minimum(failed_at, ref_fail))
-    # modal coordinates w_iᴴ r_k (rows of V⁻¹: left eigenvectors); row 0 measures every
-    # counting mode, each later row its own mode only (so that quadratic coupling into a
-    # faster-growing mode does not hide a fast-decaying one)
-    modal = np.einsum("in,bkn->bki", np.linalg.inv(v), resid.astype(complex))
-    e = np.stack([np.linalg.norm(modal[b][:, members[b]], axis=-1) for b in range(rows)])
-    scale = max(1.0, float(np.max(np.abs(x_star))))
-    obs, win = [], []
-    for b in range(rows):
-        stop = None if failed_at[b] < 0 else int(failed_at[b])
-        r, ab = fit_rate(e[b], floor=floor * scale, ceiling=ceiling, stop=stop)
-        obs.append(r)
-        win.append(ab)
+    tr = _simulate(model, p_star, x_star, A, md, sol, j, dx, strides, progress)
+    e, failed_at, obs, win = _observed_rates(tr, rows, v, members, x_star, floor, ceiling)
     counting = ~neutral
     return Verification(
         design=dict(design or {}), pinned_value=pinned_value,
         resolve_status=int(status[0]), state=states[0], solved=float(solved[0]),
-        claimed_state=None if claimed_state is None else cs,
+        claimed_state=cs,
         claimed_solved=None if claimed_solved is None else float(claimed_solved),
         cycle_difference=diff, cycle_tol=float(cycle_tol), simulated=which,
         eigenvalues=z, neutral=neutral,

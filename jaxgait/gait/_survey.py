@@ -477,6 +477,57 @@ def _check_saved(model, params, pinned_value, starts, seed, ranges, tol, periodi
                          "another path")
 
 
+def _resume(s: Survey, path: str | None) -> None:
+    """Copy into ``s`` the starts of the survey saved at ``path`` (if one is there; it must
+    have ``s``'s definition, else ``ValueError``)."""
+    if path is None or not os.path.exists(path if path.endswith(".npz") else path + ".npz"):
+        return
+    old = Survey.load(path)
+    if _jsonable(old.definition()) != _jsonable(s.definition()):
+        raise ValueError(f"{path} holds a survey of another definition; remove it or "
+                         "choose another path")
+    for k in _ARRAYS[2:]:
+        getattr(s, k)[:] = getattr(old, k)
+    for k in s.outputs:
+        s.outputs[k][:] = old.outputs[k]
+
+
+def _solve_starts(model, s: Survey, idx, params, pinned_value, *, driver, newton, chunk_size,
+                  workers) -> np.ndarray:
+    """Solve the starts ``idx`` of ``s`` (one :func:`find_cycle` call) and record them in
+    ``s``, re-striding the converged ones; returns which of them were computed (the rest were
+    interrupted)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="interrupted:")
+        # one problem per guess: the parameter set given as a batch of len(idx)
+        sol = find_cycle(model, _broadcast_params(params, len(idx)), pinned_value,
+                         guess=s.guesses[idx],
+                         solved_guess=s.solved_guesses[idx] if model.solved is not None
+                         else None,
+                         driver=driver, newton=newton, chunk_size=chunk_size,
+                         workers=workers, progress=False)
+    st = np.asarray(sol.status)
+    got = st != Status.INTERRUPTED
+    idx_got = idx[got]
+    s.state[idx_got] = np.asarray(sol.state)[got]
+    s.solved[idx_got] = np.asarray(sol.solved)[got]
+    s.status[idx_got] = st[got]
+    s.gait[idx_got] = np.asarray(sol.gait)[got]
+    s.residual[idx_got] = np.asarray(sol.residual)[got]
+    s.iterations[idx_got] = np.asarray(sol.iterations)[got]
+    outs = hooks(model).survey_outputs(sol.stride, params)
+    for k, v in outs.items():
+        s.outputs[k][idx_got] = np.broadcast_to(np.asarray(v, np.float64), st.shape)[got]
+    conv = got & ((st == Status.OK) | np.asarray(is_flag(st)))
+    if conv.any():
+        err, rst = restride(model, np.asarray(sol.state)[conv], np.asarray(sol.solved)[conv],
+                            params)
+        s.periodicity[idx[conv]] = err
+        s.restride_status[idx[conv]] = rst
+    s.done[idx_got] = True
+    return got
+
+
 def survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40, seed: int = 0,
            ranges: dict | None = None, tol: float = CLUSTER_TOL,
            periodicity_tol: float = PERIODICITY_TOL, newton: NewtonOptions = NewtonOptions(),
@@ -514,15 +565,7 @@ def survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40, see
     g, sg = draw_guesses(model, full, int(starts), int(seed), pinned_value)
     s = _empty(model, params, pinned_value, seed, full, float(tol), float(periodicity_tol),
                newton, g, sg, _output_names(model, params))
-    if path is not None and os.path.exists(path if path.endswith(".npz") else path + ".npz"):
-        old = Survey.load(path)
-        if _jsonable(old.definition()) != _jsonable(s.definition()):
-            raise ValueError(f"{path} holds a survey of another definition; remove it or "
-                             "choose another path")
-        for k in _ARRAYS[2:]:
-            getattr(s, k)[:] = getattr(old, k)
-        for k in s.outputs:
-            s.outputs[k][:] = old.outputs[k]
+    _resume(s, path)
     todo = np.where(~s.done)[0]
     show = True if progress is None else bool(progress)
     bar = progress_bar(None, desc="survey", unit="start", disable=not show, total=s.starts)
@@ -530,35 +573,9 @@ def survey(model: GaitModel, params, pinned_value=None, *, starts: int = 40, see
     interrupted = False
     try:
         for a in range(0, len(todo), batch):
-            idx = todo[a:a + batch]
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", message="interrupted:")
-                # one problem per guess: the parameter set given as a batch of len(idx)
-                sol = find_cycle(model, _broadcast_params(params, len(idx)), pinned_value,
-                                 guess=g[idx],
-                                 solved_guess=sg[idx] if model.solved is not None else None,
-                                 driver=driver, newton=newton, chunk_size=chunk_size,
-                                 workers=workers, progress=False)
-            st = np.asarray(sol.status)
-            got = st != Status.INTERRUPTED
-            idx_got = idx[got]
-            s.state[idx_got] = np.asarray(sol.state)[got]
-            s.solved[idx_got] = np.asarray(sol.solved)[got]
-            s.status[idx_got] = st[got]
-            s.gait[idx_got] = np.asarray(sol.gait)[got]
-            s.residual[idx_got] = np.asarray(sol.residual)[got]
-            s.iterations[idx_got] = np.asarray(sol.iterations)[got]
-            outs = hooks(model).survey_outputs(sol.stride, params)
-            for k, v in outs.items():
-                s.outputs[k][idx_got] = np.broadcast_to(np.asarray(v, np.float64),
-                                                        st.shape)[got]
-            conv = got & ((st == Status.OK) | np.asarray(is_flag(st)))
-            if conv.any():
-                err, rst = restride(model, np.asarray(sol.state)[conv],
-                                    np.asarray(sol.solved)[conv], params)
-                s.periodicity[idx[conv]] = err
-                s.restride_status[idx[conv]] = rst
-            s.done[idx_got] = True
+            got = _solve_starts(model, s, todo[a:a + batch], params, pinned_value,
+                                driver=driver, newton=newton, chunk_size=chunk_size,
+                                workers=workers)
             bar.update(int(got.sum()))
             if path is not None:
                 cluster(s, model).save(path)
