@@ -214,6 +214,7 @@ class GaitModel(eqx.Module):
     mode_names: ClassVar[tuple] = ()
     #: labels whose eigenvalue does not count for stability (the neutral speed mode)
     neutral_modes: ClassVar[tuple] = ()
+
     # ------------------------------------------------------------------ required
     @abc.abstractmethod
     def stride(self, x, params):
