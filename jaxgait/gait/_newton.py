@@ -11,10 +11,10 @@ The iteration is written as ``init / step / finish`` (as optimistix's solvers ar
 drivers can run it as one vmapped ``lax.while_loop`` (:func:`jaxgait.gait.solve_cycle`) or
 step it from the host over a pool of problems (the work-queue driver).  A trial that makes the
 stride fail, or does not lower the residual, halves the step (up to ``max_halvings`` times in
-a row).  Models with resumable strides (:class:`~jaxgait.gait.ResumableStride`) may be advanced a budget of
-RK steps at a time: the stride's progress is carried with its Jacobian and re-injected, so a
-paused trial resumes exactly.  Models with a coarse map (``coarse_dt_scale``)
-bring a poor guess within ``coarse_tol`` on it first.
+a row).  Models with resumable strides (:class:`~jaxgait.gait.ResumableStride`) may be
+advanced a budget of RK steps at a time: the stride's progress is carried with its Jacobian
+and re-injected, so a paused trial resumes exactly.  Models with a coarse map
+(``coarse_dt_scale``) bring a poor guess within ``coarse_tol`` on it first.
 """
 from __future__ import annotations
 

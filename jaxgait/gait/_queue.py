@@ -223,7 +223,8 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
     durations = []
     if h_it.phase_durations(template.outputs) is not None:
         for i in range(n_phases):
-            durations.append(_leaf_index(carry, lambda c, i=i: h_it.phase_durations(c.outputs)[i]))
+            durations.append(_leaf_index(carry,
+                                         lambda c, i=i: h_it.phase_durations(c.outputs)[i]))
     if split:
         leaf["stage"] = _leaf_index(carry, lambda c: h_it.stage(c.progress))
         leaf["t"] = _leaf_index(carry, lambda c: h_it.phase_time(c.progress))
