@@ -17,7 +17,7 @@ import numpy as np
 from .. import _validate
 from .._validate import positive_int as _positive_int
 from .._version import __version__
-from ..gait import DRIVERS, GaitModel, NewtonOptions, batch_size
+from ..gait import DRIVERS, GaitModel, NewtonOptions, batch_size, hooks
 from . import _levels, _store
 from ._dask import DaskExecutor
 from ._define import SweepDefinition
@@ -319,7 +319,7 @@ def _meta(model, definition, identity) -> dict:
     return {"definition": definition.to_json(), "jaxgait_version": __version__,
             "model": identity["model"], "state_names": list(model.state_names),
             "solved_name": model.solved, "pinned_name": model.pinned_name,
-            "mode_names": list(model.mode_names), "gait_names": list(model.gait_names)}
+            "mode_names": list(model.mode_names), "gait_names": list(hooks(model).gait_names)}
 
 
 def _store_action(path, identity, overwrite) -> str:
