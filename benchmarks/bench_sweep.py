@@ -323,16 +323,17 @@ def study_restarts(a) -> dict:
     calls = []
     solve = _job._solve_queue
 
-    def capture(model_, p, pv, guess, sguess, kw, partial, warm=None, info=None, **more):
-        sol = solve(model_, p, pv, guess, sguess, kw, partial, warm, info, **more)
-        if warm is not None:
+    def capture(model_, p, pv, guess, sguess, kw, partial, warm=None):
+        res = solve(model_, p, pv, guess, sguess, kw, partial, warm)
+        if warm is not None and warm.guess is not None:
             i = np.searchsorted(K, np.asarray(p.K_hip))
             j = np.searchsorted(T, np.asarray(pv))
+            xw, sw, use = warm.guess
             calls.append({"flat": np.ravel_multi_index((i, j), shape),
-                          "x": np.asarray(warm[0]), "s": np.asarray(warm[1]),
-                          "use": np.asarray(warm[2]), "restarted": info["restarted"],
-                          "warm_end": info["warm_end"]})
-        return sol
+                          "x": np.asarray(xw), "s": np.asarray(sw),
+                          "use": np.asarray(use), "restarted": res.restarted,
+                          "warm_end": res.warm_end})
+        return res
     _job._solve_queue = capture
     out = {"grid": f"{a.n} x {a.n}", "load_average_1_5_15": {}}
     with tempfile.TemporaryDirectory() as tmp:

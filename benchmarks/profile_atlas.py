@@ -134,15 +134,14 @@ def main():
     levels = []
     solve = _job._solve_queue
 
-    def per_level(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None,
-                  **more):
+    def per_level(model, params, pv, guess, solved_guess, kw, partial, warm=None):
         t0 = time.perf_counter()
-        sol = solve(model, params, pv, guess, solved_guess, kw, partial, warm, info, **more)
+        res = solve(model, params, pv, guess, solved_guess, kw, partial, warm)
         dt = time.perf_counter() - t0
-        it = np.asarray(sol.iterations)
+        it = np.asarray(res.solution.iterations)
         levels.append({"points": len(guess), "seconds": round(dt, 2), "trials": int(it.sum()),
                        "trials_per_s": round(float(it.sum()) / dt, 1)})
-        return sol
+        return res
     _job._solve_queue = per_level
 
     model, params = running.running_model(), running.default_params()

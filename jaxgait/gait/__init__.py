@@ -34,9 +34,13 @@ from ._api import batch_size as batch_size
 from ._api import default_guesses as default_guesses
 from ._api import find_cycle as find_cycle
 from ._queue import LANE_BUCKETS as LANE_BUCKETS
-from ._queue import WARM_TRIALS as WARM_TRIALS
+from ._queue import QueueOptions as QueueOptions
+from ._queue import QueueResult as QueueResult
 from ._queue import lane_bucket as lane_bucket
+from ._queue import solve_pool as solve_pool
 from ._queue import solve_queue as solve_queue
+from ._warm import WARM_TRIALS as WARM_TRIALS
+from ._warm import WarmStart as WarmStart
 from ._family import FamilyExtras as FamilyExtras
 from ._family import FamilyProblem as FamilyProblem
 from ._family import GaitFamily as GaitFamily

@@ -1,8 +1,10 @@
 """The front door of the gait layer: validated, batched steady cycles for any model."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
+from typing import Any
 
 import equinox as eqx
 import jax
@@ -19,7 +21,8 @@ from .._validate import broadcast_params as _broadcast_params
 from .._validate import positive_int as _positive_int
 from ._model import GaitModel
 from ._newton import CycleSolution, NewtonOptions, solve_cycle
-from ._queue import lane_bucket, solve_queue
+from ._queue import QueueOptions, lane_bucket, solve_pool
+from ._warm import WarmStart
 
 DRIVERS = ("queue", "while")
 
@@ -101,6 +104,47 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
     (a batch of one is a batch).  Ctrl-C stops after the calls in progress and returns every
     cycle already solved, the rest marked ``INTERRUPTED`` (with a warning).
     """
+    problems = _check_inputs(model, params, pinned_value, guess, solved_guess, driver,
+                             chunk_size, gaits)
+    n = problems.n
+    show = progress if progress is not None else n > 1
+    out, done = _dispatch(model, problems, driver, newton, problems.chunk_size, workers,
+                          warm_start, show)
+    if not done.all():
+        warnings.warn(f"interrupted: {int(done.sum())} of {n} cycles computed; the rest are "
+                      "marked 'interrupted'", stacklevel=2)
+    if problems.gaits is not None:
+        keep = np.isin(np.asarray(out.gait),
+                       [model.gait_names.index(g) for g in problems.gaits])
+        st = np.array(out.status)
+        st[(st == Status.OK) & ~keep] = int(Status.OTHER_GAIT)
+        out = eqx.tree_at(lambda c: c.status, out, st)
+    if not problems.batched:  # on the host arrays: indexing a device array compiles a
+        out = jax.tree.map(lambda a: a[0], out)  # program per leaf
+    out = jax.tree.map(jnp.asarray, out)
+    check_throw(out.status, throw, "cycle solve")
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class _Problems:
+    """``find_cycle``'s checked inputs: ``n`` problems (``batched``: whether any input had a
+    batch axis) with parameters ``params`` broadcast to ``(n,)``, guesses ``x0`` (n, size)
+    (pinned entry set) and ``solved0`` (n,); ``chunk_size`` and ``gaits`` checked."""
+
+    n: int
+    batched: bool
+    params: Any
+    x0: np.ndarray
+    solved0: np.ndarray
+    chunk_size: int
+    gaits: tuple | None
+
+
+def _check_inputs(model, params, pinned_value, guess, solved_guess, driver, chunk_size,
+                  gaits) -> _Problems:
+    """``find_cycle``'s checks (``ValueError`` naming the input and its allowed values) and
+    its problems' guesses."""
     if not isinstance(model, GaitModel):
         raise ValueError(f"model must be a GaitModel, got {type(model).__name__}")
     if driver not in DRIVERS:
@@ -116,26 +160,47 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
         unknown = [g for g in gaits if g not in model.gait_names]
         if unknown or not gaits:
             raise ValueError(f"gaits must name some of {model.gait_names}, got {gaits!r}")
-    n_state = model.state_size
-
     sizes = {}
     bp = batch_size(params)
     if bp is not None:
         sizes["params"] = bp
-    if pinned_value is not None:
-        if model.pinned is None:
-            raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value "
-                             "must be None")
-        pv = np.asarray(pinned_value, dtype=np.float64)
-        if pv.ndim > 1 or pv.size == 0:
-            raise ValueError(f"{model.pinned_name} must be a scalar or a non-empty 1-D array, "
-                             f"got shape {pv.shape}")
-        if pv.ndim == 1:
-            sizes[model.pinned_name] = pv.shape[0]
-        lo, hi = model.pinned_range
-        if np.any(~np.isfinite(pv)) or np.any(pv <= lo) or np.any(pv >= hi):
-            raise ValueError(f"{model.pinned_name} must lie in ({lo:g}, {hi:g}); got "
-                             f"{np.ravel(pv)[:5].tolist()}")
+    pv = _check_pinned(model, pinned_value, sizes)
+    _check_guesses(model, guess, solved_guess, sizes)
+    batched = bool(sizes)
+    n = max(sizes.values()) if sizes else 1
+    wrong = {k: v for k, v in sizes.items() if v not in (1, n)}
+    if wrong:
+        raise ValueError(f"batch sizes disagree: {sizes}")
+    pb = _broadcast_params(params, n)
+    x0, solved0 = _starts(model, pb, n, pv, guess, solved_guess)
+    return _Problems(n, batched, pb, x0, solved0, chunk_size, gaits)
+
+
+def _check_pinned(model, pinned_value, sizes):
+    """The pinned values as an array (``None`` if not given), their batch size into
+    ``sizes``."""
+    if pinned_value is None:
+        return None
+    if model.pinned is None:
+        raise ValueError(f"{type(model).__name__} has no pinned coordinate; pinned_value "
+                         "must be None")
+    pv = np.asarray(pinned_value, dtype=np.float64)
+    if pv.ndim > 1 or pv.size == 0:
+        raise ValueError(f"{model.pinned_name} must be a scalar or a non-empty 1-D array, "
+                         f"got shape {pv.shape}")
+    if pv.ndim == 1:
+        sizes[model.pinned_name] = pv.shape[0]
+    lo, hi = model.pinned_range
+    if np.any(~np.isfinite(pv)) or np.any(pv <= lo) or np.any(pv >= hi):
+        raise ValueError(f"{model.pinned_name} must lie in ({lo:g}, {hi:g}); got "
+                         f"{np.ravel(pv)[:5].tolist()}")
+    return pv
+
+
+def _check_guesses(model, guess, solved_guess, sizes):
+    """Checks of the guess and the solved parameter's guess, their batch sizes into
+    ``sizes``."""
+    n_state = model.state_size
     if guess is not None:
         g_arr = np.asarray(guess, np.float64)
         if g_arr.ndim not in (1, 2) or g_arr.shape[-1] != n_state:
@@ -158,14 +223,14 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
             raise ValueError(f"{name} must be finite")
         if sg.ndim == 1:
             sizes[name] = sg.shape[0]
-    batched = bool(sizes)
-    n = max(sizes.values()) if sizes else 1
-    wrong = {k: v for k, v in sizes.items() if v not in (1, n)}
-    if wrong:
-        raise ValueError(f"batch sizes disagree: {sizes}")
 
-    pb = _broadcast_params(params, n)
-    if pinned_value is None and model.pinned is not None:
+
+def _starts(model, pb, n, pv, guess, solved_guess):
+    """``(x0 (n, size), solved0 (n,))``: the guesses (the model's default where none is
+    given), the pinned entry set to the pinned value (default: the guess's, else the
+    model's default)."""
+    n_state = model.state_size
+    if pv is None and model.pinned is not None:
         pv = (np.broadcast_to(np.asarray(guess, np.float64), (n, n_state))[:, model.pinned]
               if guess is not None else np.full(n, model.default_pinned))
     pv = np.broadcast_to(np.asarray(pv if model.pinned is not None else 0.0, np.float64), (n,))
@@ -180,31 +245,25 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
         s = np.array(np.broadcast_to(np.asarray(solved_guess, np.float64), (n,)))
     elif model.solved is None:
         s = np.zeros(n)
+    return g, s
 
-    show = progress if progress is not None else n > 1
+
+def _dispatch(model, problems: _Problems, driver, newton, chunk_size, workers, warm_start,
+              show):
+    """Run ``driver`` on the problems: **returns** ``(CycleSolution of numpy arrays,
+    done)``."""
+    g, s, pb, n = problems.x0, problems.solved0, problems.params, problems.n
     if driver == "queue":
         if workers is None:
             workers = min(os.cpu_count() or 1, 8)
         workers = max(1, min(_positive_int("workers", workers), n))
-        out, done = solve_queue(model, g, s, pb, newton, chunk_size=chunk_size,
-                                workers=workers, show=show, warm_start=warm_start)
-    else:
-        if warm_start:
-            raise ValueError("warm_start needs driver='queue'")
-        out, done = solve_while(model, g, s, pb, newton, chunk_size=chunk_size, show=show)
-    if not done.all():
-        warnings.warn(f"interrupted: {int(done.sum())} of {n} cycles computed; the rest are "
-                      "marked 'interrupted'", stacklevel=2)
-    if gaits is not None:
-        keep = np.isin(np.asarray(out.gait), [model.gait_names.index(g) for g in gaits])
-        st = np.array(out.status)
-        st[(st == Status.OK) & ~keep] = int(Status.OTHER_GAIT)
-        out = eqx.tree_at(lambda c: c.status, out, st)
-    if not batched:  # on the host arrays: indexing a device array compiles a program per leaf
-        out = jax.tree.map(lambda a: a[0], out)
-    out = jax.tree.map(jnp.asarray, out)
-    check_throw(out.status, throw, "cycle solve")
-    return out
+        res = solve_pool(model, g, s, pb, newton,
+                         QueueOptions(chunk_size=chunk_size, workers=workers, show=show),
+                         WarmStart(neighbours=True) if warm_start else None)
+        return res.solution, res.done
+    if warm_start:
+        raise ValueError("warm_start needs driver='queue'")
+    return solve_while(model, g, s, pb, newton, chunk_size=chunk_size, show=show)
 
 
 _WHILE = {}

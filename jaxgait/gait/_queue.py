@@ -14,30 +14,36 @@ most of the call's steps useful (:func:`_densest`).  Models without phases run w
 XLA releases the GIL, so the threads run on separate cores; the calling thread finishes
 solved problems (:func:`~jaxgait.gait.newton_finish`) while they go on.
 
+The pieces: :class:`_Pool` holds the host-side carries and the bookkeeping (``take`` a batch
+of lanes, ``put`` the call's carries back, which problems are ``ready`` to finish); a
+worker loop (:func:`_work`) calls the compiled step on what the pool gives it; the finisher
+(:class:`_Finisher`) runs on the calling thread; :func:`solve_pool` wires them up from
+:class:`QueueOptions` and a warm-start policy (:class:`~jaxgait.gait.WarmStart`) and
+returns a :class:`QueueResult`.
+
 Measured on the running biped (README, Performance): 10,000 random bipeds 61 s → 27–30 s on
 2 cores from the pool, the phase split, the densest-window grouping and the coarse stage.
 """
 from __future__ import annotations
 
-import functools
+import dataclasses
 import threading
 import time
+from typing import NamedTuple
 
 import equinox as eqx
 import jax
 import numpy as np
 
+from .. import _deprecate
 from .._compile import compiler_options
-from .._compile import jit as _jit
 from .._exported import compile_program, model_key
 from .._progress import progress_bar
-from .._status import Status, codes_of_kind
-from ._newton import newton_finish, newton_init, newton_step
+from .._status import Status
+from .._validate import positive_int as _positive_int
+from ._newton import CycleSolution, newton_finish, newton_init, newton_step
 from ._problem import pack
-
-#: Newton trials a warm start (from a converged neighbour's cycle) gets before the set is
-#: solved again from its own guess; warm starts that work converge in 3–5.
-WARM_TRIALS = 6
+from ._warm import WARM_TRIALS, WarmStart
 #: step budget of a lane's call in a phase: the phase's steps in its best stride so far
 #: (less those already taken) + 1, NEW_BUDGET in a first trial, doubled at each further call
 #: in the same phase — so a call waits little for a lane whose trial runs longer than the
@@ -162,52 +168,76 @@ def _leaf_index(tree, where):
     return next(i for i, a in enumerate(leaves) if isinstance(a, _Marker))
 
 
-def _features(p_leaves, pinned):
-    """Per-set coordinates for nearest-neighbour warm starts: the parameters (and the pinned
-    coordinate) that vary across the batch, each scaled to unit range."""
-    cols = [np.asarray(a, np.float64) for a in p_leaves if a.ndim == 1] + [pinned]
-    cols = [c for c in cols if np.all(np.isfinite(c)) and np.ptp(c) > 0]
-    if not cols:
-        return np.zeros((pinned.shape[0], 1))
-    return np.stack([(c - c.min()) / np.ptp(c) for c in cols], axis=1)
+@dataclasses.dataclass(frozen=True)
+class QueueOptions:
+    """How :func:`solve_pool` runs (none of it changes a result).
+
+    - ``chunk_size``: the most lanes of a call (a positive integer);
+    - ``workers``: worker threads sharing the pool (a positive integer);
+    - ``lanes``: the lanes of a full call, or ``None`` (from the batch size, ``workers`` and
+      ``chunk_size``: :func:`lane_bucket`); a caller solving batches of many sizes gives one
+      value so that every batch runs the same executables (few problems: idle lanes);
+    - ``show``: a progress bar, with the words ``desc``.
+    """
+
+    chunk_size: int = 64
+    workers: int = 2
+    lanes: int | None = None
+    show: bool = False
+    desc: str = "steady cycles"
+
+    def __post_init__(self):
+        _positive_int("chunk_size", self.chunk_size)
+        _positive_int("workers", self.workers)
+        if self.lanes is not None:
+            _positive_int("lanes", self.lanes)
+
+    def lanes_for(self, n: int) -> int:
+        """The lanes of a full call for a batch of ``n`` problems."""
+        if self.lanes is None:
+            return lane_bucket(-(-n // self.workers), self.chunk_size)
+        return int(self.lanes)
 
 
-def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2, show=False,
-                warm_start=False, desc="steady cycles", lanes=None, warm_guess=None,
-                warm_trials=WARM_TRIALS, info=None, no_retry=None):
-    """Solve ``n`` cycles (guesses ``x0`` (n, size), ``solved0`` (n,), batched ``params``)
-    with ``workers`` threads sharing one pool of unsolved problems.  With ``warm_start`` a
-    problem joining the pool starts from its nearest converged neighbour's cycle (and from its
-    own guess again if that fails, or has not converged after :data:`WARM_TRIALS` trials).
-    Ctrl-C stops after the calls in progress.  ``lanes``: the lanes of a full call (default:
-    from ``n``, ``workers`` and ``chunk_size``); a caller solving batches of many sizes gives
-    one value so that every batch runs the same executables (few problems: idle lanes).
-    ``warm_guess``: ``(x, solved, use)`` — the problems where ``use`` start from ``x``,
-    ``solved`` instead (a caller's warm start, e.g. interpolated from solved neighbours) and
-    are solved again from ``x0``, ``solved0`` if that fails or has not converged after
-    ``warm_trials`` trials (as ``warm_start``'s; a converged cycle whose stride has a flag
-    status is kept), in the same pool; their ``iterations``
-    count the warm trials too, and ``info["restarted"]`` (if ``info`` is a dict) marks them
-    (``info["warm_end"]`` (n, 3): how each abandoned warm start ended — its Newton status,
-    its stride's status, −1 both where it had not converged after ``warm_trials`` trials —
-    and its trials).
-    ``no_retry`` (bool (n,)): warm starts that are *not* solved again: one that fails or has
-    not converged after ``warm_trials`` trials ends there (status: the warm solve's, e.g.
-    max iterations) — a caller's early stop of problems whose cold solve is hopeless.
-    **Returns** ``(CycleSolution of numpy arrays, done)``; the unsolved elements are NaN with
-    status ``INTERRUPTED``."""
-    it = model.for_iterations()
+class QueueResult(eqx.Module):
+    """What :func:`solve_pool` returns (numpy arrays, leading axis ``n``).
+
+    - ``solution``: the :class:`~jaxgait.gait.CycleSolution`s; the problems never solved
+      (interrupted) are NaN with status ``INTERRUPTED``;
+    - ``done``: bool, the problems solved (converged or failed);
+    - ``warm_started``: bool, the problems that started from a warm start (the caller's
+      guess or a neighbour's cycle);
+    - ``restarted``: bool, those whose warm start was abandoned and that were solved again
+      from their own guess;
+    - ``warm_end`` (n, 3): how each abandoned warm start ended — its Newton status, its
+      stride's status (−1 both where it had not converged after the policy's ``trials``) —
+      and its trials (−1 everywhere for a problem not restarted);
+    - ``abandoned_trials``: the Newton trials of abandoned warm starts (included in
+      ``solution.iterations`` where :attr:`WarmStart.counts_abandoned`).
+    """
+
+    solution: CycleSolution
+    done: np.ndarray
+    warm_started: np.ndarray
+    restarted: np.ndarray
+    warm_end: np.ndarray
+    abandoned_trials: np.ndarray
+
+
+class _Batch(NamedTuple):
+    """Problems ``idx`` taken for one call of ``size`` lanes, advancing ``phases`` (``None``:
+    whole trials) by per-lane step ``budget`` (``None``: whole trials)."""
+
+    idx: np.ndarray
+    size: int
+    phases: tuple | None
+    budget: np.ndarray | None
+
+
+def _initial_carries(model, x0, solved0, p_leaves, p_def):
+    """``(carry, template)``: the problems' Newton carries (a :class:`NewtonState` of host
+    arrays, leading axis ``n``) with their guesses packed, and one problem's."""
     n = x0.shape[0]
-    lanes = lane_bucket(-(-n // workers), chunk_size) if lanes is None else int(lanes)
-    n_phases = len(it.phases)
-    # calls advance one phase of their lanes' trial strides by a step budget per lane, then
-    # the lanes are regrouped; a single lane waits for nobody and runs whole trials
-    split = lanes > 1 and n_phases > 1
-    pauses = np.zeros(n, np.int32)
-    # calls with few problems waiting use a smaller bucket (shared with batches of that size)
-    small = max(b for b in LANE_BUCKETS if b <= lanes // 8) if lanes >= 64 else lanes
-    p_leaves, p_def = jax.tree.flatten(jax.tree.map(np.asarray, params))
-    p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
     one = jax.tree.unflatten(p_def, [a[0] for a in p_leaves])
     template = jax.tree.map(np.asarray, _newton_init_one(model, x0[0], solved0[0], one))
     c_leaves, c_def = jax.tree.flatten(template)
@@ -215,226 +245,321 @@ def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2,
                                        for a in c_leaves])
     pinned = x0[:, model.pinned] if model.pinned is not None else np.zeros(n)
     z0 = np.array(jax.vmap(lambda x, s: pack(model, x, s))(x0, solved0))
-    carry = eqx.tree_at(lambda c: (c.pinned, c.z), carry, (pinned.copy(), z0))
+    return eqx.tree_at(lambda c: (c.pinned, c.z), carry, (pinned.copy(), z0)), template
+
+
+def _leaf_positions(it, carry, template, split):
+    """Positions in the carry's leaves of the fields the pool reads, and (a list) of the
+    phase durations of the best stride (empty if the model reports none)."""
     leaf = {name: _leaf_index(carry, lambda c, a=name: getattr(c, a))
             for name in ("done", "k", "z", "status", "coarse", "stride_status")}
     durations = []
     if it.phase_durations(template.outputs) is not None:
-        for i in range(n_phases):
+        for i in range(len(it.phases)):
             durations.append(_leaf_index(carry, lambda c, i=i: it.phase_durations(c.outputs)[i]))
     if split:
         leaf["stage"] = _leaf_index(carry, lambda c: it.stage(c.progress))
         leaf["t"] = _leaf_index(carry, lambda c: it.phase_time(c.progress))
-    carry = jax.tree.leaves(carry)
-    cold = [a.copy() for a in carry]
-    warm = np.zeros(n, bool)
-    spent = np.zeros(n, np.int64)  # trials of warm starts abandoned (warm_guess only)
-    # stride statuses of a usable warm-started cycle: ok, or a flag (a cycle that exists);
-    # read now, as models register their statuses when imported
-    usable = codes_of_kind("ok") + codes_of_kind("flag")
-    restarted = np.zeros(n, bool)
-    # how each abandoned warm start ended: its Newton status, its best stride's status
-    # (−1 both: not converged after warm_trials trials), its trials
-    warm_end = np.full((n, 3), -1, np.int64)
-    if warm_guess is not None:
-        xw, sw, use = (np.asarray(v) for v in warm_guess)
-        use = np.asarray(use, bool)
-        if use.any():
-            zw = np.array(jax.vmap(lambda x, s: pack(model, x, s))(xw[use], sw[use]))
-            carry[leaf["z"]][use] = zw
-            warm[use] = True
-    converged = np.zeros(n, bool)
-    features = _features(p_leaves, pinned) if warm_start else None
-    dts = it.phase_dt()
-    scale_coarse = model.coarse_dt_scale
+    return leaf, durations
 
-    done = np.zeros(n, bool)
-    taken = np.zeros(n, bool)
-    in_pool = np.zeros(n, bool)
-    next_new = [0]
-    # a large pool lets a worker find problems of similar cost (10,000 random running bipeds
-    # on 2 cores: 72 s with 4× the lanes of all workers, 63 s with 16×, 61 s with all at
-    # once), while problems still finish throughout (progress, interruption, warm starts)
-    pool_size = min(n, POOL_CALLS * workers * lanes)
-    lock = threading.Lock()
-    stop = threading.Event()
-    errors = []
 
-    def expected_steps(idx):
+class _Pool:
+    """The host side of a queue solve: every problem's Newton carry (as the leaves of a
+    :class:`NewtonState` of host arrays) and bookkeeping — which problems are in the pool,
+    taken by a worker, done, finished; per-problem step-budget pauses; warm starts.  Its
+    methods hold its lock; a worker's call itself runs outside it."""
+
+    def __init__(self, model, x0, solved0, params, lanes, workers, warm: WarmStart):
+        it = model.for_iterations()
+        n = x0.shape[0]
+        self.model, self.it, self.n, self.lanes, self.warm = model, it, n, lanes, warm
+        self.n_phases = len(it.phases)
+        # calls advance one phase of their lanes' trial strides by a step budget per lane,
+        # then the lanes are regrouped; a single lane waits for nobody and runs whole trials
+        self.split = lanes > 1 and self.n_phases > 1
+        # calls with few problems waiting use a smaller bucket (shared with batches of that
+        # size)
+        self.small = max(b for b in LANE_BUCKETS if b <= lanes // 8) if lanes >= 64 else lanes
+        p_leaves, self.p_def = jax.tree.flatten(jax.tree.map(np.asarray, params))
+        self.p_leaves = [np.broadcast_to(a, (n,) + a.shape[1:]) for a in p_leaves]
+        carry, template = _initial_carries(model, x0, solved0, self.p_leaves, self.p_def)
+        self.c_def = jax.tree.structure(carry)
+        self.leaf, self.durations = _leaf_positions(it, carry, template, self.split)
+        pinned = np.asarray(carry.pinned)
+        self.carry = jax.tree.leaves(carry)
+        self.cold = [a.copy() for a in self.carry]
+        self.pauses = np.zeros(n, np.int32)
+        self.warm_now = np.zeros(n, bool)  # running from a warm start now
+        self.warm_started = np.zeros(n, bool)
+        self.spent = np.zeros(n, np.int64)  # trials of warm starts abandoned
+        self.restarted = np.zeros(n, bool)
+        self.warm_end = np.full((n, 3), -1, np.int64)
+        self.usable = warm.usable_codes()
+        first = warm.first_guess(model)
+        if first is not None:
+            use, zw = first
+            self.carry[self.leaf["z"]][use] = zw
+            self.warm_now[use] = self.warm_started[use] = True
+        self.converged = np.zeros(n, bool)
+        self.features = warm.features(self.p_leaves, pinned) if warm.neighbours else None
+        self.dts = it.phase_dt()
+        self.scale_coarse = model.coarse_dt_scale
+        self.done = np.zeros(n, bool)
+        self.taken = np.zeros(n, bool)
+        self.in_pool = np.zeros(n, bool)
+        self.finished = np.zeros(n, bool)
+        self.next_new = 0
+        # a large pool lets a worker find problems of similar cost (10,000 random running
+        # bipeds on 2 cores: 72 s with 4× the lanes of all workers, 63 s with 16×, 61 s with
+        # all at once), while problems still finish throughout (progress, interruption, warm
+        # starts)
+        self.pool_size = min(n, POOL_CALLS * workers * lanes)
+        self.lock = threading.Lock()
+
+    def _expected_steps(self, idx):
         """Steps left in the current phase of the trial stride (the whole stride when calls
         run whole trials), if it is like the best stride so far (0 before the first trial)."""
+        carry, leaf = self.carry, self.leaf
         k = carry[leaf["k"]][idx]
-        if not durations or not dts:
+        if not self.durations or not self.dts:
             return np.zeros(len(idx))
-        scale = np.where(carry[leaf["coarse"]][idx], scale_coarse, 1.0)
-        steps = [np.ceil(carry[d][idx] / (h * scale)) for d, h in zip(durations, dts)]
-        if split:
+        scale = np.where(carry[leaf["coarse"]][idx], self.scale_coarse, 1.0)
+        steps = [np.ceil(carry[d][idx] / (h * scale)) for d, h in zip(self.durations, self.dts)]
+        if self.split:
             stage, t = carry[leaf["stage"]][idx], carry[leaf["t"]][idx]
             est = steps[0]
-            for i in range(n_phases):
-                left = steps[i] - t / (dts[i] * scale)
+            for i in range(self.n_phases):
+                left = steps[i] - t / (self.dts[i] * scale)
                 est = np.where(stage == i + 1, left, est)
         else:
             est = sum(steps)
         return np.where((k > 0) & np.isfinite(est), np.maximum(est, 0.0), 0.0)
 
-    def take():
-        with lock:
-            room = pool_size - int(in_pool.sum())
-            if room > 0 and next_new[0] < n:
-                new = np.arange(next_new[0], min(n, next_new[0] + room))
-                in_pool[new] = True
-                next_new[0] = new[-1] + 1
-                if warm_start and converged.any():
-                    src = np.nonzero(converged)[0]
-                    d2 = ((features[new, None, :] - features[None, src, :]) ** 2).sum(-1)
-                    carry[leaf["z"]][new] = carry[leaf["z"]][src[np.argmin(d2, axis=1)]]
-                    warm[new] = True
-            free = np.nonzero(in_pool & ~taken)[0]
+    def _join(self):
+        """New problems into the pool while it has room (warm-started from their nearest
+        converged neighbours where the policy says so)."""
+        room = self.pool_size - int(self.in_pool.sum())
+        if room > 0 and self.next_new < self.n:
+            new = np.arange(self.next_new, min(self.n, self.next_new + room))
+            self.in_pool[new] = True
+            self.next_new = new[-1] + 1
+            if self.warm.neighbours and self.converged.any():
+                z = self.carry[self.leaf["z"]]
+                z[new] = z[self.warm.nearest(self.features, new, np.nonzero(self.converged)[0])]
+                self.warm_now[new] = self.warm_started[new] = True
+
+    def take(self) -> _Batch | None:
+        """A batch of problems for one call (``None``: none is free): of one phase, the one
+        most problems wait for, and of similar cost (:func:`_densest`)."""
+        carry, leaf = self.carry, self.leaf
+        with self.lock:
+            self._join()
+            free = np.nonzero(self.in_pool & ~self.taken)[0]
             if len(free) == 0:
                 return None
             phases = None
-            if split:
+            if self.split:
                 # one phase per call, the one with the most problems waiting for it
                 ph = np.maximum(carry[leaf["stage"]][free], 1) - 1
-                counts = np.bincount(ph, minlength=n_phases)
+                counts = np.bincount(ph, minlength=self.n_phases)
                 which = int(np.argmax(counts))
-                phases = (it.phases[which],)
+                phases = (self.it.phases[which],)
                 free = free[ph == which]
-            size = lanes if len(free) > small else small
+            size = self.lanes if len(free) > self.small else self.small
             # problems of similar cost travel together
-            cost = expected_steps(free)
+            cost = self._expected_steps(free)
             budget = None
-            if split:
-                cost = budget = _budget(cost, carry[leaf["k"]][free], pauses[free])
+            if self.split:
+                cost = budget = _budget(cost, carry[leaf["k"]][free], self.pauses[free])
             order = _densest(cost, size)
             idx = free[order]
-            taken[idx] = True
-            return idx, size, phases, None if budget is None else budget[order]
+            self.taken[idx] = True
+            return _Batch(idx, size, phases, None if budget is None else budget[order])
 
-    def work():
-        try:
-            while not stop.is_set():
-                got = take()
-                if got is None:
-                    with lock:
-                        if not in_pool.any() and next_new[0] >= n:
-                            return
-                    time.sleep(0.002)  # the other worker holds the rest
-                    continue
-                idx, size, phases, budget = got
-                pad = np.concatenate([idx, np.full(size - len(idx), idx[0])])
-                c_in = _take(carry, pad)
-                if len(idx) < size:
-                    c_in[leaf["done"]][len(idx):] = True  # idle lanes take no steps
-                c_tree = jax.tree.unflatten(c_def, c_in)
-                p_tree = jax.tree.unflatten(p_def, _take(p_leaves, pad))
-                args = (c_tree, p_tree)
-                if split:
-                    args += (np.concatenate([budget, np.zeros(size - len(idx), np.int32)]),)
-                step = EXECUTABLES.get("step", size, model, newton, args, phases,
-                                       on_compile=say, solve_lanes=lanes)
-                m = len(idx)
-                out = [np.asarray(b)[:m] for b in jax.tree.leaves(step(*args))]
+    def arguments(self, batch: _Batch):
+        """The call's arguments: carries and parameters padded to ``batch.size`` lanes (idle
+        lanes: copies of the first, marked done so that they take no steps), and the step
+        budgets when calls advance one phase."""
+        idx, size = batch.idx, batch.size
+        pad = np.concatenate([idx, np.full(size - len(idx), idx[0])])
+        c_in = _take(self.carry, pad)
+        if len(idx) < size:
+            c_in[self.leaf["done"]][len(idx):] = True  # idle lanes take no steps
+        args = (jax.tree.unflatten(self.c_def, c_in),
+                jax.tree.unflatten(self.p_def, _take(self.p_leaves, pad)))
+        if self.split:
+            args += (np.concatenate([batch.budget, np.zeros(size - len(idx), np.int32)]),)
+        return args
 
-                with lock:
-                    if split:
-                        stage_before = carry[leaf["stage"]][idx].copy()
-                    for a, b in zip(carry, out):
-                        a[idx] = b
-                    if split:
-                        same = carry[leaf["stage"]][idx] == np.where(stage_before == 0, 1,
-                                                                     stage_before)
-                        pauses[idx] = np.where(same, pauses[idx] + 1, 0)
-                    d = carry[leaf["done"]][idx]
-                    ok = (d & (carry[leaf["status"]][idx] == Status.OK)
-                          & (carry[leaf["stride_status"]][idx] == Status.OK))
-                    # a neighbour's cycle that fails, or has not converged within
-                    # WARM_TRIALS trials, is a poor guess: start afresh from the set's own
-                    if warm_guess is not None:  # a cycle with a flag (kind "flag") is one
-                        ok = (d & (carry[leaf["status"]][idx] == Status.OK)
-                              & np.isin(carry[leaf["stride_status"]][idx], usable))
-                    restart = warm[idx] & ((d & ~ok) | (~d & (carry[leaf["k"]][idx]
-                                                               >= warm_trials)))
-                    give_up = np.zeros(len(idx), bool)
-                    if no_retry is not None:
-                        give_up = restart & no_retry[idx]
-                        restart = restart & ~give_up
-                        carry[leaf["done"]][idx[give_up]] = True
-                    again = idx[restart]
-                    if warm_guess is not None:
-                        spent[again] += carry[leaf["k"]][again]
-                        restarted[again] = True
-                        fail = restart & d
-                        warm_end[idx[fail], 0] = carry[leaf["status"]][idx[fail]]
-                        warm_end[idx[fail], 1] = carry[leaf["stride_status"]][idx[fail]]
-                        warm_end[again, 2] = carry[leaf["k"]][again]
-                    for a, b in zip(carry, cold):
-                        a[again] = b[again]
-                    warm[again] = False
-                    fin = (d & ~restart) | give_up
-                    converged[idx[fin & ok]] = True
-                    done[idx[fin]] = True
-                    in_pool[idx[fin]] = False
-                    taken[idx] = False
-        except BaseException as e:  # noqa: BLE001 - re-raised in the calling thread
-            errors.append(e)
-            stop.set()
+    def put(self, batch: _Batch, out):
+        """Put a call's carries (leaves ``out``, ``len(batch.idx)`` lanes) back: count the
+        pauses, abandon the warm starts the policy gives up on, mark the problems done."""
+        carry, leaf, idx = self.carry, self.leaf, batch.idx
+        with self.lock:
+            if self.split:
+                stage_before = carry[leaf["stage"]][idx].copy()
+            for a, b in zip(carry, out):
+                a[idx] = b
+            if self.split:
+                same = carry[leaf["stage"]][idx] == np.where(stage_before == 0, 1, stage_before)
+                self.pauses[idx] = np.where(same, self.pauses[idx] + 1, 0)
+            d = carry[leaf["done"]][idx]
+            ok = (d & (carry[leaf["status"]][idx] == Status.OK)
+                  & np.isin(carry[leaf["stride_status"]][idx], self.usable))
+            restart, give_up = self.warm.abandon(idx, self.warm_now[idx], d, ok,
+                                                 carry[leaf["k"]][idx])
+            carry[leaf["done"]][idx[give_up]] = True
+            self._restart(idx, restart, d)
+            fin = (d & ~restart) | give_up
+            self.converged[idx[fin & ok]] = True
+            self.done[idx[fin]] = True
+            self.in_pool[idx[fin]] = False
+            self.taken[idx] = False
 
-    threads = [threading.Thread(target=work, daemon=True) for _ in range(workers)]
-    bar = progress_bar(None, desc=desc, unit="cycle", disable=not show, total=n)
+    def _restart(self, idx, restart, d):
+        """Problems ``idx[restart]`` start afresh from their own guesses (their warm starts'
+        ends recorded)."""
+        carry, leaf = self.carry, self.leaf
+        again = idx[restart]
+        self.spent[again] += carry[leaf["k"]][again]
+        self.restarted[again] = True
+        fail = idx[restart & d]
+        self.warm_end[fail, 0] = carry[leaf["status"]][fail]
+        self.warm_end[fail, 1] = carry[leaf["stride_status"]][fail]
+        self.warm_end[again, 2] = carry[leaf["k"]][again]
+        for a, b in zip(carry, self.cold):
+            a[again] = b[again]
+        self.warm_now[again] = False
 
-    def say(words):  # a first call's compilation takes 10–90 s: the bar says so
-        bar.set_postfix_str(words or "")
-    finisher = _Finisher(model, n, c_def, p_leaves, p_def, lanes)
-    finished = np.zeros(n, bool)
+    def exhausted(self) -> bool:
+        """No problem is left in the pool or waiting to join it."""
+        with self.lock:
+            return not self.in_pool.any() and self.next_new >= self.n
 
-    def finish_some(at_least):
-        with lock:
-            ready = np.nonzero(done & ~finished)[0][:lanes]
+    def ready(self, at_least: int):
+        """Up to ``lanes`` problems done and not yet finished, with their carries' leaves,
+        marked finished; ``None`` if fewer than ``at_least`` are ready."""
+        with self.lock:
+            ready = np.nonzero(self.done & ~self.finished)[0][:self.lanes]
             if len(ready) < at_least:
-                return False
-            finished[ready] = True
-            c_in = _take(carry, ready)
-        finisher.run(ready, c_in, on_compile=say)
-        bar.set_postfix_str(f"finished {int(finished.sum())}/{n}")
-        return True
+                return None
+            self.finished[ready] = True
+            return ready, _take(self.carry, ready)
 
+    def result(self, finisher) -> QueueResult:
+        out = finisher.result(self.done, self.carry)
+        if self.warm.counts_abandoned:
+            its = np.asarray(out.iterations)
+            out = eqx.tree_at(lambda c: c.iterations, out,
+                              (its + self.spent).astype(its.dtype))
+        return QueueResult(solution=out, done=self.done, warm_started=self.warm_started,
+                           restarted=self.restarted, warm_end=self.warm_end,
+                           abandoned_trials=self.spent)
+
+
+def _work(pool: _Pool, newton, stop, errors, say):
+    """A worker thread: take a batch, advance it one call of the Newton step, put it back,
+    until the pool is exhausted or ``stop`` is set (an error is kept in ``errors``)."""
+    try:
+        while not stop.is_set():
+            batch = pool.take()
+            if batch is None:
+                if pool.exhausted():
+                    return
+                time.sleep(0.002)  # the other worker holds the rest
+                continue
+            args = pool.arguments(batch)
+            step = EXECUTABLES.get("step", batch.size, pool.model, newton, args, batch.phases,
+                                   on_compile=say, solve_lanes=pool.lanes)
+            m = len(batch.idx)
+            pool.put(batch, [np.asarray(b)[:m] for b in jax.tree.leaves(step(*args))])
+    except BaseException as e:  # noqa: BLE001 - re-raised in the calling thread
+        errors.append(e)
+        stop.set()
+
+
+def _finish_some(pool: _Pool, finisher, at_least, bar, say) -> bool:
+    """Finish a call's worth of solved problems if at least ``at_least`` are ready."""
+    got = pool.ready(at_least)
+    if got is None:
+        return False
+    finisher.run(*got, on_compile=say)
+    bar.set_postfix_str(f"finished {int(pool.finished.sum())}/{pool.n}")
+    return True
+
+
+def _drive(pool: _Pool, finisher, threads, stop, bar, say, desc):
+    """Run the workers to the end while the calling thread finishes solved problems (a full
+    call's worth at a time); Ctrl-C stops after the calls in progress."""
     try:
         for t in threads:
             t.start()
         shown = 0
         while any(t.is_alive() for t in threads):
-            # finish solved problems while the workers go on (a full call's worth at a time)
-            if not finish_some(lanes):
+            if not _finish_some(pool, finisher, pool.lanes, bar, say):
                 for t in threads:
                     t.join(0.05)
-            now = int(done.sum())
+            now = int(pool.done.sum())
             if now > shown:
                 bar.update(now - shown)
                 shown = now
         bar.set_description(f"{desc} (finishing)")
-        while finish_some(1):
+        while _finish_some(pool, finisher, 1, bar, say):
             pass
     except KeyboardInterrupt:
         stop.set()
         for t in threads:
             t.join()
-        while finish_some(1):
+        while _finish_some(pool, finisher, 1, bar, say):
             pass
     finally:
         bar.close()
+
+
+def solve_pool(model, x0, solved0, params, newton, options: QueueOptions = QueueOptions(),
+               warm: WarmStart | None = None) -> QueueResult:
+    """Solve ``n`` cycles (guesses ``x0`` (n, size), ``solved0`` (n,), batched ``params``)
+    with ``options.workers`` threads sharing one pool of unsolved problems (module
+    docstring), warm-started as ``warm`` (:class:`WarmStart`; default none) says: a warm
+    start that fails, or has not converged after ``warm.trials`` trials, is solved again
+    from ``x0``, ``solved0`` in the same pool.  Ctrl-C stops after the calls in progress.
+    **Returns** :class:`QueueResult` (numpy arrays; the unsolved elements NaN with status
+    ``INTERRUPTED``)."""
+    warm = WarmStart() if warm is None else warm
+    n = x0.shape[0]
+    pool = _Pool(model, x0, solved0, params, options.lanes_for(n), options.workers, warm)
+    stop, errors = threading.Event(), []
+    bar = progress_bar(None, desc=options.desc, unit="cycle", disable=not options.show, total=n)
+
+    def say(words):  # a first call's compilation takes 10–90 s: the bar says so
+        bar.set_postfix_str(words or "")
+
+    threads = [threading.Thread(target=_work, args=(pool, newton, stop, errors, say),
+                                daemon=True) for _ in range(options.workers)]
+    finisher = _Finisher(model, n, pool.c_def, pool.p_leaves, pool.p_def, pool.lanes)
+    _drive(pool, finisher, threads, stop, bar, say, options.desc)
     if errors:
         raise errors[0]
-    out = finisher.result(done, carry)
-    if warm_guess is not None:
-        out = eqx.tree_at(lambda c: c.iterations, out,
-                          (np.asarray(out.iterations) + spent).astype(
-                              np.asarray(out.iterations).dtype))
-        if info is not None:
-            info["restarted"] = restarted
-            info["warm_end"] = warm_end
-    return out, done
+    return pool.result(finisher)
+
+
+def solve_queue(model, x0, solved0, params, newton, *, chunk_size=64, workers=2, show=False,
+                warm_start=False, desc="steady cycles", lanes=None, warm_guess=None,
+                warm_trials=WARM_TRIALS, info=None, no_retry=None):
+    """Deprecated (one release): :func:`solve_pool` with :class:`QueueOptions` and a
+    :class:`WarmStart` (``warm_start`` → ``neighbours``, ``warm_guess`` → ``guess``,
+    ``warm_trials`` → ``trials``); ``info`` (a dict) receives ``restarted`` and
+    ``warm_end`` when ``warm_guess`` is given.  **Returns** ``(CycleSolution, done)``."""
+    _deprecate.warn("jaxgait.gait.solve_queue", "jaxgait.gait.solve_pool")
+    res = solve_pool(model, x0, solved0, params, newton,
+                     QueueOptions(chunk_size=chunk_size, workers=workers, lanes=lanes,
+                                  show=show, desc=desc),
+                     WarmStart(guess=warm_guess, neighbours=warm_start, trials=warm_trials,
+                               no_retry=no_retry))
+    if warm_guess is not None and info is not None:
+        info["restarted"] = res.restarted
+        info["warm_end"] = res.warm_end
+    return res.solution, res.done
 
 
 class _Finisher:

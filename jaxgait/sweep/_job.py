@@ -10,12 +10,14 @@ import dataclasses
 import os
 import warnings
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._status import Status, codes_of_kind
-from ..gait import WARM_TRIALS, GaitModel, default_guesses, find_cycle, lane_bucket, solve_queue
+from ..gait import (GaitModel, QueueOptions, WarmStart, default_guesses, find_cycle,
+                    lane_bucket, solve_pool)
 from . import _levels, _store
 from ._define import SweepDefinition
 from ._sharded import device_lanes, solve_sharded
@@ -80,7 +82,7 @@ def _solve(model, params, pv, guess, solved_guess, kw, size, partial=False):
     with status ``INTERRUPTED``)."""
     n = guess.shape[0]
     if kw["driver"] == "queue" and size is None:
-        return _solve_queue(model, params, pv, guess, solved_guess, kw, partial)
+        return _solve_queue(model, params, pv, guess, solved_guess, kw, partial).solution
     size = size or 1
     if kw["driver"] == "sharded":
         size = device_lanes(max(size, n))
@@ -104,13 +106,13 @@ def _solve(model, params, pv, guess, solved_guess, kw, size, partial=False):
     return sol
 
 
-def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None, info=None,
-                 no_retry=None, warm_trials=WARM_TRIALS):
+def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None):
     """The work-queue driver on the whole batch with a fixed lane count (``kw``'s
     ``chunk_size``, default 64): a batch of any size runs the executables of every other
-    (a few problems: idle lanes, not padded copies solved in full).  ``warm``: ``(x, solved,
-    use)``, warm starts solved again from ``guess`` in the same pool if they fail
-    (``solve_queue``'s ``warm_guess``)."""
+    (a few problems: idle lanes, not padded copies solved in full).  ``warm``: a
+    :class:`~jaxgait.gait.WarmStart` (e.g. a caller's guesses, solved again from ``guess``
+    in the same pool if they fail).  **Returns** the pool's
+    :class:`~jaxgait.gait.QueueResult` (its ``solution`` of numpy arrays)."""
     n = guess.shape[0]
     lanes = kw.get("chunk_size") or 64
     x0 = np.array(guess, np.float64)
@@ -118,14 +120,13 @@ def _solve_queue(model, params, pv, guess, solved_guess, kw, partial, warm=None,
         x0[:, model.pinned] = pv
     s = (np.asarray(solved_guess, np.float64) if model.solved is not None else np.zeros(n))
     pb = jax.tree.map(lambda a: np.broadcast_to(np.asarray(a, np.float64), (n,)), params)
-    sol, _ = solve_queue(model, x0, s, pb, kw["newton"], chunk_size=lanes,
-                         workers=max(1, min(kw.get("workers") or 1, n)), lanes=lanes,
-                         warm_guess=warm, warm_trials=warm_trials, info=info,
-                         no_retry=no_retry)
-    sol = jax.tree.map(np.asarray, sol)
+    options = QueueOptions(chunk_size=lanes, workers=max(1, min(kw.get("workers") or 1, n)),
+                           lanes=lanes)
+    res = solve_pool(model, x0, s, pb, kw["newton"], options, warm)
+    sol = jax.tree.map(np.asarray, res.solution)
     if not partial and np.any(sol.status == Status.INTERRUPTED):
         raise _Interrupted
-    return sol
+    return eqx.tree_at(lambda r: r.solution, res, sol)
 
 
 def _lanes(driver, chunk, lanes, workers):
@@ -432,12 +433,12 @@ class _Job:
                 guess[bad], sguess[bad], start[bad] = g0[bad], s0[bad], StartCode.DEFAULT_GUESS
             if self.kw["driver"] == "queue" and self.retry and np.any(start > 0):
                 # warm starts and their cold retries in one pool (no second call's tail)
-                info = {}
                 give_up = (hopeless & (start > 0)) if self.stop_hopeless else None
-                sol = _solve_queue(model, p, pv, g0, s0, self.kw, True,
-                                   warm=(guess, sguess, start > 0), info=info,
-                                   no_retry=give_up, warm_trials=self.warm_trials)
-                start = np.where(info["restarted"], StartCode.COLD_RETRY, start).astype(np.int32)
+                warm = WarmStart(guess=(guess, sguess, start > 0), trials=self.warm_trials,
+                                 no_retry=give_up)
+                pooled = _solve_queue(model, p, pv, g0, s0, self.kw, True, warm=warm)
+                sol = pooled.solution
+                start = np.where(pooled.restarted, StartCode.COLD_RETRY, start).astype(np.int32)
                 if give_up is not None:
                     start = np.where(give_up & ~np.isin(sol.status, CONVERGED)
                                      & (sol.status != Status.INTERRUPTED), StartCode.GAVE_UP,
