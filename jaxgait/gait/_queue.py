@@ -447,6 +447,7 @@ class _Pool:
             return ready, _take(self.carry, ready)
 
     def result(self, finisher) -> QueueResult:
+        """The pool's :class:`QueueResult` from the finished parts of ``finisher``."""
         out = finisher.result(self.done, self.carry)
         if self.warm.counts_abandoned:
             its = np.asarray(out.iterations)
