@@ -119,8 +119,9 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
         st = np.array(out.status)
         st[(st == Status.OK) & ~keep] = int(Status.OTHER_GAIT)
         out = eqx.tree_at(lambda c: c.status, out, st)
-    if not problems.batched:  # on the host arrays: indexing a device array compiles a
-        out = jax.tree.map(lambda a: a[0], out)  # program per leaf
+    if not problems.batched:
+        # on the host arrays: indexing a device array compiles a program per leaf
+        out = jax.tree.map(lambda a: a[0], out)
     out = jax.tree.map(jnp.asarray, out)
     check_throw(out.status, throw, "cycle solve")
     return out
