@@ -47,6 +47,7 @@ nav:
       - Gallery (every figure of both papers): gallery.md
       - Root loci: notebooks/root_loci.ipynb
       - Walking: notebooks/walking.ipynb
+      - Running parameter studies: notebooks/running_parameters.ipynb
       - Friction: notebooks/friction.ipynb
       - Design: notebooks/design.ipynb
       - Identifying figure 2: notebooks/identify_figure2.ipynb

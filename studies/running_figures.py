@@ -7,7 +7,10 @@ cycle, eq 5, with the eigenvalues of ∇S, eq 6, along it), saved with ``GaitFam
 family, the figure, the parameter, its range, the base parameters, θ_CT, the step sizes, the
 wall time, where and why the branch stopped (its ``end`` and special points), and quantities
 derived from the stored cycles (the scissor frequency, eq 64; the stance-time approximation,
-eq 38; the specific resistance, eq 7), plus the jaxgait version, the commit and the date.
+eq 38; the specific resistance, eq 7), plus the jaxgait version, the commit (``+modified``
+when the library or this script differed from it) and the date.  The wall time includes the
+compilation of the family's programs (the first family of each parameter in a process pays
+it; the persistent compile cache, ``jaxgait.enable_compile_cache``, shortens it on reruns).
 
 The figures' own parameter lists were printed on the lost figures.  Where the text gives a
 value it is used (figure 4's θ_CT = 0.6, §12.1; figure 10's damping ratio ζ = 0.06, §7); the
@@ -53,6 +56,9 @@ MANIFEST = RESULTS / "manifest.json"
 
 #: figure 10: stance damping ratio of Raibert's hopper (§7), ζ = d_leg / sqrt(4 K_leg)
 ZETA_FIG10 = 0.06
+#: figure 10's biped: K_leg and K_hip "chosen for better totter-mode stability" (the values
+#: are not in the text) and the damping ratio ζ = 0.06
+FIG10_BASE = {"K_leg": 30.0, "K_hip": 0.4, "zeta": ZETA_FIG10}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,21 +100,26 @@ def families() -> list[Family]:
         Family("fig7a", "7a, 7c", "K_hip", 0.1, 0.5, {}, max_steps=30,
                chosen="the K_hip range (Table 1 otherwise, as notebooks/root_loci.ipynb)"),
         # K_leg = 12 loses the flight phase at K_hip ≈ 0.153, before neutral stability
-        Family("fig7b", "7b", "K_hip", 0.1, 0.5, {"K_leg": 15.0}, max_steps=30,
+        Family("fig7b", "7b", "K_hip", 0.1, 0.5, {"K_leg": 15.0}, max_steps=40,
                chosen="the softer stance spring K_leg = 15 (not in the text); the K_hip range"),
         # θ_CT = 0.3 has no cycle at K_hip = 0.5 (Newton from the default guess falls): the
-        # family starts at Table 1's θ_CT = 0.45 and is traced both ways
-        Family("fig8", "8a, 8b", "theta_ct", 0.45, 0.8, {"K_hip": 0.5}, max_steps=30,
+        # family starts at Table 1's θ_CT = 0.45 and is traced both ways.  The speed is
+        # steep in θ_CT here (dV/dθ_CT ≈ 20 at V = 2.5): long arclength steps
+        Family("fig8", "8a, 8b", "theta_ct", 0.45, 0.55, {"K_hip": 0.5}, max_steps=30,
+               ds=0.05, ds_max=0.3,
                chosen="K_hip = 0.5 (the text: 'substantially stiffer'); the θ_CT range"),
-        Family("fig8_low", "8a, 8b", "theta_ct", 0.45, 0.3, {"K_hip": 0.5}, max_steps=20,
-               chosen="as fig8, towards low speed"),
+        Family("fig8_low", "8a, 8b", "theta_ct", 0.45, 0.3, {"K_hip": 0.5}, max_steps=30,
+               ds=0.05, ds_max=0.3, chosen="as fig8, towards low speed"),
         Family("fig9", "9a, 9b", "d_leg", 0.0, 0.6, {"K_hip": 0.3}, max_steps=40,
                chosen="K_hip = 0.3 and the d_leg range (as notebooks/root_loci.ipynb)"),
         # no cycle found at θ_CT = 0.3 with these parameters: the family starts at 0.35
-        Family("fig10", "10a, 10b", "theta_ct", 0.35, 0.8,
-               {"K_leg": 30.0, "K_hip": 0.4, "zeta": ZETA_FIG10}, max_steps=30,
+        Family("fig10", "10a, 10b", "theta_ct", 0.35, 0.45, FIG10_BASE, max_steps=40,
+               ds=0.05, ds_max=0.3,
                chosen="K_leg = 30, K_hip = 0.4 ('chosen for better totter-mode stability', "
                       "values not in the text); ζ = 0.06 is the text's"),
+        # V = 2.7 at θ_CT = 0.35 already: towards jogging speeds, θ_CT downwards
+        Family("fig10_low", "10a, 10b", "theta_ct", 0.35, 0.15, FIG10_BASE, max_steps=40,
+               ds=0.05, ds_max=0.3, chosen="as fig10, towards low speed"),
     ]
     for w in (0.0, -0.05, -0.1):
         # the cycle is very sensitive to d_hip (dΩ_F/dd_hip ≈ −150 at w = −0.05): a short
@@ -120,15 +131,19 @@ def families() -> list[Family]:
     out.append(Family("fig12", "12a, 12b", "T_T", -0.05, 0.05, {}, max_steps=20,
                       chosen="the T_T range"))
     # Table 1's symmetric cycle lands with zero impulse and T_T > 0 makes it negative (the
-    # branch above ends just past T_T = 0): with the legs' mass offset backward the landing
-    # impulse is positive and the torque can supply energy (figure 13's remedy)
-    out.append(Family("fig12_w-0.05", "12a, 12b", "T_T", -0.05, 0.05, {"w": -0.05},
-                      max_steps=20, chosen="the T_T range; the offset w = −0.05"))
+    # branch above ends just past T_T = 0).  §8.1 reads figure 12 as a dissipative biped
+    # whose speed sets γ_P ("the higher the speed, the larger γ_P (figure 10)"): figure 10's
+    # biped, whose stance damping gives a positive landing impulse, with T_T supplying the
+    # energy from its γ_P down to level ground and beyond (eq 13)
+    out.append(Family("fig12_damped", "12a, 12b", "T_T", -0.1, 0.4, FIG10_BASE,
+                      max_steps=30, chosen="figure 10's biped (K_leg = 30, K_hip = 0.4, "
+                                           "ζ = 0.06) at θ_CT = 0.45; the T_T range"))
     for w in (0.0, -0.05, -0.1):
         out.append(Family(f"fig13_w{w:+.2f}", "13", "l_theta", 0.0, 0.3, {"w": w},
-                          max_steps=20, chosen="the offsets w and the l_θ range"))
+                          max_steps=30, ds=0.02, ds_max=0.1,
+                          chosen="the offsets w and the l_θ range"))
     out += [
-        Family("fig20", "20a, 20b", "R", 0.0, 0.6, {}, max_steps=30,
+        Family("fig20", "20a, 20b", "R", 0.0, 0.6, {}, max_steps=40, ds=0.02, ds_max=0.1,
                chosen="the R range (all else Table 1, θ_CT held, as the caption says)"),
         # point mass (r_gyr = 0) to the dumbbell of masses at foot and hip, r_gyr² = c (1 − c)
         Family("fig21", "21a, 21b", "r_gyr", 0.0, float(np.sqrt(0.7 * 0.3)),
@@ -148,12 +163,22 @@ def families() -> list[Family]:
     return out
 
 
-def _git_commit() -> str:
+def _git(*args) -> str | None:
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              cwd=pathlib.Path(__file__).parent, check=True).stdout.strip()
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True,
+                              cwd=pathlib.Path(__file__).parent).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+        return None
+
+
+def _git_commit() -> str:
+    """The commit, with ``+modified`` when the library or this script differ from it."""
+    commit = _git("rev-parse", "HEAD") or "unknown"
+    top = _git("rev-parse", "--show-toplevel")
+    if top and _git("status", "--porcelain", "--", f"{top}/jaxgait", f"{top}/continuation",
+                    str(pathlib.Path(__file__).resolve())):
+        commit += "+modified"
+    return commit
 
 
 def derived(fam: GaitFamily, spec: Family) -> dict:
