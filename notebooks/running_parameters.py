@@ -184,7 +184,8 @@ ax[1].set_title(f"figure 7b: K_leg = {FAMILIES['fig7b']['base_changes']['K_leg']
 for i, name in enumerate(("fig7a", "fig7b")):
     fam, e, d = load(name)
     kleg = e["params"]["K_leg"]
-    ax[2].plot(fam.p, d["omega_sc"], color=f"C{i}", label=f"ω_sc (eq 64), K_leg = {kleg:g}")
+    if i == 0:  # eq 64 does not involve K_leg
+        ax[2].plot(fam.p, d["omega_sc"], color="k", label="scissor frequency ω_sc (eq 64)")
     ax[2].plot(fam.p, np.pi / fam.outputs["tau0"], "--", color=f"C{i}",
                label=f"cadence 2π/(2τ₀), K_leg = {kleg:g}")
 ax[2].set_xlabel("K_hip"); ax[2].set_ylabel("frequency, rad per unit time")
@@ -501,6 +502,10 @@ for j, (name, label) in enumerate(SCISSOR):
     locus(name, ax[1, j], label)
     ax[1, j].set_title(f"figure {name[3:]}b", fontsize=10)
     spread = np.ptp(d["omega_sc"]) / d["omega_sc"].mean()
+    swing = np.where(fam.labels == 1, np.abs(fam.eigenvalues), 0).max(axis=1)
+    if swing.max() > 1:
+        print(f"{name}: the swing mode leaves the unit circle (|z| up to {swing.max():.3f}) "
+              f"from {label} = {fam.p[np.argmax(swing > 1)]:.3g}")
     print(f"{name}: ω_sc held to {spread:.1e} (relative spread); V {fam.outputs['speed'].min():.3f}"
           f" … {fam.outputs['speed'].max():.3f}, τ₀ {fam.outputs['tau0'].min():.3f} … "
           f"{fam.outputs['tau0'].max():.3f}, largest non-speed |z| "
