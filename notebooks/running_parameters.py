@@ -248,6 +248,14 @@ compare("totter mode: 'jogging unstable, running and sprinting near-neutral'", "
         f"largest non-speed |z| ≤ 1 for V in {s8.min():.3g} … {s8.max():.3g} of "
         f"{V8.min():.3g} … {V8.max():.3g}" if s8.size else "unstable throughout")
 compare("low-speed end (θ_CT down)", "(not printed)", FAMILIES["fig8_low"]["end"])
+# the biped is conservative, so its symmetric cycle lands with no impulse on level ground;
+# where the totter pair grazes the unit circle the traced branch passes onto an asymmetric
+# cycle whose landing impulse needs a slope (γ > 0)
+asym = out8["impulse"] > 1e-6
+if asym.any():
+    print(f"  the branch carries a landing impulse (> 1e-6) at θ_CT = "
+          f"{', '.join(f'{t:.4f}' for t in th8[asym])} ({asym.sum()} of {len(th8)} cycles; "
+          f"γ ≤ {out8['gamma'].max():.1e}): an asymmetric cycle, not the symmetric one")
 compare("τ₀ as a fraction of the scissor period (8b vs 7a)", "'about the same'",
         f"ω_sc τ₀/π = {(w8 * out8['tau0'] / np.pi).min():.3f} … "
         f"{(w8 * out8['tau0'] / np.pi).max():.3f} here, {ratio.min():.3f} … {ratio.max():.3f}"

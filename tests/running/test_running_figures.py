@@ -1,0 +1,124 @@
+"""The stored parameter-study families of ``studies/running_figures.py`` (the data of
+``notebooks/running_parameters.ipynb``, McGeer 1989 figures 4, 6–13, 20–23).
+
+Nothing compiles a stride here: the families are read back with ``GaitFamily.load`` and
+checked against the study's own list (the stored results are those of the script as it is)
+and against physics computed here independently — the scissor frequency of eq 64 from each
+point's parameters, held at its start along the constant-scissor paths (§12.2–12.4); a
+conservative family stays on level ground with a speed multiplier at 1 (§6); the
+specific resistance is sin γ (eq 7); a branch that ended early says why.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+from jaxgait.gait import GaitFamily
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+STUDY = ROOT / "studies" / "running_figures.py"
+STORE = ROOT / "studies" / "results" / "running_figures"
+TABLE1 = {"r_gyr": 1 / 3, "c": 0.7, "w": 0.0, "m_T": 0.8, "K_hip": 0.2}
+
+
+@pytest.fixture(scope="module")
+def study():
+    spec = importlib.util.spec_from_file_location("running_figures", STUDY)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up there
+    try:
+        spec.loader.exec_module(mod)
+        yield mod
+    finally:
+        sys.modules.pop(spec.name, None)
+
+
+@pytest.fixture(scope="module")
+def manifest():
+    return json.loads((STORE / "manifest.json").read_text())
+
+
+def _omega_sc(K_hip, m_T, r_gyr, c, w):
+    """Eq 64, written out here: ω_sc² = 2 K_hip / (m_leg (r_gyr² + (1 − c)² + w²))."""
+    m_leg = 0.5 * (1.0 - np.asarray(m_T))
+    return np.sqrt(2.0 * np.asarray(K_hip) / (m_leg * (np.asarray(r_gyr) ** 2
+                                                       + (1.0 - np.asarray(c)) ** 2
+                                                       + np.asarray(w) ** 2)))
+
+
+def test_every_family_is_stored_as_the_script_specifies(study, manifest):
+    assert not manifest.get("failed"), manifest.get("failed")
+    names = [s.name for s in study.families()]
+    assert sorted(names) == sorted(manifest["families"])
+    for s in study.families():
+        assert study._stored(manifest, s), f"{s.name}: stored with another specification"
+
+
+def test_stored_families_read_back_with_their_manifest_entries(manifest):
+    for name, e in manifest["families"].items():
+        fam = GaitFamily.load(str(STORE / name))
+        assert fam.param == e["param"] and len(fam.p) == e["points"], name
+        assert [fam.p.min(), fam.p.max()] == pytest.approx(e["p_reached"]), name
+        assert fam.end == e["end"], name
+        # each branch either reaches the end of its range or says where and why it ended
+        # (a physical end, not the step budget)
+        if fam.stop_reason in ("p_max", "p_min"):
+            assert abs(fam.p[-1] - e["p_to"]) < 1e-9, name
+        else:
+            assert fam.stop_reason != "max_steps" or name == "fig9", (name, fam.end)
+            assert f"at {e['param']} = " in fam.end or name == "fig9", (name, fam.end)
+
+
+def test_scissor_frequency_and_specific_resistance_from_the_stored_cycles(manifest):
+    """The stored ω_sc and SR against eq 64 and eq 7 computed here; on the constant-scissor
+    paths ω_sc stays at its start value — Table 1's, 4.4598, for figs 21–23 — while K_hip
+    moves."""
+    table1 = _omega_sc(**TABLE1)
+    assert 2 * math.pi / table1 == pytest.approx(1.41, abs=5e-3)  # §6: "1.41"
+    for name, e in manifest["families"].items():
+        fam = GaitFamily.load(str(STORE / name))
+        pars = {k: np.full(len(fam.p), e["params"][k]) for k in ("m_T", "r_gyr", "c", "w")}
+        if e["param"] in pars:
+            pars[e["param"]] = fam.p
+        ours = _omega_sc(fam.outputs["K_hip"], **pars)
+        np.testing.assert_allclose(e["derived"]["omega_sc"], ours, rtol=1e-12, err_msg=name)
+        np.testing.assert_allclose(e["derived"]["specific_resistance"], np.sin(fam.gamma),
+                                   rtol=1e-12, atol=1e-15, err_msg=name)
+        if e["constant_scissor"]:
+            assert np.ptp(fam.outputs["K_hip"]) > 0.05, name  # the path did move K_hip
+            np.testing.assert_allclose(ours, ours[0], rtol=1e-12, err_msg=name)
+            if name != "fig23_fast":
+                assert ours[0] == pytest.approx(table1, rel=1e-12), name
+    fast = manifest["families"]["fig23_fast"]["derived"]["omega_sc"][0]
+    assert fast == pytest.approx(math.sqrt(2) * table1, rel=1e-12)  # K_hip 0.4 for 0.2
+
+
+def test_conservative_families_stay_level_with_a_speed_multiplier_at_one(manifest):
+    """No damping, thrust, torque: the cycle needs no slope and the speed mode is neutral
+    (§6); stance damping (fig 9) moves it inside the unit circle and tilts the slope."""
+    dissipative = ("d_leg", "d_hip", "l_theta", "T_T", "w")
+    for name, e in manifest["families"].items():
+        fam = GaitFamily.load(str(STORE / name))
+        active = [k for k in dissipative if e["params"][k] != 0 or e["param"] == k]
+        speed = fam.eigenvalues[fam.labels == 0]
+        if not active:
+            # with nothing dissipative in the model, a slope can only pay for a landing
+            # impulse: level, neutral in speed wherever the landing is (numerically) free
+            free = fam.outputs["impulse"] < 1e-6
+            assert free.sum() >= 2, name
+            assert np.abs(fam.gamma[free]).max() < 1e-8, name
+            assert np.abs(speed[free] - 1).max() < 1e-6, name
+            # the impulse dissipates: a slope pays for it.  (fig8 leaves the symmetric cycle
+            # where its totter pair grazes the unit circle, past θ_CT ≈ 0.4765 and at its
+            # last point towards low speed; the other conservative families stay on it)
+            assert np.all(fam.gamma[~free] > 0), name
+            assert free.all() or name.startswith("fig8"), name
+    fig9 = GaitFamily.load(str(STORE / "fig9"))
+    assert np.all(np.diff(fig9.gamma) > 0)
+    assert np.all(np.abs(fig9.eigenvalues[-1][fig9.labels[-1] == 0]) < 1)
