@@ -110,7 +110,7 @@ def families() -> list[Family]:
                chosen="K_hip = 0.5 (the text: 'substantially stiffer'); the θ_CT range"),
         Family("fig8_low", "8a, 8b", "theta_ct", 0.45, 0.3, {"K_hip": 0.5}, max_steps=30,
                ds=0.05, ds_max=0.3, chosen="as fig8, towards low speed"),
-        Family("fig9", "9a, 9b", "d_leg", 0.0, 0.6, {"K_hip": 0.3}, max_steps=40,
+        Family("fig9", "9a, 9b", "d_leg", 0.0, 0.6, {"K_hip": 0.3}, max_steps=45,
                chosen="K_hip = 0.3 and the d_leg range (as notebooks/root_loci.ipynb)"),
         # no cycle found at θ_CT = 0.3 with these parameters: the family starts at 0.35
         Family("fig10", "10a, 10b", "theta_ct", 0.35, 0.45, FIG10_BASE, max_steps=40,
