@@ -71,8 +71,8 @@ def test_stored_families_read_back_with_their_manifest_entries(manifest):
         if fam.stop_reason in ("p_max", "p_min"):
             assert abs(fam.p[-1] - e["p_to"]) < 1e-9, name
         else:
-            assert fam.stop_reason != "max_steps" or name == "fig9", (name, fam.end)
-            assert f"at {e['param']} = " in fam.end or name == "fig9", (name, fam.end)
+            assert fam.stop_reason != "max_steps", (name, fam.end)
+            assert f"at {e['param']} = " in fam.end, (name, fam.end)
 
 
 def test_scissor_frequency_and_specific_resistance_from_the_stored_cycles(manifest):
