@@ -15,7 +15,9 @@ def test_builtins_and_default():
     names = model_names()
     assert names[0] == models.DEFAULT_MODEL
     assert {"running", "walking", "slip"} <= set(names)
-    with pytest.raises(ValueError, match="model must be one of running, walking, slip"):
+    # (other test files of the same process may have registered models of their own)
+    with pytest.raises(ValueError, match=r"model must be one of running\b.*\bwalking\b.*"
+                                         r"\bslip\b.*got 'nope'"):
         get_model("nope")
 
 
