@@ -297,10 +297,14 @@ class _Point:
 
 
 class Tracer:
-    """Per-branch driver state: proposes corrector inputs and consumes corrector outputs.
+    """One branch's continuation as an object on the ``init / step / terminate`` pattern:
+    :meth:`init` corrects the start, each :meth:`step` is one predictor–corrector–accept or
+    refuse–event step, :meth:`terminate` returns the :class:`Branch`.  :func:`trace` is the
+    loop ``while not tracer.done: tracer.step()``.
 
-    Shared by :func:`trace` (one branch) and ``trace_batch`` (many branches, their correctors
-    on a work pool of Newton iterations), so both take exactly the same decisions.
+    The step is split as :meth:`proposal` (the corrector's inputs) and :meth:`consume` (its
+    output), so that ``trace_batch`` (many branches, their correctors on a work pool of Newton
+    iterations) takes exactly the decisions :func:`trace` takes.
     """
 
     def __init__(self, first: dict, settings: Settings, tests: tuple, point_fn: Callable,
@@ -317,6 +321,42 @@ class Tracer:
         self.done = False
         self.stop_reason = ""
         self.message = ""
+
+    @classmethod
+    def init(cls, problem: Problem, u0: np.ndarray, p0: float, settings: Settings,
+             direction: int, *, args: tuple = (), status_fn: Callable | None = None,
+             regime_fn: Callable | None = None) -> "Tracer":
+        """The tracer of one branch from checked inputs (:func:`validate`): `u0` corrected
+        by Newton at fixed `p0` (the SVD tangent oriented by `direction`).
+
+        Raises :class:`ContinuationError` if the start does not converge, ``ValueError`` if
+        `regime_fn` is not callable or `status_fn` rejects the corrected start."""
+        tol = np.float64(settings.newton_tol)
+        start_fn = corrector(problem, True)
+        point_fn = functools.partial(_point, corrector(problem, False), tol, tuple(args))
+        first = to_host(start_fn(*start_inputs(u0, p0, direction), tol, (), tuple(args)))
+        if not bool(first["converged"]):
+            raise ContinuationError(
+                f"could not correct u0 onto f(u, p0) = 0 at p0={p0!r}: Newton did not converge "
+                f"in max_newton={problem.max_newton} iterations (last residual "
+                f"{float(first['residual'])!r}); give a better u0 or raise max_newton/newton_tol"
+            )
+        if regime_fn is not None and not callable(regime_fn):
+            raise ValueError(
+                f"regime_fn must be callable regime_fn(u, p, extras), got {regime_fn!r}")
+        tracer = cls(first, settings, problem.tests, point_fn, status_fn, regime_fn)
+        if not tracer._ok(first):
+            raise ValueError("status_fn rejects the corrected start point (u0, p0)")
+        return tracer
+
+    def step(self) -> bool:
+        """One step: predictor, corrector (the unbatched one), accept or refuse (halving the
+        step), special points and stop rules; **returns** True if the step was accepted."""
+        return self.consume(self.point_fn(*self.proposal()))
+
+    def terminate(self) -> Branch:
+        """The :class:`Branch` so far (the stop reason that of :meth:`stop`, if any)."""
+        return self.branch()
 
     # --- proposals -------------------------------------------------------------------------
     def proposal(self):
@@ -607,37 +647,31 @@ def trace(
     corrected at `p0`.
     """
     options = resolve(options, deprecated, "trace")
-    args = tuple(args)
     u0, p0, settings, direction = validate(
-        f, u0, p0, args, options=options, p_min=p_min, p_max=p_max, direction=direction,
+        f, u0, p0, tuple(args), options=options, p_min=p_min, p_max=p_max, direction=direction,
         status_fn=status_fn, callback=callback,
     )
-    max_newton = options.max_newton
-    problem = Problem(f, extras_fn, as_test_functions(test_functions), int(max_newton))
-    tol = np.float64(settings.newton_tol)
-    start_fn = corrector(problem, True)
-    step_fn = corrector(problem, False)
+    problem = Problem(f, extras_fn, as_test_functions(test_functions), int(options.max_newton))
+    tracer = Tracer.init(problem, u0, p0, settings, direction, args=tuple(args),
+                         status_fn=status_fn, regime_fn=regime_fn)
+    return drive(tracer, callback, options.progress, direction)
 
-    def point_fn(x0, c, b, t_ref):
-        return to_host(step_fn(x0, c, b, t_ref, tol, (), args))
 
-    first = to_host(start_fn(*start_inputs(u0, p0, direction), tol, (), args))
-    if not bool(first["converged"]):
-        raise ContinuationError(
-            f"could not correct u0 onto f(u, p0) = 0 at p0={p0!r}: Newton did not converge in "
-            f"max_newton={max_newton} iterations (last residual {float(first['residual'])!r}); "
-            "give a better u0 or raise max_newton/newton_tol"
-        )
-    if regime_fn is not None and not callable(regime_fn):
-        raise ValueError(f"regime_fn must be callable regime_fn(u, p, extras), got {regime_fn!r}")
-    tracer = Tracer(first, settings, problem.tests, point_fn, status_fn, regime_fn)
-    if not tracer._ok(first):
-        raise ValueError("status_fn rejects the corrected start point (u0, p0)")
-    bar = _RangeBar(settings, float(first["x"][-1]), direction) if options.progress else None
+def _point(step_fn: Callable, tol, args: tuple, x0, c, b, t_ref) -> dict:
+    """The unbatched corrector from ``(x0, c, b, t_ref)``, on the host."""
+    return to_host(step_fn(x0, c, b, t_ref, tol, (), args))
+
+
+def drive(tracer: Tracer, callback: Callable | None, progress: bool, direction: int) -> Branch:
+    """:meth:`Tracer.step` until the tracer is done, with a progress bar (`progress`) and
+    ``callback(branch_so_far)`` after every accepted step; Ctrl-C stops the branch with
+    ``"interrupted"``.  **Returns** :meth:`Tracer.terminate`."""
+    bar = None
+    if progress:
+        bar = _RangeBar(tracer.settings, float(tracer.points[0].out["x"][-1]), direction)
     try:
         while not tracer.done:
-            accepted = tracer.consume(point_fn(*tracer.proposal()))
-            if accepted:
+            if tracer.step():
                 if bar is not None:
                     bar.update(float(tracer.points[-1].out["x"][-1]), tracer.ds,
                                len(tracer.points))
@@ -648,4 +682,4 @@ def trace(
     finally:
         if bar is not None:
             bar.close()
-    return tracer.branch()
+    return tracer.terminate()

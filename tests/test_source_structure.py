@@ -87,7 +87,6 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("jaxgait/gait/_queue.py", "solve_queue"): _DRIVER + " (a pool and a warm-start policy)",
     ("jaxgait/sweep/_run.py", "run_sweep"): _DRIVER + " (plan, job, executors)",
     ("jaxgait/sweep/_run.py", "check_sweep"): "the checks of run_sweep; becomes plan_sweep",
-    ("continuation/_palc.py", "trace"): _DRIVER + " (ContinuationOptions)",
     ("jaxgait/gait/_api.py", "find_cycle"): "front door: checks, then one of the drivers",
     # Other long front doors and drivers, not yet split.
     ("jaxgait/gait/_survey.py", "survey"): "survey driver: starts, solves, clusters",
