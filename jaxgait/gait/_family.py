@@ -370,12 +370,21 @@ def trace_family(model: GaitModel, param: str, p_from: float, p_to: float, param
 
 _REASONS = {"p_max": "reached the end of the range", "p_min": "reached the end of the range",
             "max_steps": "stopped after max_steps", "interrupted": "interrupted",
-            "corrector_failed": "the corrector failed (the family may fold back or end)"}
+            "corrector_failed": "the corrector failed (the family may fold back or end)",
+            "initial_correction_failed": "the start could not be corrected onto a cycle"}
 
 
 def family_from_branch(model: GaitModel, param: str, br, end: str | None = None) -> GaitFamily:
     """A :class:`GaitFamily` from a traced branch whose extras are :class:`FamilyExtras`'s
-    (e.g. one branch of :func:`continuation.trace_batch`): tracked modes and outputs."""
+    (e.g. one branch of :func:`continuation.trace_batch`): tracked modes and outputs.
+
+    A branch with no corrected point (``trace_batch``'s ``stop_reason =
+    "initial_correction_failed"``, or ``"interrupted"`` before its start was corrected: one
+    uncorrected guess, no extras) gives an *empty* family: no points (``p``, ``states``,
+    ``eigenvalues`` … of length 0, ``outputs`` an empty dict), its ``stop_reason`` the
+    branch's and ``end`` saying why (with the branch's message)."""
+    if br.extras is None:
+        return _empty_family(model, param, br, end)
     ex = br.extras
     z, lab, _ = track_modes(ex["eigenvalues"], ex["eigenvectors"],
                                 np.asarray(ex["labels"])[0])
@@ -400,3 +409,16 @@ def family_from_branch(model: GaitModel, param: str, br, end: str | None = None)
                       labels=lab, neutral=neutral, mode_names=tuple(model.mode_names),
                       stop_reason=br.stop_reason,
                       end=end or _REASONS.get(br.stop_reason, br.stop_reason), branch=br)
+
+
+def _empty_family(model: GaitModel, param: str, br, end: str | None) -> GaitFamily:
+    """The family of a branch with no corrected point: no points, and why."""
+    n = model.state_size
+    why = end or _REASONS.get(br.stop_reason, br.stop_reason)
+    if br.message:
+        why = f"{why}: {br.message}"
+    return GaitFamily(param=param, p=np.zeros(0), states=np.zeros((0, n)), solved=np.zeros(0),
+                      outputs={}, eigenvalues=np.zeros((0, n), np.complex128),
+                      labels=np.zeros((0, n), np.int32), neutral=np.zeros((0, n), bool),
+                      mode_names=tuple(model.mode_names), stop_reason=br.stop_reason,
+                      end=why, branch=br)

@@ -1,4 +1,6 @@
 """Core pseudo-arclength continuation: folds, stop reasons, input checks, no recompilation."""
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -29,8 +31,8 @@ def wrong_shape(u, p):
 
 @pytest.fixture(scope="module")
 def through_fold():
-    return cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.1, max_steps=200, p_min=-1.0,
-                      p_max=2.0, direction=-1)
+    return cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=-1.0, p_max=2.0, direction=-1,
+                      options=cont.ContinuationOptions(ds=0.1, max_steps=200))
 
 
 def test_passes_through_fold(through_fold):
@@ -58,7 +60,8 @@ def test_fold_located(through_fold):
 
 
 def test_direction_plus_one():
-    b = cont.trace(parabola, jnp.array([0.9]), 1.0, ds=0.1, max_steps=200, p_min=-1.0, p_max=2.0)
+    b = cont.trace(parabola, jnp.array([0.9]), 1.0, p_min=-1.0, p_max=2.0,
+                   options=cont.ContinuationOptions(ds=0.1, max_steps=200))
     assert b.stop_reason == "p_max" and b.u[-1, 0] > 0 and b.special_points == []
     assert b.newton_iterations[0] >= 1  # u0 was corrected at fixed p0
     np.testing.assert_allclose(b.u[0, 0], 1.0, atol=1e-12)
@@ -67,8 +70,8 @@ def test_direction_plus_one():
 
 def test_no_recompilation_per_step(through_fold):
     before = TRACE_COUNT["n"]
-    b = cont.trace(parabola, jnp.array([1.2]), 1.5, ds=0.05, max_steps=30, p_min=-1.0,
-                   p_max=100.0, direction=-1)
+    b = cont.trace(parabola, jnp.array([1.2]), 1.5, p_min=-1.0, p_max=100.0, direction=-1,
+                   options=cont.ContinuationOptions(ds=0.05, max_steps=30))
     assert len(b) == 31 and b.stop_reason == "max_steps"
     # same f and shapes: the jitted corrector is reused; the only trace is the (abstract,
     # compile-free) input shape check that trace() does once per call
@@ -76,28 +79,30 @@ def test_no_recompilation_per_step(through_fold):
 
 
 def test_max_steps():
-    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.01, max_steps=3, p_min=-1.0, p_max=2.0)
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=-1.0, p_max=2.0,
+                   options=cont.ContinuationOptions(ds=0.01, max_steps=3))
     assert b.stop_reason == "max_steps" and len(b) == 4
     assert b.ds[0] == 0.0 and np.all(b.ds[1:] > 0)
 
 
 def test_p_min():
-    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.1, max_steps=100, p_min=0.25,
-                   p_max=2.0, direction=-1)
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=0.25, p_max=2.0, direction=-1,
+                   options=cont.ContinuationOptions(ds=0.1, max_steps=100))
     assert b.stop_reason == "p_min" and b.p[-1] == 0.25
     np.testing.assert_allclose(b.u[-1, 0], 0.5, atol=1e-12)
 
 
 def test_left_domain():
-    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.05, max_steps=100, p_min=-1.0,
-                   p_max=2.0, direction=-1, status_fn=lambda u, p, e: u[0] > 0.5)
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=-1.0, p_max=2.0, direction=-1,
+                   status_fn=lambda u, p, e: u[0] > 0.5,
+                   options=cont.ContinuationOptions(ds=0.05, max_steps=100))
     assert b.stop_reason == "left_domain"
     assert np.all(b.u[:, 0] > 0.5) and b.u[-1, 0] < 0.7
 
 
 def test_corrector_failed_on_nan():
-    b = cont.trace(nan_beyond_one, jnp.array([0.0]), 0.0, ds=0.1, max_steps=100, p_min=-1.0,
-                   p_max=5.0, ds_min=1e-4)
+    b = cont.trace(nan_beyond_one, jnp.array([0.0]), 0.0, p_min=-1.0, p_max=5.0,
+                   options=cont.ContinuationOptions(ds=0.1, max_steps=100, ds_min=1e-4))
     assert b.stop_reason == "corrector_failed"
     assert np.all(np.isfinite(b.u)) and b.p[-1] <= 1.0 and b.p[-1] > 1.0 - 1e-2
 
@@ -110,8 +115,8 @@ def test_interrupt_and_callback():
         if len(branch) == 4:
             raise KeyboardInterrupt
 
-    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.01, max_steps=100, p_min=-1.0,
-                   p_max=2.0, callback=callback, progress=True)
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=-1.0, p_max=2.0, callback=callback,
+                   options=cont.ContinuationOptions(ds=0.01, max_steps=100, progress=True))
     assert b.stop_reason == "interrupted" and len(b) == 4
     assert seen == [2, 3, 4]
 
@@ -123,13 +128,14 @@ def test_progress_bar_counts_the_parameter_range(capsys):
     downward from p = 1 to p_min = 0.5 with room for only 3 steps of ds = 0.01 it reaches
     ~3 % of that range (not 3 % of max_steps, which is the same number by accident only
     when max_steps = 100 — so max_steps is 3 here)."""
-    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.1, max_steps=100, p_min=-1.0,
-                   p_max=2.0, progress=True)
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=-1.0, p_max=2.0,
+                   options=cont.ContinuationOptions(ds=0.1, max_steps=100, progress=True))
     assert b.stop_reason == "p_max"
     err = capsys.readouterr().err
     assert "continuation to p = 2" in err and "100/100 %" in err, err[-300:]
-    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.01, ds_max=0.01, max_steps=3,
-                   p_min=0.5, p_max=2.0, direction=-1, progress=True)
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=0.5, p_max=2.0, direction=-1,
+                   options=cont.ContinuationOptions(ds=0.01, max_steps=3, ds_max=0.01,
+                                                    progress=True))
     assert b.stop_reason == "max_steps"
     reached = 100 * (1.0 - float(b.p.min())) / 0.5
     err = capsys.readouterr().err
@@ -137,9 +143,9 @@ def test_progress_bar_counts_the_parameter_range(capsys):
 
 
 def test_user_test_function():
-    b = cont.trace(parabola, jnp.array([1.0]), 1.0, ds=0.1, max_steps=100, p_min=0.0,
-                   p_max=2.0, direction=-1,
-                   test_functions={"half": lambda u, p, e: u[0] - 0.5})
+    b = cont.trace(parabola, jnp.array([1.0]), 1.0, p_min=0.0, p_max=2.0, direction=-1,
+                   test_functions={"half": lambda u, p, e: u[0] - 0.5},
+                   options=cont.ContinuationOptions(ds=0.1, max_steps=100))
     (sp,) = b.special("half")
     np.testing.assert_allclose(sp.p, 0.25, atol=1e-9)
     assert abs(sp.test_value) < 1e-9
@@ -148,7 +154,11 @@ def test_user_test_function():
 
 def test_initial_correction_failure():
     with pytest.raises(cont.ContinuationError, match="could not correct u0"):
-        cont.trace(no_root, jnp.array([1.0]), 0.0, ds=0.1, max_steps=5, p_min=-1, p_max=1)
+        cont.trace(no_root, jnp.array([1.0]), 0.0, p_min=-1, p_max=1,
+                   options=cont.ContinuationOptions(ds=0.1, max_steps=5))
+
+
+OPTION_FIELDS = {f.name for f in dataclasses.fields(cont.ContinuationOptions)}
 
 
 @pytest.mark.parametrize(
@@ -175,5 +185,6 @@ def test_bad_input(kwargs, match):
                 p_max=2.0)
     call.update(kwargs)
     f, u0, p0 = call.pop("f"), call.pop("u0"), call.pop("p0")
-    with pytest.raises(ValueError, match=match):
-        cont.trace(f, u0, p0, **call)
+    fields = {k: call.pop(k) for k in list(call) if k in OPTION_FIELDS}
+    with pytest.raises(ValueError, match=match):  # a bad field: when the options are made
+        cont.trace(f, u0, p0, options=cont.ContinuationOptions(**fields), **call)

@@ -37,7 +37,8 @@ def _trace(g, u0, p0, **kw):
 
 
 def test_logistic_flip():
-    b = _trace(logistic, [1 - 1 / 1.5], 1.5, ds=0.05, max_steps=200, p_min=0.5, p_max=3.5)
+    b = _trace(logistic, [1 - 1 / 1.5], 1.5, p_min=0.5, p_max=3.5,
+               options=cont.ContinuationOptions(ds=0.05, max_steps=200))
     assert b.stop_reason == "p_max"
     kinds = [sp.kind for sp in b.special_points]
     assert kinds == ["flip"]
@@ -50,8 +51,8 @@ def test_logistic_flip():
 
 
 def test_logistic_branch_point():
-    b = _trace(logistic, [1 - 1 / 1.5], 1.5, ds=0.05, max_steps=200, p_min=0.5, p_max=3.5,
-               direction=-1)
+    b = _trace(logistic, [1 - 1 / 1.5], 1.5, p_min=0.5, p_max=3.5, direction=-1,
+               options=cont.ContinuationOptions(ds=0.05, max_steps=200))
     assert [sp.kind for sp in b.special_points] == ["branch_point"]
     sp = b.special_points[0]
     # transcritical crossing with x = 0 at r = 1: singular bordered Jacobian, so the location is
@@ -61,8 +62,8 @@ def test_logistic_branch_point():
 
 
 def test_map_fold_is_not_branch_point():
-    b = _trace(quadratic, [0.5], 0.25, ds=0.05, max_steps=300, p_min=-1.0, p_max=1.5,
-               direction=-1)
+    b = _trace(quadratic, [0.5], 0.25, p_min=-1.0, p_max=1.5, direction=-1,
+               options=cont.ContinuationOptions(ds=0.05, max_steps=300))
     # det(g_u - I) changes sign at the fold too, but it is reported once, as a fold; on the
     # lower branch u = -sqrt(p) the multiplier 1 + 2 sqrt(p) never reaches -1 (no flip)
     assert np.any(np.diff(np.sign(b.test_values["branch_point"])) != 0)
@@ -73,14 +74,16 @@ def test_map_fold_is_not_branch_point():
 
 
 def test_map_flip_upper_branch():
-    b = _trace(quadratic, [0.5], 0.25, ds=0.05, max_steps=300, p_min=-1.0, p_max=1.5)
+    b = _trace(quadratic, [0.5], 0.25, p_min=-1.0, p_max=1.5,
+               options=cont.ContinuationOptions(ds=0.05, max_steps=300))
     assert [sp.kind for sp in b.special_points] == ["flip"]
     sp = b.special_points[0]
     assert abs(sp.p - 1.0) < 1e-9 and abs(sp.u[0] - 1.0) < 1e-9
 
 
 def test_delayed_logistic_neimark_sacker():
-    b = _trace(delayed_logistic, [0.3, 0.3], 1.5, ds=0.05, max_steps=200, p_min=1.1, p_max=2.5)
+    b = _trace(delayed_logistic, [0.3, 0.3], 1.5, p_min=1.1, p_max=2.5,
+               options=cont.ContinuationOptions(ds=0.05, max_steps=200))
     assert [sp.kind for sp in b.special_points] == ["neimark_sacker"]
     sp = b.special_points[0]
     assert abs(sp.p - 2.0) < 1e-9
@@ -90,7 +93,8 @@ def test_delayed_logistic_neimark_sacker():
 
 
 def test_real_reciprocal_pair_is_not_neimark_sacker():
-    b = _trace(saddle_like, [0.0, 0.0], 0.2, ds=0.05, max_steps=100, p_min=0.1, p_max=0.8)
+    b = _trace(saddle_like, [0.0, 0.0], 0.2, p_min=0.1, p_max=0.8,
+               options=cont.ContinuationOptions(ds=0.05, max_steps=100))
     assert b.stop_reason == "p_max"
     # the test function did change sign ...
     assert np.any(np.diff(np.sign(b.test_values["neimark_sacker"])) != 0)
@@ -99,8 +103,8 @@ def test_real_reciprocal_pair_is_not_neimark_sacker():
 
 def test_multipliers_extras_match_direct_evaluation():
     f, extras_fn, tests = LOG
-    b = cont.trace(f, jnp.array([0.5]), 2.0, ds=0.1, max_steps=5, p_min=1.5, p_max=3.5,
-                   extras_fn=extras_fn, test_functions=tests)
+    b = cont.trace(f, jnp.array([0.5]), 2.0, p_min=1.5, p_max=3.5, extras_fn=extras_fn,
+                   test_functions=tests, options=cont.ContinuationOptions(ds=0.1, max_steps=5))
     for u, p, lam in zip(b.u, b.p, b.extras["multipliers"]):
         direct = np.asarray(extras_fn(jnp.asarray(u), p)["multipliers"])  # differentiates g
         np.testing.assert_allclose(lam, direct, atol=1e-12)

@@ -18,9 +18,10 @@ def kinked(u, p):
 
 
 def _trace(regime_fn):
-    return continuation.trace(kinked, jnp.array([0.5]), 0.5, ds=0.05, max_steps=100,
-                              p_min=0.0, p_max=2.0, ds_max=0.1, ds_min=1e-4,
-                              regime_fn=regime_fn)
+    return continuation.trace(kinked, jnp.array([0.5]), 0.5, p_min=0.0, p_max=2.0,
+                              regime_fn=regime_fn,
+                              options=continuation.ContinuationOptions(
+                                  ds=0.05, max_steps=100, ds_min=1e-4, ds_max=0.1))
 
 
 def test_without_regime_function_the_kink_stops_the_branch():

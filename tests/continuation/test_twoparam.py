@@ -25,8 +25,8 @@ def forced_delayed_logistic(u, r, q):
 
 
 def test_fold_curve():
-    b1 = cont.trace(shifted, jnp.array([1.0]), 1.0, ds=0.1, max_steps=100, p_min=-1.0,
-                    p_max=2.0, direction=-1, args=(0.0,))
+    b1 = cont.trace(shifted, jnp.array([1.0]), 1.0, p_min=-1.0, p_max=2.0, direction=-1,
+                    args=(0.0,), options=cont.ContinuationOptions(ds=0.1, max_steps=100))
     (fold,) = b1.special("fold")
     b = cont.trace_fold(shifted, fold, 0.0, ds=0.1, max_steps=100, q_min=-2.0, q_max=2.0)
     assert b.stop_reason == "p_max" and b.p[-1] == 2.0
@@ -41,8 +41,9 @@ def test_fold_curve():
 
 def test_flip_curve():
     f, extras_fn, tests = cont.fixed_point_problem(quad_map)
-    b1 = cont.trace(f, jnp.array([0.5]), 0.5, ds=0.05, max_steps=100, p_min=0.0, p_max=1.5,
-                    extras_fn=extras_fn, test_functions=tests, args=(0.0,))
+    b1 = cont.trace(f, jnp.array([0.5]), 0.5, p_min=0.0, p_max=1.5, extras_fn=extras_fn,
+                    test_functions=tests, args=(0.0,),
+                    options=cont.ContinuationOptions(ds=0.05, max_steps=100))
     (flip,) = b1.special("flip")
     assert abs(flip.p - 0.75) < 1e-9
     b = cont.trace_flip(quad_map, flip, 0.0, ds=0.1, max_steps=100, q_min=-0.5, q_max=0.8)
@@ -54,8 +55,9 @@ def test_flip_curve():
 
 def test_neimark_sacker_curve():
     f, extras_fn, tests = cont.fixed_point_problem(forced_delayed_logistic)
-    b1 = cont.trace(f, jnp.array([0.3, 0.3]), 1.5, ds=0.05, max_steps=100, p_min=1.1,
-                    p_max=2.5, extras_fn=extras_fn, test_functions=tests, args=(0.0,))
+    b1 = cont.trace(f, jnp.array([0.3, 0.3]), 1.5, p_min=1.1, p_max=2.5, extras_fn=extras_fn,
+                    test_functions=tests, args=(0.0,),
+                    options=cont.ContinuationOptions(ds=0.05, max_steps=100))
     (ns,) = b1.special("neimark_sacker")
     b = cont.trace_neimark_sacker(forced_delayed_logistic, ns, 0.0, ds=0.05, max_steps=100,
                                   q_min=-0.3, q_max=0.3,

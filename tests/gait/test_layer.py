@@ -170,22 +170,53 @@ def test_a_batch_branch_whose_start_fails_has_no_numbers():
     """family_from_branch on continuation.trace_batch's branches: a start whose stride fails
     (q = 1.5: the corrector converges on S(x) − x, the status rejects it) keeps its single
     point, NaN; the other branch is the closed-form family x0 = b0/(1 − a)."""
-    import continuation
-    from jaxgait.gait import FamilyExtras, family_from_branch, family_problem
+    from jaxgait.gait import family_from_branch
 
     model = Affine()
-    prob, args = family_problem(model, "q", BASE)
-    u0 = np.array([[BASE.b0 / 0.7, -4.0], [BASE.b0 / 0.7, 4.0]])
-    brs = continuation.trace_batch(
-        prob, u0, np.array([0.5, 1.5]), ds=0.05, max_steps=4, p_min=0.0, p_max=2.0,
-        extras_fn=FamilyExtras(prob), args=args,
-        status_fn=lambda u, p, ex: int(np.asarray(ex["status"])) == Status.OK)
+    brs = _affine_batch_in_q(model, np.array([[BASE.b0 / 0.7, -4.0], [BASE.b0 / 0.7, 4.0]]),
+                             np.array([0.5, 1.5]))
     good, bad = (family_from_branch(model, "q", br) for br in brs)
     assert len(bad.p) == 1 and np.all(np.isnan(bad.states)) and np.isnan(bad.solved).all()
     assert np.all(np.isnan(bad.eigenvalues)) and np.all(np.isnan(bad.max_magnitude))
     assert np.all(np.isnan(bad.outputs["norm"]))
     assert len(good.p) >= 2 and np.all(np.isfinite(good.eigenvalues))
     np.testing.assert_allclose(good.states[:, 1], BASE.b1 / (1 - good.p), atol=1e-10)
+
+
+def _affine_batch_in_q(model, u0s, q0s):
+    """Two Affine branches in ``q`` by ``continuation.trace_batch`` (two lanes: the tests
+    that call it share the pool's compiled programs)."""
+    import continuation
+    from jaxgait.gait import FamilyExtras, family_problem
+
+    prob, args = family_problem(model, "q", BASE)
+    return continuation.trace_batch(
+        prob, u0s, q0s, p_min=0.0, p_max=2.0,
+        options=continuation.ContinuationOptions(ds=0.05, max_steps=4),
+        extras_fn=FamilyExtras(prob), args=args,
+        status_fn=lambda u, p, ex: int(np.asarray(ex["status"])) == Status.OK)
+
+
+def test_a_batch_branch_whose_start_cannot_converge_is_an_empty_family(tmp_path):
+    """At q = 1 the Affine cycle equation (q − 1)·x1 + b1 = 0 has no root (b1 ≠ 0): the
+    start's Newton fails, trace_batch gives that branch ``"initial_correction_failed"`` and
+    no extras, and family_from_branch an empty family that says why, beside a good one (the
+    closed-form x1 = b1/(1 − q)); the empty family saves and loads."""
+    from jaxgait.gait import GaitFamily, family_from_branch
+
+    model = Affine()
+    brs = _affine_batch_in_q(model, np.array([[BASE.b0 / 0.7, -4.0], [BASE.b0 / 0.7, 4.0]]),
+                             np.array([0.5, 1.0]))
+    assert brs[1].stop_reason == "initial_correction_failed" and brs[1].extras is None
+    good, empty = (family_from_branch(model, "q", br) for br in brs)
+    np.testing.assert_allclose(good.states[:, 1], BASE.b1 / (1 - good.p), atol=1e-10)
+    assert empty.stop_reason == "initial_correction_failed"
+    assert "could not be corrected" in empty.end and "p0=1.0" in empty.end
+    n = model.state_size
+    assert empty.p.shape == (0,) and empty.states.shape == (0, n) and empty.outputs == {}
+    assert empty.eigenvalues.shape == (0, n) and empty.max_magnitude.shape == (0,)
+    back = GaitFamily.load(empty.save(str(tmp_path / "empty")))
+    assert back.stop_reason == empty.stop_reason and back.p.shape == (0,)
 
 
 def test_bad_requests_are_refused_at_the_front_door():
