@@ -8,10 +8,14 @@
 
 Prints a table and writes ``benchmarks/results/locus.json`` (or ``--out``).  Compile time is
 reported separately (first calls: the whole batch once, one branch once) from the warm runs.
-``--quick`` uses 20 branches and 50 points.
+``--quick`` uses 20 branches and 50 points; ``--rounds N`` repeats the (batched, one at a
+time) pair N times, each with the 1-minute load average beside it (the machine may be
+shared); ``--workers`` is ``trace_batch``'s; ``--no-locus`` skips part 1; ``--compile-cache
+DIR`` turns on JAX's persistent compilation cache there (first calls only get cheaper).
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -21,22 +25,32 @@ from _harness import parser, write_result
 def main():
     ap = parser(__doc__, out="locus.json")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--no-locus", action="store_true")
+    ap.add_argument("--compile-cache", default=None, metavar="DIR")
     a = ap.parse_args()
     import continuation
+    import jaxgait
     from jaxgait.running import family_problem, find_cycle, trace_family
 
+    if a.compile_cache:
+        jaxgait.enable_compile_cache(a.compile_cache)
     n_points = 50 if a.quick else 200
     n_branch = 20 if a.quick else 100
     rows = []
-
-    t = time.perf_counter()
-    kw_locus = dict(max_steps=n_points, ds=0.45 / n_points, ds_max=0.45 / n_points)
-    fam = trace_family("K_hip", 0.05, 0.5, **kw_locus)
-    t_first = time.perf_counter() - t
-    t = time.perf_counter()
-    fam = trace_family("K_hip", 0.05, 0.5, **kw_locus)
-    t_warm = time.perf_counter() - t
-    rows.append(("root locus vs K_hip", len(fam.p), t_first, t_warm))
+    out = {}
+    if not a.no_locus:
+        kw_locus = dict(max_steps=n_points, ds=0.45 / n_points, ds_max=0.45 / n_points)
+        t = time.perf_counter()
+        fam = trace_family("K_hip", 0.05, 0.5, **kw_locus)
+        t_first = time.perf_counter() - t
+        t = time.perf_counter()
+        fam = trace_family("K_hip", 0.05, 0.5, **kw_locus)
+        t_warm = time.perf_counter() - t
+        rows.append(("root locus vs K_hip", len(fam.p), t_first, t_warm))
+        out["root_locus"] = {"points": int(len(fam.p)), "first_call_s": t_first,
+                             "warm_s": t_warm, "ms_per_point_warm": 1e3 * t_warm / len(fam.p)}
 
     thetas = np.linspace(0.42, 0.52, n_branch)
     cyc = find_cycle(theta_ct=thetas)
@@ -49,34 +63,47 @@ def main():
     # first calls compile: the batch's programs for every lane count the timed run uses (the
     # whole batch: a smaller one would leave some to compile inside the timed run), one branch's
     t = time.perf_counter()
-    continuation.trace_batch(F, u0s, thetas, **kw)
+    continuation.trace_batch(F, u0s, thetas, workers=a.workers, **kw)
     t_batch_first = time.perf_counter() - t
     t = time.perf_counter()
     continuation.trace(F, u0s[0], thetas[0], **kw)
     t_single_first = time.perf_counter() - t
-    t = time.perf_counter()
-    batch = continuation.trace_batch(F, u0s, thetas, **kw)
-    t_batch = time.perf_counter() - t
-    t = time.perf_counter()
-    single = [continuation.trace(F, u, p, **kw) for u, p in zip(u0s, thetas)]
-    t_single = time.perf_counter() - t
-    diff = max(float(np.max(np.abs(b.u - s.u))) for b, s in zip(batch, single))
+    runs = [_pair(continuation, F, u0s, thetas, kw, a.workers) for _ in range(a.rounds)]
 
     print(f"{'benchmark':34s} {'points':>7s} {'first call s':>13s} {'warm s':>9s}")
     for name, n, t1, t2 in rows:
         print(f"{name:34s} {n:7d} {t1:13.1f} {t2:9.2f}")
-    print(f"{len(thetas)} θ_CT branches × 5 steps: batched {t_batch:.2f} s, one at a time "
-          f"{t_single:.2f} s, ratio {t_single / t_batch:.1f}×, max |Δu| = {diff:.1e} "
-          f"(first calls: batched {t_batch_first:.1f} s, one branch {t_single_first:.1f} s)")
-    out = {"root_locus": {"points": int(len(fam.p)), "first_call_s": t_first, "warm_s": t_warm,
-                          "ms_per_point_warm": 1e3 * t_warm / len(fam.p)},
-           "batch": {"branches": int(len(thetas)), "steps": 5, "batched_s": t_batch,
-                     "one_at_a_time_s": t_single, "ratio": t_single / t_batch,
-                     "batched_first_call_s": t_batch_first,
-                     "one_branch_first_call_s": t_single_first,
-                     "max_abs_difference": diff},
-           "note": "2-core CPU shared with other jobs; compile included only in first_call_s"}
+    for r in runs:
+        print(f"{len(thetas)} θ_CT branches × 5 steps: batched {r['batched_s']:.2f} s, one at a "
+              f"time {r['one_at_a_time_s']:.2f} s, ratio {r['ratio']:.2f}×, max |Δu| = "
+              f"{r['max_abs_difference']:.1e}, load {r['load_1min_before']:.1f}")
+    print(f"first calls: batched {t_batch_first:.1f} s, one branch {t_single_first:.1f} s")
+    last = runs[-1]
+    out["batch"] = {"branches": int(len(thetas)), "steps": 5, "workers": a.workers,
+                    "batched_s": last["batched_s"], "one_at_a_time_s": last["one_at_a_time_s"],
+                    "ratio": last["ratio"], "rounds": runs,
+                    "batched_first_call_s": t_batch_first,
+                    "one_branch_first_call_s": t_single_first,
+                    "max_abs_difference": max(r["max_abs_difference"] for r in runs)}
+    out["note"] = "2-core CPU shared with other jobs; compile included only in first_call_s"
     write_result(a.out, out)
+
+
+def _pair(continuation, F, u0s, thetas, kw, workers) -> dict:
+    """One timed (batched, one at a time) pair, with the 1-minute load average before and
+    after and the largest difference between the two."""
+    load = os.getloadavg()[0]
+    t = time.perf_counter()
+    batch = continuation.trace_batch(F, u0s, thetas, workers=workers, **kw)
+    t_batch = time.perf_counter() - t
+    t = time.perf_counter()
+    single = [continuation.trace(F, u, p, **kw) for u, p in zip(u0s, thetas)]
+    t_single = time.perf_counter() - t
+    return {"batched_s": t_batch, "one_at_a_time_s": t_single, "ratio": t_single / t_batch,
+            "load_1min_before": load, "load_1min_after": os.getloadavg()[0],
+            "max_abs_difference": max(float(np.max(np.abs(b.u - s.u)))
+                                      for b, s in zip(batch, single)),
+            "same_lengths": all(len(b) == len(s) for b, s in zip(batch, single))}
 
 
 if __name__ == "__main__":

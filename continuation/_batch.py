@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 from typing import Callable
 
 import jax
@@ -12,7 +13,7 @@ from ._branch import Branch
 from ._events import as_test_functions
 from ._options import ContinuationOptions, resolve
 from ._palc import Problem, Tracer, corrector, start_inputs, to_host, validate
-from ._pool import Pool
+from ._pool import FirstCalls, Pool
 
 
 def trace_batch(
@@ -31,13 +32,14 @@ def trace_batch(
     q=None,
     args: tuple = (),
     regime_fn: Callable | None = None,
+    workers: int | None = None,
     **deprecated,
 ) -> list[Branch]:
     """Trace ``B`` branches together on a work pool of Newton iterations.
 
     Each branch's current corrector problem (its start, then its next step) is a lane of a
     pool; every round runs one bordered Newton iteration on all active lanes in one
-    ``vmap``-ped call (packed into a few lane counts, ``1, 8, 64, …`` capped at ``B``, so that
+    ``vmap``-ped call (packed into a few lane counts, ``8, 64, 512, …`` capped at ``B``, so that
     the compiled programs are few and a small remainder runs a small program).  A lane whose
     Newton stops — by the one-branch corrector's rules: converged, not finite, or
     ``max_newton`` iterations — is finished (tangent, extras, test values) and handed to its
@@ -60,7 +62,14 @@ def trace_batch(
       keywords still work for one release, with a ``DeprecationWarning``, as in
       :func:`trace`); ``options.progress`` counts the branches finished.
     - `callback`: ``callback(list_of_branches_so_far)`` (all ``B``) after each round of the
-      pool in which a step was accepted, once every start has been corrected.
+      pool in which a step was accepted, once every start has been corrected (called by the
+      calling thread).
+    - `workers`: threads, each driving the pool of one group of branches (branch ``i`` in
+      group ``i % workers``; XLA releases the GIL, so on a CPU the groups' calls run on
+      separate cores); an integer ``>= 1`` (at most ``B`` used), default ``None``: 2 where
+      ``B >= 16`` and the machine has 2 cores, else 1.  The results do not depend on the
+      threads' timing (a group's rounds depend only on its branches), but do depend on the
+      grouping to rounding, as on the lane counts.
     - the other arguments are as in :func:`trace` (`status_fn` and `regime_fn` are called per
       branch).
 
@@ -72,19 +81,11 @@ def trace_batch(
     options = resolve(options, deprecated, "trace_batch")
     args = tuple(args)
     settings, starts, bargs = _inputs(f, u0s, p0s, p_min, p_max, direction, q, args, options,
-                                      status_fn, callback)
-    if regime_fn is not None and not callable(regime_fn):
-        raise ValueError(f"regime_fn must be callable regime_fn(u, p, extras), got {regime_fn!r}")
+                                      status_fn, callback, regime_fn)
     problem = Problem(f, extras_fn, as_test_functions(test_functions), int(options.max_newton))
-    tol = np.float64(settings[0].newton_tol)
-    pool = Pool(problem, tol, bargs, args, len(starts))
-    run = _Run(pool, corrector(problem, False), tol, settings, starts, bargs, args, problem.tests,
-               status_fn, regime_fn, callback)
-    bar = None
-    if options.progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(starts), desc="branches finished", unit="branch")
+    run = _Run(problem, np.float64(settings[0].newton_tol), settings, starts, bargs, args,
+               status_fn, regime_fn, callback, _checks.workers(workers, len(starts)))
+    bar = _branches_bar(len(starts)) if options.progress else None
     try:
         run.run(bar)
     except KeyboardInterrupt:
@@ -95,7 +96,14 @@ def trace_batch(
     return run.branches()
 
 
-def _inputs(f, u0s, p0s, p_min, p_max, direction, q, args, options, status_fn, callback):
+def _branches_bar(total: int):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc="branches finished", unit="branch")
+
+
+def _inputs(f, u0s, p0s, p_min, p_max, direction, q, args, options, status_fn, callback,
+            regime_fn):
     """Checked inputs: **returns** ``(settings, starts, bargs)`` — per branch its
     :class:`Settings` and start corrector inputs, and the batched arguments ``(q,)`` or ``()``."""
     u0s = np.asarray(u0s, dtype=np.float64)
@@ -124,6 +132,8 @@ def _inputs(f, u0s, p0s, p_min, p_max, direction, q, args, options, status_fn, c
         )
         settings.append(st)
         starts.append(start_inputs(u0, p0, d))
+    if regime_fn is not None and not callable(regime_fn):
+        raise ValueError(f"regime_fn must be callable regime_fn(u, p, extras), got {regime_fn!r}")
     return settings, starts, bargs
 
 
@@ -132,39 +142,92 @@ def _row(bargs: tuple, i: int) -> tuple:
 
 
 class _Run:
-    """The branches of one ``trace_batch`` call around its :class:`Pool`: each branch's start
-    and then its steps join the pool; a finished corrector goes to the branch's
-    :class:`Tracer` (exactly :func:`trace`'s decisions), whose next proposal joins at once."""
+    """The branches of one ``trace_batch`` call around its pools: each branch's start and then
+    its steps join its group's :class:`Pool`; a finished corrector goes to the branch's
+    :class:`Tracer` (exactly :func:`trace`'s decisions), whose next proposal joins at once.
 
-    def __init__(self, pool, step_1, tol, settings, starts, bargs, args, tests, status_fn,
-                 regime_fn, callback):
-        self.pool, self.step_1, self.tol = pool, step_1, tol
+    The branches are split into ``workers`` interleaved groups (branch ``i`` in group ``i %
+    workers``), each group's pool driven by its own thread (the first by the calling thread:
+    XLA releases the GIL, so the groups' calls run on separate cores).  A group's rounds
+    depend only on its own branches, so the results do not depend on the threads' timing.
+    The callback, the progress bar and Ctrl-C are the calling thread's."""
+
+    def __init__(self, problem, tol, settings, starts, bargs, args, status_fn, regime_fn,
+                 callback, workers: int = 1):
+        self.step_1, self.tol = corrector(problem, False), tol
         self.settings, self.starts, self.bargs, self.args = settings, starts, bargs, args
-        self.tests, self.status_fn, self.regime_fn = tests, status_fn, regime_fn
+        self.tests, self.status_fn, self.regime_fn = problem.tests, status_fn, regime_fn
         self.callback = callback
+        self.groups = [list(range(w, len(starts), workers)) for w in range(workers)]
+        first = FirstCalls()
+        self.pools = [Pool(problem, tol, bargs, args, len(g), first) for g in self.groups]
         self.tracers: list[Tracer | None] = [None] * len(starts)
         self.ended: dict[int, Branch] = {}  # branches with no tracer: failed or cut starts
         self.report = False  # a step accepted since the last callback
+        self.lock = threading.Lock()  # the bar and `report`, shared by the threads
+        self.stopping = False  # set by the calling thread: the workers stop after a round
+        self.errors: list[BaseException] = []
+
+    @property
+    def pool(self) -> Pool:
+        """The first group's pool (the only one with ``workers = 1``)."""
+        return self.pools[0]
 
     def run(self, bar=None) -> None:
-        for i, (x0, c, b, t_ref) in enumerate(self.starts):
-            self.pool.add(i, x0, c, b, t_ref, use_svd=True)
-        while self.pool.lanes:
+        for pool, group in zip(self.pools, self.groups):
+            for i in group:
+                pool.add(i, *self.starts[i], use_svd=True)
+        threads = [threading.Thread(target=self._worker, args=(pool, bar), daemon=True)
+                   for pool in self.pools[1:]]
+        for t in threads:
+            t.start()
+        try:
+            self._drain(self.pools[0], bar, main=True)
+            while any(t.is_alive() for t in threads):
+                for t in threads:
+                    t.join(timeout=0.05)
+                self._report()
+            if self.errors:
+                raise self.errors[0]
+            self._report()
+        finally:
+            self.stopping = True
+            for t in threads:
+                t.join()
+
+    def _worker(self, pool: Pool, bar) -> None:
+        try:
+            self._drain(pool, bar, main=False)
+        except BaseException as exc:  # noqa: BLE001 - re-raised by the calling thread
+            self.errors.append(exc)
+
+    def _drain(self, pool: Pool, bar, main: bool) -> None:
+        """Rounds of `pool` until its lanes are done (or the calling thread stops them)."""
+        while pool.lanes and not self.stopping and not self.errors:
             accepted = False
-            for i, out in self.pool.round():
+            for i, out in pool.round():
                 if self.tracers[i] is None:
                     self._start(i, out)
                 else:
                     accepted |= self.tracers[i].consume(out)
                 tr = self.tracers[i]
                 if tr is not None and not tr.done:
-                    self.pool.add(i, *tr.proposal(), use_svd=False)
+                    pool.add(i, *tr.proposal(), use_svd=False)
                 elif bar is not None:
-                    bar.update(1)
-            self.report |= accepted
-            if self.callback is not None and self.report and self._started():
-                self.report = False
-                self.callback(self.branches())
+                    with self.lock:
+                        bar.update(1)
+            with self.lock:
+                self.report |= accepted
+            if main:
+                self._report()
+
+    def _report(self) -> None:
+        """The callback (calling thread only), after a step accepted since the last one."""
+        if self.callback is None or not self.report or not self._started():
+            return
+        with self.lock:
+            self.report = False
+        self.callback(self.branches())
 
     def _started(self) -> bool:
         return all(tr is not None or i in self.ended for i, tr in enumerate(self.tracers))

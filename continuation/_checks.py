@@ -90,3 +90,13 @@ def step_limits(ds: float, ds_min: Any, ds_max: Any) -> tuple[float, float]:
     if hi < ds:
         raise ValueError(f"ds_max must satisfy ds_max >= ds = {ds!r}, got {hi!r}")
     return lo, hi
+
+
+def workers(value: Any, branches: int) -> int:
+    """``trace_batch``'s threads: ``None`` gives 2 where there are at least 16 branches and
+    2 cores, else 1; otherwise an integer ``>= 1`` (at most `branches` are used)."""
+    if value is None:
+        import os
+
+        return max(1, min(2, os.cpu_count() or 1, branches // 8))
+    return min(positive_int("workers", value), branches)

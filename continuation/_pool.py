@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import threading
 from typing import Callable
 
 import jax
@@ -60,6 +61,24 @@ def programs(problem: Problem) -> tuple[Callable, Callable]:
             jit_program(problem, finish, "pool_finish", True))
 
 
+class FirstCalls:
+    """The first call of each program (piece and lane count) of pools that run in several
+    threads, one at a time: a first call compiles, and two threads compiling one program at
+    once would both compile it.  Later calls run concurrently (XLA releases the GIL)."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.seen: set = set()
+
+    def call(self, key, fn: Callable, *args):
+        if key in self.seen:
+            return fn(*args)
+        with self.lock:
+            out = jax.block_until_ready(fn(*args))
+            self.seen.add(key)
+        return out
+
+
 @dataclasses.dataclass
 class Lane:
     """One branch's corrector problem ``[F(x) = 0; c . x = b]`` from ``x`` and its Newton
@@ -88,13 +107,18 @@ class Pool:
     active)``), for tests and benchmarks.
     """
 
-    def __init__(self, problem: Problem, tol, bargs: tuple, sargs: tuple, cap: int):
+    def __init__(self, problem: Problem, tol, bargs: tuple, sargs: tuple, cap: int,
+                 first_calls: "FirstCalls | None" = None):
         self.max_newton = problem.max_newton
         self.iterate, self.finish = programs(problem)
         self.tol = np.float64(tol)
         self.bargs, self.sargs, self.cap = bargs, sargs, int(cap)
         self.lanes: list[Lane] = []
         self.calls: list[tuple[str, int, int]] = []
+        self.first_calls = FirstCalls() if first_calls is None else first_calls
+
+    def _call(self, name: str, size: int, fn: Callable, *args):
+        return jax.device_get(self.first_calls.call((name, size), fn, *args))
 
     def add(self, branch: int, x0, c, b, t_ref, use_svd: bool) -> None:
         """A corrector problem of `branch` joins (at most one per branch at a time)."""
@@ -116,10 +140,11 @@ class Pool:
         if not self.lanes:
             return []
         rows, bargs = self._padded(self.lanes, "iterate")
-        out = jax.device_get(self.iterate(
+        out = self._call(
+            "iterate", len(rows), self.iterate,
             np.stack([ln.x for ln in rows]), np.stack([ln.c for ln in rows]),
             np.array([ln.b for ln in rows]), np.array([ln.prev_small for ln in rows]),
-            self.tol, bargs, self.sargs))
+            self.tol, bargs, self.sargs)
         x_new, jac, conv, bad, res, small = out
         stopped, active = [], []
         for j, ln in enumerate(self.lanes):
@@ -132,10 +157,11 @@ class Pool:
 
     def _finish(self, lanes: list[Lane]) -> list[tuple[int, dict]]:
         rows, bargs = self._padded(lanes, "finish")
-        out = jax.device_get(self.finish(
+        out = self._call(
+            "finish", len(rows), self.finish,
             np.stack([ln.x for ln in rows]), np.stack([ln.jac for ln in rows]),
             np.array([ln.k for ln in rows], np.int32), np.array([ln.conv for ln in rows]),
             np.array([ln.res for ln in rows]), np.stack([ln.t_ref for ln in rows]),
-            np.array([ln.use_svd for ln in rows]), bargs, self.sargs))
+            np.array([ln.use_svd for ln in rows]), bargs, self.sargs)
         return [(ln.branch, jax.tree_util.tree_map(lambda a, _j=j: a[_j], out))
                 for j, ln in enumerate(lanes)]

@@ -1,4 +1,6 @@
 """Batched continuation equals one-at-a-time tracing; Branch save/load; plotting."""
+import threading
+
 import jax.numpy as jnp
 import matplotlib
 import numpy as np
@@ -39,7 +41,8 @@ def _same(a, b, atol=1e-8):
         assert abs(sa.p - sb.p) < atol and sa.index == sb.index
 
 
-KW = dict(ds=0.3, max_steps=25, p_min=-1.0, p_max=4.0, ds_max=1.0)
+KW = dict(p_min=-1.0, p_max=4.0,
+          options=cont.ContinuationOptions(ds=0.3, max_steps=25, ds_max=1.0))
 P0S = np.array([0.5, 1.0, 2.0, 3.0])
 
 
@@ -64,11 +67,11 @@ def test_batch_over_secondary_parameter():
     qs = np.array([0.0, 0.5, -1.0])
     u0s = np.array([[1.0], [1.0], [1.0]])
     p0s = np.array([1.0, 1.5, 0.0])
-    bs = cont.trace_batch(shifted, u0s, p0s, q=qs, ds=0.1, max_steps=100, p_min=-1.0, p_max=2.0,
-                          direction=-1)
+    bs = cont.trace_batch(shifted, u0s, p0s, q=qs, p_min=-1.0, p_max=2.0, direction=-1,
+                          options=cont.ContinuationOptions(ds=0.1, max_steps=100))
     for q, u0, p0, b in zip(qs, u0s, p0s, bs):
-        ref = cont.trace(shifted, u0, p0, args=(q,), ds=0.1, max_steps=100, p_min=-1.0, p_max=2.0,
-                         direction=-1)
+        ref = cont.trace(shifted, u0, p0, args=(q,), p_min=-1.0, p_max=2.0, direction=-1,
+                         options=cont.ContinuationOptions(ds=0.1, max_steps=100))
         _same(b, ref)
         (fold,) = b.special("fold")
         assert abs(fold.p + q**2 / 4) < 1e-10 and abs(fold.u[0] + q / 2) < 1e-9
@@ -76,7 +79,8 @@ def test_batch_over_secondary_parameter():
 
 def test_batch_start_failure_is_per_branch():
     bs = cont.trace_batch(shifted, np.array([[1.0], [1.0]]), np.array([1.0, -5.0]),
-                          q=np.array([0.0, 0.0]), ds=0.01, max_steps=5, p_min=-10.0, p_max=2.0)
+                          q=np.array([0.0, 0.0]), p_min=-10.0, p_max=2.0,
+                          options=cont.ContinuationOptions(ds=0.01, max_steps=5))
     assert bs[0].stop_reason == "max_steps" and len(bs[0]) == 6
     assert bs[1].stop_reason == "initial_correction_failed" and len(bs[1]) == 1
 
@@ -105,8 +109,8 @@ def test_save_load_round_trip(batch, tmp_path):
 
 def test_save_load_complex_extras(tmp_path):
     f, extras_fn, tests = cont.fixed_point_problem(lambda u, r: r * u * (1 - u))
-    b = cont.trace(f, jnp.array([0.5]), 2.0, ds=0.2, max_steps=20, p_min=1.5, p_max=3.5,
-                   extras_fn=extras_fn, test_functions=tests)
+    b = cont.trace(f, jnp.array([0.5]), 2.0, p_min=1.5, p_max=3.5, extras_fn=extras_fn,
+                   test_functions=tests, options=cont.ContinuationOptions(ds=0.2, max_steps=20))
     b.save(tmp_path / "b.npz")
     c = cont.Branch.load(tmp_path / "b.npz")
     assert c.extras["multipliers"].dtype == np.complex128
@@ -221,3 +225,37 @@ def test_pool_interrupt_keeps_the_accepted_points(mixed_serial):
     for b, ref in zip(batch[1:], mixed_serial[1:]):
         assert b.stop_reason in ("interrupted", ref.stop_reason)
         _prefix_equal(b, ref, len(b))
+
+
+def test_two_workers_give_the_branches_of_one_at_a_time(mixed_serial):
+    """``workers=2``: the branches in two groups (0, 2 and 1, 3), each group's pool driven by
+    its own thread; every branch still equals its one-at-a-time trace (the checks of
+    test_pool_branches_equal_one_at_a_time), and a callback (the calling thread's) raising
+    KeyboardInterrupt stops both groups with their accepted points."""
+    callers = []
+    batch = cont.trace_batch(bratu, MIXED["u0s"], MIXED["p0s"], direction=MIXED["direction"],
+                             p_max=MIXED["p_max"], workers=2,
+                             callback=lambda brs: callers.append(threading.current_thread()),
+                             **MIXED_KW)
+    assert callers and set(callers) == {threading.main_thread()}
+    assert batch[0].stop_reason == "initial_correction_failed"
+    for b, ref in zip(batch[1:], mixed_serial[1:]):
+        assert b.stop_reason == ref.stop_reason and len(b) == len(ref)
+        _prefix_equal(b, ref, len(ref))
+        assert [(s.kind, s.index) for s in b.special_points] == \
+            [(s.kind, s.index) for s in ref.special_points]
+    calls = []
+
+    def callback(branches):
+        calls.append([len(b) for b in branches])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    cut = cont.trace_batch(bratu, MIXED["u0s"], MIXED["p0s"], direction=MIXED["direction"],
+                           p_max=MIXED["p_max"], workers=2, callback=callback, **MIXED_KW)
+    assert any(b.stop_reason == "interrupted" for b in cut)
+    for b, ref in zip(cut[1:], mixed_serial[1:]):
+        assert b.stop_reason in ("interrupted", ref.stop_reason)
+        _prefix_equal(b, ref, len(b))
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        cont.trace_batch(bratu, MIXED["u0s"], MIXED["p0s"], p_max=6.0, workers=0, **MIXED_KW)
