@@ -10,8 +10,9 @@ Prints a table and writes ``benchmarks/results/locus.json`` (or ``--out``).  Com
 reported separately (first calls: the whole batch once, one branch once) from the warm runs.
 ``--quick`` uses 20 branches and 50 points; ``--rounds N`` repeats the (batched, one at a
 time) pair N times, each with the 1-minute load average beside it (the machine may be
-shared); ``--workers`` is ``trace_batch``'s; ``--no-locus`` skips part 1; ``--compile-cache
-DIR`` turns on JAX's persistent compilation cache there (first calls only get cheaper).
+shared); ``--workers W[,W2...]`` is ``trace_batch``'s (several: each timed in every round,
+and each in the first calls); ``--no-locus`` skips part 1; ``--compile-cache DIR``
+turns on JAX's persistent compilation cache there (first calls only get cheaper).
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ def main():
     ap = parser(__doc__, out="locus.json")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rounds", type=int, default=1)
-    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--workers", default=None, help="trace_batch's workers, e.g. 2 or 1,2")
     ap.add_argument("--no-locus", action="store_true")
     ap.add_argument("--compile-cache", default=None, metavar="DIR")
     a = ap.parse_args()
@@ -36,6 +37,7 @@ def main():
 
     if a.compile_cache:
         jaxgait.enable_compile_cache(a.compile_cache)
+    workers = [None] if a.workers is None else [int(w) for w in a.workers.split(",")]
     n_points = 50 if a.quick else 200
     n_branch = 20 if a.quick else 100
     rows = []
@@ -63,12 +65,14 @@ def main():
     # first calls compile: the batch's programs for every lane count the timed run uses (the
     # whole batch: a smaller one would leave some to compile inside the timed run), one branch's
     t = time.perf_counter()
-    continuation.trace_batch(F, u0s, thetas, workers=a.workers, **kw)
+    for w in workers:  # (each workers value runs its own lane counts)
+        continuation.trace_batch(F, u0s, thetas, workers=w, **kw)
     t_batch_first = time.perf_counter() - t
     t = time.perf_counter()
     continuation.trace(F, u0s[0], thetas[0], **kw)
     t_single_first = time.perf_counter() - t
-    runs = [_pair(continuation, F, u0s, thetas, kw, a.workers) for _ in range(a.rounds)]
+    runs = [r for _ in range(a.rounds)
+            for r in _round(continuation, F, u0s, thetas, kw, workers)]
 
     print(f"{'benchmark':34s} {'points':>7s} {'first call s':>13s} {'warm s':>9s}")
     for name, n, t1, t2 in rows:
@@ -76,10 +80,11 @@ def main():
     for r in runs:
         print(f"{len(thetas)} θ_CT branches × 5 steps: batched {r['batched_s']:.2f} s, one at a "
               f"time {r['one_at_a_time_s']:.2f} s, ratio {r['ratio']:.2f}×, max |Δu| = "
-              f"{r['max_abs_difference']:.1e}, load {r['load_1min_before']:.1f}")
+              f"{r['max_abs_difference']:.1e}, workers {r['workers']}, load "
+              f"{r['load_1min_before']:.1f}")
     print(f"first calls: batched {t_batch_first:.1f} s, one branch {t_single_first:.1f} s")
     last = runs[-1]
-    out["batch"] = {"branches": int(len(thetas)), "steps": 5, "workers": a.workers,
+    out["batch"] = {"branches": int(len(thetas)), "steps": 5, "workers": last["workers"],
                     "batched_s": last["batched_s"], "one_at_a_time_s": last["one_at_a_time_s"],
                     "ratio": last["ratio"], "rounds": runs,
                     "batched_first_call_s": t_batch_first,
@@ -89,21 +94,26 @@ def main():
     write_result(a.out, out)
 
 
-def _pair(continuation, F, u0s, thetas, kw, workers) -> dict:
-    """One timed (batched, one at a time) pair, with the 1-minute load average before and
-    after and the largest difference between the two."""
+def _round(continuation, F, u0s, thetas, kw, workers) -> list[dict]:
+    """One timed round: ``trace_batch`` with each of `workers`, then the branches one at a
+    time; per workers value the times, their ratio, the 1-minute load average before and
+    after, and the largest difference between batched and one-at-a-time branches."""
     load = os.getloadavg()[0]
-    t = time.perf_counter()
-    batch = continuation.trace_batch(F, u0s, thetas, workers=workers, **kw)
-    t_batch = time.perf_counter() - t
+    batched = []
+    for w in workers:
+        t = time.perf_counter()
+        batch = continuation.trace_batch(F, u0s, thetas, workers=w, **kw)
+        batched.append((w, time.perf_counter() - t, batch))
     t = time.perf_counter()
     single = [continuation.trace(F, u, p, **kw) for u, p in zip(u0s, thetas)]
     t_single = time.perf_counter() - t
-    return {"batched_s": t_batch, "one_at_a_time_s": t_single, "ratio": t_single / t_batch,
-            "load_1min_before": load, "load_1min_after": os.getloadavg()[0],
-            "max_abs_difference": max(float(np.max(np.abs(b.u - s.u)))
-                                      for b, s in zip(batch, single)),
-            "same_lengths": all(len(b) == len(s) for b, s in zip(batch, single))}
+    return [{"workers": w, "batched_s": t_b, "one_at_a_time_s": t_single,
+             "ratio": t_single / t_b, "load_1min_before": load,
+             "load_1min_after": os.getloadavg()[0],
+             "max_abs_difference": max(float(np.max(np.abs(b.u - s.u)))
+                                       for b, s in zip(batch, single)),
+             "same_lengths": all(len(b) == len(s) for b, s in zip(batch, single))}
+            for w, t_b, batch in batched]
 
 
 if __name__ == "__main__":
