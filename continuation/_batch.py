@@ -39,8 +39,9 @@ def trace_batch(
 
     Each branch's current corrector problem (its start, then its next step) is a lane of a
     pool; every round runs one bordered Newton iteration on all active lanes in one
-    ``vmap``-ped call (packed into a few lane counts, ``8, 64, 512, …`` capped at ``B``, so that
-    the compiled programs are few and a small remainder runs a small program).  A lane whose
+    ``vmap``-ped call (packed into a few lane counts, ``8, 64, 512, …`` capped at ``B`` — at
+    the largest group's size with `workers` — so that the compiled programs are few and a
+    small remainder runs a small program).  A lane whose
     Newton stops — by the one-branch corrector's rules: converged, not finite, or
     ``max_newton`` iterations — is finished (tangent, extras, test values) and handed to its
     branch, whose next proposal joins the pool at once; a finished branch leaves.  So no branch
@@ -160,7 +161,8 @@ class _Run:
         self.callback = callback
         self.groups = [list(range(w, len(starts), workers)) for w in range(workers)]
         first = FirstCalls()
-        self.pools = [Pool(problem, tol, bargs, args, len(g), first) for g in self.groups]
+        cap = len(self.groups[0])  # the largest group: the groups' calls share lane counts
+        self.pools = [Pool(problem, tol, bargs, args, cap, first) for _ in self.groups]
         self.tracers: list[Tracer | None] = [None] * len(starts)
         self.ended: dict[int, Branch] = {}  # branches with no tracer: failed or cut starts
         self.report = False  # a step accepted since the last callback

@@ -102,7 +102,8 @@ class Pool:
     """The active lanes of ``trace_batch`` and the compiled pieces they run.
 
     ``bargs``: the per-branch arguments (pytree of arrays with leading axis = branches);
-    ``sargs``: the shared ones; ``cap``: the largest call (the number of branches).
+    ``sargs``: the shared ones; ``cap``: the largest call (the branches of the largest group
+    of ``trace_batch``'s workers: all of them with one).
     ``calls`` records the lane count of every call made (``("iterate" | "finish", lanes,
     active)``), for tests and benchmarks.
     """
