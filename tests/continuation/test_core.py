@@ -49,6 +49,31 @@ def test_passes_through_fold(through_fold):
     np.testing.assert_allclose(np.linalg.norm(b.tangents, axis=1), 1.0, atol=1e-12)
 
 
+def test_tracer_init_step_terminate_is_trace(through_fold):
+    """The driver's pieces by hand — ``Tracer.init``, ``step`` until done, ``terminate`` —
+    give trace's branch bit for bit (the same compiled corrector as the fixture), every
+    step accepted or refused as trace's loop sees it."""
+    from continuation._events import as_test_functions
+    from continuation._palc import Problem, Tracer, validate
+
+    options = cont.ContinuationOptions(ds=0.1, max_steps=200)
+    u0, p0, settings, direction = validate(parabola, jnp.array([1.0]), 1.0, (),
+                                           options=options, p_min=-1.0, p_max=2.0,
+                                           direction=-1, status_fn=None, callback=None)
+    tracer = Tracer.init(Problem(parabola, None, as_test_functions(None), 10), u0, p0,
+                         settings, direction)
+    accepted = 0
+    while not tracer.done:
+        accepted += tracer.step()
+    b = tracer.terminate()
+    assert accepted == len(b) - 1 == len(through_fold) - 1
+    assert b.stop_reason == through_fold.stop_reason
+    for name in ("u", "p", "tangents", "ds", "newton_iterations"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(through_fold, name))
+    assert [(s.kind, s.p) for s in b.special_points] == \
+        [(s.kind, s.p) for s in through_fold.special_points]
+
+
 def test_fold_located(through_fold):
     folds = through_fold.special("fold")
     assert len(folds) == 1
