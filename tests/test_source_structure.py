@@ -75,16 +75,12 @@ SHARED_INTERNALS = frozenset(
 MAX_LINES = 80
 
 # (path relative to the repository, qualified name) -> reason. Keep each reason to one line.
-_DRIVER = "long driver; issue 29 item 2 splits it into init/step/terminate objects"
 _SCRIPT = "script driver: one study's sequence of measurements, printed and saved in order"
 LONG_FUNCTION_EXCEPTIONS = {
     # Integrators' and Newton's inner loops: one traced body each, whose pieces share many
     # traced locals; splitting them costs clarity and compile time.
     ("jaxgait/hybrid/_integrate.py", "integrate_phase"): "the hybrid integrator's traced loop",
     ("jaxgait/running/_stride.py", "advance_stride"): "the runner's resumable stride loop",
-    # Long drivers that issue 29 item 2 will split.
-    ("continuation/_palc.py", "trace"): _DRIVER + " (ContinuationOptions)",
-    # Other long front doors and drivers, not yet split.
     # Benchmark and study scripts.
     ("benchmarks/bench_accuracy.py", "main"): _SCRIPT,
     ("benchmarks/bench_control.py", "main"): _SCRIPT,
