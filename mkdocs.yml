@@ -47,7 +47,9 @@ nav:
       - Gallery (every figure of both papers): gallery.md
       - Root loci: notebooks/root_loci.ipynb
       - Walking: notebooks/walking.ipynb
+      - Walking, the remaining figures: notebooks/walking_gallery.ipynb
       - Friction: notebooks/friction.ipynb
+      - Transients: notebooks/transients.ipynb
       - Design: notebooks/design.ipynb
       - Identifying figure 2: notebooks/identify_figure2.ipynb
       - Live exploration: notebooks/explore.ipynb

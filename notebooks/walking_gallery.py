@@ -1,0 +1,291 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # The walking paper's remaining figures (McGeer 1988: figures 5–6, 16, 18–22)
+#
+# The synthetic wheel (§3), toe-off pulsing over slopes *and* stride lengths (§16), the torso
+# that leans for descents and stays vertical for climbs (§18, eqs 45–47), and the swaying
+# torso (§§19–24).  `notebooks/walking.ipynb` draws the sweeps of figures 8–17 at α0 = 0.3;
+# this one draws what it does not.
+#
+# Each program of the walker (the linearised cycle with and without an impulse, with a held
+# or a swaying torso, the vertical-torso Newton, the exact step) compiles for tens of seconds,
+# so the numbers are made by `python studies/walking_figures.py` (about a minute of compiling
+# on 2 cores; it checks itself) and this notebook plots the stored results.  Set
+# `RECOMPUTE = True` to run that study again from here first.
+#
+# The figures' own parameter lists are lost with the scanned figures; the parameters used here
+# are stated with each figure (the default walker `walking.WalkerParams()`: R = 0.4,
+# r_gyr = 0.3, c = 0.5, m_H = 0.7, and a torso biped with m_H = 0.2, m_T = 0.5, c_T = 0.3).
+
+# %%
+import json
+import pathlib
+import subprocess
+import sys
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+import jaxgait.walking as W
+from jaxgait.models import walker_stick_figure
+
+RECOMPUTE = False
+RESULTS = pathlib.Path("..") / "studies" / "results"
+if not RESULTS.exists():
+    RESULTS = pathlib.Path("studies") / "results"
+
+if RECOMPUTE:
+    subprocess.run([sys.executable, str(RESULTS.parent / "walking_figures.py")], check=True)
+study = json.loads((RESULTS / "walking_figures.json").read_text())
+data = dict(np.load(RESULTS / "walking_figures.npz"))
+print("checks of the stored study:", {k: "ok" if v else "FAILED"
+                                      for k, v in study["checks"].items()})
+OK = 0  # WalkingStatus.OK
+
+
+def ok(prefix):
+    return data[f"{prefix}_status"] == OK
+
+
+# %% [markdown]
+# ## The synthetic wheel: frames of one step (figure 5)
+#
+# *A "synthetic wheel": in its natural limit cycle it rolls like an ordinary wheel; on each
+# step the free leg swings forward to synthesise a continuous rim.*
+#
+# The wheel's limit is R = 1 and all the mass at the hip; the parameter ranges need R < 1 and
+# m_H < 1, so this is R = 0.999, m_H = 0.99 (r_gyr = 0.3, c = 0.5).  One step of the *exact*
+# walker (`walking.exact_step_trajectory`) from the start of its linearised cycle at
+# α0 = 0.3, drawn at six instants A–F (stance leg dark, swing leg light; the swing foot, which
+# the model lets pass through the ground, is drawn shortened).
+
+# %%
+wheel = study["wheel"]
+wheel_params = W.WalkerParams(**wheel["params"])
+t_w, x_w = data["wheel_t"], data["wheel_x"]
+sf = walker_stick_figure(wheel_params, t_w, x_w)
+frames = np.searchsorted(t_w, np.linspace(0, t_w[-1], 6))
+frames[-1] = len(t_w) - 1
+fig, ax = plt.subplots(figsize=(11, 2.6))
+for letter, k in zip("ABCDEF", frames):
+    for s, cls in enumerate(sf.colours):
+        (a, b) = sf.segments[k, s]
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="k" if cls == sf.LEG_A else "tab:orange",
+                lw=2 if s == 0 or cls != sf.colours[0] else 1)
+    ax.text(sf.hip[k, 0], sf.hip[k, 1] + 0.08, letter, ha="center")
+ax.axhline(0, color="0.5", lw=0.8)
+ax.set_aspect("equal"); ax.set_xlabel("distance along the ground (leg lengths)")
+ax.set_title("synthetic wheel (R = 0.999, m_H = 0.99), one step at α0 = 0.3")
+plt.show()
+
+# %% [markdown]
+# ## The synthetic wheel: leg angles against time (figure 6)
+#
+# *One step of a synthetic wheel.  If support is transferred when the angles are equal and
+# opposite, the cycle continues without loss of energy.  The period (non-dimensionalised by the
+# pendulum frequency of the swing leg) is independent of the step length.*
+#
+# Markers: the exact step; lines: eqs 1–2 (the stance leg turning at constant Ω_C = 2α0/τ0,
+# the swing leg a free pendulum at ω_F).  Time is ω_F t, so the step ends at ω_F τ0.
+
+# %%
+omega_F = wheel["omega_F"]
+x_end = wheel["eq3_root"]
+s = np.linspace(0, x_end, 200)
+a0 = wheel["alpha0"]
+Om = 2 * a0 / (x_end / omega_F)
+fig, ax = plt.subplots(figsize=(7, 3.5))
+ax.plot(omega_F * t_w, x_w[:, 0], "k.", ms=3, label="θ_C, exact")
+ax.plot(omega_F * t_w, x_w[:, 1] - np.pi, ".", color="tab:orange", ms=3,
+        label="θ_F − π, exact")
+ax.plot(s, -a0 + Om * s / omega_F, "k-", lw=0.8, label="eq 1")
+ax.plot(s, a0 * np.cos(s) + Om / omega_F * np.sin(s), "-", color="tab:orange", lw=0.8,
+        label="eq 2")
+for letter, k in zip("ABCDEF", frames):
+    ax.annotate(letter, (omega_F * t_w[k], x_w[k, 0]), textcoords="offset points",
+                xytext=(0, 6), ha="center")
+ax.set_xlabel("ω_F t"); ax.set_ylabel("angle from the surface normal (rad)"); ax.legend()
+plt.show()
+print(f"ω_F τ0: paper (eq 3) 4.058 | eq 3 solved {wheel['eq3_root']:.4f} | this wheel's "
+      f"linearised cycle {wheel['omega_F_tau0_linear']:.4f} | its exact step "
+      f"{wheel['omega_F_tau0_exact']:.4f}")
+dw = study["default_walker"]
+print(f"the paper's machine: ω_F = 1.39, ω_F τ0 = 3.89 at α0 = 0.3; the default walker "
+      f"(not the machine, whose parameters are not in the text): ω_F = {dw['omega_F']:.3f}, "
+      f"ω_F τ0 = {dw['omega_F_tau0']:.3f}")
+
+# %% [markdown]
+# ## Toe-off pulsing over slopes and stride lengths (figure 16)
+#
+# *Toe-off pulsing allows a great deal of flexibility: instability arises only in relatively
+# steep climbs with a short stride (a static more than a dynamic problem).  The table gives the
+# impulse angles which make the step period independent of slope, and the periods: the impulse
+# nearly parallel to the trailing leg, with a slight forward incline.*
+#
+# The default walker, the impulse of eq 42 (`walking.slope_independent_impulse`) for each
+# α0 and uphill slope (γ < 0), stability at constant energy and angle (appendix F).  The
+# printed table's values are not in the text we have; the spread columns show that ε and τ0
+# do not change with γ (eq 42's point).
+
+# %%
+f16 = study["figure16"]
+fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), constrained_layout=True)
+for i, a in enumerate(f16["alpha0"]):
+    m = data["f16_status"][i] == OK
+    g = data["f16_slope"][i][m]
+    axes[0].plot(g, data["f16_energy"][i][m], ".-", label=f"α0 = {a}")
+    axes[1].plot(g, data["f16_max_abs_z"][i][m], ".-")
+    axes[2].plot(g, data["f16_tau0"][i][m], ".-")
+axes[1].axhline(1, color="k", lw=0.5)
+for ax, name in zip(axes, ("toe-off energy E", "max |z|", "τ0")):
+    ax.set_xlabel("γ (uphill < 0)"); ax.set_ylabel(name)
+axes[0].legend(fontsize=8)
+plt.show()
+print(f"{'α0':>6} {'ε (mrad)':>10} {'spread over γ':>14} {'τ0':>8} {'spread':>9}")
+for a, e, de, t, dt in zip(f16["alpha0"], f16["epsilon"], f16["epsilon_spread"], f16["tau0"],
+                           f16["tau0_spread"]):
+    print(f"{a:6.2f} {1e3 * e:10.2f} {1e3 * de:14.2e} {t:8.4f} {dt:9.1e}")
+print(f"{f16['converged']} of {f16['of']} (α0, γ) cycles exist")
+
+# %% [markdown]
+# ## The torso for descents and climbs (figures 18–19)
+#
+# *Figure 18: a steep descent is held by leaning a massive torso backward (as much as 0.4 rad
+# on a 10 % grade); on a shallow slope the torso is exactly vertical (θ_T = −γ); for climbing it
+# stays vertical and a toe-off pulse adds the energy E, its angle chosen so that τ0 does not
+# depend on slope.*
+# *Figure 19: stability and step period over up- and downhill grades with that schedule; two
+# other uphill options: the torso leaning back from the vertical (more stable, more energy) or
+# forward.*
+#
+# The torso biped (m_H = 0.2, m_T = 0.5, c_T = 0.3, r_gyr_T = 0.3, legs as the default
+# walker), α0 = 0.3.  Downhill: no impulse, θ_T swept from the vertical cycle
+# (`walking.vertical_torso_cycle`) backward, γ solved.  Uphill: θ_T = −γ (+ a lean of ±0.1 rad
+# for the two options) and the impulse of eq 47 in its exact form
+# (`walking.impulse_for_cycle` at the vertical cycle's τ0), the cycle then solved with that
+# impulse (its τ0 and γ checked by the study).
+
+# %%
+f18 = study["figure18_19"]
+gd, thd, md = data["f18_down_gamma"], data["f18_down_theta_T"], ok("f18_down")
+gu = data["f19_slope"]
+fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
+axes[0].plot(gd[md], thd[md], "k.-", label="θ_T (downhill, no impulse)")
+mu_ = ok("f19_up")
+axes[0].plot(gu[mu_], data["f19_up_energy"][mu_], "b.-", label="E (uphill, torso vertical)")
+axes[0].plot(gu[mu_], -gu[mu_], "b:", lw=0.8, label="θ_T = −γ")
+axes[0].set_xlabel("γ (downhill > 0)"); axes[0].set_title("figure 18"); axes[0].legend(fontsize=8)
+styles = {"up": ("b", "vertical torso"), "back": ("g", f"leaning back {f18['lean']}"),
+          "forward": ("r", f"leaning forward {f18['lean']}")}
+axes[1].plot(gd[md], data["f18_down_max_abs_z"][md], "k.-", label="downhill: θ_T")
+axes[2].plot(gd[md], data["f18_down_tau0"][md], "k.-")
+for name, (col, label) in styles.items():
+    m = ok(f"f19_{name}")
+    axes[1].plot(gu[m], data[f"f19_{name}_max_abs_z"][m], ".-", color=col, label=f"uphill: {label}")
+    axes[2].plot(gu[m], data[f"f19_{name}_tau0"][m], ".-", color=col)
+axes[1].axhline(1, color="k", lw=0.5)
+axes[1].set_ylabel("max |z|"); axes[2].set_ylabel("τ0")
+for ax in axes[1:]:
+    ax.set_xlabel("γ"); ax.set_title("figure 19")
+axes[1].legend(fontsize=7)
+plt.show()
+print(f"vertical torso cycle: γ_V = {f18['gamma_vertical']:.4f}, τ0 = {f18['tau0_vertical']:.4f}")
+print(f"recline on a 10 % descent: paper ≈ 0.4 rad (its parameters) | ours θ_T = "
+      f"{f18['theta_T_at_10pc']:.3f} rad")
+sd = f18["stable_downhill"]
+print("stable by torso inclination alone: paper from 0 to slightly more than 10 % downhill | "
+      f"ours γ from {sd[0]:.3f} to {sd[1]:.3f} (the swept θ_T range)" if sd else
+      "no stable downhill cycle in the swept range")
+for name in ("up", "back", "forward"):
+    m = ok(f"f19_{name}")
+    P = data[f"f19_{name}_impulse"]
+    print(f"uphill, {styles[name][1]}: {m.sum()} cycles; the trailing leg pulls (normal P < 0) "
+          f"on {(m & (P[:, 0] < 0)).sum()} of them")
+
+# %% [markdown]
+# ## The swaying torso: the cycle (figure 20)
+#
+# *The walking cycle with a swaying torso: stabilisation is soft, so the jerk at support
+# transfer is followed by a pronounced forward sway and a recovery that takes the whole step;
+# with θ_T > 0 throughout, the mean stance torque is positive and shortens the step (§24).
+# With ω_F = 1.30 it has ω_F τ0 = 3.86, 5 % from the synthetic wheel's 4.058 (§26).*
+#
+# The torso biped with the PD law of eq 49 (closed-loop ω_T = 2, ζ_T = 1: gains from
+# `walking.torso_gains`), the set point θ_T* = 0, `linear_steady_cycle(…, torso="swaying")`,
+# sampled over the step from the linear stance solution (eq 116).  The figure's parameter list
+# is lost: 3.86 is the paper's number for *its* biped.
+
+# %%
+f20 = study["figure20"]
+t20, th20 = data["f20_t"], data["f20_theta"]
+fig, ax = plt.subplots(figsize=(7, 3.5))
+ax.plot(t20, th20[:, 0], "k-", label="θ_C")
+ax.plot(t20, th20[:, 1], "-", color="tab:orange", label="θ_F − π")
+ax.plot(t20, th20[:, 2], "-", color="tab:green", label="θ_T")
+ax.axhline(0, color="0.6", lw=0.6)
+ax.set_xlabel("t (√(l/g))"); ax.set_ylabel("rad"); ax.legend()
+plt.show()
+k_T, tau_T = f20["gains"]
+print(f"ω_T = {f20['omega_T']}, ζ_T = {f20['zeta_T']}: k_T = {k_T:.4f}, τ_T = {tau_T:.4f}; "
+      f"γ = {f20['gamma']:.4f}, θ_T0 = {f20['theta_T0']:.4f}, max |z| = {f20['max_abs_z']:.3f}")
+print(f"ω_F τ0: paper 3.86 (ω_F = 1.30) | ours {f20['omega_F_tau0']:.3f} (ω_F = "
+      f"{f20['omega_F']:.3f}); τ0 = {f20['tau0']:.4f} against {f20['stabilised_tau0']:.4f} with "
+      f"the torso held at θ_T0")
+
+# %% [markdown]
+# ## The swaying torso: softer stabilisation (figure 21)
+#
+# *As torso stabilisation softens the step period decreases and ultimately the cycle
+# disappears; a negative w recovers it, at the cost of a slightly higher specific resistance
+# (§24).*
+#
+# A family in the torso's closed-loop frequency ω_T (ζ_T = 1; k_T = ω_T²(c_T² + r_gyr_T²)… from
+# eq 50) at w = 0 and w = −0.03; each curve ends where no cycle is found.
+
+# %%
+om = data["f21_omega_T"]
+fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), constrained_layout=True)
+for key, info in study["figure21"].items():
+    m = ok(key)
+    for ax, f in zip(axes, ("tau0", "gamma", "max_abs_z")):
+        ax.plot(om[m], data[f"{key}_{f}"][m], ".-", label=f"w = {info['w']}")
+for ax, name in zip(axes, ("τ0", "γ (= specific resistance)", "max |z|")):
+    ax.set_xscale("log"); ax.set_xlabel("ω_T (softer ←)"); ax.set_ylabel(name)
+axes[2].axhline(1, color="k", lw=0.5); axes[0].legend()
+plt.show()
+for key, info in study["figure21"].items():
+    print(f"w = {info['w']}: the softest ω_T with a cycle {info['softest_omega_T']}")
+
+# %% [markdown]
+# ## The swaying torso over slopes (figure 22)
+#
+# *With w chosen appropriately, stability and step period with a swaying torso are
+# qualitatively as with perfect stabilisation (figure 19); the torso controller here is slow.*
+#
+# The downhill branch (no impulse, the set point θ_T* swept from 0 backward) with the
+# swaying torso of figure 20, at w = 0 and −0.03: w shifts the range of slopes.  (The uphill,
+# toe-off part of figure 22 is not drawn: `impulse_for_cycle` is for a held torso.)
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), constrained_layout=True)
+th22 = data["f22_theta_T"]
+for w in (0.0, -0.03):
+    key = f"f22_w{w:+.3f}"
+    m = ok(key)
+    g = data[f"{key}_gamma"][m]
+    axes[0].plot(g, th22[m], ".-", label=f"w = {w}")
+    axes[1].plot(g, data[f"{key}_max_abs_z"][m], ".-")
+    axes[2].plot(g, data[f"{key}_tau0"][m], ".-")
+for ax, name in zip(axes, ("θ_T*", "max |z|", "τ0")):
+    ax.set_xlabel("γ (downhill > 0)"); ax.set_ylabel(name)
+axes[1].axhline(1, color="k", lw=0.5); axes[0].legend()
+plt.show()
