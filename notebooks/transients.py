@@ -97,8 +97,15 @@ print(f"perturbation: {r16a['below_limit']} × the limit = {r16a['amplitude']:.4
       f"outcome {r16a['status'][0]}")
 imp = tr16a.outputs["impulse"]
 print(f"negative landing impulses: {r16a['negative_impulses']} of {np.isfinite(imp).sum()} "
-      f"landings (the paper: 'many'); the cycle's own impulse {r16a['cycle_impulse']:.4f}")
+      f"landings (the paper: 'many'); the cycle's own impulse {r16a['cycle_impulse']:.1e}")
 print(f"linear prediction's relative error: {relative_linear_error(tr16a):.2f}")
+# the stored closed loop M = A − BK of the transient has the LQR design's modes, and the
+# transient starts at the perturbation
+z_M = np.sort_complex(np.linalg.eigvals(tr16a.matrix))
+z_lqr = np.sort_complex(np.asarray(r16a["closed_modes"]["abs"])
+                        * np.exp(1j * np.asarray(r16a["closed_modes"]["phase"])))
+assert np.allclose(z_M, z_lqr, atol=1e-8), (z_M, z_lqr)
+assert np.allclose(tr16a.deviations[..., 0, :], tr16a.perturbation, atol=1e-12)
 
 # %% [markdown]
 # ## Closed loop with friction, mu = 0.6 (figure 16b)

@@ -49,6 +49,7 @@ study = json.loads((RESULTS / "walking_figures.json").read_text())
 data = dict(np.load(RESULTS / "walking_figures.npz"))
 print("checks of the stored study:", {k: "ok" if v else "FAILED"
                                       for k, v in study["checks"].items()})
+assert all(study["checks"].values()), study["checks"]
 OK = 0  # WalkingStatus.OK
 
 
@@ -180,7 +181,7 @@ gd, thd, md = data["f18_down_gamma"], data["f18_down_theta_T"], ok("f18_down")
 gu = data["f19_slope"]
 fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
 axes[0].plot(gd[md], thd[md], "k.-", label="θ_T (downhill, no impulse)")
-mu_ = ok("f19_up")
+mu_ = data["f19_up_designed"]  # the re-solved cycle is the designed one (τ0 held)
 axes[0].plot(gu[mu_], data["f19_up_energy"][mu_], "b.-", label="E (uphill, torso vertical)")
 axes[0].plot(gu[mu_], -gu[mu_], "b:", lw=0.8, label="θ_T = −γ")
 axes[0].set_xlabel("γ (downhill > 0)"); axes[0].set_title("figure 18"); axes[0].legend(fontsize=8)
@@ -189,7 +190,7 @@ styles = {"up": ("b", "vertical torso"), "back": ("g", f"leaning back {f18['lean
 axes[1].plot(gd[md], data["f18_down_max_abs_z"][md], "k.-", label="downhill: θ_T")
 axes[2].plot(gd[md], data["f18_down_tau0"][md], "k.-")
 for name, (col, label) in styles.items():
-    m = ok(f"f19_{name}")
+    m = data[f"f19_{name}_designed"]
     axes[1].plot(gu[m], data[f"f19_{name}_max_abs_z"][m], ".-", color=col, label=f"uphill: {label}")
     axes[2].plot(gu[m], data[f"f19_{name}_tau0"][m], ".-", color=col)
 axes[1].axhline(1, color="k", lw=0.5)
@@ -199,17 +200,20 @@ for ax in axes[1:]:
 axes[1].legend(fontsize=7)
 plt.show()
 print(f"vertical torso cycle: γ_V = {f18['gamma_vertical']:.4f}, τ0 = {f18['tau0_vertical']:.4f}")
-print(f"recline on a 10 % descent: paper ≈ 0.4 rad (its parameters) | ours θ_T = "
-      f"{f18['theta_T_at_10pc']:.3f} rad")
+ours = (f"θ_T = {f18['theta_T_at_10pc']:.3f} rad" if f18["theta_T_at_10pc"] is not None
+        else "not reached by θ_T ≥ −0.8")
+print(f"recline on a 10 % descent: paper ≈ 0.4 rad (its parameters) | ours {ours}; "
+      f"θ_T = −0.4 holds γ = {f18['gamma_at_0.4']:.3f} here")
 sd = f18["stable_downhill"]
 print("stable by torso inclination alone: paper from 0 to slightly more than 10 % downhill | "
       f"ours γ from {sd[0]:.3f} to {sd[1]:.3f} (the swept θ_T range)" if sd else
       "no stable downhill cycle in the swept range")
 for name in ("up", "back", "forward"):
-    m = ok(f"f19_{name}")
+    m = data[f"f19_{name}_designed"]
     P = data[f"f19_{name}_impulse"]
-    print(f"uphill, {styles[name][1]}: {m.sum()} cycles; the trailing leg pulls (normal P < 0) "
-          f"on {(m & (P[:, 0] < 0)).sum()} of them")
+    print(f"uphill, {styles[name][1]}: the designed cycle (τ0 held) on {m.sum()} of {m.size} "
+          f"slopes (elsewhere the re-solve finds another root, or none); the trailing leg "
+          f"pulls (normal P < 0) on {(m & (P[:, 0] < 0)).sum()} of them")
 
 # %% [markdown]
 # ## The swaying torso: the cycle (figure 20)
@@ -219,8 +223,9 @@ for name in ("up", "back", "forward"):
 # with θ_T > 0 throughout, the mean stance torque is positive and shortens the step (§24).
 # With ω_F = 1.30 it has ω_F τ0 = 3.86, 5 % from the synthetic wheel's 4.058 (§26).*
 #
-# The torso biped with the PD law of eq 49 (closed-loop ω_T = 2, ζ_T = 1: gains from
-# `walking.torso_gains`), the set point θ_T* = 0, `linear_steady_cycle(…, torso="swaying")`,
+# The torso biped with the PD law of eq 49 (closed-loop ω_T = 1.5, ζ_T = 1: gains from
+# `walking.torso_gains`), the set point θ_T* = 0 and the offset w = −0.03 (at w = 0 so soft a
+# torso has no cycle: figure 21), `linear_steady_cycle(…, torso="swaying")`,
 # sampled over the step from the linear stance solution (eq 116).  The figure's parameter list
 # is lost: 3.86 is the paper's number for *its* biped.
 
@@ -235,7 +240,7 @@ ax.axhline(0, color="0.6", lw=0.6)
 ax.set_xlabel("t (√(l/g))"); ax.set_ylabel("rad"); ax.legend()
 plt.show()
 k_T, tau_T = f20["gains"]
-print(f"ω_T = {f20['omega_T']}, ζ_T = {f20['zeta_T']}: k_T = {k_T:.4f}, τ_T = {tau_T:.4f}; "
+print(f"ω_T = {f20['omega_T']}, w = {f20['w']}, ζ_T = {f20['zeta_T']}: k_T = {k_T:.4f}, τ_T = {tau_T:.4f}; "
       f"γ = {f20['gamma']:.4f}, θ_T0 = {f20['theta_T0']:.4f}, max |z| = {f20['max_abs_z']:.3f}")
 print(f"ω_F τ0: paper 3.86 (ω_F = 1.30) | ours {f20['omega_F_tau0']:.3f} (ω_F = "
       f"{f20['omega_F']:.3f}); τ0 = {f20['tau0']:.4f} against {f20['stabilised_tau0']:.4f} with "
@@ -248,8 +253,9 @@ print(f"ω_F τ0: paper 3.86 (ω_F = 1.30) | ours {f20['omega_F_tau0']:.3f} (ω_
 # disappears; a negative w recovers it, at the cost of a slightly higher specific resistance
 # (§24).*
 #
-# A family in the torso's closed-loop frequency ω_T (ζ_T = 1; k_T = ω_T²(c_T² + r_gyr_T²)… from
-# eq 50) at w = 0 and w = −0.03; each curve ends where no cycle is found.
+# A family in the torso's closed-loop frequency ω_T (ζ_T = 1; the PD gains k_T, τ_T of eq 49
+# from eq 50, `walking.torso_gains`), sampled at w = 0 and w = −0.03; a curve ends where no
+# cycle is found.
 
 # %%
 om = data["f21_omega_T"]

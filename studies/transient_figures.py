@@ -32,6 +32,7 @@ import json
 import pathlib
 import time
 
+import jax
 import numpy as np
 
 import jaxgait
@@ -44,8 +45,10 @@ OUT = "transients"
 STRIDES = 20
 MU = 0.6
 BELOW_LIMIT = 0.95
-MAX_AMPLITUDE = 0.4
-ITERATIONS = 6
+#: the bisection's bracket top and steps: 16a fails inside 0.4; the friction cycles survive
+#: 0.4 along their directions, so 15 and 16b search up to 1.6
+MAX_AMPLITUDE = {"16a": 0.4, "16b": 1.6, "15": 1.6}
+ITERATIONS = {"16a": 6, "16b": 8, "15": 8}
 #: figure 15's cycle (ours: its parameters are not in the text): Table 1 with a slightly
 #: stiffer hip and stance damping ratio ζ = d_leg / sqrt(4 K_leg) = 0.03 (K_leg = 20), on the
 #: downhill slope that then balances the energy
@@ -68,10 +71,10 @@ def _cycle(values, theta_ct):
     return control.linearise(model, sol, params, controls=("l_theta",)), sol
 
 
-def _limit(lin, direction, gain):
+def _limit(lin, direction, gain, key):
     lim = control.stumbling_limits(lin, np.stack([direction, -direction]), strides=STRIDES,
-                                   max_amplitude=MAX_AMPLITUDE, gain=gain,
-                                   iterations=ITERATIONS)
+                                   max_amplitude=MAX_AMPLITUDE[key], gain=gain,
+                                   iterations=ITERATIONS[key])
     return {"amplitude": lim.amplitude.tolist(), "upper": lim.upper.tolist(),
             "status": [jaxgait.status_word(int(s)) for s in lim.status],
             "failed_at": lim.failed_at.tolist(), "signs": [1, -1]}
@@ -110,7 +113,7 @@ def figure16a(arrays):
     lin, sol = _cycle(values, theta_ct)
     gain = control.lqr(lin, controls=("l_theta",))
     direction, z = control.mode_direction(gain, 0)
-    limit = _limit(lin, direction, gain)
+    limit = _limit(lin, direction, gain, "16a")
     amplitude = BELOW_LIMIT * limit["amplitude"][0]
     tr = control.transient(lin, amplitude * direction, strides=STRIDES, gain=gain)
     arrays["16a_direction"] = direction
@@ -121,14 +124,41 @@ def figure16a(arrays):
                closed_modes=_modes(gain.eigenvalues), mode_z=[z.real, z.imag],
                limit=limit, amplitude=amplitude, below_limit=BELOW_LIMIT,
                negative_impulses=int(np.sum(imp < 0)),
+               zero_slip_state=np.asarray(sol.state).tolist(),
                cycle_impulse=float(np.asarray(sol.stride.impulse)))
     return rec, gain, direction
 
 
+#: guesses for the μ = 0.6 cycle of the figure-2 biped (the default guess does not converge):
+#: the zero-slip cycle's take-off state with these take-off slip speeds and slopes
+SLIP_GUESSES = (0.0, 0.0, -0.1, 0.1, -0.3, 0.3, 0.0, -0.2)
+GAMMA_GUESSES = (0.0, 0.02, 0.0, 0.0, 0.0, 0.0, 0.05, 0.02)
+
+
+def _friction_cycle(values, theta_ct, zero_slip_state):
+    """The finite-friction cycle, from the zero-slip one: one batched solve over the guesses,
+    the first converged taken."""
+    B = len(SLIP_GUESSES)
+    batch = running.RunningParams.create(**{k: np.full(B, v) for k, v in values.items()})
+    guess = np.column_stack([np.tile(zero_slip_state, (B, 1)), SLIP_GUESSES])
+    sols = running.find_cycle(batch, theta_ct=np.full(B, theta_ct), guess=guess,
+                              gamma_guess=np.asarray(GAMMA_GUESSES), progress=False)
+    status = np.asarray(sols.status)
+    print("mu = 0.6 guesses:", [jaxgait.status_word(int(v)) for v in status], flush=True)
+    good = np.flatnonzero(status == 0)
+    if good.size == 0:
+        raise SystemExit("no mu = 0.6 cycle from any guess")
+    i = int(good[0])
+    sol = jax.tree_util.tree_map(lambda a: a[i] if getattr(a, "ndim", 0) else a, sols)
+    params = running.RunningParams.create(**values)
+    model = running.running_model(params)
+    return control.linearise(model, sol, params, controls=("l_theta",)), sol
+
+
 def _limit_matrix(lin, direction, K):
     lim = control.stumbling_limits(lin, np.stack([direction, -direction]), strides=STRIDES,
-                                   max_amplitude=MAX_AMPLITUDE, gain=K,
-                                   controls=("l_theta",), iterations=ITERATIONS)
+                                   max_amplitude=MAX_AMPLITUDE["16b"], gain=K,
+                                   controls=("l_theta",), iterations=ITERATIONS["16b"])
     return {"amplitude": lim.amplitude.tolist(), "upper": lim.upper.tolist(),
             "status": [jaxgait.status_word(int(s)) for s in lim.status],
             "failed_at": lim.failed_at.tolist(), "signs": [1, -1]}
@@ -137,7 +167,7 @@ def _limit_matrix(lin, direction, K):
 def figure15(arrays):
     lin, sol = _cycle(FIG15_PARAMS, FIG15_THETA_CT)
     direction, z = control.mode_direction(lin, "totter")
-    limit = _limit(lin, direction, None)
+    limit = _limit(lin, direction, None, "15")
     big = BELOW_LIMIT * limit["amplitude"][0]
     tr = control.transient(lin, np.stack([0.5 * big * direction, big * direction]),
                            strides=STRIDES)
@@ -159,12 +189,13 @@ def main(argv=None):
     jaxgait.enable_compile_cache()
     jaxgait.enable_fast_compile()
     json_path, npz_path = RESULTS / f"{OUT}.json", RESULTS / f"{OUT}.npz"
-    summary = json.loads(json_path.read_text()) if json_path.exists() else {}
-    arrays = dict(np.load(npz_path)) if npz_path.exists() else {}
+    summary, arrays = {}, {}  # this run's figures only
 
-    def save():
-        json_path.write_text(json.dumps(summary, indent=1) + "\n")
-        np.savez_compressed(npz_path, **arrays)
+    def save():  # merged into what is stored (another run, --only, may have stored since)
+        disk = json.loads(json_path.read_text()) if json_path.exists() else {}
+        disk_arrays = dict(np.load(npz_path)) if npz_path.exists() else {}
+        json_path.write_text(json.dumps({**disk, **summary}, indent=1) + "\n")
+        np.savez_compressed(npz_path, **{**disk_arrays, **arrays})
 
     if args.only in (None, "16a", "16b"):
         t0 = time.perf_counter()
@@ -179,7 +210,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         values, theta_ct = _figure2()
         values = {**values, "mu": MU}
-        lin, sol = _cycle(values, theta_ct)
+        lin, sol = _friction_cycle(values, theta_ct, np.asarray(rec["zero_slip_state"]))
         n = lin.A.shape[0]
         K = np.zeros((1, n))
         K[0, :5] = gain.gain[0]

@@ -22,7 +22,7 @@ step) compiles for tens of seconds, so the numbers are made here and stored:
 - **20–22, the swaying torso** (§§19–24): ``linear_steady_cycle(…, torso="swaying")``.
   Figure 21: a family in the torso's closed-loop frequency ω_T (ζ_T = 1; the PD gains of
   eq 49 from ``walking.torso_gains``) at two offsets w.  Figure 20: one softly stabilised
-  cycle (ω_T = ``SOFT_OMEGA_T``) sampled over its step from the linear stance solution
+  cycle (ω_T = ``SOFT_OMEGA_T``, w = ``SOFT_W``) sampled over its step from the linear stance solution
   (eq 116, x(t) = expm(A t) x0), its ω_F τ0 beside the paper's 3.86 (for the paper's own,
   lost, parameters).  Figure 22: the downhill branch (θ_T* swept) at the same two w.
 
@@ -55,7 +55,10 @@ TORSO = W.WalkerParams(m_H=0.2, m_T=0.5, c_T=0.3, r_gyr_T=0.3)
 LEAN = 0.1
 OMEGA_T = tuple(np.round(np.geomspace(0.6, 8.0, 15), 4))
 OFFSETS = (0.0, -0.03)
-SOFT_OMEGA_T = 2.0
+#: figure 20's soft torso: at w = 0 the cycle has vanished below ω_T ≈ 2.6 (figure 21), so
+#: with the offset that recovers it
+SOFT_OMEGA_T = 1.5
+SOFT_W = -0.03
 
 
 def batch(params, n, **fields):
@@ -114,8 +117,8 @@ def figure16(arrays, summary):
 def figure18_19(arrays, summary):
     V = W.vertical_torso_cycle(TORSO, ALPHA0)
     tau_V, gamma_V = float(V.tau0), float(V.gamma)
-    # downhill: θ_T from vertical (−γ_V) back to −0.6, no impulse
-    th = np.linspace(-gamma_V, -0.6, 25)
+    # downhill: θ_T from vertical (−γ_V) back to −0.8, no impulse
+    th = np.linspace(-gamma_V, -0.8, 25)
     down = jax.jit(jax.vmap(lambda q: W.linear_steady_cycle(q, ALPHA0)))(
         batch(TORSO, th.size, theta_T=th))
     cycle_arrays(down, "f18_down", arrays)
@@ -137,18 +140,30 @@ def figure18_19(arrays, summary):
         cycle_arrays(c, f"f19_{name}", arrays, fields=("tau0", "gamma", "max_abs_z", "status",
                                                       "energy", "epsilon"))
         arrays[f"f19_{name}_impulse"] = np.asarray(P0)
-        ok = np.asarray(c.status) == 0
-        checks[f"{name}: τ0 held at the vertical cycle's (1e-8)"] = bool(
-            ok.any() and np.max(np.abs(np.asarray(c.tau0)[ok] - tau_V)) < 1e-8)
-        checks[f"{name}: γ the one asked for (1e-8)"] = bool(
-            ok.any() and np.max(np.abs(np.asarray(c.gamma)[ok] - g[ok])) < 1e-8)
+        # the re-solve scans τ0 for the first root: where it is the designed cycle (τ0 = τ_V,
+        # to 1e-5: the root's conditioning degrades, 1e-15 → 4e-6, as the designed cycle nears
+        # its end; another root is ≥ 0.04 away) its slope must be the one asked for; elsewhere
+        # it found another cycle (or none)
+        designed = (np.asarray(c.status) == 0) & (np.abs(np.asarray(c.tau0) - tau_V) < 1e-5)
+        arrays[f"f19_{name}_designed"] = designed
+        checks[f"{name}: where τ0 = the vertical cycle's, γ is the one asked for (1e-6)"] = bool(
+            designed.any() and np.max(np.abs(np.asarray(c.gamma)[designed] - g[designed]))
+            < 1e-6)
+        summary["figure18_19"][f"{name}_designed"] = int(designed.sum())
+        if name == "up":
+            checks["up: the designed cycle on every slope from γ_V to −0.08"] = bool(
+                np.all(designed[g >= -0.08]))
     arrays["f19_slope"] = g
     # the paper's numbers: recline at a 10 % descent, the stable downhill range
     dg, dth = arrays["f18_down_gamma"], th
     okd = arrays["f18_down_status"] == 0
     order = np.argsort(dg[okd])
-    summary["figure18_19"]["theta_T_at_10pc"] = float(np.interp(0.1, dg[okd][order],
-                                                                dth[okd][order]))
+    reached = dg[okd].max() >= 0.1
+    summary["figure18_19"]["theta_T_at_10pc"] = (float(np.interp(0.1, dg[okd][order],
+                                                                 dth[okd][order]))
+                                                 if reached else None)
+    summary["figure18_19"]["gamma_at_0.4"] = float(np.interp(-0.4, dth[okd][::-1],
+                                                             dg[okd][::-1]))
     stable = okd & (arrays["f18_down_max_abs_z"] < 1)
     summary["figure18_19"]["stable_downhill"] = ([float(dg[stable].min()),
                                                   float(dg[stable].max())]
@@ -183,15 +198,15 @@ def figure20_22(arrays, summary):
         fam[key] = {"w": w, "softest_omega_T": float(om[ok].min()) if ok.any() else None}
     arrays["f21_omega_T"] = om
     # figure 20: one soft cycle, sampled
-    p = TORSO.replace(omega_T=SOFT_OMEGA_T)
+    p = TORSO.replace(omega_T=SOFT_OMEGA_T, w=SOFT_W)
     c = W.linear_steady_cycle(p, ALPHA0, torso="swaying")
     t, th = sway_trajectory(p, c)
     arrays["f20_t"], arrays["f20_theta"] = t, th
-    stab = W.linear_steady_cycle(TORSO.replace(theta_T=float(c.theta_T0)), ALPHA0)
+    stab = W.linear_steady_cycle(TORSO.replace(theta_T=float(c.theta_T0), w=SOFT_W), ALPHA0)
     step = W.step_to_step(p, jnp.concatenate([c.alpha0[None], c.theta_T0[None], c.omega]),
                           c.gamma, torso="swaying")
     summary["figure20"] = {
-        "omega_T": SOFT_OMEGA_T, "zeta_T": float(p.zeta_T),
+        "omega_T": SOFT_OMEGA_T, "w": SOFT_W, "zeta_T": float(p.zeta_T),
         "gains": [float(v) for v in W.torso_gains(p)], "status": int(c.status),
         "tau0": float(c.tau0), "gamma": float(c.gamma), "theta_T0": float(c.theta_T0),
         "omega_F": float(c.omega_F), "omega_F_tau0": float(c.omega_F * c.tau0),
