@@ -71,21 +71,25 @@ def ok(prefix):
 
 # %%
 wheel = study["wheel"]
+omega_F = wheel["omega_F"]
 wheel_params = W.WalkerParams(**wheel["params"])
 t_w, x_w = data["wheel_t"], data["wheel_x"]
 sf = walker_stick_figure(wheel_params, t_w, x_w)
 frames = np.searchsorted(t_w, np.linspace(0, t_w[-1], 6))
 frames[-1] = len(t_w) - 1
-fig, ax = plt.subplots(figsize=(11, 2.6))
-for letter, k in zip("ABCDEF", frames):
-    for s, cls in enumerate(sf.colours):
-        (a, b) = sf.segments[k, s]
+fig, ax = plt.subplots(figsize=(11, 2.8))
+SPACING = 1.3  # the frames side by side (the hip itself moves 2 α0 R = 0.6 over the step)
+for j, (letter, k) in enumerate(zip("ABCDEF", frames)):
+    shift = np.array([SPACING * j - sf.hip[k, 0], 0.0])
+    for seg, cls in zip(sf.segments[k], sf.colours):
+        a, b = seg + shift
         ax.plot([a[0], b[0]], [a[1], b[1]], color="k" if cls == sf.LEG_A else "tab:orange",
-                lw=2 if s == 0 or cls != sf.colours[0] else 1)
-    ax.text(sf.hip[k, 0], sf.hip[k, 1] + 0.08, letter, ha="center")
+                lw=1.5)
+    ax.text(SPACING * j, sf.hip[k, 1] + 0.1, f"{letter}  (ω_F t = {omega_F * t_w[k]:.2f})",
+            ha="center", fontsize=8)
 ax.axhline(0, color="0.5", lw=0.8)
-ax.set_aspect("equal"); ax.set_xlabel("distance along the ground (leg lengths)")
-ax.set_title("synthetic wheel (R = 0.999, m_H = 0.99), one step at α0 = 0.3")
+ax.set_aspect("equal"); ax.set_ylim(-0.1, 1.3); ax.set_xticks([])
+ax.set_xlabel("frames A–F, each drawn about its hip (stance leg black, swing leg orange)")
 plt.show()
 
 # %% [markdown]
@@ -239,6 +243,8 @@ ax.plot(t20, th20[:, 2], "-", color="tab:green", label="θ_T")
 ax.axhline(0, color="0.6", lw=0.6)
 ax.set_xlabel("t (√(l/g))"); ax.set_ylabel("rad"); ax.legend()
 plt.show()
+# the sampled stance ends at heel strike, the legs at ±α0 (the cycle's next start)
+assert np.allclose(th20[-1, :2], [0.3, -0.3], atol=1e-8), th20[-1]
 k_T, tau_T = f20["gains"]
 print(f"ω_T = {f20['omega_T']}, w = {f20['w']}, ζ_T = {f20['zeta_T']}: k_T = {k_T:.4f}, τ_T = {tau_T:.4f}; "
       f"γ = {f20['gamma']:.4f}, θ_T0 = {f20['theta_T0']:.4f}, max |z| = {f20['max_abs_z']:.3f}")
@@ -295,3 +301,39 @@ for ax, name in zip(axes, ("θ_T*", "max |z|", "τ0")):
     ax.set_xlabel("γ (downhill > 0)"); ax.set_ylabel(name)
 axes[1].axhline(1, color="k", lw=0.5); axes[0].legend()
 plt.show()
+
+# %% [markdown]
+# ## Stance torque and leg length at several offsets w (figures 10, 14)
+#
+# *Figure 10: the mass offset w shifts the range of slopes over which stance torque gives a
+# stable cycle.  Figure 14: length adjustment, like torque, exchanges energy only while the
+# cycle exists and is stable: over a limited range of step periods, whose slopes are shifted
+# by the offset w.*
+#
+# The default walker at α0 = 0.3, the families in T_C and in Δl at w = −0.02, 0, 0.02
+# (`notebooks/walking.ipynb` draws them at w = 0); each curve ends where the cycle vanishes.
+
+# %%
+fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
+for row, (field, label) in enumerate((("T_C", "T_C"), ("delta_l", "Δl"))):
+    x = data[f"f10_14_{field}"]
+    for w in study["figure10_14"]["w"]:
+        key = f"f10_14_{field}_w{w:+.3f}"
+        m = ok(key)
+        axes[row, 0].plot(x[m], data[f"{key}_gamma"][m], ".-", label=f"w = {w}")
+        axes[row, 1].plot(data[f"{key}_gamma"][m], data[f"{key}_max_abs_z"][m], ".-")
+        axes[row, 2].plot(data[f"{key}_tau0"][m], data[f"{key}_max_abs_z"][m], ".-")
+    axes[row, 0].set_xlabel(label); axes[row, 0].set_ylabel("γ")
+    axes[row, 1].set_xlabel("γ"); axes[row, 2].set_xlabel("τ0")
+    for ax in axes[row, 1:]:
+        ax.set_ylabel("max |z|"); ax.axhline(1, color="k", lw=0.5)
+    axes[row, 0].legend(fontsize=8)
+axes[0, 1].set_title("figure 10: stance torque"); axes[1, 2].set_title("figure 14: leg length")
+plt.show()
+for field in ("T_C", "delta_l"):
+    for w in study["figure10_14"]["w"]:
+        key = f"f10_14_{field}_w{w:+.3f}"
+        stable = ok(key) & (data[f"{key}_max_abs_z"] < 1)
+        g = data[f"{key}_gamma"][stable]
+        print(f"{field}, w = {w:+.2f}: stable on γ in "
+              + (f"[{g.min():.4f}, {g.max():.4f}]" if g.size else "none"))

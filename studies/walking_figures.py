@@ -1,5 +1,6 @@
 """Study: the walking paper's figures that ``notebooks/walking.ipynb`` does not draw (McGeer
-1988 figures 5–6, 16, 18–19, 20–22), the data of ``notebooks/walking_gallery.ipynb``.
+1988 figures 5–6, 16, 18–19, 20–22; 10 and 14 at several w), the data of
+``notebooks/walking_gallery.ipynb``.
 
 The walker is cheap to run but each of its programs (the linearised cycle with and without a
 toe-off impulse, with a stabilised or a swaying torso, the vertical-torso Newton, the exact
@@ -25,6 +26,8 @@ step) compiles for tens of seconds, so the numbers are made here and stored:
   cycle (ω_T = ``SOFT_OMEGA_T``, w = ``SOFT_W``) sampled over its step from the linear stance solution
   (eq 116, x(t) = expm(A t) x0), its ω_F τ0 beside the paper's 3.86 (for the paper's own,
   lost, parameters).  Figure 22: the downhill branch (θ_T* swept) at the same two w.
+- **10 and 14 at several w**: the default walker's stance-torque (T_C) and leg-length (Δl)
+  families at w in ``OFFSETS_10_14`` (α0 = 0.3).
 
 Usage: ``python studies/walking_figures.py``; writes ``studies/results/walking_figures.json``
 and ``walking_figures.npz``; exits 1 if a consistency check fails (printed).
@@ -42,7 +45,6 @@ import numpy as np
 
 import jaxgait
 import jaxgait.walking as W
-from jaxgait.walking import _cycle, _linear  # the linear stance solution for figure 20
 
 RESULTS = pathlib.Path(__file__).resolve().parent / "results"
 OUT = "walking_figures"
@@ -58,6 +60,7 @@ OFFSETS = (0.0, -0.03)
 #: figure 20's soft torso: at w = 0 the cycle has vanished below ω_T ≈ 2.6 (figure 21), so
 #: with the offset that recovers it
 SOFT_OMEGA_T = 1.5
+OFFSETS_10_14 = (-0.02, 0.0, 0.02)
 SOFT_W = -0.03
 
 
@@ -171,16 +174,31 @@ def figure18_19(arrays, summary):
     return checks
 
 
+def figure10_14(arrays, summary):
+    """The stance-torque (figure 10) and leg-length (figure 14) families of the default walker
+    at several offsets w (``notebooks/walking.ipynb`` draws them at w = 0 only)."""
+    base = W.WalkerParams()
+    fam = jax.jit(jax.vmap(lambda q: W.linear_steady_cycle(q, ALPHA0)))
+    n = 25
+    values = {"T_C": np.linspace(-0.02, 0.01, n), "delta_l": np.linspace(-0.03, 0.01, n)}
+    for field, v in values.items():
+        for w in OFFSETS_10_14:
+            c = fam(batch(base, n, **{field: v, "w": np.full(n, w)}))
+            cycle_arrays(c, f"f10_14_{field}_w{w:+.3f}", arrays)
+        arrays[f"f10_14_{field}"] = v
+    summary["figure10_14"] = {"w": list(OFFSETS_10_14), "alpha0": ALPHA0}
+
+
 def sway_trajectory(p, c, samples=80):
-    """θ(t) of the swaying-torso stance from the cycle's start (eq 116: x = expm(A t) x0)."""
+    """θ(t) of the swaying-torso stance from the cycle's start (eq 116: the deviation from the
+    static equilibrium is ``D(t) x0``, ``D = expm(A t)``; the start angles of eqs 10–11 with
+    the torso at θ_T0), ``(t (T,), θ (T, 3) = (Δθ_C, Δθ_F, θ_T))``."""
     torso = "swaying"
-    alpha, theta_T, omega = _cycle._unpack(p, jnp.concatenate(
-        [c.alpha0[None], c.theta_T0[None], c.omega]), torso)
-    SE = _linear.static_equilibrium(p, c.gamma, torso)
-    x0 = jnp.concatenate([_cycle._start_dtheta(p, alpha, theta_T, torso) - SE, omega])
-    A = _linear.system_matrix(p, torso)
+    SE = W.static_equilibrium(p, c.gamma, torso)
+    start = jnp.concatenate([W.start_angles(p, c.alpha0), c.theta_T0[None]])
+    x0 = jnp.concatenate([start - SE, c.omega])
     t = jnp.linspace(0.0, c.tau0, samples)
-    x = jax.vmap(lambda s: jax.scipy.linalg.expm(A * s) @ x0)(t)
+    x = jax.vmap(lambda s: W.transition_matrix(p, s, torso) @ x0)(t)
     return np.asarray(t), np.asarray(x[:, :3] + SE)
 
 
@@ -236,7 +254,7 @@ def main() -> int:
     arrays, summary, checks = {}, {}, {}
     t0 = time.perf_counter()
     for name, fn in (("wheel", wheel), ("figure16", figure16), ("figure18_19", figure18_19),
-                     ("figure20_22", figure20_22)):
+                     ("figure20_22", figure20_22), ("figure10_14", figure10_14)):
         t = time.perf_counter()
         out = fn(arrays, summary)
         checks.update(out or {})
