@@ -18,8 +18,9 @@
 #
 # Each program of the walker (the linearised cycle with and without an impulse, with a held
 # or a swaying torso, the vertical-torso Newton, the exact step) compiles for tens of seconds,
-# so the numbers are made by `python studies/walking_figures.py` (about a minute of compiling
-# on 2 cores; it checks itself) and this notebook plots the stored results.  Set
+# so the numbers are made by `python studies/walking_figures.py` (minutes of compiling on
+# 2 cores, about 3 with a warm compile cache; it checks itself) and this notebook plots the
+# stored results.  Set
 # `RECOMPUTE = True` to run that study again from here first.
 #
 # The figures' own parameter lists are lost with the scanned figures; the parameters used here

@@ -11,14 +11,20 @@
 - **16b**: the same biped, the same law (the gain's column for the slip state v_foot is zero,
   so the feedback is the same function of the five shared states) and the same perturbation,
   with μ = 0.6 (``running.FRICTION_OPTIONS``, chosen by ``find_cycle``/``running_model`` for a
-  finite μ); its own stumbling limit along the same direction, beside 16a's ("almost no
+  finite μ; the cycle solved from the zero-slip one, ``SLIP_GUESSES``: the default guess does
+  not converge); its own stumbling limit along the same direction, beside 16a's ("almost no
   difference in the stumbling limit").
 - **15a/b**: an open-loop transient with μ = 0.6 along the totter mode (its real part) of a
   cycle with a stable totter pair near the unit circle (the paper's cycle "similar to those
-  of figure 14" has no printed parameters; ``FIG15_PARAMS`` is the Table 1 biped with a stiffer
-  hip, chosen so: its |z| is printed beside the paper's 0.96 e^{±2.7i}); 15b at just below the
-  stumbling limit along that direction, 15a at half of it.  Exact strides beside the linear
-  prediction ``Mᵏ Δx_0``.
+  of figure 14" has no printed parameters; ``FIG15_PARAMS`` is the Table 1 biped with a
+  slightly stiffer hip and a little stance damping, chosen so: its pair, 0.966 e^{±2.60i}, is
+  printed beside the paper's 0.96 e^{±2.7i}); 15b at just below the stumbling limit along that
+  direction, 15a at half of it.  Exact strides beside the linear prediction ``Mᵏ Δx_0`` (the
+  paper's lines are a best fit).
+
+The stumbling limit is the bisection's bracket ``[amplitude, upper]`` along ±direction (unit
+norm in the take-off state) over ``STRIDES`` strides: the first failure in words is stored
+with it (for 15 it is a ``friction jam`` of the Coulomb contact, not a fall).
 
 Usage: ``python studies/transient_figures.py [--only 16a|16b|15]``; writes
 ``studies/results/transients.json`` and ``transients.npz`` (a few tens of kB), which the
