@@ -48,7 +48,9 @@ nav:
       - Root loci: notebooks/root_loci.ipynb
       - Walking: notebooks/walking.ipynb
       - Running parameter studies: notebooks/running_parameters.ipynb
+      - Walking, the remaining figures: notebooks/walking_gallery.ipynb
       - Friction: notebooks/friction.ipynb
+      - Transients: notebooks/transients.ipynb
       - Design: notebooks/design.ipynb
       - Identifying figure 2: notebooks/identify_figure2.ipynb
       - Live exploration: notebooks/explore.ipynb
