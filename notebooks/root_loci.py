@@ -75,6 +75,30 @@ print("max |z_speed − 1| along the branch:",
       float(np.max(np.abs(fam_th.eigenvalues[fam_th.labels == 0] - 1))))
 
 # %% [markdown]
+# Figure 3's amplitude axis: *speed rises with the scissor amplitude; the stride period stays
+# near half the scissor period* (2π/ω_sc = 1.41 for Table 1, §6; eq 64).  V and the
+# stance/flight ratio τ_c/τ_b against θ_CT, and τ₀ beside half the scissor period.
+
+# %%
+from jaxgait.running import scissor_frequency  # noqa: E402
+
+half_scissor = float(np.pi / scissor_frequency(RunningParams.create()))
+fig, ax = plt.subplots(1, 3, figsize=(14, 3.8))
+ax[0].plot(fam_th.p, fam_th.outputs["speed"], ".-"); ax[0].set_ylabel("speed V")
+ax[1].plot(fam_th.p, fam_th.outputs["tau_c"] / fam_th.outputs["tau_b"], ".-")
+ax[1].set_ylabel("stance / flight  τ_c / τ_b")
+ax[2].plot(fam_th.p, fam_th.outputs["tau0"], ".-", label="τ₀")
+ax[2].axhline(half_scissor, color="0.5", ls="--", label="half the scissor period")
+ax[2].legend()
+for a in ax:
+    a.set_xlabel("θ_CT")
+ax[0].set_title("figure 3: the amplitude axis", fontsize=10)
+print(f"V from {fam_th.outputs['speed'][0]:.3f} to {fam_th.outputs['speed'][-1]:.3f} over θ_CT "
+      f"in [{fam_th.p.min():.3f}, {fam_th.p.max():.3f}]; τ₀ / (half scissor period) in "
+      f"[{np.min(fam_th.outputs['tau0']) / half_scissor:.3f}, "
+      f"{np.max(fam_th.outputs['tau0']) / half_scissor:.3f}]")
+
+# %% [markdown]
 # ## Stance damping (figure 9)
 # Damping makes the cycle dissipative: it now needs a downhill slope γ (= its specific
 # resistance, eq 7), the speed eigenvalue moves inside the unit circle, and the totter arc bends
