@@ -9,7 +9,7 @@
 # ---
 
 # %% [markdown]
-# # Parameter studies of passive running (McGeer 1989, figures 4, 6–14, 20–23)
+# # Parameter studies of passive running (McGeer 1989, figures 3, 4, 6–14, 20–23)
 #
 # McGeer's running report varies one parameter of the biped at a time and shows the steady
 # cycle's features and its root locus — the eigenvalues z of the stride-to-stride Jacobian ∇S
@@ -123,6 +123,35 @@ def stable_range(x, fam):
     s = np.asarray(x)[fam.max_magnitude < 1 + 1e-9]
     return f"{s.min():.3g} … {s.max():.3g}" if s.size else "nowhere"
 
+
+# %% [markdown]
+# ## Figure 3: speed by the scissor amplitude
+#
+# *Figure 3: increasing the amplitude of the legs' scissor action increases the running speed
+# (V normalised by sqrt(g l₀); humans run at 1 < V < 4).  While the stance/flight ratio
+# changes with speed, the time for one cycle remains nearly constant at just over half the
+# scissor-mode period.*  The Table 1 biped, θ_CT traced both ways from 0.45.
+
+# %%
+describe("fig3_low"); describe("fig3")
+p3, out3, *_ = joined("fig3_low", "fig3")
+half3 = np.pi / np.asarray(FAMILIES["fig3"]["derived"]["omega_sc"])[0]  # eq 64, K_hip fixed
+fig, ax = plt.subplots(1, 3, figsize=(14, 3.8))
+ax[0].plot(p3, out3["speed"], ".-"); ax[0].set_ylabel("speed V")
+ax[1].semilogy(p3, out3["tau_c"] / out3["tau_b"], ".-"); ax[1].set_ylabel("stance / flight τ_c / τ_b")
+ax[2].plot(p3, out3["tau0"] / half3, ".-"); ax[2].set_ylabel("τ₀ / (half the scissor period)")
+for a in ax:
+    a.set_xlabel("θ_CT")
+ax[0].set_title("figure 3", fontsize=10)
+print("agreement with the text:")
+compare("speed range traced", "1 < V < 4 (humans)",
+        f"V = {np.min(out3['speed']):.3f} … {np.max(out3['speed']):.3f}")
+r = out3["tau_c"] / out3["tau_b"]
+compare("stance/flight ratio changes with speed", "(not printed)",
+        f"τ_c/τ_b = {r.max():.2f} … {r.min():.2f}")
+compare("cycle time: just over half the scissor period", "> 1, ≈ 1",
+        f"τ₀ / (π/ω_sc) = {np.min(out3['tau0']) / half3:.3f} … "
+        f"{np.max(out3['tau0']) / half3:.3f}")
 
 # %% [markdown]
 # ## Figures 4 and 6: speed by the stance stiffness K_leg

@@ -1,5 +1,5 @@
-"""Study: the parameter-study families of McGeer 1989 (figures 4, 7–13, 20–23), traced for the
-paper's Table 1 biped and stored for ``notebooks/running_parameters.ipynb``.
+"""Study: the parameter-study families of McGeer 1989 (figures 3, 4, 7–13, 20–23),
+traced for the paper's Table 1 biped and stored for ``notebooks/running_parameters.ipynb``.
 
 Each family is one ``running.trace_family`` call (pseudo-arclength continuation of the steady
 cycle, eq 5, with the eigenvalues of ∇S, eq 6, along it), saved with ``GaitFamily.save`` under
@@ -89,6 +89,11 @@ def _hold_scissor(param, value, **base):
 def families() -> list[Family]:
     """The families of the study, in the order they are traced."""
     out = [
+        # figure 3's amplitude axis: the Table 1 biped's speed by θ_CT, both ways from 0.45
+        Family("fig3", "3", "theta_ct", 0.45, 0.6, {}, max_steps=30, ds=0.05, ds_max=0.3,
+               chosen="the θ_CT range (Table 1 otherwise)"),
+        Family("fig3_low", "3", "theta_ct", 0.45, 0.3, {}, max_steps=30, ds=0.05, ds_max=0.3,
+               chosen="as fig3, towards low speed"),
         # §12.1 says figure 4 has θ_CT = 0.6 (and R = 0.1 matched human data better), but
         # the Table 1 biped has no cycle at θ_CT = 0.6, K_leg = 20 (the swing foot touches
         # down before lift-off: trace_family refuses to start), so θ_CT is Table 1's 0.45
