@@ -1,5 +1,6 @@
-"""Study: the parameter-study families of McGeer 1989 (figures 3, 4, 7–13, 20–23),
-traced for the paper's Table 1 biped and stored for ``notebooks/running_parameters.ipynb``.
+"""Study: the parameter-study families of McGeer 1989 (figures 3, 4, 7–13, 19, 20–23),
+traced for the paper's Table 1 biped and stored for ``notebooks/running_parameters.ipynb``
+(figure 19, the friction family of a damped biped, for ``notebooks/friction.ipynb``).
 
 Each family is one ``running.trace_family`` call (pseudo-arclength continuation of the steady
 cycle, eq 5, with the eigenvalues of ∇S, eq 6, along it), saved with ``GaitFamily.save`` under
@@ -147,6 +148,16 @@ def families() -> list[Family]:
         out.append(Family(f"fig13_w{w:+.2f}", "13", "l_theta", 0.0, 0.3, {"w": w},
                           max_steps=30, ds=0.02, ds_max=0.1,
                           chosen="the offsets w and the l_θ range"))
+    # §11: figure 19 is figure 18's biped (Table 1, conservative; the stored friction family
+    # of studies/friction_family.py) with stance damping.  Its ratio is not in the text:
+    # figure 10's ζ = 0.06 (§7), d_leg = ζ sqrt(4 K_leg) = 0.537 at Table 1's K_leg = 20.
+    # Traced from high friction towards the slippery surface.  Above μ ≈ 2.07 the zero-slip
+    # cycle, landing impulse included, is inside the friction cone ("S"); below μ ≈ 1.76 the
+    # impulse is precluded and the foot slides backward first ("B S F")
+    out.append(Family("fig19", "19a, 19b", "mu", 2.3, 0.15, {"zeta": ZETA_FIG10},
+                      max_steps=40, ds=0.05,
+                      chosen="ζ = 0.06 (figure 10's, §7; not given for figure 19), Table 1 "
+                             "otherwise as figure 18; the μ range"))
     out += [
         Family("fig20", "20a, 20b", "R", 0.0, 0.6, {}, max_steps=40, ds=0.02, ds_max=0.1,
                chosen="the R range (all else Table 1, θ_CT held, as the caption says)"),
