@@ -483,18 +483,15 @@ fig.subplots_adjust(wspace=0.35, hspace=0.35)
 # ## Figure 14: two cycles on two slopes
 #
 # *Figure 14: two running cycles for an example biped; the slopes differ by 17 %, but the
-# cycles and their stability are nearly identical thanks to stance thrust and leg mass
-# offset.  Angles are from the surface normal: measured from the vertical, the zero shifts
-# by 0.17 rad between the two.*  The figure's biped is not in the text.  Ours, stored by
-# `python studies/two_slopes.py`: the Table 1 biped with w = −0.10 (figure 13's stored
-# family), θ_CT = 0.45, and for each slope the l_θ that puts the cycle there (interpolated
-# along figure 13's family, then a secant iteration of batched `find_cycle` solves).
-#
-# Ours are *not* nearly identical: with θ_CT pinned, the speed is set by l_θ almost
-# independently of w (batched `find_cycle` at l_θ = 0.1 gives V = 0.98 for w from −0.05 to
-# −0.3), so the climbing cycle, which needs more thrust, is slower with a short flight.  The
-# paper's pair presumably also moved θ_CT (or the biped); w here only keeps the landing
-# impulse positive, as in figure 13.
+# cycles and their stability are nearly identical thanks to appropriate control of stance
+# thrust and leg mass offset.  Angles are from the surface normal: measured from the
+# vertical, the zero shifts by 0.17 rad between the two.*  The figure's biped is not in the
+# text.  Ours, stored by `python studies/two_slopes.py`: the Table 1 biped with the offset
+# w = −0.10 (figure 13's stored family) on γ = +0.005 and −0.165.  First with θ_CT pinned at
+# 0.45 and l_θ solved for each slope (interpolated along figure 13's family, then a secant
+# iteration of batched `find_cycle`): the speed follows l_θ whatever w, so the climbing cycle
+# is much slower.  Then l_θ *and* θ_CT (the speed control of §6) solved per slope for one
+# speed, V = 0.9 (a two-unknown Newton iteration): this pair is the figure.
 
 # %%
 from jaxgait import running  # noqa: E402
@@ -502,21 +499,28 @@ from jaxgait.plotting import plot_cycle  # noqa: E402
 
 two = json.loads((RESULTS / "two_slopes.json").read_text())
 tr_arrays = dict(np.load(RESULTS / "two_slopes.npz"))
-print(f"w = {two['w']:+g}, θ_CT = {two['theta_ct']:g}; solves: {two['status']}, "
-      f"{len(two['secant'])} batched find_cycle calls")
 rows = [("slope γ (− uphill)", "gamma", "{:+.4f}"), ("thrust l_θ", "l_theta", "{:.4f}"),
+        ("take-off θ_CT (from the normal)", "theta_ct", "{:.4f}"),
         ("speed V", "speed", "{:.4f}"), ("stride τ₀", "tau0", "{:.4f}"),
         ("stance τ_c", "tau_c", "{:.4f}"), ("flight τ_b", "tau_b", "{:.4f}"),
-        ("landing impulse", "impulse", "{:.2e}"), ("largest non-speed |z|", "max_magnitude",
-                                                    "{:.4f}")]
-d1, d2 = two["designs"]
+        ("landing impulse", "impulse", "{:.2e}"),
+        ("largest non-speed |z|", "max_magnitude", "{:.4f}")]
+print(f"w = {two['w']:+g}; columns: θ_CT pinned (two), matched at V = {two['speed']:g} (two)")
+ds = two["pinned"]["designs"] + two["designs"]
 for label, key, f in rows:
-    print(f"  {label:24s} {f.format(d1[key]):>10s} {f.format(d2[key]):>10s}")
-print(f"  {'take-off θ_C from vertical':24s} {d1['takeoff_state'][0] + d1['gamma']:>10.4f} "
-      f"{d2['takeoff_state'][0] + d2['gamma']:>10.4f}")
+    print(f"  {label:32s}" + "".join(f"{f.format(d[key]):>10s}" for d in ds))
+print(f"  {'θ_CT + γ (from the vertical)':32s}"
+      + "".join(f"{d['theta_ct'] + d['gamma']:>10.4f}" for d in ds))
+d1, d2 = two["designs"]
+print("agreement with the text (the matched pair):")
 compare("difference in gradient", "17 %", f"{abs(d1['gamma'] - d2['gamma']):.3f} rad")
+compare("stride, stance, flight times", "nearly identical",
+        f"τ₀ {d1['tau0']:.3f}/{d2['tau0']:.3f}, τ_c {d1['tau_c']:.3f}/{d2['tau_c']:.3f}, "
+        f"τ_b {d1['tau_b']:.3f}/{d2['tau_b']:.3f}")
+compare("take-off angle from the vertical", "almost identical",
+        f"{d1['theta_ct'] + d1['gamma']:.3f} and {d2['theta_ct'] + d2['gamma']:.3f} rad")
 compare("stability", "nearly identical (stable: fig 15a)",
-        f"max |z| {d1['max_magnitude']:.3f} and {d2['max_magnitude']:.3f}: both unstable")
+        f"max |z| {d1['max_magnitude']:.3f} and {d2['max_magnitude']:.3f}: alike, both unstable")
 for k, d in enumerate(two["designs"]):
     traj = running.CycleTrajectory(
         **{key[3:]: v for key, v in tr_arrays.items() if key.startswith(f"d{k}_")},
@@ -524,7 +528,7 @@ for k, d in enumerate(two["designs"]):
         params=running.RunningParams.create(**d["params"]))
     fig = plot_cycle(traj)
     fig.suptitle(f"figure 14: γ = {d['gamma']:+.3f}, l_θ = {d['l_theta']:.3f}, "
-                 f"w = {two['w']:+g}", fontsize=10)
+                 f"θ_CT = {d['theta_ct']:.3f}, w = {two['w']:+g}", fontsize=10)
 
 # %% [markdown]
 # ## Figure 20: foot radius R
