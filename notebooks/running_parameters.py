@@ -138,7 +138,8 @@ p3, out3, *_ = joined("fig3_low", "fig3")
 half3 = np.pi / np.asarray(FAMILIES["fig3"]["derived"]["omega_sc"])[0]  # eq 64, K_hip fixed
 fig, ax = plt.subplots(1, 3, figsize=(14, 3.8))
 ax[0].plot(p3, out3["speed"], ".-"); ax[0].set_ylabel("speed V")
-ax[1].semilogy(p3, out3["tau_c"] / out3["tau_b"], ".-"); ax[1].set_ylabel("stance / flight τ_c / τ_b")
+ax[1].semilogy(p3, out3["tau_c"] / out3["tau_b"], ".-")
+ax[1].set_ylabel("stance / flight τ_c / τ_b")
 ax[2].plot(p3, out3["tau0"] / half3, ".-"); ax[2].set_ylabel("τ₀ / (half the scissor period)")
 for a in ax:
     a.set_xlabel("θ_CT")

@@ -1,5 +1,5 @@
 """The stored parameter-study families of ``studies/running_figures.py`` (the data of
-``notebooks/running_parameters.ipynb``, McGeer 1989 figures 4, 6–13, 20–23).
+``notebooks/running_parameters.ipynb``, McGeer 1989 figures 3, 4, 6–14, 19, 20–23).
 
 Nothing compiles a stride here: the families are read back with ``GaitFamily.load`` and
 checked against the study's own list (the stored results are those of the script as it is)
@@ -122,3 +122,33 @@ def test_conservative_families_stay_level_with_a_speed_multiplier_at_one(manifes
     fig9 = GaitFamily.load(str(STORE / "fig9"))
     assert np.all(np.diff(fig9.gamma) > 0)
     assert np.all(np.abs(fig9.eigenvalues[-1][fig9.labels[-1] == 0]) < 1)
+
+
+def test_figure14_two_slopes_stored_cycles_are_periodic_and_as_specified(study):
+    """``studies/two_slopes.py``'s stored pair (figure 14): the slopes and the common speed
+    are the script's, τ₀ = τ_b + τ_c, and each recorded stride (``stride_trajectory``, an
+    integration of its own) closes on its take-off state relabelled — the stance leg's angle
+    at the end is the next take-off's θ_CT — to 1e-8."""
+    path = ROOT / "studies" / "two_slopes.py"
+    spec = importlib.util.spec_from_file_location("two_slopes", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    stored = json.loads((ROOT / "studies" / "results" / "two_slopes.json").read_text())
+    arrays = np.load(ROOT / "studies" / "results" / "two_slopes.npz")
+    assert stored["ok"] and stored["w"] == mod.W and stored["speed"] == mod.SPEED
+    pairs = (stored["pinned"]["designs"], stored["designs"])
+    for designs in pairs:
+        assert [d["gamma"] for d in designs] == pytest.approx(list(mod.TARGETS), abs=1e-9)
+        for d in designs:
+            assert d["tau0"] == pytest.approx(d["tau_b"] + d["tau_c"], rel=1e-12)
+            assert d["params"]["w"] == mod.W and d["params"]["l_theta"] == d["l_theta"]
+    assert abs(pairs[1][0]["gamma"] - pairs[1][1]["gamma"]) == pytest.approx(0.17, abs=1e-9)
+    for k, d in enumerate(pairs[1]):
+        assert d["speed"] == pytest.approx(mod.SPEED, abs=1e-9)
+        t, th_c, th_f = (arrays[f"d{k}_{key}"] for key in ("t", "theta_c", "theta_f"))
+        x0 = np.asarray(d["takeoff_state"])
+        assert th_c[0] == pytest.approx(x0[0]) and th_f[0] == pytest.approx(x0[1])
+        assert t[-1] == pytest.approx(d["tau0"], abs=1e-9)
+        # after the stride the legs swap labels: the new C (old F) leaves at θ_CT again
+        assert th_f[-1] - np.pi == pytest.approx(x0[0], abs=1e-8)
+        assert th_c[-1] + np.pi == pytest.approx(x0[1], abs=1e-8)
