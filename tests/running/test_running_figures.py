@@ -152,3 +152,29 @@ def test_figure14_two_slopes_stored_cycles_are_periodic_and_as_specified(study):
         # after the stride the legs swap labels: the new C (old F) leaves at θ_CT again
         assert th_f[-1] - np.pi == pytest.approx(x0[0], abs=1e-8)
         assert th_c[-1] + np.pi == pytest.approx(x0[1], abs=1e-8)
+
+
+def test_figure19_friction_family_sticks_with_an_impulse_or_slides_without(manifest):
+    """Figure 19's stored family (μ, a biped with stance damping): where the stance starts
+    sticking ("S …") the Coulomb cone holds the landing impulse and the cycle is the zero-slip
+    one whatever μ while it sticks throughout (the same slope and speed at each such μ, no
+    friction work); where the foot slides at touchdown ("B …") the impulse is precluded (§11)
+    and sliding dissipates."""
+    from jaxgait.running import slip_sequence_string
+
+    fam = GaitFamily.load(str(STORE / "fig19"))
+    assert manifest["families"]["fig19"]["params"]["d_leg"] > 0
+    seqs = [slip_sequence_string(q) for q in fam.outputs["slip_sequence"]]
+    sticks = np.array([s.startswith("S") for s in seqs])
+    slides = np.array([s.startswith("B") for s in seqs])
+    assert sticks.sum() >= 2 and slides.sum() >= 2 and np.all(sticks | slides)
+    out = fam.outputs
+    assert np.all(out["impulse"][sticks] > 1e-3) and np.all(out["impulse"][slides] == 0)
+    # sticking throughout ("S"): the cone is never reached, μ plays no part
+    only = np.array([s == "S" for s in seqs])
+    assert only.sum() >= 2
+    assert np.ptp(fam.gamma[only]) < 1e-10 and np.ptp(out["speed"][only]) < 1e-10
+    assert np.all(out["friction_work"][only] == 0)
+    assert np.all(out["friction_work"][slides] < 0)
+    # a steady cycle on a slope needs the slope's work: every cycle descends (γ > 0)
+    assert np.all(fam.gamma > 0)
