@@ -94,6 +94,7 @@ LONG_FUNCTION_EXCEPTIONS = {
     ("studies/design_studies.py", "_verify_one"): _SCRIPT,
     ("studies/design_studies.py", "main"): _SCRIPT,
     ("studies/identify_figure2.py", "main"): _SCRIPT,
+    ("studies/running_figures.py", "families"): "the study's table: one Family entry per figure",
 }
 
 # (path, private module imported) -> reason: the only private imports a benchmark may make,
