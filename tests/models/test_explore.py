@@ -141,7 +141,8 @@ def test_slider_ranges_lie_in_the_allowed_ranges(explorer):
 
 
 def test_widgets_call_the_update(explorer):
-    pytest.importorskip("ipywidgets")
+    # ipywidgets is in the test extra: a missing one is a broken install, a failure, not a skip
+    import ipywidgets  # noqa: F401
     view = ExplorerView(explorer)
     ui = explorer_widgets(explorer, view)
     assert set(ui.sliders) == {p.name for p in explorer.parameters}
