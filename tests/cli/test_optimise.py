@@ -1,6 +1,7 @@
-"""``jaxgait optimise`` (in-process, as tests/cli/test_cli.py): one tiny walker problem (2
-starts, 3 steps) run through the command with its verification; usage errors exit 2 before
-any computing; a ``--spec`` file (TOML or JSON) gives the same problem as the same flags."""
+"""``jaxgait optimise`` (in-process, as tests/cli/test_cli.py): one tiny walker problem (3
+starts, one dropped; 3 steps) run through the command with its verification; usage errors exit
+2 before any computing; a ``--spec`` file (TOML or JSON) gives the same problem as the same
+flags."""
 from __future__ import annotations
 
 import contextlib
@@ -15,9 +16,16 @@ from jaxgait import design
 from jaxgait.cli import build_parser, main
 from jaxgait.cli._optimise import problem
 
-FLAGS = ["optimise", "--model", "walking", "--minimise", "gamma", "--bound", "alpha0=0.25:0.35",
-         "--at-most", "gamma=0.2", "--set", "m_H=0.6", "--starts", "2", "--steps", "3",
-         "--seed", "1", "--rho", "100", "--learning-rate", "0.1"]
+#: the problem of tests/gait/test_design.py's ``run`` fixture (the default walker, α0 in
+#: (0.05, 0.95), minimise γ subject to γ = 0.1, ρ = 1e3, first order, 3 starts): the same
+#: compiled loss-and-gradient program, which the suite's persistent compilation cache serves
+#: here (a problem of its own compiled its own, ~40 s); 3 steps, Adam (the command's).  Of
+#: seed 7's three starts one has no cycle from the default guess (dropped, reported), and 3
+#: steps do not reach the target (the AL's penalty alone leaves |γ − 0.1| ≈ 1/ρ): the report
+#: of an unmet equality is checked against its definition
+FLAGS = ["optimise", "--model", "walking", "--minimise", "gamma", "--bound", "alpha0=0.05:0.95",
+         "--equal", "gamma=0.1", "--starts", "3", "--steps", "3", "--seed", "7", "--rho",
+         "1000", "--learning-rate", "0.1"]
 
 
 def _run(argv):
@@ -42,18 +50,26 @@ def test_walker_problem_json_and_history(walker):
     assert {"model", "objective", "constraints", "best", "verification", "starts",
             "steps_done", "statuses", "dropped_starts", "history"} <= set(r)
     b, v = r["best"], r["verification"]
+    # 3 starts asked for, one dropped with its status (in the box), 2 run
     assert r["model"] == "walking" and r["steps_done"] == 3 and r["starts"] == 2
-    assert 0.25 < b["design"]["alpha0"] < 0.35 and b["status"] == "converged"
+    (drop,) = r["dropped_starts"]
+    assert 0.05 < drop["theta"]["alpha0"] < 0.95 and drop["status"] != "converged"
+    assert 0.05 < b["design"]["alpha0"] < 0.95 and b["status"] == "converged"
     assert r["statuses"] == {"converged": 2}
     assert r["objective"] == {"name": "gamma", "sense": "minimise",
                               "value": pytest.approx(b["solved"]["gamma"], abs=1e-12)}
-    assert r["constraints"][0]["met"] and r["constraints"][0]["kind"] == "le"
+    # the equality's residual is the best design's recorded γ minus the target, "met" and
+    # "feasible" the 1e-3 rule on it
+    (c,) = r["constraints"]
+    assert c["kind"] == "eq" and c["name"] == "gamma = 0.1"
+    assert c["residual"] == pytest.approx(b["solved"]["gamma"] - 0.1, abs=1e-12)
+    assert c["met"] == (abs(c["residual"]) <= 1e-3) == b["feasible"]
     assert v["resolved_from_default_guess"] == "converged" and v["same_cycle"]
     assert v["observed"] == ("decays" if v["claimed"] == "stable" else "grows")
     assert abs(v["observed_rate"] - v["predicted_max_abs_z"]) < 1e-2
     assert rc == (0 if b["feasible"] and v["passed"] else 1)
     res = design.DesignResult.load(path)
-    assert res.theta.shape == (4, 2, 1) and res.meta["seed"] == 1
+    assert res.theta.shape == (4, 2, 1) and res.meta["seed"] == 7
     np.testing.assert_allclose(res.theta[-1, b["start"], 0], b["design"]["alpha0"], rtol=1e-15)
 
 
@@ -123,17 +139,15 @@ def test_running_usage_errors_exit_2(argv, words):
 
 _TOML = """model = "walking"
 minimise = "gamma"
-starts = 2
+starts = 3
 steps = 3
-seed = 1
-rho = 100
+seed = 7
+rho = 1000
 learning_rate = 0.1
 [bounds]
-alpha0 = [0.25, 0.35]
-[set]
-m_H = 0.6
-[at_most]
-gamma = 0.2
+alpha0 = [0.05, 0.95]
+[equal]
+gamma = 0.1
 """
 
 
@@ -145,10 +159,9 @@ def test_spec_file_gives_the_same_problem_as_the_flags(tmp_path):
     toml = tmp_path / "p.toml"
     toml.write_text(_TOML)
     js = tmp_path / "p.json"
-    js.write_text(json.dumps({"model": "walking", "minimise": "gamma", "starts": 2, "steps": 3,
-                              "seed": 1, "rho": 100, "learning_rate": 0.1,
-                              "bounds": {"alpha0": [0.25, 0.35]}, "set": {"m_H": 0.6},
-                              "at_most": {"gamma": 0.2}}))
+    js.write_text(json.dumps({"model": "walking", "minimise": "gamma", "starts": 3, "steps": 3,
+                              "seed": 7, "rho": 1000, "learning_rate": 0.1,
+                              "bounds": {"alpha0": [0.05, 0.95]}, "equal": {"gamma": 0.1}}))
     for f in (toml, js):
         assert problem(ap.parse_args(["optimise", "--spec", str(f)])) == flags
     over = problem(ap.parse_args(["optimise", "--spec", str(toml), "--steps", "7"]))

@@ -24,11 +24,18 @@ def run(tmp_path_factory):
     """Find the step angle α0 whose passive cycle needs the slope γ = 0.1 (a step angle of
     about 0.6 for the default walker), from three starts; α0 = 0.93 falls from the default
     guess.  Plain gradient steps on the augmented Lagrangian (ρ = 1e3: the Gauss–Newton
-    step is ≈ −h/h′ for the learning rate 0.1 used, since h′ = dγ/du ≈ 0.1)."""
+    step is ≈ −h/h′ for the learning rate 0.1 used, since h′ = dγ/du ≈ 0.1).
+
+    The objective is γ itself, constant (= TARGET) on the feasible set, so the equality alone
+    decides the design: the penalty leaves h ≈ −(1 + λ)/ρ, and the multiplier updates drive λ
+    to −1 and h to 0 — the target is met through the multipliers, not the penalty alone.
+    This is the problem of ``FLAGS`` in tests/cli/test_optimise.py (the same model, box,
+    objective, constraint, ρ, order and 3 lanes: the same compiled loss-and-gradient program,
+    which the suite's persistent compilation cache then serves to the command line)."""
     space = design.DesignSpace(MODEL, BASE, {"alpha0": BOX})
     path = str(tmp_path_factory.mktemp("design") / "history")
     res = design.optimise(
-        space, lambda s, p: 0.0 * s.solved,
+        space, lambda s, p: s.solved,
         constraints=[design.equal(lambda s, p: s.solved, TARGET, "gamma")],
         starts=np.array([[0.3], [0.93], [0.45]]), steps=30, optimizer=optax.sgd(0.1),
         rho=1e3, multiplier_every=5, order=1, progress=False, history=path)
