@@ -67,10 +67,13 @@ def test_accepted_designs_have_cycles_and_stay_in_the_box(run):
     res, _ = run
     alpha = res.theta[:, :, 0]
     assert np.all((alpha > BOX[0]) & (alpha < BOX[1]))
-    picks = alpha[::6].ravel()
+    # every 8th record of each start (steps 0, 8, 16, 24; the last is the first test's): 8
+    # problems, the default guesses' 8-lane bucket, which the optimiser's 3 starts compiled
+    # (12 problems took the 64-lane bucket: a program of its own, ~20 s)
+    picks = alpha[::8].ravel()
     sol = _resolve(picks)
-    assert np.all(np.asarray(sol.status) == Status.OK)
-    gam = (res.constraints[::6, :, 0] + TARGET).ravel()
+    assert picks.size == 8 and np.all(np.asarray(sol.status) == Status.OK)
+    gam = (res.constraints[::8, :, 0] + TARGET).ravel()
     np.testing.assert_allclose(np.asarray(sol.solved), gam, atol=1e-9)
 
 
