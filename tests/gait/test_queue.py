@@ -164,14 +164,7 @@ def test_paused_strides_resume_exactly():
     """A trial stride advanced 3 RK steps per phase per call (pausing and resuming with the
     Jacobians of its progress carried by re-injection) ends with the state, times, impulse
     and ∇S (with ∂S/∂γ) of the same stride taken in one call — the fixed-step integration
-    is one-step, so they agree to rounding (here: exactly).
-
-    The one-call stride is the same compiled program given a step budget it never reaches
-    (one program, not a second one compiled for the reference, ~25 s): it runs every phase
-    to its end without a pause, so the only Jacobians re-injected are the fresh stride's
-    zeros (a no-op); the paused run re-injects those of its progress at every pause (≥ 3).
-    (The unpaused resumable stride equals the plain one, ``progress=None``: the work queue's
-    phased steps against ``jit(solve_cycle)`` in test_queue_equals_while_loop_solve.)"""
+    is one-step, so they agree to rounding (here: exactly)."""
     import jax
     import jax.numpy as jnp
 
@@ -185,6 +178,8 @@ def test_paused_strides_resume_exactly():
     x = np.array([0.45, 2.63587, 1.64802, -1.21773, 0.89712]) + rng.normal(0, 0.03, (4, 5))
     z = np.concatenate([x[:, 1:], np.zeros((4, 1))], axis=1)  # (θ_F, Ω_C, Ω_F, l̇_C, γ)
     th = x[:, 0]
+    _, _, one_res, _, one_jac = jax.jit(jax.vmap(lambda z, t, p: evaluate(model, z, t, p)))(
+        z, th, params)
     prog0, jac0 = _fresh_progress(model, 5)  # ∂/∂z
     prog = jax.tree.map(lambda a: jnp.broadcast_to(a, (4,) + a.shape), prog0)
     pjac = tuple(jnp.broadcast_to(a, (4,) + a.shape) for a in jac0)
@@ -194,8 +189,6 @@ def test_paused_strides_resume_exactly():
         return r, j, pr, pj
 
     part = jax.jit(jax.vmap(resume))
-    one_res, one_jac, one_prog, _ = part(z, th, params, prog, pjac, np.full(4, 10**6, np.int32))
-    assert (np.asarray(one_prog.stage) == 3).all()  # ended in that one call
     res = jac = None
     for calls in range(1, 40):
         prev = np.asarray(prog.stage)
