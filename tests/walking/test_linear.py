@@ -169,7 +169,9 @@ def test_stability_matrix_three_ways(linear_cycle, linear_step):
     machine precision inside each evaluation).
     """
     c = linear_cycle(P_DEFAULT, 0.3)
-    S_imp, h_imp = W.implicit_stability_matrix(P_DEFAULT, c)
+    # jitted: one straight-line program (eagerly, the jacfwd of eq 22 compiled ~100 small ones)
+    S_imp, h_imp = jax.jit(W.implicit_stability_matrix)(
+        jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), P_DEFAULT), c)
     np.testing.assert_allclose(c.S, S_imp, atol=1e-11)
     np.testing.assert_allclose(c.h, h_imp, atol=1e-10)
     z0 = np.concatenate([[float(c.alpha0)], np.asarray(c.omega)])
@@ -181,37 +183,66 @@ def test_stability_matrix_three_ways(linear_cycle, linear_step):
     assert float(c.max_abs_z) < 1.0  # the default machine walks stably
 
 
-def test_cycle_derivatives_wrt_parameters_match_fd(linear_cycle):
-    # implicit-function derivatives of (τ0, γ) with respect to a parameter (R) and α0, against
-    # central differences of the full solve (step 1e-6, tolerance as for S)
-    def tg(R, a):
-        c = W.linear_steady_cycle(W.WalkerParams(R=R), a, stability=False)
-        return jnp.stack([c.tau0, c.gamma])
+T_C_LANES = (0.0, -0.01, 0.05)
 
-    jac = jax.jit(jax.jacfwd(tg, argnums=(0, 1)))(0.4, 0.3)
+
+@pytest.fixture(scope="module")
+def cycles_jvp():
+    """One compiled program for two tests: ``linear_steady_cycle`` (``stability=False``) vmapped
+    over five lanes of ``(params, α0)``, each with a forward-mode tangent.  Lanes 0–2 vary
+    ``T_C`` (tangent zero: the batch of ``test_no_cycle_status_and_batch``); lanes 3 and 4 are
+    the default walker at α0 = 0.3 with the tangent on ``R``, then on ``α0``: the columns of
+    the Jacobian ``jax.jacfwd`` would build (it is this vmap of jvp) for
+    ``test_cycle_derivatives_wrt_parameters_match_fd``.  One batched program instead of a
+    vmapped solve plus a separate jitted jacfwd (two programs of the same size)."""
+    def tg(q, a):
+        c = W.linear_steady_cycle(q, a, stability=False)
+        return jnp.stack([c.tau0, c.gamma]), c.status
+
+    def lane(q, a, dq, da):
+        y, dy, status = jax.jvp(tg, (q, a), (dq, da), has_aux=True)
+        return y, dy, status
+
+    n = len(T_C_LANES) + 2
+    full = lambda v: jnp.full(n, v, float)  # noqa: E731
+    q = jax.tree_util.tree_map(full, W.WalkerParams())
+    q = eqx.tree_at(lambda b: b.T_C, q, jnp.array(T_C_LANES + (0.0, 0.0)))
+    dq = jax.tree_util.tree_map(lambda v: jnp.zeros(n), q)
+    dq = eqx.tree_at(lambda b: b.R, dq, jnp.array([0.0, 0.0, 0.0, 1.0, 0.0]))
+    a = jnp.full(n, 0.3)
+    da = jnp.array([0.0, 0.0, 0.0, 0.0, 1.0])
+    y, dy, status = jax.jit(jax.vmap(lane))(q, a, dq, da)
+    return np.asarray(y), np.asarray(dy), np.asarray(status)
+
+
+def test_cycle_derivatives_wrt_parameters_match_fd(cycles_jvp, linear_cycle):
+    # implicit-function derivatives of (τ0, γ) with respect to a parameter (R) and α0 (forward
+    # mode: the lanes' jvp, i.e. jacfwd's columns), against central differences of the full
+    # solve (step 1e-6, tolerance as for S)
+    _, dy, status = cycles_jvp
+    assert np.all(status[3:] == Status.OK)
     f = lambda R, a: (lambda c: np.array([c.tau0, c.gamma]))(
         linear_cycle(W.WalkerParams(R=R), a))
     eps = 1e-6
     fd_R = (f(0.4 + eps, 0.3) - f(0.4 - eps, 0.3)) / (2 * eps)
     fd_a = (f(0.4, 0.3 + eps) - f(0.4, 0.3 - eps)) / (2 * eps)
-    np.testing.assert_allclose(jac[0], fd_R, rtol=1e-6, atol=1e-9)
-    np.testing.assert_allclose(jac[1], fd_a, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(dy[3], fd_R, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(dy[4], fd_a, rtol=1e-6, atol=1e-9)
 
 
-def test_no_cycle_status_and_batch(linear_cycle):
+def test_no_cycle_status_and_batch(linear_cycle, cycles_jvp):
     # strong uphill stance torque: the stance leg topples before the swing leg gets through
-    cycles = [linear_cycle(W.WalkerParams(T_C=t), 0.3) for t in (0.0, -0.01, 0.05)]
+    cycles = [linear_cycle(W.WalkerParams(T_C=t), 0.3) for t in T_C_LANES]
     assert [int(c.status) for c in cycles] == [Status.OK, Status.OK, Status.NO_CYCLE]
     assert np.isnan(float(cycles[2].tau0))
     # braking stance torque slows the step and steepens the slope (figure 9)
     assert float(cycles[1].tau0) > float(cycles[0].tau0)
     assert float(cycles[1].gamma) > float(cycles[0].gamma)
     # the same under vmap over a batch of parameter sets (one lane fails, the others do not)
-    batch = jax.tree_util.tree_map(lambda v: jnp.full(3, v, float), W.WalkerParams())
-    batch = eqx.tree_at(lambda b: b.T_C, batch, jnp.array([0.0, -0.01, 0.05]))
-    out = jax.jit(jax.vmap(lambda q: W.linear_steady_cycle(q, 0.3, stability=False)))(batch)
-    assert [int(s) for s in out.status] == [Status.OK, Status.OK, Status.NO_CYCLE]
-    np.testing.assert_allclose(out.tau0[:2], [c.tau0 for c in cycles[:2]], rtol=1e-12)
+    y, _, status = cycles_jvp
+    assert [int(s) for s in status[:3]] == [Status.OK, Status.OK, Status.NO_CYCLE]
+    np.testing.assert_allclose(y[:2, 0], [c.tau0 for c in cycles[:2]], rtol=1e-12)
+    assert np.all(np.isnan(y[2]))
 
 
 @pytest.mark.parametrize("bad", [dict(R=-0.1), dict(m_H=1.0), dict(m_H=-0.2), dict(r_gyr=-0.1),
