@@ -36,13 +36,23 @@ base = W.WalkerParams()  # R = 0.4, r_gyr = 0.3, c = 0.5, m_H = 0.7
 print("synthetic wheel ω_F τ0 =", float(W.synthetic_wheel()))
 
 
-def batch(field, values, params=base):
-    """A batch of parameter sets varying one field."""
-    b = jax.tree_util.tree_map(lambda v: jnp.full(len(values), v, float), params)
-    return b.replace(**{field: jnp.asarray(values, float)}) if field else b
+def as_arrays(params):
+    """Every field a float64 array: one compiled program serves all parameter values."""
+    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), params)
 
 
-sweep = jax.jit(jax.vmap(lambda p, a: W.linear_steady_cycle(p, a)))
+# one steady cycle per call, jitted once: the same program as `walking_cycle_report` (the
+# command line) compiles, so with the compile cache on a process that has run either loads it
+cycle = jax.jit(lambda p, a: W.linear_steady_cycle(p, a))
+
+
+def sweep(field, values, params=base, alpha0=0.3):
+    """Cycles varying one field (``field=None``: varying ``α0 = values``), stacked."""
+    cycles = []
+    for v in values:
+        q, a = (params, v) if field is None else (params.replace(**{field: float(v)}), alpha0)
+        cycles.append(cycle(as_arrays(q), jnp.asarray(a, float)))
+    return jax.tree_util.tree_map(lambda *x: np.stack(x), *cycles)
 
 
 def plot_sweep(ax_row, x, cycles, label, xlabel):
@@ -64,14 +74,12 @@ n = 13
 fig, axes = plt.subplots(4, 3, figsize=(11, 11), constrained_layout=True)
 T = np.linspace(-0.02, 0.01, n)
 for mH in (0.0, 0.7):
-    plot_sweep(axes[0], T, sweep(batch("T_C", T, base.replace(m_H=mH)), jnp.full(n, 0.3)),
-               f"m_H={mH}", "T_C")
-    plot_sweep(axes[1], T, sweep(batch("T_H", T, base.replace(m_H=mH)), jnp.full(n, 0.3)),
-               f"m_H={mH}", "T_H")
+    plot_sweep(axes[0], T, sweep("T_C", T, base.replace(m_H=mH)), f"m_H={mH}", "T_C")
+    plot_sweep(axes[1], T, sweep("T_H", T, base.replace(m_H=mH)), f"m_H={mH}", "T_H")
 w = np.linspace(-0.02, 0.02, n)
-plot_sweep(axes[2], w, sweep(batch("w", w), jnp.full(n, 0.3)), "T_C = 0", "w")
+plot_sweep(axes[2], w, sweep("w", w), "T_C = 0", "w")
 dl = np.linspace(-0.03, 0.01, n)
-plot_sweep(axes[3], dl, sweep(batch("delta_l", dl), jnp.full(n, 0.3)), "α0 = 0.3", "Δl")
+plot_sweep(axes[3], dl, sweep("delta_l", dl), "α0 = 0.3", "Δl")
 axes[0, 0].legend()
 plt.show()
 
@@ -81,11 +89,10 @@ plt.show()
 # %%
 fig, axes = plt.subplots(2, 3, figsize=(11, 5.5), constrained_layout=True)
 a = np.linspace(0.1, 0.45, n)
-plot_sweep(axes[0], a, sweep(batch(None, a), jnp.asarray(a)), "passive", "α0")
+plot_sweep(axes[0], a, sweep(None, a), "passive", "α0")
 torso = base.replace(m_H=0.2, m_T=0.5, c_T=0.3, r_gyr_T=0.3)
 th = np.linspace(-0.3, 0.05, n)
-plot_sweep(axes[1], th, sweep(batch("theta_T", th, torso), jnp.full(n, 0.3)),
-           "stabilised torso", "θ_T")
+plot_sweep(axes[1], th, sweep("theta_T", th, torso), "stabilised torso", "θ_T")
 plt.show()
 
 # %% [markdown]
@@ -94,8 +101,10 @@ plt.show()
 
 # %%
 gammas = np.linspace(-0.06, 0.0, 7)
-pulse = jax.jit(jax.vmap(lambda g: W.slope_independent_impulse(base, 0.3, g)[0]))(
-    jnp.asarray(gammas))
+# one slope per call (the program the tests compile for eq 42)
+powered = jax.jit(lambda p, g: W.slope_independent_impulse(p, 0.3, g)[0])
+pulse = jax.tree_util.tree_map(lambda *x: np.stack(x),
+                               *[powered(as_arrays(base), jnp.asarray(g, float)) for g in gammas])
 fig, axes = plt.subplots(1, 3, figsize=(11, 3), constrained_layout=True)
 axes[0].plot(pulse.energy, gammas, ".-"); axes[0].set_xlabel("E"); axes[0].set_ylabel("γ")
 axes[1].plot(pulse.energy, pulse.tau0, ".-"); axes[1].set_xlabel("E"); axes[1].set_ylabel("τ0")
@@ -112,11 +121,11 @@ print("ε (rad) =", np.asarray(pulse.epsilon)[:3], "… independent of γ")
 # (`W.exact_steady_cycle` solves the exact cycle itself; at α0 = 0.3 its τ0 is ~5 % longer.)
 
 # %%
-exact_step = jax.jit(lambda z, g: W.exact_step(base, z, g))
+exact_step = jax.jit(lambda p, z, g: W.exact_step(p, z, g))
 for a0 in (0.05, 0.1, 0.2, 0.3):
-    lin = W.linear_steady_cycle(base, a0, stability=False)
+    lin = cycle(as_arrays(base), jnp.asarray(a0, float))
     z0 = jnp.concatenate([lin.alpha0[None], lin.omega])
-    ex = exact_step(z0, lin.gamma)
+    ex = exact_step(as_arrays(base), z0, lin.gamma)
     print(f"α0={a0:.2f}  τ lin {float(lin.tau0):.4f} exact {float(ex.tau):.4f}   "
           f"α_next lin {a0:.4f} exact {float(ex.state[0]):.4f}")
 
@@ -127,10 +136,12 @@ for a0 in (0.05, 0.1, 0.2, 0.3):
 
 # %%
 p = W.WalkerParams(w=-0.01)
-T_C, tau0, _ = W.level_walking_torque(p, 0.25)
+T_C, tau0, _ = jax.jit(lambda p: W.level_walking_torque(p, 0.25))(as_arrays(p))
 p = p.replace(T_C=float(T_C))
 stones = W.random_stones(p, 0.25, num_steps=10, spread=0.03, seed=1)
-walk = W.stepping_stone_walk(p, 0.25, stones, plant="linear")
+# jitted (one program for the whole walk, as the tests compile it; control gain 1 = eq 30)
+walk = jax.jit(lambda p, s, g: W.stepping_stone_walk(p, 0.25, s, plant="linear", control=g))(
+    as_arrays(p), stones, 1.0)
 fig, axes = plt.subplots(1, 2, figsize=(11, 3), constrained_layout=True)
 axes[0].plot(np.asarray(stones), np.zeros(len(stones)), "s", label="stones")
 axes[0].plot(np.asarray(walk.footfalls), np.zeros(len(stones)) + 0.01, "v", label="footfalls")

@@ -83,13 +83,17 @@ def stones_runner():
         return W.stepping_stone_walk(p, 0.25, stones, plant=plant, control=gain)
     lin = jax.jit(lambda p, s, g: run(p, s, "linear", g))
     ex = jax.jit(lambda p, s, g: run(p, s, "exact", g))
-    return {"linear": lin, "exact": ex}
+    # the trim jitted (one program, the notebook's too: the compile cache shares it) rather
+    # than eager: eagerly its scan, expm and solves compiled ~60 small programs
+    trim = jax.jit(lambda p: W.level_walking_torque(p, 0.25))
+    return {"linear": lin, "exact": ex, "trim": trim}
 
 
 def test_stepping_stones(stones_runner, linear_cycle, linear_step, exact_step):
     # figure 12: trim w and T_C for level walking at α0 = 0.25, then cross random stones
     p = W.WalkerParams(w=-0.01)
-    T_C, tau0, found = W.level_walking_torque(p, 0.25)
+    T_C, tau0, found = stones_runner["trim"](
+        jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), p))
     assert bool(found)
     p = p.replace(T_C=float(T_C))
     stones = W.random_stones(p, 0.25, num_steps=10, spread=0.03, seed=1)
