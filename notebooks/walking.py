@@ -41,8 +41,8 @@ def as_arrays(params):
     return jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), params)
 
 
-# one steady cycle per call, jitted once: the same program as `walking_cycle_report` (the
-# command line) compiles, so with the compile cache on a process that has run either loads it
+# one steady cycle per call, jitted once (the function `walking_cycle_report` jits): a loop of
+# cheap calls compiles less than a vmapped sweep, and every sweep below reuses it
 cycle = jax.jit(lambda p, a: W.linear_steady_cycle(p, a))
 
 
@@ -101,7 +101,7 @@ plt.show()
 
 # %%
 gammas = np.linspace(-0.06, 0.0, 7)
-# one slope per call (the program the tests compile for eq 42)
+# one slope per call, one compiled program (cheaper to compile than its vmap)
 powered = jax.jit(lambda p, g: W.slope_independent_impulse(p, 0.3, g)[0])
 pulse = jax.tree_util.tree_map(lambda *x: np.stack(x),
                                *[powered(as_arrays(base), jnp.asarray(g, float)) for g in gammas])
@@ -139,7 +139,7 @@ p = W.WalkerParams(w=-0.01)
 T_C, tau0, _ = jax.jit(lambda p: W.level_walking_torque(p, 0.25))(as_arrays(p))
 p = p.replace(T_C=float(T_C))
 stones = W.random_stones(p, 0.25, num_steps=10, spread=0.03, seed=1)
-# jitted (one program for the whole walk, as the tests compile it; control gain 1 = eq 30)
+# jitted: one program for the whole walk (eagerly, many small ones); control gain 1 = eq 30
 walk = jax.jit(lambda p, s, g: W.stepping_stone_walk(p, 0.25, s, plant="linear", control=g))(
     as_arrays(p), stones, 1.0)
 fig, axes = plt.subplots(1, 2, figsize=(11, 3), constrained_layout=True)

@@ -83,8 +83,8 @@ def stones_runner():
         return W.stepping_stone_walk(p, 0.25, stones, plant=plant, control=gain)
     lin = jax.jit(lambda p, s, g: run(p, s, "linear", g))
     ex = jax.jit(lambda p, s, g: run(p, s, "exact", g))
-    # the trim jitted (one program, the notebook's too: the compile cache shares it) rather
-    # than eager: eagerly its scan, expm and solves compiled ~60 small programs
+    # the trim jitted (one program) rather than eager: eagerly its scan, expm and solves
+    # compiled ~60 small programs
     trim = jax.jit(lambda p: W.level_walking_torque(p, 0.25))
     return {"linear": lin, "exact": ex, "trim": trim}
 
