@@ -255,11 +255,20 @@ def test_swing_clearance_has_a_tolerance(stride_batch):
     assert np.max(np.abs(np.asarray(res.state)[near] - x[near])) < 1e-10
 
 
-def test_hop_in_place_converges_unflagged(solve_fn):
+def _solve(state0, gamma0, params):
+    """One cycle solve through the front door (``find_cycle``: the work queue's Newton, the
+    same iteration as ``gait.solve_cycle``): one problem runs in the queue's 2-lane programs
+    of the default model, which the session's ``conservative_cycles`` (4 problems, 2 lanes a
+    worker) compiles anyway — a jitted ``solve_cycle`` of its own cost this file ~40 s."""
+    return R.find_cycle(params, guess=np.asarray(state0, np.float64),
+                        gamma_guess=float(gamma0), progress=False)
+
+
+def test_hop_in_place_converges_unflagged(conservative_cycles):
     """Item 5 at the solver: Newton from near the hop converges to it (a rounding off
     parallel legs) and reports it converged, not "swing foot touches down"."""
     p = R.default_params()
-    sol = solve_fn(jnp.array([0.45, 0.45 + np.pi + 0.01, 0.01, -0.01, 0.8]), -0.44, p)
+    sol = _solve([0.45, 0.45 + np.pi + 0.01, 0.01, -0.01, 0.8], -0.44, p)
     x = np.asarray(sol.state)
     # it is the hop: γ = −θ_CT, legs parallel, no rotation (checked from the state)
     assert abs(float(sol.gamma) + 0.45) < 1e-9
@@ -290,22 +299,22 @@ def test_negative_impulse_sign_convention():
         assert float(loss) > 0
 
 
-def test_cycle_statuses(solve_fn):
+def test_cycle_statuses(conservative_cycles):
     p = R.default_params()
     # a guess whose first stride already fails reports that stride's failure (documented)
-    bad = solve_fn(jnp.array([0.45, np.pi - 0.45, 1.6, -1.6, 10.0]), 0.0, p)
+    bad = _solve([0.45, np.pi - 0.45, 1.6, -1.6, 10.0], 0.0, p)
     assert int(bad.status) == RunningStatus.NO_LANDING
     # hip damping without offset trips the passive cycle (§7.3, fig. 11): no OK cycle
     for d_hip in (0.005, 0.02):
-        s = solve_fn(jnp.array([0.45, np.pi - 0.45, 1.6, -1.6, 0.8]), 0.0, p.replace(d_hip=d_hip))
+        s = _solve([0.45, np.pi - 0.45, 1.6, -1.6, 0.8], 0.0, p.replace(d_hip=d_hip))
         assert int(s.status) != Status.OK or float(s.stride.impulse) >= st.NEGATIVE_IMPULSE_TOL
 
 
-def test_converged_slope_is_admissible(default_cycle, solve_fn):
+def test_converged_slope_is_admissible(default_cycle):
     """Newton started at the default cycle with γ0 = 2π (the same physical slope) converges at
     once and is reported OK with γ = 2π — a value RunningParams.create would reject.  (The
     fuzz found the same thing from a random guess: γ = 38.5 ≡ 0.85 mod 2π.)"""
-    sol = solve_fn(default_cycle.state, 2 * math.pi, R.default_params())
+    sol = _solve(default_cycle.state, 2 * math.pi, R.default_params())
     if int(sol.status) == Status.OK:
         assert abs(float(sol.gamma)) < math.pi / 2, float(sol.gamma)
 

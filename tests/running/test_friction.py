@@ -14,6 +14,7 @@ from jaxgait.running import (FRICTION_OPTIONS, Coulomb, RunningParams, StrideOpt
                              RunningModel, find_cycle, slip_sequence_string, stride)
 from jaxgait.gait import solve_cycle
 from jaxgait.running._contact import landing
+from jaxgait._compile import jit as _jit
 
 #: lanes 0–2: the original μ = 0.3, 0.6, ∞; lanes 3–: the range test (RANGE)
 RANGE = np.array([0.25, 1.0, 2.05, 3.0, 10.0, 1000.0])
@@ -26,8 +27,10 @@ MU_STICK = 1.0 / np.tan(0.45)
 
 @pytest.fixture(scope="module")
 def friction_stride():
-    """``jit(stride)`` with the friction options, params traced (compiled once)."""
-    return jax.jit(lambda x, p: stride(x, p, FRICTION_OPTIONS))
+    """``jit(stride)`` with the friction options, params traced (compiled once, for one lane
+    as the library compiles its small programs: without LLVM optimisation, ~40 % less compile
+    time; the same map to rounding, far below the tolerances of the checks that use it)."""
+    return _jit(lambda x, p: stride(x, p, FRICTION_OPTIONS), lanes=1)
 
 
 #: an extra lane of the batched solve, used only for its Jacobian (see
@@ -56,8 +59,10 @@ def friction_cycles(friction_solve):
 
 
 @pytest.fixture(scope="module")
-def zero_slip_cycle():
-    return find_cycle(RunningParams.create())
+def zero_slip_cycle(default_cycle):
+    """The Table 1 biped's zero-slip cycle (θ_CT = 0.45): the session's ``default_cycle``
+    (the same ``find_cycle`` solve, shared with the other files, instead of one of its own)."""
+    return default_cycle
 
 
 def test_cycles_converge_with_slip(friction_cycles):

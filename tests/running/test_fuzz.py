@@ -12,9 +12,11 @@ outside them (but valid for ``RunningParams.create``) — through the batched ``
   lane-order rounding only).
 
 The same batch also checks that a set's result does not depend on the batch it was solved in
-(eight of its sets solved again as a batch of their own; it shares the fuzz's compiled map,
-Newton options and lane buckets, so it costs no compilation of its own but the finishing
-stage's 8-lane call).
+(nine of its sets solved again as a batch of their own, by one worker: nine problems run in
+the fuzz's 64-lane bucket, its small calls in the fuzz's 8-lane ones, with the fuzz's
+compiler options, so they share every compiled program of the fuzz, the finishing stage's
+included; eight sets on one worker ran in an 8-lane solve of their own, whose programs,
+compiled with other options, cost ~25 s).
 
 To keep the run short, the fuzz uses a coarse map (RK4 at dt 0.2 / 0.1, flight ≤ 3,
 stance ≤ 2 time units) and at most 10 Newton evaluations: the invariants concern the solver's
@@ -38,6 +40,7 @@ import jaxgait
 from jaxgait import Status
 from jaxgait._status import is_fatal, is_flag
 from jaxgait import running as R
+from jaxgait._compile import jit as _jit
 from jaxgait.hybrid import PhaseOptions
 from jaxgait.running import _stride as st
 
@@ -180,19 +183,22 @@ def test_fuzz_find_cycle(fuzz):
     assert np.all(np.asarray(sol.stride.impulse)[ok] >= st.NEGATIVE_IMPULSE_TOL)
 
     # independent re-evaluation of S at the reported cycles, the flagged ones too (their
-    # numbers are kept: a cycle of the map, whose stride carries the same flag); all in the
-    # one 64-lane call while there are at most 64 of them
-    f = jax.jit(jax.vmap(lambda x_, p_: R.stride(x_, p_, OPTIONS)))
+    # numbers are kept: a cycle of the map, whose stride carries the same flag); a separately
+    # jitted vmapped stride in calls of 8 lanes (~15 cycles: two calls), compiled without LLVM
+    # optimisation as the library compiles its programs of ≤ 8 lanes (a 64-lane program of
+    # its own compiled for ~3× as long; the map it evaluates is the same to rounding, far
+    # below PERIODIC_TOL)
+    lanes = 8
+    f = _jit(jax.vmap(lambda x_, p_: R.stride(x_, p_, OPTIONS)), lanes=lanes)
     idx = np.flatnonzero(ok | flag)
     x = np.asarray(sol.state)[idx]
-    pad = np.resize(idx, -(-idx.size // CHUNK) * CHUNK) if idx.size > CHUNK else \
-        np.resize(idx, CHUNK)
+    pad = np.resize(idx, -(-idx.size // lanes) * lanes)
     p_ok = jax.tree.map(lambda a: jnp.asarray(np.asarray(a)[pad]), params)
     p_ok = p_ok.replace(gamma=np.asarray(sol.gamma)[pad])
     x_pad = jnp.asarray(np.asarray(sol.state)[pad])
     out_s, out_status = [], []
-    for start in range(0, pad.size, CHUNK):
-        sl = slice(start, start + CHUNK)
+    for start in range(0, pad.size, lanes):
+        sl = slice(start, start + lanes)
         r = f(x_pad[sl], jax.tree.map(lambda a: a[sl], p_ok))
         out_s.append(np.asarray(r.state))
         out_status.append(np.asarray(r.status))
@@ -207,24 +213,26 @@ def test_fuzz_find_cycle(fuzz):
 
 def test_batch_solve_equals_one_by_one(fuzz):
     """Item 1 of issue 13: a set's status and numbers do not depend on the batch it was solved
-    in (without warm_start).  Eight sets of the fuzz — four that converged, and the first of
+    in (without warm_start).  Nine sets of the fuzz — five that converged, and the first of
     each of four failure statuses, "no landing" among them (flights that reach the time limit:
     the ones a batch used to run longer) — are solved again as a batch of their own, by one
-    worker.  In the fuzz they shared 64-lane calls and the pool with 1,016 other sets (the
+    worker.  In the fuzz they shared 64-lane calls and the pool with 1,015 other sets (the
     strides paused and resumed at step budgets set by their lane partners); here every call
-    holds only these eight.  (Paused against whole-trial strides: tests/gait/test_queue.py.)
+    holds only these nine (nine, not eight: more than 8 problems on one worker take the
+    fuzz's 64-lane bucket and its compiled programs, see the module text).  (Paused against whole-trial strides: tests/gait/test_queue.py.)
     Tolerance: 1e-9, as for the vmapped solve vs the loop (tests/running/test_batch.py): the
     same Newton iteration in a different fusion order.  (The "failure statuses" picked are
     fell and, with this seed, the two flags: converged cycles, compared as the four; the
     failures — no landing, fell — carry NaN in both batches, issue 28.)"""
     (kw, theta, guess, gamma_guess, _), params, whole, _ = fuzz
     codes = np.asarray(whole.status)
-    ok = np.flatnonzero(codes == 0)[:4]
+    ok = np.flatnonzero(codes == 0)[:5]
     failures = [int(np.flatnonzero(codes == c)[0]) for c in np.unique(codes[codes != 0])]
     no_landing = int(np.flatnonzero(codes == R.RunningStatus.NO_LANDING)[0])
     others = [i for i in failures if i != no_landing][:3]
     picked = np.concatenate([ok, [no_landing], others])
     assert ok.size >= 2 and len(others) >= 2, jaxgait.status_words(codes[picked])
+    assert picked.size > 8, picked.size  # the fuzz's lane bucket (docstring)
     alone = R.find_cycle(jax.tree.map(lambda a: np.asarray(a)[picked], params),
                          theta[picked], guess=guess[picked], gamma_guess=gamma_guess[picked],
                          stride_options=OPTIONS, newton=NEWTON, chunk_size=CHUNK, workers=1,

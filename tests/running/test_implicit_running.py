@@ -2,7 +2,7 @@
 take-off state, the slope γ and the speed V as functions of all 12 design parameters (the 11
 float parameters R … T_T of Table 1 and the pinned θ_CT), by ``jax.jacfwd`` through
 :func:`jaxgait.gait.steady_cycle` under ``vmap`` (one lane per biped), against central
-differences of cycles re-solved by Newton (the session's ``solve_fn``, warm from each biped's
+differences of cycles re-solved by Newton (``find_cycle``'s work queue, warm from each biped's
 cycle: an independent computation — no derivative of the cycle enters it), at the Table 1
 biped and at two random bipeds around it (see ``_bipeds``), all in one batched call.
 
@@ -17,6 +17,7 @@ import pytest
 from jaxgait import Status, gait
 from jaxgait._status import is_flag
 from jaxgait import running as R
+from jaxgait._compile import jit as _jit
 
 NAMES = ("R", "r_gyr", "c", "w", "m_T", "K_leg", "K_hip", "d_leg", "d_hip", "l_theta", "T_T")
 BASE = R.default_params()
@@ -80,8 +81,7 @@ def _cycle(theta, guess, solved_guess):
     return q, (q, s.status)
 
 
-def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conservative_cycles,
-                                                                      solve_fn):
+def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conservative_cycles):
     """d(state, γ, V)/dθ for every θ: |implicit − FD| ≤ 2e-6 · max(1, |FD|).  Central
     differences, one-sided (second order, −3q(0) + 4q(h) − q(2h)) at the lower end of a
     parameter's allowed range (the damping coefficients are 0 in Table 1).
@@ -100,40 +100,27 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
     rounding ~1e-11/h), so h = 3e-7 there and 1e-5 · max(1, |column|) (the measured FD error at
     that step is ≲ 3e-6 relative)."""
     thetas, guesses, solved = _bipeds(conservative_cycles)
-    jac, (sols, status) = jax.jit(jax.vmap(jax.jacfwd(_cycle, has_aux=True)))(
+    # one lane per biped, compiled as the library compiles its programs of ≤ 8 lanes (without
+    # LLVM optimisation: ~40 % less compile time, the same derivatives to rounding)
+    jac, (sols, status) = _jit(jax.vmap(jax.jacfwd(_cycle, has_aux=True)), lanes=3)(
         jnp.asarray(thetas), jnp.asarray(guesses), jnp.asarray(solved))
     jac, sols, status = np.asarray(jac), np.asarray(sols), np.asarray(status)
     # every lane converged (the random draws too: see SEED), so no lane is skipped
     assert np.all(status == Status.OK), status
-    err = []
+    plans = [_differences(theta) for theta in thetas]
+    resolved = _resolved([t for plan in plans for (_, _, _, pts) in plan for t in pts],
+                         [sols[b] for b, plan in enumerate(plans) for (_, _, _, pts) in plan
+                          for _ in pts])
+    err, at = [], 0
     for b, theta in enumerate(thetas):
-        x_star, g_star = sols[b, :5], sols[b, 5]
-
-        def resolved(t):
-            x0 = x_star.copy()
-            x0[0] = t[-1]
-            p = R.RunningParams.create(**{n: float(t[k]) for k, n in enumerate(NAMES)})
-            s = solve_fn(x0, g_star, p)
-            # a converged cycle, possibly flagged: a conservative cycle lands with zero
-            # impulse, so half of its neighbours land with a (tiny) negative one
-            assert int(s.status) == Status.OK or bool(is_flag(s.status)), int(s.status)
-            return np.concatenate([np.asarray(s.state), [float(s.solved)],
-                                   [float(s.stride.speed)]])
-
         fd = np.empty((7, theta.size))
-        for j in range(theta.size):
-            lo = LOWER.get(NAMES[j] if j < len(NAMES) else "theta_ct", -np.inf)
-            central = theta[j] - 1e-6 * max(1.0, abs(theta[j])) >= lo
-            # one-sided: its q(0) comes from the other solve (steady_cycle's), so its
-            # rounding (~1e-11 × 8/(2h)) needs the larger step
-            h = 3e-7 if j == D_HIP else (1e-6 if central else 1e-4) * max(1.0, abs(theta[j]))
-            step = np.zeros(theta.size)
-            step[j] = h
+        for j, h, central, pts in plans[b]:
+            q = resolved[at:at + len(pts)]
+            at += len(pts)
             if central:
-                fd[:, j] = (resolved(theta + step) - resolved(theta - step)) / (2 * h)
+                fd[:, j] = (q[0] - q[1]) / (2 * h)
             else:  # at the edge of the allowed range (zero damping): one-sided, 2nd order
-                fd[:, j] = (-3 * sols[b] + 4 * resolved(theta + step)
-                            - resolved(theta + 2 * step)) / (2 * h)
+                fd[:, j] = (-3 * sols[b] + 4 * q[0] - q[1]) / (2 * h)
         others = [j for j in range(theta.size) if j != D_HIP]
         err.append((np.abs(jac[b][:, others] - fd[:, others]).max()
                     / max(1.0, np.abs(fd[:, others]).max()),
@@ -148,3 +135,43 @@ def test_cycle_derivatives_equal_central_differences_of_resolved_cycles(conserva
                                    err_msg=f"biped {b}, d_hip")
         # the pinned entry: dθ_C/dθ_CT = 1, nothing else moves it
         assert jac[b, 0, -1] == pytest.approx(1.0, abs=1e-12)
+
+
+def _differences(theta):
+    """For each parameter j: ``(j, h, central, points)``, the step, whether the difference is
+    central (else one-sided, second order, at the lower end of j's allowed range) and the
+    two parameter points whose cycles it needs (central: θ ± h e_j; one-sided: θ + h e_j,
+    θ + 2h e_j)."""
+    plan = []
+    for j in range(theta.size):
+        lo = LOWER.get(NAMES[j] if j < len(NAMES) else "theta_ct", -np.inf)
+        central = theta[j] - 1e-6 * max(1.0, abs(theta[j])) >= lo
+        # one-sided: its q(0) comes from the other solve (steady_cycle's), so its
+        # rounding (~1e-11 × 8/(2h)) needs the larger step
+        h = 3e-7 if j == D_HIP else (1e-6 if central else 1e-4) * max(1.0, abs(theta[j]))
+        step = np.zeros(theta.size)
+        step[j] = h
+        plan.append((j, h, central, [theta + step, theta - step] if central
+                     else [theta + step, theta + 2 * step]))
+    return plan
+
+
+def _resolved(points, cycles):
+    """(state, γ, V) of the cycles at the parameter ``points`` (NAMES and θ_CT), each
+    re-solved by Newton warm from ``cycles`` (the implicit solve's (state, γ, V) at its
+    biped), all in one ``find_cycle`` call in the queue's 2-lane calls (``chunk_size=2``):
+    the default model's programs that the session's ``conservative_cycles`` compiles anyway
+    (a jitted ``solve_cycle`` of its own cost ~40 s of compilation).  Converged to residual
+    ~1e-13 each, like the one-by-one solves they replace (the same Newton iteration)."""
+    pts, cyc = np.array(points), np.array(cycles)
+    params = R.RunningParams.create(**{n: pts[:, k] for k, n in enumerate(NAMES)})
+    x0 = cyc[:, :5].copy()
+    x0[:, 0] = pts[:, -1]
+    s = R.find_cycle(params, pts[:, -1], guess=x0, gamma_guess=cyc[:, 5], chunk_size=2,
+                     progress=False)
+    # converged cycles, possibly flagged: a conservative cycle lands with zero impulse, so
+    # half of its neighbours land with a (tiny) negative one
+    st = np.asarray(s.status)
+    assert np.all((st == Status.OK) | np.asarray(is_flag(st))), st
+    return np.concatenate([np.asarray(s.state), np.asarray(s.solved)[:, None],
+                           np.asarray(s.stride.speed)[:, None]], axis=1)
