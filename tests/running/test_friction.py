@@ -11,8 +11,7 @@ import pytest
 
 from jaxgait import Status
 from jaxgait.running import (FRICTION_OPTIONS, Coulomb, RunningParams, StrideOptions, ZeroSlip,
-                             RunningModel, find_cycle, slip_sequence_string, stride)
-from jaxgait.gait import solve_cycle
+                             find_cycle, slip_sequence_string, stride)
 from jaxgait.running._contact import landing
 from jaxgait._compile import jit as _jit
 
@@ -42,13 +41,21 @@ SWITCHING = dict(mu=0.3, l_theta=0.02)
 @pytest.fixture(scope="module")
 def friction_solve():
     """The batched solve: lanes 0 … len(MUS) − 1 the cycles tested here, the last lane the
-    SWITCHING set (one compiled program serves the cycles and the Jacobian check)."""
+    SWITCHING set (one compiled program serves the cycles and the Jacobian check).
+
+    Through the front door, ``find_cycle``'s ``"while"`` driver (each chunk one vmapped
+    ``gait.solve_cycle`` of ``RunningModel(FRICTION_OPTIONS)``, the same iteration as a
+    jitted one of its own) in chunks of 8 lanes: two calls of one program compiled, as the
+    library compiles its programs of ≤ 8 lanes, without LLVM optimisation (~100 s of CPU
+    for the solve against ~130 s for a bespoke 10-lane ``jit(vmap(solve_cycle))``; the
+    cycles agree with the work queue's to 2e-14)."""
     l_theta = np.zeros(len(MUS) + 1)
     l_theta[-1] = SWITCHING["l_theta"]
     params = RunningParams.create(mu=np.append(MUS, SWITCHING["mu"]), l_theta=l_theta)
     guess = np.array([0.45, 2.6359, 1.648, -1.2177, 0.8971, 0.0])
-    model = RunningModel(FRICTION_OPTIONS)
-    sol = jax.jit(jax.vmap(lambda p: solve_cycle(model, guess, 0.0, p)))(params)
+    sol = find_cycle(params, 0.45, guess=guess, gamma_guess=0.0,
+                     stride_options=FRICTION_OPTIONS, driver="while", chunk_size=8,
+                     progress=False)
     return params, sol
 
 
