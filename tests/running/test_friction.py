@@ -283,14 +283,17 @@ def test_landing_against_a_jammed_slip_is_impulsive():
     th = -0.45  # new stance leg at strike (θ_C); old swing leg θ_F = θ_C + π before relabel
     xf = lambda om: jnp.array([np.cos(th), 0.0, 0.3, th + np.pi, 0.0, 0.0, 0.0, om])  # noqa
     cot = 1 / np.tan(-th)
-    land = jax.jit(lambda x, p: Coulomb().land(x, p))
+    # both landings jitted (one small program each; the zero-slip one run eagerly compiled
+    # dozens of one-operation programs), compiled apart: the comparison stays independent
+    land = _jit(lambda x, p: Coulomb().land(x, p), lanes=1)
+    land_i = _jit(landing, lanes=1)
     for om in (+0.5, -0.5):  # the new stance foot moves backward (om > 0) / forward
         _, ls = land(xf(om), RunningParams.create(mu=1.0))[::3]
         v0 = float(ls[5])
         assert np.sign(v0) == -np.sign(om)
         for mu in (0.5 * cot, 1.01 * cot, np.inf):
             xs, imp, loss, _ = land(xf(om), RunningParams.create(mu=mu))
-            xs_i, imp_i, loss_i, _ = landing(xf(om), RunningParams.create())
+            xs_i, imp_i, loss_i, _ = land_i(xf(om), RunningParams.create())
             if v0 < 0 and mu > cot:
                 np.testing.assert_allclose(np.asarray(xs), np.asarray(xs_i), rtol=0, atol=1e-14)
                 # (same formula, compiled apart: rounding only)
