@@ -46,9 +46,10 @@ def friction_solve():
     Through the front door, ``find_cycle``'s ``"while"`` driver (each chunk one vmapped
     ``gait.solve_cycle`` of ``RunningModel(FRICTION_OPTIONS)``, the same iteration as a
     jitted one of its own) in chunks of 8 lanes: two calls of one program compiled, as the
-    library compiles its programs of ≤ 8 lanes, without LLVM optimisation (~100 s of CPU
-    for the solve against ~130 s for a bespoke 10-lane ``jit(vmap(solve_cycle))``; the
-    cycles agree with the work queue's to 2e-14)."""
+    library compiles its programs of ≤ 8 lanes, without LLVM optimisation (this fixture
+    ~100 s of CPU against ~150 s for the bespoke 10-lane ``jit(vmap(solve_cycle))`` it
+    replaces, measured on a loaded 2-core machine; the cycles agree with the work queue's
+    to 2e-14)."""
     l_theta = np.zeros(len(MUS) + 1)
     l_theta[-1] = SWITCHING["l_theta"]
     params = RunningParams.create(mu=np.append(MUS, SWITCHING["mu"]), l_theta=l_theta)
