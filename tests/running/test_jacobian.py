@@ -21,7 +21,6 @@ import pytest
 
 import jaxgait  # noqa: F401
 from jaxgait import running as R
-from jaxgait._compile import jit as _jit
 
 H = 1e-5
 REL_TOL = 1e-6
@@ -46,11 +45,8 @@ def outputs(r):
 
 @pytest.fixture(scope="module")
 def jvp_fn():
-    """``jit(jvp(stride))``, compiled for one lane as the library compiles its small programs
-    (without LLVM optimisation: 27 s instead of 45 s on 2 cores, the same run time).  The
-    derivatives are those of the same map to rounding (~1e-15), far below REL_TOL."""
-    return _jit(lambda x, p, dx, dp: jax.jvp(lambda x_, p_: outputs(R.stride(x_, p_)),
-                                             (x, p), (dx, dp)), lanes=1)
+    return jax.jit(lambda x, p, dx, dp: jax.jvp(lambda x_, p_: outputs(R.stride(x_, p_)),
+                                                (x, p), (dx, dp)))
 
 
 def check(ad, fd, what):
