@@ -27,8 +27,9 @@ MU_STICK = 1.0 / np.tan(0.45)
 @pytest.fixture(scope="module")
 def friction_stride():
     """``jit(stride)`` with the friction options, params traced (compiled once, for one lane
-    as the library compiles its small programs: without LLVM optimisation, ~40 % less compile
-    time; the same map to rounding, far below the tolerances of the checks that use it)."""
+    as the library compiles its small programs: without LLVM optimisation; the same map to
+    rounding, far below the tolerances of the checks that use it; the saving measured small,
+    the test that first compiles it took 20.6 s before, 20.8 s after, on an idle machine)."""
     return _jit(lambda x, p: stride(x, p, FRICTION_OPTIONS), lanes=1)
 
 
