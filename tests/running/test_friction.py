@@ -11,9 +11,9 @@ import pytest
 
 from jaxgait import Status
 from jaxgait.running import (FRICTION_OPTIONS, Coulomb, RunningParams, StrideOptions, ZeroSlip,
-                             RunningModel, find_cycle, slip_sequence_string, stride)
-from jaxgait.gait import solve_cycle
+                             find_cycle, slip_sequence_string, stride)
 from jaxgait.running._contact import landing
+from jaxgait._compile import jit as _jit
 
 #: lanes 0–2: the original μ = 0.3, 0.6, ∞; lanes 3–: the range test (RANGE)
 RANGE = np.array([0.25, 1.0, 2.05, 3.0, 10.0, 1000.0])
@@ -26,8 +26,11 @@ MU_STICK = 1.0 / np.tan(0.45)
 
 @pytest.fixture(scope="module")
 def friction_stride():
-    """``jit(stride)`` with the friction options, params traced (compiled once)."""
-    return jax.jit(lambda x, p: stride(x, p, FRICTION_OPTIONS))
+    """``jit(stride)`` with the friction options, params traced (compiled once, for one lane
+    as the library compiles its small programs: without LLVM optimisation; the same map to
+    rounding, far below the tolerances of the checks that use it; the saving measured small,
+    the test that first compiles it took 20.6 s before, 20.8 s after, on an idle machine)."""
+    return _jit(lambda x, p: stride(x, p, FRICTION_OPTIONS), lanes=1)
 
 
 #: an extra lane of the batched solve, used only for its Jacobian (see
@@ -39,13 +42,22 @@ SWITCHING = dict(mu=0.3, l_theta=0.02)
 @pytest.fixture(scope="module")
 def friction_solve():
     """The batched solve: lanes 0 … len(MUS) − 1 the cycles tested here, the last lane the
-    SWITCHING set (one compiled program serves the cycles and the Jacobian check)."""
+    SWITCHING set (one compiled program serves the cycles and the Jacobian check).
+
+    Through the front door, ``find_cycle``'s ``"while"`` driver (each chunk one vmapped
+    ``gait.solve_cycle`` of ``RunningModel(FRICTION_OPTIONS)``, the same iteration as a
+    jitted one of its own) in chunks of 8 lanes: two calls of one program compiled, as the
+    library compiles its programs of ≤ 8 lanes, without LLVM optimisation (this fixture
+    ~100 s of CPU against ~150 s for the bespoke 10-lane ``jit(vmap(solve_cycle))`` it
+    replaces, measured on a loaded 2-core machine; the cycles agree with the work queue's
+    to 2e-14)."""
     l_theta = np.zeros(len(MUS) + 1)
     l_theta[-1] = SWITCHING["l_theta"]
     params = RunningParams.create(mu=np.append(MUS, SWITCHING["mu"]), l_theta=l_theta)
     guess = np.array([0.45, 2.6359, 1.648, -1.2177, 0.8971, 0.0])
-    model = RunningModel(FRICTION_OPTIONS)
-    sol = jax.jit(jax.vmap(lambda p: solve_cycle(model, guess, 0.0, p)))(params)
+    sol = find_cycle(params, 0.45, guess=guess, gamma_guess=0.0,
+                     stride_options=FRICTION_OPTIONS, driver="while", chunk_size=8,
+                     progress=False)
     return params, sol
 
 
@@ -56,8 +68,10 @@ def friction_cycles(friction_solve):
 
 
 @pytest.fixture(scope="module")
-def zero_slip_cycle():
-    return find_cycle(RunningParams.create())
+def zero_slip_cycle(default_cycle):
+    """The Table 1 biped's zero-slip cycle (θ_CT = 0.45): the session's ``default_cycle``
+    (the same ``find_cycle`` solve, shared with the other files, instead of one of its own)."""
+    return default_cycle
 
 
 def test_cycles_converge_with_slip(friction_cycles):
@@ -271,14 +285,17 @@ def test_landing_against_a_jammed_slip_is_impulsive():
     th = -0.45  # new stance leg at strike (θ_C); old swing leg θ_F = θ_C + π before relabel
     xf = lambda om: jnp.array([np.cos(th), 0.0, 0.3, th + np.pi, 0.0, 0.0, 0.0, om])  # noqa
     cot = 1 / np.tan(-th)
-    land = jax.jit(lambda x, p: Coulomb().land(x, p))
+    # both landings jitted (one small program each; the zero-slip one run eagerly compiled
+    # dozens of one-operation programs), compiled apart: the comparison stays independent
+    land = _jit(lambda x, p: Coulomb().land(x, p), lanes=1)
+    land_i = _jit(landing, lanes=1)
     for om in (+0.5, -0.5):  # the new stance foot moves backward (om > 0) / forward
         _, ls = land(xf(om), RunningParams.create(mu=1.0))[::3]
         v0 = float(ls[5])
         assert np.sign(v0) == -np.sign(om)
         for mu in (0.5 * cot, 1.01 * cot, np.inf):
             xs, imp, loss, _ = land(xf(om), RunningParams.create(mu=mu))
-            xs_i, imp_i, loss_i, _ = landing(xf(om), RunningParams.create())
+            xs_i, imp_i, loss_i, _ = land_i(xf(om), RunningParams.create())
             if v0 < 0 and mu > cot:
                 np.testing.assert_allclose(np.asarray(xs), np.asarray(xs_i), rtol=0, atol=1e-14)
                 # (same formula, compiled apart: rounding only)
