@@ -67,13 +67,6 @@ def friction_cycles(friction_solve):
     return jax.tree.map(lambda a: a[:len(MUS)], (params, sol))
 
 
-@pytest.fixture(scope="module")
-def zero_slip_cycle(default_cycle):
-    """The Table 1 biped's zero-slip cycle (θ_CT = 0.45): the session's ``default_cycle``
-    (the same ``find_cycle`` solve, shared with the other files, instead of one of its own)."""
-    return default_cycle
-
-
 def test_cycles_converge_with_slip(friction_cycles):
     _, sol = friction_cycles
     assert np.all(np.asarray(sol.status) == Status.OK), np.asarray(sol.status)
@@ -86,11 +79,11 @@ def test_cycles_converge_with_slip(friction_cycles):
     assert seqs[2] in ("S", "F S"), seqs[2]
 
 
-def test_mu_to_infinity_recovers_zero_slip(friction_cycles, zero_slip_cycle):
+def test_mu_to_infinity_recovers_zero_slip(friction_cycles, default_cycle):
     """As μ grows the finite-friction cycle approaches the zero-slip one; at μ = ∞ the
     friction model *is* the zero-slip model (to Newton tolerance, 1e-9)."""
     _, sol = friction_cycles
-    ref = np.asarray(zero_slip_cycle.state)
+    ref = np.asarray(default_cycle.state)
     d = np.abs(np.asarray(sol.state)[:3, :5] - ref).max(axis=1)
     assert d[0] > d[1] > d[2]
     assert d[2] < 1e-9
@@ -181,7 +174,7 @@ def test_contact_options():
 
 
 # ----------------------------------------------------------------------- the whole μ range
-def test_cycles_across_mu_range(friction_cycles, zero_slip_cycle):
+def test_cycles_across_mu_range(friction_cycles, default_cycle):
     """Steady cycles for μ = 0.25 … 1000 (one batched solve from the zero-slip cycle's
     take-off state): converged (residual < 1e-10, the Newton tolerance), the slip sequence
     reported, the take-off state approaching the zero-slip cycle's as μ grows, and the
@@ -200,7 +193,7 @@ def test_cycles_across_mu_range(friction_cycles, zero_slip_cycle):
     assert np.all(np.asarray(sol.status)[r] == Status.OK), np.asarray(sol.status)[r]
     assert np.all(np.asarray(sol.residual)[r] < 1e-10)
     seqs = [slip_sequence_string(s) for s in np.asarray(sol.stride.slip_sequence)[r]]
-    ref = np.asarray(zero_slip_cycle.state)
+    ref = np.asarray(default_cycle.state)
     d = np.abs(np.asarray(sol.state)[r, :5] - ref).max(axis=1)
     slips = RANGE < MU_STICK
     for mu, seq, di in zip(RANGE, seqs, d):
@@ -231,7 +224,7 @@ def test_cycles_across_mu_range(friction_cycles, zero_slip_cycle):
     assert np.all(gamma[slips] > 0) and np.all(np.abs(gamma[~slips]) < 1e-9)
 
 
-def test_slip_reversing_within_one_step_is_found(friction_stride, zero_slip_cycle):
+def test_slip_reversing_within_one_step_is_found(friction_stride, default_cycle):
     """At μ = 1 near the zero-slip cycle (Ω_F raised by 1e-4) the foot lands at 6.6e-5
     forward speed: a forward slip of ~1e-5, then (sticking force outside the cone,
     |F_y/F_x| = cot θ ≈ 2.07 > μ) a backward slip that starts at rest and stops again
@@ -242,7 +235,7 @@ def test_slip_reversing_within_one_step_is_found(friction_stride, zero_slip_cycl
     landing speed's sign (Ω_F lowered by 1e-4 instead: lands backward, "B S F"; states
     within 1e-3 of each other, the size of the ±1e-4 perturbation's own effect)."""
     p = RunningParams.create(mu=1.0)
-    x = jnp.concatenate([zero_slip_cycle.state, jnp.zeros(1)])
+    x = jnp.concatenate([default_cycle.state, jnp.zeros(1)])
     e = jnp.zeros(6).at[3].set(1e-4)
     up, down = friction_stride(x + e, p), friction_stride(x - e, p)
     assert int(up.status) == Status.OK and int(down.status) == Status.OK
@@ -254,7 +247,7 @@ def test_slip_reversing_within_one_step_is_found(friction_stride, zero_slip_cycl
     np.testing.assert_allclose(np.asarray(up.state), np.asarray(down.state), atol=1e-3)
 
 
-def test_slips_next_to_a_jam(friction_stride, zero_slip_cycle):
+def test_slips_next_to_a_jam(friction_stride, default_cycle):
     """Just below MU_STICK = cot θ_CT both ends of the stance slip with the normal-force
     denominator cos θ ∓ μ sin θ near zero (the jam angles ∓atan(1/μ) lie just outside
     ±θ_CT): the normal force F_leg/denominator changes on a time scale ≪ the RK step.
@@ -264,7 +257,7 @@ def test_slips_next_to_a_jam(friction_stride, zero_slip_cycle):
     |S(x) − x| 1.1e-4, 1.3e-5, ~1e-13 for the three μ below, and before the fix garbage
     strides with friction work of either sign at 2.065 … 2.0701, ledger closure up to 5e2
     at 2.05)."""
-    x = jnp.concatenate([zero_slip_cycle.state, jnp.zeros(1)])
+    x = jnp.concatenate([default_cycle.state, jnp.zeros(1)])
     gaps = []
     for mu in (2.05, 2.068, MU_STICK - 1e-5):
         r = friction_stride(x, RunningParams.create(mu=mu))

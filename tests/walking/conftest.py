@@ -5,10 +5,7 @@ import jax.numpy as jnp
 import pytest
 
 import jaxgait.walking as W
-
-
-def as_arrays(p):
-    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), p)
+from jaxgait.walking._params import as_float_params as as_arrays  # every field float64
 
 
 @pytest.fixture(scope="session")

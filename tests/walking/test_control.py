@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import jaxgait.walking as W
+from jaxgait.walking._params import as_float_params
 from jaxgait import Status
 
 P_DEFAULT = W.WalkerParams()
@@ -13,7 +14,7 @@ P_DEFAULT = W.WalkerParams()
 @pytest.fixture(scope="module")
 def slope_independent():
     f = jax.jit(lambda p, g: W.slope_independent_impulse(p, 0.3, g)[0])
-    return lambda g: f(jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), P_DEFAULT),
+    return lambda g: f(as_float_params(P_DEFAULT),
                        jnp.asarray(g, float))
 
 
@@ -93,11 +94,11 @@ def test_stepping_stones(stones_runner, linear_cycle, linear_step, exact_step):
     # figure 12: trim w and T_C for level walking at α0 = 0.25, then cross random stones
     p = W.WalkerParams(w=-0.01)
     T_C, tau0, found = stones_runner["trim"](
-        jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), p))
+        as_float_params(p))
     assert bool(found)
     p = p.replace(T_C=float(T_C))
     stones = W.random_stones(p, 0.25, num_steps=10, spread=0.03, seed=1)
-    pa = jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), p)
+    pa = as_float_params(p)
     lin = stones_runner["linear"](pa, stones, 1.0)
     assert np.all(np.asarray(lin.status) == Status.OK)
     # a perfect model: exact placement at the fixed step period (§11)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import jaxgait.walking as W
+from jaxgait.walking._params import as_float_params
 from jaxgait import Status
 from jaxgait.walking import _bodies, _transfer
 
@@ -171,7 +172,7 @@ def test_stability_matrix_three_ways(linear_cycle, linear_step):
     c = linear_cycle(P_DEFAULT, 0.3)
     # jitted: one straight-line program (eagerly, the jacfwd of eq 22 compiled ~100 small ones)
     S_imp, h_imp = jax.jit(W.implicit_stability_matrix)(
-        jax.tree_util.tree_map(lambda v: jnp.asarray(v, float), P_DEFAULT), c)
+        as_float_params(P_DEFAULT), c)
     np.testing.assert_allclose(c.S, S_imp, atol=1e-11)
     np.testing.assert_allclose(c.h, h_imp, atol=1e-10)
     z0 = np.concatenate([[float(c.alpha0)], np.asarray(c.omega)])
