@@ -123,7 +123,7 @@ def find_cycle(model: GaitModel, params, pinned_value=None, *, guess=None, solve
     if not problems.batched:
         # on the host arrays: indexing a device array compiles a program per leaf
         out = jax.tree.map(lambda a: a[0], out)
-    out = jax.tree.map(jnp.asarray, out)
+    out = jax.device_put(out)  # device arrays (jnp.asarray would compile a program per leaf)
     check_throw(out.status, throw, "cycle solve")
     return out
 

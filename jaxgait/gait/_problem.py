@@ -8,16 +8,20 @@ the two functions here.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from ._model import GaitModel
 
 
-def pack(model: GaitModel, x, solved=None):
-    """``z = (x[free], solved)`` from a state and the solved parameter's value."""
-    x = jnp.asarray(x, jnp.float64)
-    z = x[jnp.asarray(model.free, int)] if model.pinned is not None else x
+def pack(model: GaitModel, x, solved=None, xp=jnp):
+    """``z = (x[free], solved)`` from a state and the solved parameter's value; ``x`` may
+    carry leading batch axes (``solved`` then has them too).  ``xp=numpy`` packs host arrays
+    on the host (a queue's guesses: no eager device programs)."""
+    x = xp.asarray(x, np.float64)
+    z = x[..., np.asarray(model.free, int)] if model.pinned is not None else x
     if model.solved is not None:
-        z = jnp.concatenate([z, jnp.reshape(jnp.asarray(solved, jnp.float64), (1,))])
+        solved = xp.asarray(solved, np.float64)
+        z = xp.concatenate([z, xp.reshape(solved, solved.shape + (1,))], axis=-1)
     return z
 
 

@@ -245,7 +245,7 @@ def _initial_carries(model, x0, solved0, p_leaves, p_def):
     carry = jax.tree.unflatten(c_def, [np.array(np.broadcast_to(a, (n,) + a.shape))
                                        for a in c_leaves])
     pinned = x0[:, model.pinned] if model.pinned is not None else np.zeros(n)
-    z0 = np.array(jax.vmap(lambda x, s: pack(model, x, s))(x0, solved0))
+    z0 = np.array(pack(model, x0, solved0, xp=np))  # a copy: the carry is written in place
     return eqx.tree_at(lambda c: (c.pinned, c.z), carry, (pinned.copy(), z0)), template
 
 

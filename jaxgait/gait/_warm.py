@@ -79,7 +79,7 @@ class WarmStart:
         use = np.asarray(use, bool)
         if not use.any():
             return None
-        return use, np.array(jax.vmap(lambda x, s: pack(model, x, s))(xw[use], sw[use]))
+        return use, np.array(pack(model, xw[use], sw[use], xp=np))
 
     @staticmethod
     def features(p_leaves, pinned):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import numpy as np
 
 from ._drawing import RUNNING_DRAWING
@@ -119,7 +120,9 @@ def cycle(values: dict, pinned: float, options: dict) -> CycleReport:
         "tau_c": float(st.tau_c),
         "tau_b": float(st.tau_b),
         "speed": float(st.speed),
-        "omega_sc_tau0": float(scissor_frequency(params)) * float(st.tau0),
+        # eq 64 on host copies of the parameters (on device arrays: a program per operation)
+        "omega_sc_tau0": float(scissor_frequency(jax.tree.map(np.asarray, params)))
+        * float(st.tau0),
         "impulse": float(st.impulse),
         "eigenvalues": eig,
         "modes": modes,
