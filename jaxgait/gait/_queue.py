@@ -26,6 +26,7 @@ Measured on the running biped (README, Performance): 10,000 random bipeds 61 s �
 """
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import threading
 import time
@@ -56,12 +57,24 @@ POOL_CALLS = 16
 
 class _Executables:
     """``jit(vmap(·))`` of the Newton pieces, compiled once per (piece, lanes, model, options,
-    phase) and shared by the worker threads (a lock keeps two threads from compiling the same
-    one).  Shared across drivers and calls: one compiled Jacobian per model."""
+    phase) and shared by the threads of a solve.  Different programs compile at the same time
+    in different threads (XLA compiles without the GIL: a solve's first call prefetches its
+    programs in parallel, :func:`_prefetch`); a thread that asks for a program another is
+    compiling waits for it.  Shared across drivers and calls: one compiled Jacobian per model."""
 
     def __init__(self):
         self._lock = threading.Lock()
         self._cache = {}
+
+    @staticmethod
+    def _key(name, lanes, model, newton, phases, options):
+        return (name, lanes, model, newton, phases, tuple(sorted((options or {}).items())))
+
+    def has(self, name, lanes, model, newton, phases=None) -> bool:
+        """Whether the program is compiled or being compiled (options as ``get``'s)."""
+        key = self._key(name, lanes, model, newton, phases, compiler_options(lanes))
+        with self._lock:
+            return key in self._cache
 
     def get(self, name, lanes, model, newton, example, phases=None, on_compile=None,
             solve_lanes=None):
@@ -73,26 +86,38 @@ class _Executables:
         calls compile like its main ones, so that which problems fall into them (the pool's
         timing) changes no result, not even by rounding."""
         options = compiler_options(lanes if solve_lanes is None else solve_lanes)
-        key = (name, lanes, model, newton, phases, tuple(sorted((options or {}).items())))
+        key = self._key(name, lanes, model, newton, phases, options)
         with self._lock:
-            if key not in self._cache:
-                if on_compile is not None:
-                    what = ("the finishing stage (eigenvalues, outputs)" if name == "finish"
-                            else f"the Newton {name}" + (f" ({', '.join(phases)})" if phases
-                                                         else ""))
-                    on_compile(f"compiling {what} …")
-                if name == "step" and phases is None:
-                    fn = lambda c, p: newton_step(model, c, p, newton)  # noqa: E731
-                elif name == "step":
-                    fn = lambda c, p, b: newton_step(model, c, p, newton, b, phases)  # noqa: E731
-                else:
-                    fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
-                self._cache[key] = compile_program(
-                    jax.vmap(fn), example, options,
-                    key_parts=("gait.queue", name, lanes, model_key(model), newton, phases))
-                if on_compile is not None:
-                    on_compile(None)
-            return self._cache[key]
+            entry = self._cache.get(key)
+            mine = entry is None
+            if mine:
+                entry = self._cache[key] = concurrent.futures.Future()
+        if not mine:
+            return entry.result()  # compiled, or being compiled by another thread
+        try:
+            if on_compile is not None:
+                what = ("the finishing stage (eigenvalues, outputs)" if name == "finish"
+                        else f"the Newton {name}" + (f" ({', '.join(phases)})" if phases
+                                                     else ""))
+                on_compile(f"compiling {what} …")
+            if name == "step" and phases is None:
+                fn = lambda c, p: newton_step(model, c, p, newton)  # noqa: E731
+            elif name == "step":
+                fn = lambda c, p, b: newton_step(model, c, p, newton, b, phases)  # noqa: E731
+            else:
+                fn = lambda c, p: newton_finish(model, c, p)  # noqa: E731
+            program = compile_program(
+                jax.vmap(fn), example, options,
+                key_parts=("gait.queue", name, lanes, model_key(model), newton, phases))
+        except BaseException as e:  # noqa: BLE001 - the next caller tries again
+            with self._lock:
+                del self._cache[key]
+            entry.set_exception(e)
+            raise
+        entry.set_result(program)
+        if on_compile is not None:
+            on_compile(None)
+        return program
 
 
 EXECUTABLES = _Executables()
@@ -518,6 +543,36 @@ def _drive(pool: _Pool, finisher, threads, stop, bar, say, desc):
         bar.close()
 
 
+def _prefetch(pool: _Pool, finisher, newton, say):
+    """Start compiling (or loading) the programs of the solve's full calls that are not yet
+    compiled — the Newton step of each phase (or of whole trials) and the finishing stage —
+    each in a thread of its own, so that they compile side by side instead of one after the
+    other as the first calls reach them (a first solve of one biped on 2 cores: the three
+    programs' compile times add up otherwise).  A failure surfaces in the call that needs
+    the program.  **Returns** the threads (started, daemons)."""
+    lanes, model, one = pool.lanes, pool.model, np.zeros(1, int)
+    wanted = []
+    for phases in ([(ph,) for ph in pool.it.phases] if pool.split else [None]):
+        if not EXECUTABLES.has("step", lanes, model, newton, phases):
+            budget = None if phases is None else np.zeros(1, np.int32)
+            args = pool.arguments(_Batch(one, lanes, phases, budget))
+            wanted.append(("step", newton, args, phases))
+    if not EXECUTABLES.has("finish", lanes, model, None):
+        wanted.append(("finish", None, finisher.example(pool.carry), None))
+
+    def fetch(name, nw, args, phases):
+        try:
+            EXECUTABLES.get(name, lanes, model, nw, args, phases, on_compile=say)
+        except BaseException:  # noqa: BLE001 - raised again where the program is needed
+            pass
+
+    threads = [threading.Thread(target=fetch, args=w, daemon=True,
+                                name=f"jaxgait-compile-{w[0]}") for w in wanted]
+    for t in threads:
+        t.start()
+    return threads
+
+
 def solve_pool(model, x0, solved0, params, newton, options: QueueOptions = QueueOptions(),
                warm: WarmStart | None = None) -> QueueResult:
     """Solve ``n`` cycles (guesses ``x0`` (n, size), ``solved0`` (n,), batched ``params``)
@@ -539,6 +594,7 @@ def solve_pool(model, x0, solved0, params, newton, options: QueueOptions = Queue
     threads = [threading.Thread(target=_work, args=(pool, newton, stop, errors, say),
                                 daemon=True) for _ in range(options.workers)]
     finisher = _Finisher(model, n, pool.c_def, pool.p_leaves, pool.p_def, pool.lanes)
+    _prefetch(pool, finisher, newton, say)
     _drive(pool, finisher, threads, stop, bar, say, options.desc)
     if errors:
         raise errors[0]
@@ -575,13 +631,21 @@ class _Finisher:
         self.lanes = lanes
         self.parts = []
 
+    def _arguments(self, idx, c_leaves):
+        """The finishing call's arguments for problems ``idx`` with carries ``c_leaves``,
+        padded to ``lanes`` (copies of the first)."""
+        pad = np.concatenate([np.arange(len(idx)), np.zeros(self.lanes - len(idx), int)])
+        return (jax.tree.unflatten(self.c_def, _take(c_leaves, pad)),
+                jax.tree.unflatten(self.p_def, _take(self.p_leaves, idx[pad])))
+
+    def example(self, carry):
+        """Arguments of the finishing call's shapes (problem 0's carry ``carry``)."""
+        return self._arguments(np.zeros(1, int), _take(carry, np.zeros(1, int)))
+
     def run(self, idx, c_leaves, on_compile=None):
         """Finish problems ``idx`` whose Newton carries (leaves) are ``c_leaves``."""
-        lanes = self.lanes
-        pad = np.concatenate([np.arange(len(idx)), np.zeros(lanes - len(idx), int)])
-        c_tree = jax.tree.unflatten(self.c_def, _take(c_leaves, pad))
-        p_tree = jax.tree.unflatten(self.p_def, _take(self.p_leaves, idx[pad]))
-        fin = EXECUTABLES.get("finish", lanes, self.model, None, (c_tree, p_tree),
+        c_tree, p_tree = self._arguments(idx, c_leaves)
+        fin = EXECUTABLES.get("finish", self.lanes, self.model, None, (c_tree, p_tree),
                               on_compile=on_compile)
         self.parts.append((idx, jax.tree.map(lambda a: np.asarray(a)[: len(idx)],
                                              fin(c_tree, p_tree))))
