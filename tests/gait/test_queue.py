@@ -94,6 +94,9 @@ class _SlowSteps:
     def __init__(self, inner):
         self.inner = inner
 
+    def __getattr__(self, name):  # the rest (has, ...) as the driver's
+        return getattr(self.inner, name)
+
     def get(self, name, *a, **k):
         import time
 
