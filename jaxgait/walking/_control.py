@@ -25,7 +25,7 @@ from jax import lax
 
 from . import _exact, _linear, _transfer
 from ._cycle import _blocks, _flip, step_to_step
-from ._params import WalkerParams, as_float_params
+from ._params import WalkerParams, _concrete, as_float_params
 
 
 def level_walking_torque(params: WalkerParams, alpha0, gamma=0.0, *, n_scan: int = 48):
@@ -55,6 +55,41 @@ def length_change_estimate(alpha0, gamma, gamma_P):
     """§12's energy estimate ``Δl/l ≈ −2 α0 (γ_P − γ)`` of the leg-length change needed to walk
     on slope ``γ`` (``γ_P``: the passive slope)."""
     return -2.0 * alpha0 * (gamma_P - gamma)
+
+
+def step_length(params: WalkerParams, alpha0):
+    """Distance walked per step of a steady cycle with step angle ``α0``, leg-length change
+    included (§12): footfall to footfall along the surface.
+
+    At support transfer the landing leg (``1 + Δl``) is at ``−α0`` and the trailing leg (``1``)
+    at ``Δθ_F`` of eq 9, both foot centres at height ``R``, so the new contact lies
+    ``(1 + Δl − R) sin α0 + (1 − R) sin Δθ_F`` ahead of the old; during the step the stance
+    foot rolls ``R (α0 + Δθ_F)`` (it turns from ``−α0`` to ``Δθ_F``).  With ``Δl = 0`` this is
+    :func:`stone_gap` ``(α0, α0)``.  Figure 13 holds it fixed while ``Δl`` varies
+    (:func:`alpha_for_step_length`).
+    """
+    p = as_float_params(params)
+    alpha0 = jnp.asarray(alpha0, float)
+    theta_F = _transfer.trailing_angle(p, alpha0)
+    return (p.R * (alpha0 + theta_F) + (1.0 + p.delta_l - p.R) * jnp.sin(alpha0)
+            + (1.0 - p.R) * jnp.sin(theta_F))
+
+
+def alpha_for_step_length(params: WalkerParams, length, guess=0.3, *, iterations: int = 12):
+    """The step angle ``α0`` whose steady step covers ``length`` (:func:`step_length`) with
+    the leg-length change ``params.delta_l``: Newton from ``guess`` (``iterations`` steps, the
+    slope by ``jax.jvp``).  Figure 13's ``α0`` "varied with ``Δl`` so that the same stride
+    length is used on all slopes" (§12).  ``length`` must be positive."""
+    if _concrete(length) and not np.all(np.asarray(length, dtype=float) > 0):
+        raise ValueError(f"length must be positive, got {length!r}")
+    p = as_float_params(params)
+    length = jnp.asarray(length, float)
+
+    def body(_, a):
+        f, df = jax.jvp(lambda x: step_length(p, x), (a,), (jnp.ones_like(a),))
+        return a - (f - length) / df
+
+    return lax.fori_loop(0, iterations, body, jnp.asarray(guess, float))
 
 
 def torque_sensitivity(params: WalkerParams):

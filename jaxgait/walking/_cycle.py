@@ -36,12 +36,13 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 from jax.scipy.linalg import expm
 
 from .._status import Status
 from . import _linear, _transfer
-from ._params import WalkerParams, as_float_params
+from ._params import WalkerParams, _concrete, as_float_params
 from ._roots import bracketed_newton
 
 _PULSES = ("impulse", "energy")
@@ -505,6 +506,59 @@ def slope_independent_impulse(params: WalkerParams, alpha0, gamma, *,
     found = passive.status == Status.OK
     return _finish(p, alpha0, tau0, gamma, omega0, jnp.asarray(p.theta_T, float), P0, found,
                    resid, torso, pulse), passive
+
+
+def fixed_angle_impulse(params: WalkerParams, alpha0, gamma, epsilon=0.0, *,
+                        pulse: str = "energy", n_scan: int = 48,
+                        stability: bool = True) -> WalkingCycle:
+    """The cycle with the toe-off impulse at a *fixed* angle ``ε`` to the trailing leg (§16,
+    figure 17: ``ε = 0``, the actuator exactly parallel to the leg), on slope ``γ``.
+
+    The impulse is ``P0 = P p`` with ``p = [cos(α_F + ε), sin(α_F + ε)]`` (eq 120, ``α_F`` the
+    trailing leg's angle at the start of the step, eq 9) and only its magnitude ``P`` free.
+    Eq 41 at the given ``(α0, γ)`` is then two equations affine in ``P``, solved for ``(τ0, P)``
+    as :func:`linear_steady_cycle` solves eq 21 for ``(τ0, γ)``: ``P`` eliminated, the remaining
+    scalar root in ``τ0`` scanned over ``π < ω_F τ0 < 3π/2`` (the largest) and refined.  Unlike
+    eq 42 (:func:`slope_independent_impulse`, whose ``ε`` cancels the slope term so ``τ0`` stays
+    the passive one), ``τ0`` now changes with ``γ``; with ``ε`` set to eq 42's angle the two
+    coincide.  Legs / stabilised torso (``params.theta_T`` held).
+
+    **Arguments:**
+
+    - ``params``: :class:`WalkerParams`.
+    - ``alpha0``: step angle; ``gamma``: slope (uphill ``γ < γ_P`` needs a push, ``P > 0``).
+    - ``epsilon``: the impulse's angle to the trailing leg, in ``(−π/2, π/2)`` (positive
+      forward); default 0.
+    - ``pulse``: stability with constant energy and angle (``"energy"``, default: ``S_e`` and
+      ``B`` of eq 44, the spring-driven piston of §15) or constant ``P`` (``"impulse"``).
+    - ``n_scan``: grid points of the ``τ0`` scan (static).
+    - ``stability``: compute ``S`` and its eigenvalues (static; ``False`` compiles faster and
+      leaves them ``NaN``).
+
+    **Returns:** :class:`WalkingCycle` (``impulse``, ``energy`` (eq 32) and ``epsilon`` filled;
+    ``NaN`` unless ``status == OK``).  Forward-mode derivatives are exact; vmappable.
+    """
+    if pulse not in _PULSES:
+        raise ValueError(f"pulse must be one of {_PULSES}, got {pulse!r}")
+    if _concrete(epsilon):
+        e = np.asarray(epsilon, dtype=float)
+        if not np.all(np.isfinite(e) & (np.abs(e) < 0.5 * np.pi)):
+            raise ValueError(f"epsilon must lie in (-pi/2, pi/2), got {epsilon!r}")
+    torso = "stabilised"
+    p = as_float_params(params)
+    alpha0 = jnp.asarray(alpha0, float)
+    gamma = jnp.asarray(gamma, float)
+    epsilon = jnp.asarray(epsilon, float)
+    angle = _transfer.trailing_angle(p, alpha0) + epsilon
+    direction = jnp.stack([jnp.cos(angle), jnp.sin(angle)])
+    res = lambda D, u: _cycle_residual_from_D(p, alpha0, D, gamma, u * direction, None,
+                                              torso)[0]
+    A = _linear.system_matrix(p, torso)
+    tau0, P, D, found = _solve_affine_cycle(res, A, _linear.swing_frequency(p, torso), n_scan)
+    P0 = P * direction
+    r, omega0 = _cycle_residual_from_D(p, alpha0, D, gamma, P0, None, torso)
+    return _finish(p, alpha0, tau0, gamma, omega0, jnp.asarray(p.theta_T, float), P0, found,
+                   jnp.max(jnp.abs(r)), torso, pulse, eps0=epsilon, stability=stability)
 
 
 # ----------------------------------------------------------------------------------------

@@ -144,3 +144,58 @@ def test_report_and_locus_hooks():
     np.testing.assert_allclose(J[1], fd, atol=1e-8)
     F2, u2, p2 = W.walking_locus_problem("T_C", {"alpha0": 0.3})
     assert np.max(np.abs(F2(u2, p2))) < 1e-12
+
+
+def test_fixed_angle_impulse_is_eq42_at_its_angle_and_a_fixed_point_at_zero(
+        slope_independent, linear_step):
+    """Figure 17's cycle (the toe-off impulse at a held angle ε to the trailing leg): with ε
+    set to eq 42's angle the solve of eq 41 for (τ0, |P|) returns eq 42's impulse and the
+    passive τ0 (a second formulation); with ε = 0 the nonlinear S-to-S map with that impulse
+    reproduces the cycle, and τ0 now moves with the slope."""
+    f = jax.jit(lambda p, g, e: W.fixed_angle_impulse(p, 0.3, g, e, stability=False))
+    c42 = slope_independent(-0.05)
+    c = f(as_float_params(P_DEFAULT), jnp.asarray(-0.05, float), c42.epsilon)
+    assert int(c.status) == Status.OK
+    np.testing.assert_allclose(c.tau0, c42.tau0, rtol=1e-7)
+    np.testing.assert_allclose(c.impulse, c42.impulse, rtol=1e-6)
+    taus = []
+    for g in (-0.02, -0.05):
+        c = f(as_float_params(P_DEFAULT), jnp.asarray(g, float), jnp.asarray(0.0, float))
+        assert int(c.status) == Status.OK and float(c.epsilon) == 0.0
+        P = np.asarray(c.impulse)
+        # along the trailing leg (α_F = α0 with matched legs), a push
+        np.testing.assert_allclose(np.arctan2(P[1], P[0]), 0.3, atol=1e-12)
+        assert P[0] > 0
+        z0 = jnp.concatenate([c.alpha0[None], c.omega])
+        out = linear_step(P_DEFAULT, z0, g, c.impulse)
+        np.testing.assert_allclose(out.state, z0, atol=1e-9)
+        np.testing.assert_allclose(out.tau, c.tau0, atol=1e-9)
+        taus.append(float(c.tau0))
+    assert abs(taus[0] - taus[1]) > 1e-3  # ε = 0 is not eq 42's: τ0 depends on γ
+    with pytest.raises(ValueError, match="epsilon"):
+        W.fixed_angle_impulse(P_DEFAULT, 0.3, -0.05, 2.0)
+
+
+def test_step_length_against_the_walkers_geometry():
+    """``step_length`` against the exact body geometry (``_bodies.key_points``, the rolling
+    stance foot): from the stance foot's centre at the start of a steady step to the landing
+    foot's centre at its end (both at height R, so their spacing is the contact points')."""
+    from jaxgait.walking import _bodies, _transfer
+
+    for dl in (0.0, -0.03, 0.02):
+        p = P_DEFAULT.replace(delta_l=dl)
+        a = 0.27
+        q_start = _transfer.start_configuration(p, a)
+        q_end = _transfer.end_configuration(p, a)
+        stance_start, _, _ = _bodies.key_points(p, q_start, (1.0 + dl, 1.0))
+        _, _, landing_end = _bodies.key_points(p, q_end, (1.0, 1.0 + dl))
+        np.testing.assert_allclose(landing_end[1], p.R, atol=1e-12)
+        np.testing.assert_allclose(W.step_length(p, a), landing_end[0] - stance_start[0],
+                                   atol=1e-12)
+        # the inverse: α0 for that length
+        np.testing.assert_allclose(W.alpha_for_step_length(p, W.step_length(p, a), 0.3), a,
+                                   atol=1e-12)
+    np.testing.assert_allclose(W.step_length(P_DEFAULT, 0.3), W.stone_gap(P_DEFAULT, 0.3, 0.3),
+                               atol=1e-14)
+    with pytest.raises(ValueError, match="length"):
+        W.alpha_for_step_length(P_DEFAULT, -1.0)
