@@ -151,16 +151,23 @@ def test_fixed_angle_impulse_is_eq42_at_its_angle_and_a_fixed_point_at_zero(
     """Figure 17's cycle (the toe-off impulse at a held angle ε to the trailing leg): with ε
     set to eq 42's angle the solve of eq 41 for (τ0, |P|) returns eq 42's impulse and the
     passive τ0 (a second formulation); with ε = 0 the nonlinear S-to-S map with that impulse
-    reproduces the cycle, and τ0 now moves with the slope."""
-    f = jax.jit(lambda p, g, e: W.fixed_angle_impulse(p, 0.3, g, e, stability=False))
+    reproduces the cycle, and τ0 now moves with the slope.
+
+    The jitted function is ``notebooks/walking.py``'s own (the same program: the notebook, run
+    after this file, loads it from the persistent compile cache)."""
+    fixed = jax.jit(lambda p, a, g, e: W.fixed_angle_impulse(p, a, g, e))
+    f = lambda g, e: fixed(as_float_params(P_DEFAULT), jnp.asarray(0.3, float),
+                           jnp.asarray(g, float), jnp.asarray(e, float))
     c42 = slope_independent(-0.05)
-    c = f(as_float_params(P_DEFAULT), jnp.asarray(-0.05, float), c42.epsilon)
+    c = f(-0.05, c42.epsilon)
     assert int(c.status) == Status.OK
     np.testing.assert_allclose(c.tau0, c42.tau0, rtol=1e-7)
     np.testing.assert_allclose(c.impulse, c42.impulse, rtol=1e-6)
+    # the same cycle, the same constant-energy stability (S_e of appendix F)
+    np.testing.assert_allclose(c.max_abs_z, c42.max_abs_z, rtol=1e-5)
     taus = []
     for g in (-0.02, -0.05):
-        c = f(as_float_params(P_DEFAULT), jnp.asarray(g, float), jnp.asarray(0.0, float))
+        c = f(g, 0.0)
         assert int(c.status) == Status.OK and float(c.epsilon) == 0.0
         P = np.asarray(c.impulse)
         # along the trailing leg (α_F = α0 with matched legs), a push
