@@ -204,7 +204,7 @@ print(f"ε (eq 42, α0 = 0.3) = {1e3 * eps42:.2f} mrad; all {int(np.sum(pulse.st
 
 # %% [markdown]
 # The held-angle solve is ill-conditioned near eq 42's angle on steep climbs (that |τ0 − τ0
-# passive| grows from 1e-8 at γ = −0.03 to ~1e-6 at −0.06): there ∂τ0/∂ε grows without
+# passive| grows from ~1e-8 at γ = −0.03 to ~5e-7 at −0.06): there ∂τ0/∂ε grows without
 # bound, because near γ ≈ −0.09 (α0 = 0.3) a second held-angle cycle meets eq 42's.  That is
 # figure 17's sensitivity to ε seen from the other side.
 #

@@ -523,6 +523,10 @@ def fixed_angle_impulse(params: WalkerParams, alpha0, gamma, epsilon=0.0, *,
     the passive one), ``τ0`` now changes with ``γ``; with ``ε`` set to eq 42's angle the two
     coincide.  Legs / stabilised torso (``params.theta_T`` held).
 
+    Near eq 42's angle on steep climbs a second held-angle cycle meets this one (a double root
+    in ``τ0``; for the default walker at ``α0 = 0.3`` near ``γ ≈ −0.09``): there ``∂τ0/∂ε``
+    grows without bound, the solve loses accuracy and may report ``MAX_ITERATIONS``.
+
     **Arguments:**
 
     - ``params``: :class:`WalkerParams`.
