@@ -198,6 +198,19 @@ def evaluate(model: GaitModel, z, pinned_value, params, *, progress=None, progre
     back as a sixth element.
     """
     resume = progress is not None
+    f = _stride_at(model, pinned_value, params, progress, progress_jac, max_steps=max_steps,
+                   phases=phases, dt_scale=dt_scale, max_time=max_time)
+    jac, (prog, xn, out, st) = jax.jacfwd(f, has_aux=True)(z)
+    if resume:
+        return prog, xn, out, st, jac[0], jac[1]
+    return prog, xn, out, st, jac
+
+
+def _stride_at(model, pinned_value, params, progress=None, progress_jac=None, **advance):
+    """``v ↦ (x⁺ [, progress floats]), (progress, x⁺, outputs, status)``: the stride at the
+    unknowns ``v`` (resumed from ``progress`` if given), the function :func:`evaluate`
+    differentiates."""
+    resume = progress is not None
     if not resume:
         progress = hooks(model).stride_start()
 
@@ -208,14 +221,20 @@ def evaluate(model: GaitModel, z, pinned_value, params, *, progress=None, progre
             prog = _with_floats(progress, [a + jnp.tensordot(j, dv, axes=1)
                                            for a, j in zip(_floats(progress), progress_jac)])
         x, prm = unpack(model, v, pinned_value, params)
-        prog, (xn, out, st) = hooks(model).advance(x, prm, prog, max_steps=max_steps,
-                                                   phases=phases, dt_scale=dt_scale,
-                                                   max_time=max_time)
+        prog, (xn, out, st) = hooks(model).advance(x, prm, prog, **advance)
         return ((xn, _floats(prog)) if resume else xn), (prog, xn, out, st)
 
-    jac, (prog, xn, out, st) = jax.jacfwd(f, has_aux=True)(z)
-    if resume:
-        return prog, xn, out, st, jac[0], jac[1]
+    return f
+
+
+def evaluate_shapes(model: GaitModel, z, pinned_value, params):
+    """The shapes of :func:`evaluate`'s results (no progress), from the stride's *values*
+    alone: ∂S/∂z is ``x⁺``'s shape by ``z``'s.  Tracing the stride without its forward-mode
+    Jacobian costs about a third of tracing it with (measured: 1.4 s against 3.6 s for the
+    running biped's first trace), and a first solve waits for these shapes before it can
+    start compiling anything."""
+    _, (prog, xn, out, st) = jax.eval_shape(_stride_at(model, pinned_value, params), z)
+    jac = jax.ShapeDtypeStruct(tuple(xn.shape) + tuple(jnp.shape(z)), xn.dtype)
     return prog, xn, out, st, jac
 
 
@@ -249,7 +268,7 @@ def newton_init(model: GaitModel, x0, solved0, params) -> NewtonState:
     it = hooks(model).for_iterations()
     pinned = x0[model.pinned] if model.pinned is not None else jnp.zeros(())
     z0 = pack(model, x0, 0.0 if solved0 is None else solved0)
-    shapes = jax.eval_shape(lambda: evaluate(it, z0, pinned, params))
+    shapes = evaluate_shapes(it, z0, pinned, params)
     zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
     prog, prog_jac = _fresh_progress(it, z0.shape[0])
     return NewtonState(
