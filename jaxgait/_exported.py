@@ -250,40 +250,38 @@ def compile_program(fn, example, compiler_options=None, key_parts=None):
         return lowered.compile(compiler_options=compiler_options)
     path = os.path.join(directory, key + ".bin")
     specs = [jax.ShapeDtypeStruct(np.shape(a), a.dtype) for a in in_leaves]
-    with _TRACING:
-        found = _read(path)
-        if found is None:
-            box = {}
+    found = _read(path)
+    if found is None:
+        box = {}
 
-            def flat(*leaves):
-                out = fn(*jax.tree.unflatten(in_def, leaves))
-                leaves_out, box["out_def"] = jax.tree.flatten(out)
-                return leaves_out
+        def flat(*leaves):
+            out = fn(*jax.tree.unflatten(in_def, leaves))
+            leaves_out, box["out_def"] = jax.tree.flatten(out)
+            return leaves_out
 
+        with _TRACING:
             try:
                 exported = jax.export.export(jax.jit(flat))(*specs)
             except Exception:  # noqa: BLE001 - e.g. a host callback: not exportable
-                exported = None
                 lowered = jax.jit(fn).lower(*example)
-            if exported is not None:
-                out_def = box["out_def"]
-                _write(path, exported, out_def)
-        else:
-            exported, out_def = found
-        if exported is not None:
-            lowered = jax.jit(exported.call).lower(*specs)
-    compiled = lowered.compile(compiler_options=compiler_options)
-    if exported is None:  # not stored
-        return compiled
+                exported = None
+        if exported is None:  # not stored
+            return lowered.compile(compiler_options=compiler_options)
+        out_def = box["out_def"]
+        _write(path, exported, out_def)
+    else:
+        exported, out_def = found
+    compiled = jax.jit(exported.call).lower(*specs).compile(compiler_options=compiler_options)
     return _FlatProgram(compiled, in_def, out_def)
 
 
-#: held while a program is traced and lowered (or read from the store), not while XLA
-#: compiles it.  Tracing and lowering are Python, under the GIL: programs traced in threads
-#: side by side (the work queue's prefetch, :func:`jaxgait.gait._queue._prefetch`) only take
-#: turns at the GIL and all finish late, so that none can start compiling early.  Measured on
-#: a first solve of the default biped (2 cores): its three programs traced side by side
-#: finished tracing at 15.0, 16.9 and 19.5 s, against 2.8, 2.9 and 3.8 s each alone.  One at
-#: a time, the first compiles (which release the GIL) while the next is traced.  Reentrant:
-#: a trace may itself compile a program through here.
+#: held while a new program is traced and lowered, not while XLA compiles it, nor while a
+#: stored one is read back (those load side by side).  Tracing and lowering are Python,
+#: under the GIL: programs traced in threads side by side (the work queue's prefetch,
+#: :func:`jaxgait.gait._queue._prefetch`) only take turns at the GIL and all finish late,
+#: so that none can start compiling early.  Measured on a first solve of the default biped
+#: (2 cores): its three programs traced side by side finished tracing 9.6, 11.4 and 14.0 s
+#: after they started, against 2.8, 2.9 and 3.8 s each alone.  One at a time, the first
+#: compiles (XLA releases the GIL) while the next is traced.  Reentrant: a trace may itself
+#: compile a program through here.
 _TRACING = threading.RLock()
