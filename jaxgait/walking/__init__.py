@@ -53,6 +53,7 @@ from ._report import walking_fixed_point_residual as walking_fixed_point_residua
 from ._report import walking_locus_problem as walking_locus_problem
 from ._report import walking_parameter_names as walking_parameter_names
 from ._torso import impulse_for_cycle as impulse_for_cycle
+from ._torso import swaying_impulse_for_cycle as swaying_impulse_for_cycle
 from ._torso import torso_gains as torso_gains
 from ._torso import torso_steady_state as torso_steady_state
 from ._torso import vertical_torso_cycle as vertical_torso_cycle

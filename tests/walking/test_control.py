@@ -61,10 +61,27 @@ def test_leg_length_change_powers_uphill_walking(linear_cycle):
     assert 0.5 < est / -0.01 < 1.2
 
 
-def test_torso_stiff_sway_approaches_stabilised(linear_cycle):
-    p = W.WalkerParams(m_H=0.2, m_T=0.5, c_T=0.3, r_gyr_T=0.3, omega_T=30.0)
+#: the torso biped of §18's example (c_T = 0.3; studies/walking_figures.py's TORSO)
+TORSO = W.WalkerParams(m_H=0.2, m_T=0.5, c_T=0.3, r_gyr_T=0.3)
+
+
+@pytest.fixture(scope="module")
+def sway_cycle():
+    f = jax.jit(lambda q: W.linear_steady_cycle(q, 0.3, torso="swaying"))
+    return lambda p: f(as_float_params(p))
+
+
+@pytest.fixture(scope="module")
+def sway_impulse():
+    f = jax.jit(lambda p, a, t, g: W.swaying_impulse_for_cycle(p, a, t, g, stability=False))
+    return lambda p, t, g: f(as_float_params(p), jnp.asarray(0.3, float),
+                             jnp.asarray(t, float), jnp.asarray(g, float))
+
+
+def test_torso_stiff_sway_approaches_stabilised(linear_cycle, sway_cycle):
+    p = TORSO.replace(omega_T=30.0)
     fixed = linear_cycle(p, 0.3)
-    sway = jax.jit(lambda q: W.linear_steady_cycle(q, 0.3, torso="swaying"))(p)
+    sway = sway_cycle(p)
     assert int(fixed.status) == Status.OK and int(sway.status) == Status.OK
     assert sway.S.shape == (6, 5)
     assert abs(float(sway.tau0 / fixed.tau0) - 1) < 5e-3
@@ -76,6 +93,59 @@ def test_torso_stiff_sway_approaches_stabilised(linear_cycle):
     # leaning the torso back (θ_T < 0) needs a steeper descent (figure 18)
     back = linear_cycle(p.replace(theta_T=-0.1), 0.3)
     assert float(back.gamma) > float(fixed.gamma)
+
+
+def test_swaying_impulse_is_zero_on_the_passive_sway_cycle_and_solves_eq67(sway_cycle,
+                                                                           sway_impulse):
+    """A second formulation: on the passive swaying cycle (``linear_steady_cycle`` solves eq 67
+    for ``(τ0, γ, θ_T0)`` with ``P0 = 0``) the impulse for ``(α0, τ0, γ)`` is zero and the
+    torso starts where that cycle's does; uphill at the same ``τ0`` the solved ``(P0, θ_T0)``
+    zero eq 67 as ``cycle_residual`` evaluates it, and the trailing foot pushes."""
+    passive = sway_cycle(TORSO)  # the soft torso, ω_T = 3
+    assert int(passive.status) == Status.OK
+    c = sway_impulse(TORSO, passive.tau0, passive.gamma)
+    assert int(c.status) == Status.OK
+    np.testing.assert_allclose(c.impulse, 0.0, atol=1e-9)
+    np.testing.assert_allclose(c.theta_T0, passive.theta_T0, atol=1e-9)
+    np.testing.assert_allclose(c.omega, passive.omega, atol=1e-9)
+    up = sway_impulse(TORSO, passive.tau0, -0.05)
+    assert int(up.status) == Status.OK
+    np.testing.assert_allclose([up.tau0, up.gamma], [passive.tau0, -0.05], rtol=0, atol=0)
+    r, omega0 = W.cycle_residual(TORSO, 0.3, up.tau0, up.gamma, up.impulse,
+                                 theta_T0=up.theta_T0, torso="swaying")
+    assert float(jnp.max(jnp.abs(r))) < 1e-10
+    np.testing.assert_allclose(omega0, up.omega, atol=1e-12)
+    assert float(up.impulse[0]) > 0 and float(up.energy) > 0  # a push that adds energy
+
+
+def test_swaying_impulse_stiff_torso_approaches_stabilised(sway_impulse, linear_cycle):
+    """The limit of a stiff, fast torso controller: ``P0`` tends to :func:`impulse_for_cycle`'s
+    (the torso held at ``θ_T*``) and ``θ_T0`` to ``θ_T*`` (eq 52's sag ∝ 1/ω_T²).  As in
+    ``test_torso_stiff_sway_approaches_stabilised``, the models keep a gap no gain removes:
+    at support transfer and toe-off the held torso takes an impulsive torque (eqs 102–103)
+    the swaying one does not (eq 100), which leaves ~1.5 % in ``P0`` from ω_T ≈ 30 on."""
+    g = -0.05
+    errors = []
+    for omega_T in (3.0, 30.0):
+        p = TORSO.replace(omega_T=omega_T)
+        tau0 = linear_cycle(p, 0.3).tau0
+        held = np.asarray(W.impulse_for_cycle(p, 0.3, tau0, g))
+        c = sway_impulse(p, tau0, g)
+        assert int(c.status) == Status.OK
+        errors.append(np.linalg.norm(np.asarray(c.impulse) - held) / np.linalg.norm(held))
+        theta_err = abs(float(c.theta_T0) - float(p.theta_T))
+    assert errors[1] < 2e-2 and errors[1] < 0.5 * errors[0]
+    assert theta_err < 1e-3  # at ω_T = 30
+
+
+def test_swaying_impulse_refuses_bad_input():
+    for kwargs, name in (({"tau0": 0.0}, "tau0"), ({"tau0": np.nan}, "tau0"),
+                         ({"alpha0": 1.2}, "alpha0"), ({"gamma": np.inf}, "gamma"),
+                         ({"theta_T0": 2.0}, "theta_T0"), ({"pulse": "push"}, "pulse"),
+                         ({"iterations": 0}, "iterations")):
+        args = {"alpha0": 0.3, "tau0": 3.0, "gamma": -0.05, **kwargs}
+        with pytest.raises(ValueError, match=name):
+            W.swaying_impulse_for_cycle(TORSO, **args)
 
 
 @pytest.fixture(scope="module")
