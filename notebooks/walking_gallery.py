@@ -283,25 +283,79 @@ for key, info in study["figure21"].items():
 #
 # *With w chosen appropriately, stability and step period with a swaying torso are
 # qualitatively as with perfect stabilisation (figure 19); the torso controller here is slow.*
+# *§18 (figure 19; for figure 22 "the same explanations apply", §24): for uphill walking
+# θ_T + γ can be fixed and P selected … it fails if the slope calls for the trailing foot to
+# pull rather than push; hence the gap between the "uphill" and "downhill" solutions.  An
+# alternative is to shift the range of θ_T for "downhill" walking by adjusting w.*
 #
-# The downhill branch (no impulse, the set point θ_T* swept from 0 backward) with the
-# swaying torso of figure 20, at w = 0 and −0.03: w shifts the range of slopes.  (The uphill,
-# toe-off part of figure 22 is not drawn: `impulse_for_cycle` is for a held torso.)
+# The swaying torso of figure 20's biped with the slow controller (ω_T = 3, ζ_T = 1), at
+# w = 0 and −0.03.  Downhill (solid): no impulse, the set point θ_T* swept from 0 backward,
+# `linear_steady_cycle(…, torso="swaying")` solving eq 67 for (τ0, γ, θ_T0); w shifts the
+# range of slopes.  Uphill (dashed), as figure 19's vertical torso: from the cycle whose set
+# point is vertical (θ_T* = −γ_V, found by secant on the downhill family) the set point is
+# held vertical, θ_T* = −γ, τ0 held at that cycle's, and the toe-off impulse and start torso
+# angle solved from eq 67 (`walking.swaying_impulse_for_cycle`, the swaying counterpart of
+# the held torso's `impulse_for_cycle`); its stability by the nonlinear S-to-S map with
+# constant energy and angle (S_e of eq 68), which must return the designed cycle.  Stored
+# apart (`walking_figures_f22_uphill.*`, `python studies/walking_figures.py --only
+# figure22_uphill`).
 
 # %%
+up22 = json.loads((RESULTS / "walking_figures_f22_uphill.json").read_text())
+updata = dict(np.load(RESULTS / "walking_figures_f22_uphill.npz"))
+print("checks of the stored uphill branch:", {k: "ok" if v else "FAILED"
+                                             for k, v in up22["checks"].items()})
+assert all(up22["checks"].values()), up22["checks"]
 fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), constrained_layout=True)
 th22 = data["f22_theta_T"]
-for w in (0.0, -0.03):
+for w, col in ((0.0, "tab:blue"), (-0.03, "tab:orange")):
     key = f"f22_w{w:+.3f}"
     m = ok(key)
     g = data[f"{key}_gamma"][m]
-    axes[0].plot(g, th22[m], ".-", label=f"w = {w}")
-    axes[1].plot(g, data[f"{key}_max_abs_z"][m], ".-")
-    axes[2].plot(g, data[f"{key}_tau0"][m], ".-")
-for ax, name in zip(axes, ("θ_T*", "max |z|", "τ0")):
+    axes[0].plot(g, th22[m], ".-", color=col, label=f"θ_T*, downhill, w = {w}")
+    axes[1].plot(g, data[f"{key}_max_abs_z"][m], ".-", color=col, label=f"downhill, w = {w}")
+    axes[2].plot(g, data[f"{key}_tau0"][m], ".-", color=col)
+    ukey = f"f22up_w{w:+.3f}"
+    mu = updata[f"{ukey}_status"] == OK
+    gu = updata[f"{ukey}_slope"][mu]
+    axes[0].plot(gu, updata[f"{ukey}_energy"][mu], "x--", color=col, ms=4,
+                 label=f"E, uphill, w = {w}")
+    axes[1].plot(gu, updata[f"{ukey}_max_abs_z"][mu], "x--", color=col, ms=4,
+                 label=f"uphill (θ_T* = −γ), w = {w}")
+    axes[2].plot(gu, updata[f"{ukey}_tau0"][mu], "x--", color=col, ms=4)
+for ax, name in zip(axes, ("θ_T* (downhill) | E (uphill)", "max |z|", "τ0")):
     ax.set_xlabel("γ (downhill > 0)"); ax.set_ylabel(name)
-axes[1].axhline(1, color="k", lw=0.5); axes[0].legend()
+axes[1].axhline(1, color="k", lw=0.5); axes[0].legend(fontsize=7); axes[1].legend(fontsize=7)
 plt.show()
+for w in (0.0, -0.03):
+    key, ukey = f"f22_w{w:+.3f}", f"f22up_w{w:+.3f}"
+    info = up22[ukey]
+    m = ok(key)
+    gd22 = data[f"{key}_gamma"][m]
+    stable = m & (data[f"{key}_max_abs_z"] < 1)
+    mu = updata[f"{ukey}_status"] == OK
+    gu, zu = updata[f"{ukey}_slope"], updata[f"{ukey}_max_abs_z"]
+    eps = updata[f"{ukey}_epsilon"][mu][1:]  # the first is the vertical cycle, P0 = 0
+    print(f"w = {w}: downhill γ from {gd22.min():.4f} to {gd22.max():.4f} "
+          f"(stable to {data[f'{key}_gamma'][stable].max():.4f}); the vertical set-point cycle "
+          f"γ_V = {info['gamma_vertical']:.4f}, τ0 = {info['tau0_vertical']:.4f}; uphill from "
+          f"it: a cycle on {info['cycles']} of {info['of']} slopes to γ = {gu[mu].min():.3f}, "
+          f"stable (max |z| < 1) to γ = {gu[mu & (zu < 1)].min():.4f}; the trailing foot "
+          f"pulls on {info['pulls']}; ε = {1e3 * eps.mean():.2f} mrad, spread "
+          f"{1e3 * np.ptp(eps):.2f} mrad")
+
+# %% [markdown]
+# The two branches meet at the vertical set-point cycle (there eq 67 needs no impulse: the
+# study checks P0 = 0); along the uphill branch the impulse angle ε to the trailing leg stays
+# within a fraction of a milliradian, the swaying counterpart of eq 47's property (τ0 and ε
+# invariant with slope).  With the set point vertical and τ0 held the trailing
+# foot pushes on every slope computed here, so this schedule leaves no gap between the
+# "uphill" and "downhill" solutions; the paper's gap comes where the slope calls for a pull
+# (leaning forward or changing τ0, figure 19's other options).  The offset w = −0.03
+# lengthens the step and moves the slopes a given θ_T* walks (the stable set points on the
+# sweep's grid shrink from θ_T* ≥ −0.425 to ≥ −0.125 for this ω_T = 3 torso); its use in figure
+# 22's text, keeping cycles when the torso is softer, is figure 21's (cycles down to ω_T = 0.6
+# against 2.6).
 
 # %% [markdown]
 # ## Stance torque and leg length at several offsets w (figures 10, 14)

@@ -25,12 +25,19 @@ step) compiles for tens of seconds, so the numbers are made here and stored:
   eq 49 from ``walking.torso_gains``) at two offsets w.  Figure 20: one softly stabilised
   cycle (ω_T = ``SOFT_OMEGA_T``, w = ``SOFT_W``) sampled over its step from the linear stance solution
   (eq 116, x(t) = expm(A t) x0), its ω_F τ0 beside the paper's 3.86 (for the paper's own,
-  lost, parameters).  Figure 22: the downhill branch (θ_T* swept) at the same two w.
+  lost, parameters).  Figure 22: the downhill branch (θ_T* swept) at the same two w, and
+  (``figure22_uphill``, stored apart in ``walking_figures_f22_uphill.json/.npz``) the uphill
+  branch as figure 19's: from the swaying cycle with its set point vertical (θ_T* = −γ_V,
+  found by secant on the downhill family) the set point held vertical, θ_T* = −γ, and the
+  toe-off impulse and start torso angle making (α0, τ_V) a cycle on each uphill γ
+  (``walking.swaying_impulse_for_cycle``, eq 67), its stability by the nonlinear S-to-S map
+  (which must return the cycle: status OK).
 - **10 and 14 at several w**: the default walker's stance-torque (T_C) and leg-length (Δl)
   families at w in ``OFFSETS_10_14`` (α0 = 0.3).
 
 Usage: ``python studies/walking_figures.py``; writes ``studies/results/walking_figures.json``
-and ``walking_figures.npz``; exits 1 if a consistency check fails (printed).
+and ``walking_figures.npz`` (and figure 22's uphill branch's two files); ``--only
+figure22_uphill`` makes that part alone.  Exits 1 if a consistency check fails (printed).
 """
 from __future__ import annotations
 
@@ -248,9 +255,77 @@ def figure20_22(arrays, summary):
                                                            - f20["tau0"]) < 1e-8}
 
 
+def vertical_sway_cycle(sway1, p, tol=1e-12, iterations=20):
+    """The swaying cycle whose set point is vertical, ``θ_T* = −γ`` (the swaying counterpart
+    of ``walking.vertical_torso_cycle``): secant in ``θ_T*`` on ``θ_T* + γ(θ_T*)``."""
+    h = lambda th: float(th + sway1(p.replace(theta_T=th)).gamma)
+    x0, x1 = 0.0, -float(sway1(p).gamma)
+    h0, h1 = h(x0), h(x1)
+    for _ in range(iterations):
+        if abs(h1) < tol:
+            break
+        x0, x1, h0 = x1, x1 - h1 * (x1 - x0) / (h1 - h0), h1
+        h1 = h(x1)
+    return sway1(p.replace(theta_T=x1)), x1
+
+
+def figure22_uphill():
+    """Figure 22's uphill ("toe-off") branch at the offsets w of the downhill one."""
+    sway1 = jax.jit(lambda q: W.linear_steady_cycle(q, ALPHA0, torso="swaying",
+                                                    stability=False))
+    up = jax.jit(jax.vmap(lambda q, t, g: W.swaying_impulse_for_cycle(q, ALPHA0, t, g)))
+    arrays, summary, checks = {}, {"alpha0": ALPHA0, "omega_T": float(TORSO.omega_T),
+                                   "zeta_T": float(TORSO.zeta_T)}, {}
+    for w in OFFSETS:
+        key = f"f22up_w{w:+.3f}"
+        p = TORSO.replace(w=w)
+        V, theta_V = vertical_sway_cycle(sway1, p)
+        tau_V, gamma_V = float(V.tau0), float(V.gamma)
+        g = np.linspace(gamma_V, -0.12, 17)
+        c = up(batch(p, g.size, theta_T=-g), jnp.full(g.size, tau_V), jnp.asarray(g))
+        cycle_arrays(c, key, arrays, fields=("tau0", "gamma", "max_abs_z", "status", "energy",
+                                             "epsilon", "theta_T0"))
+        arrays[f"{key}_impulse"] = P = np.asarray(c.impulse)
+        arrays[f"{key}_slope"] = g
+        good = np.asarray(c.status) == 0
+        summary[key] = {"w": w, "tau0_vertical": tau_V, "gamma_vertical": gamma_V,
+                        "theta_T0_vertical": float(V.theta_T0), "theta_T_set_vertical": theta_V,
+                        "vertical_status": int(V.status),
+                        "cycles": int(good.sum()), "of": int(g.size),
+                        "pulls": int((good & (P[:, 0] < 0)).sum()),
+                        "stable": int((good & (np.asarray(c.max_abs_z) < 1)).sum())}
+        checks[f"fig 22 up, w = {w}: the vertical set-point cycle (|θ_T* + γ| < 1e-10)"] = bool(
+            int(V.status) == 0 and abs(theta_V + gamma_V) < 1e-10)
+        # at γ_V the impulse of the vertical cycle itself is zero (P0 = 0 solves eq 67 there)
+        checks[f"fig 22 up, w = {w}: P0 = 0 at the vertical cycle (1e-8)"] = bool(
+            good[0] and np.max(np.abs(P[0])) < 1e-8
+            and abs(float(c.theta_T0[0]) - float(V.theta_T0)) < 1e-8)
+        checks[f"fig 22 up, w = {w}: a cycle on every slope from γ_V to −0.06"] = bool(
+            np.all(good[g >= -0.06]))
+    return arrays, summary, checks
+
+
+def _run_figure22_uphill():
+    t = time.perf_counter()
+    arrays, summary, checks = figure22_uphill()
+    summary["checks"] = checks = {k: bool(v) for k, v in checks.items()}
+    print(f"figure22_uphill: {time.perf_counter() - t:.1f} s", flush=True)
+    print(json.dumps(summary, indent=1, default=str))
+    (RESULTS / f"{OUT}_f22_uphill.json").write_text(json.dumps(summary, indent=1) + "\n")
+    np.savez_compressed(RESULTS / f"{OUT}_f22_uphill.npz", **arrays)
+    return checks
+
+
 def main() -> int:
     jaxgait.enable_compile_cache()
     jaxgait.enable_fast_compile()
+    if sys.argv[1:] == ["--only", "figure22_uphill"]:
+        checks = _run_figure22_uphill()
+        for k, v in checks.items():
+            print(f"  [{'ok' if v else 'FAIL'}] {k}")
+        return 0 if all(checks.values()) else 1
+    if sys.argv[1:]:
+        raise SystemExit(f"usage: {sys.argv[0]} [--only figure22_uphill]")
     arrays, summary, checks = {}, {}, {}
     t0 = time.perf_counter()
     for name, fn in (("wheel", wheel), ("figure16", figure16), ("figure18_19", figure18_19),
@@ -264,6 +339,7 @@ def main() -> int:
     checks["wheel: linear ω_F τ0 within 1 % of eq 3"] = abs(
         w["omega_F_tau0_linear"] / w["eq3_root"] - 1) < 0.01
     checks = {k: bool(v) for k, v in checks.items()}
+    checks.update(_run_figure22_uphill())
     summary["checks"] = checks
     summary["wall_s"] = round(time.perf_counter() - t0, 1)
     print(json.dumps({k: v for k, v in summary.items()}, indent=1, default=str))
