@@ -5,6 +5,7 @@ analysis of the paper, or the exact walker with ``--exact``)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 
@@ -231,22 +232,39 @@ def _trace_both_ways(request, F, u0, p0, lo, hi) -> dict:
     return halves
 
 
+@functools.cache
+def _branch_cycles(param):
+    """``jit(vmap(linear_steady_cycle))`` over a branch's points ``(α0, value of param)``, the
+    walker an argument; one call per locus, so compiled as the library compiles its
+    single-problem programs (``jaxgait._compile``: its run takes milliseconds, its compile
+    seconds)."""
+    import jax
+
+    from jaxgait import _compile
+    from jaxgait.walking import linear_steady_cycle
+
+    def cycle_at(a, pv, walker):
+        prm = walker if param == "gamma" else walker.replace(**{param: pv})
+        return linear_steady_cycle(prm, a)
+
+    return _compile.jit(jax.vmap(cycle_at, in_axes=(0, 0, None)), lanes=1)
+
+
 def _branch_report(request, walker, br, p0, lo, hi, halves) -> LocusReport:
     """The joined branch's eigenvalues (:func:`jaxgait.walking.linear_steady_cycle` at each point),
     saved with its figures, and its summary."""
     import jax
-    import jax.numpy as jnp
 
-    from jaxgait.walking import linear_steady_cycle
+    from jaxgait.gait import lane_bucket
 
     param, out = request.param, request.out
     alphas = np.asarray(br.u)[:, 0]
-
-    def cycle_at(a, pv):
-        prm = walker if param == "gamma" else walker.replace(**{param: pv})
-        return linear_steady_cycle(prm, a)
-
-    cyc = jax.jit(jax.vmap(cycle_at))(jnp.asarray(alphas), jnp.asarray(br.p))
+    # padded to a lane bucket (copies of the last point), so that loci of different lengths
+    # share one compiled program
+    n = len(alphas)
+    pad = np.minimum(np.arange(lane_bucket(n, 1 << 30)), n - 1)
+    cyc = _branch_cycles(param)(alphas[pad], np.asarray(br.p, np.float64)[pad], walker)
+    cyc = jax.tree.map(lambda a: np.asarray(a)[:n], cyc)
     z = np.asarray(cyc.eigenvalues)
     z = z[:, np.argsort(-np.abs(z[0]))]
     labels = np.tile(np.arange(z.shape[1]), (z.shape[0], 1))

@@ -9,12 +9,14 @@
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _compile
 from .._status import Status, status_word
 from ._cycle import cycle_residual, linear_steady_cycle
 from ._params import PARAMETER_NAMES, WalkerParams
@@ -50,13 +52,18 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
-_jit = jax.jit(lambda p, a: linear_steady_cycle(p, a))
+@functools.cache
+def _jit():
+    # one cycle per call: compiled as the library compiles its single-problem programs
+    # (jaxgait._compile: fusion emitters and LLVM optimisation off; the report's solve takes
+    # milliseconds, its compile seconds), built at first use (the options ask for the backend)
+    return _compile.jit(lambda p, a: linear_steady_cycle(p, a), lanes=1)
 
 
 def _jit_linear(p, alpha0):
     # α0 as a float64 array (not a weakly typed Python float), so that every caller — the
     # reports, the locus and the tests' shared fixture — uses one compiled solve
-    return _jit(p, jnp.asarray(alpha0, jnp.float64))
+    return _jit()(p, jnp.asarray(alpha0, jnp.float64))
 
 
 def walking_cycle_report(overrides: dict, exact: bool = False) -> dict:
