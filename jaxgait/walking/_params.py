@@ -56,7 +56,9 @@ def _concrete(x):
     return not isinstance(x, jax.core.Tracer)
 
 
-def _check_range(name, value, lo, hi, lo_inc, hi_inc):
+def _check_range(name, value, lo, hi, lo_inc, hi_inc, owner="WalkerParams."):
+    """``ValueError`` naming ``owner + name`` and the range unless (concrete) ``value`` is
+    finite and inside it; a traced value is not checked."""
     if not _concrete(value):
         return
     v = np.asarray(value, dtype=float)
@@ -66,7 +68,7 @@ def _check_range(name, value, lo, hi, lo_inc, hi_inc):
         lb = "[" if lo_inc else "("
         rb = "]" if hi_inc else ")"
         raise ValueError(
-            f"WalkerParams.{name} must lie in {lb}{lo}, {hi}{rb}, got {value!r}")
+            f"{owner}{name} must lie in {lb}{lo}, {hi}{rb}, got {value!r}")
 
 
 class WalkerParams(eqx.Module):

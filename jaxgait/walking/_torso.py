@@ -112,11 +112,11 @@ def swaying_impulse_for_cycle(params: WalkerParams, alpha0, tau0, gamma, *, thet
         raise ValueError(f"pulse must be one of {_PULSES}, got {pulse!r}")
     if not isinstance(iterations, (int, np.integer)) or iterations < 1:
         raise ValueError(f"iterations must be an integer >= 1, got {iterations!r}")
-    _check_argument("alpha0", alpha0, 0.0, 1.0)
-    _check_argument("tau0", tau0, 0.0, np.inf)
-    _check_argument("gamma", gamma, -np.inf, np.inf)
+    _check_range("alpha0", alpha0, 0.0, 1.0, False, False, owner="")
+    _check_range("tau0", tau0, 0.0, np.inf, False, False, owner="")
+    _check_range("gamma", gamma, -np.inf, np.inf, False, False, owner="")
     if theta_T0 is not None:
-        _check_argument("theta_T0", theta_T0, -1.5, 1.5)
+        _check_range("theta_T0", theta_T0, -1.5, 1.5, False, False, owner="")
     torso = "swaying"
     p = as_float_params(params)
     alpha0 = jnp.asarray(alpha0, float)
@@ -140,10 +140,3 @@ def swaying_impulse_for_cycle(params: WalkerParams, alpha0, tau0, gamma, *, thet
     return _finish(p, alpha0, tau0, gamma, omega0, th0, P0, found, resid, torso, pulse,
                    stability=stability)
 
-
-def _check_argument(name, value, lo, hi):
-    """``ValueError`` naming ``name`` unless (concrete) ``value`` is finite in ``(lo, hi)``."""
-    try:
-        _check_range(name, value, lo, hi, False, False)
-    except ValueError:
-        raise ValueError(f"{name} must be finite and lie in ({lo}, {hi}), got {value!r}") from None
